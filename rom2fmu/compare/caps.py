@@ -1,0 +1,225 @@
+"""Which vessel end of a 0D network is which cap, and which model cap is which reference cap.
+
+A cap of an svZeroDSolver network is a vessel end carrying a boundary condition: the inlet
+cap is the vessel inlet with the FLOW (or PRESSURE) condition, each outlet cap a vessel outlet
+with its RCR / RESISTANCE / CORONARY / ... condition. The cap is named by the condition's
+``bc_name`` (networks built by rom2fmu name their conditions by cap; SimVascular's own
+models use ``RCR_0`` ...). Matching model caps to reference caps goes, in this order, by a
+mapping file, by equal names, or by equal RCR values (``rcr_by_cap`` in the reference).
+"""
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from rom2fmu.errors import InputError
+
+
+@dataclass(frozen=True)
+class CapEnd:
+    """One cap of a network: the vessel end that carries a boundary condition.
+
+    Attributes:
+        name: the cap name (the condition's ``bc_name``).
+        vessel: ``vessel_name`` of the vessel the cap sits on.
+        end: ``"inlet"`` or ``"outlet"``: which end of that vessel.
+        bc_type: the condition's ``bc_type`` (``FLOW``, ``RCR``, ...).
+        bc_values: the condition's ``bc_values``.
+    """
+
+    name: str
+    vessel: str
+    end: str
+    bc_type: str
+    bc_values: Mapping[str, Any]
+
+
+@dataclass(frozen=True)
+class NetworkCaps:
+    """The caps of a network, its inflow period and its branches (for interior plots).
+
+    Attributes:
+        caps: every cap, the inlet first.
+        period_s: period of the inlet condition [s] (``t[-1] - t[0]``), or None when constant.
+        branches: branch name -> [(vessel_name, vessel_length_cm), ...] in flow order, for
+            vessels named ``branch<B>_seg<S>`` (SimVascular's and rom2fmu's naming).
+        source: the network file, for messages.
+    """
+
+    caps: tuple[CapEnd, ...]
+    period_s: float | None
+    branches: dict[str, list[tuple[str, float]]]
+    source: str
+
+    @property
+    def inlet(self) -> CapEnd:
+        return self.caps[0]
+
+    @property
+    def rcr_values(self) -> dict[str, Mapping[str, Any]]:
+        """Cap name -> ``bc_values`` of every RCR outlet."""
+        return {c.name: c.bc_values for c in self.caps if c.bc_type == "RCR"}
+
+
+def read_network_caps(path: str | Path) -> NetworkCaps:
+    """Read the caps of an svZeroDSolver JSON network file (see ``network_caps``)."""
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text())
+    except OSError as err:
+        raise InputError(f"{path}: cannot read the network ({err.strerror}); give an svZeroDSolver JSON file") from None
+    except json.JSONDecodeError as err:
+        raise InputError(f"{path}: line {err.lineno} column {err.colno}: invalid JSON ({err.msg}); fix the file") from None
+    return network_caps(data, str(path))
+
+
+def network_caps(config: Mapping[str, Any], source: str = "network") -> NetworkCaps:
+    """Find the caps of an svZeroDSolver network given as a dict.
+
+    Raises ``InputError`` when the network has no vessel with an inlet condition, more than
+    one, or names a condition it does not define.
+    """
+    if not isinstance(config, Mapping) or "vessels" not in config or "boundary_conditions" not in config:
+        raise InputError(f"{source}: top level: needs 'vessels' and 'boundary_conditions'; give an svZeroDSolver network JSON")
+    bcs = {bc.get("bc_name"): bc for bc in config["boundary_conditions"]}
+    inlets: list[CapEnd] = []
+    outlets: list[CapEnd] = []
+    for vessel in config["vessels"]:
+        for end, name in (vessel.get("boundary_conditions") or {}).items():
+            if end not in ("inlet", "outlet"):
+                continue
+            if name not in bcs:
+                raise InputError(
+                    f"{source}: vessel {vessel.get('vessel_name')!r}: names boundary condition {name!r}, "
+                    "which 'boundary_conditions' does not define; add it or fix the name"
+                )
+            bc = bcs[name]
+            cap = CapEnd(name, vessel["vessel_name"], end, bc.get("bc_type", ""), bc.get("bc_values", {}))
+            (inlets if end == "inlet" else outlets).append(cap)
+    if len(inlets) != 1:
+        raise InputError(
+            f"{source}: vessels: {len(inlets)} vessels carry an inlet condition ({[c.name for c in inlets]}); "
+            "cap comparison needs a network with exactly one inlet"
+        )
+    t = inlets[0].bc_values.get("t")
+    period = float(t[-1] - t[0]) if isinstance(t, list) and len(t) > 1 else None
+    return NetworkCaps(tuple(inlets + outlets), period, _branches(config["vessels"]), source)
+
+
+def _branches(vessels: list[Mapping[str, Any]]) -> dict[str, list[tuple[str, float]]]:
+    """Vessels named ``branch<B>_seg<S>`` grouped by branch, segments in order."""
+    found: dict[str, list[tuple[int, str, float]]] = {}
+    for vessel in vessels:
+        name = str(vessel.get("vessel_name", ""))
+        branch, sep, seg = name.partition("_seg")
+        if not (sep and branch.startswith("branch") and seg.isdigit() and "vessel_length" in vessel):
+            continue
+        found.setdefault(branch, []).append((int(seg), name, float(vessel["vessel_length"])))
+    return {b: [(n, length) for _, n, length in sorted(segs)] for b, segs in found.items()}
+
+
+def read_mapping(path: str | Path) -> dict[str, str]:
+    """Read a cap mapping file: a JSON (or YAML) object ``{model cap: reference cap}``."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as err:
+        raise InputError(f"{path}: cannot read the mapping ({err.strerror}); give a JSON object model cap -> reference cap") from None
+    try:
+        if path.suffix.lower() in (".yaml", ".yml"):
+            import yaml
+
+            data = yaml.safe_load(text)
+        else:
+            data = json.loads(text)
+    except Exception as err:  # json and yaml raise different types; both mean a malformed file
+        raise InputError(f"{path}: cannot parse the mapping ({err}); give an object model cap -> reference cap") from None
+    if not isinstance(data, dict) or not all(isinstance(k, str) and isinstance(v, str) for k, v in data.items()):
+        raise InputError(f"{path}: top level: must be an object mapping model cap names to reference cap names")
+    return data
+
+
+def match_caps(
+    model_caps: list[str],
+    model_inlet: str,
+    reference_caps: list[str],
+    reference_inlet: str,
+    *,
+    reference_source: str,
+    mapping: Mapping[str, str] | None = None,
+    mapping_source: str = "mapping",
+    model_rcr: Mapping[str, Mapping[str, Any]] | None = None,
+    rcr_by_cap: Mapping[str, Mapping[str, float]] | None = None,
+) -> tuple[dict[str, str], str]:
+    """Pair every reference cap with a model cap.
+
+    Returns (reference cap -> model cap, how the pairing was found). With ``mapping`` (model
+    cap -> reference cap) it is used as given and must cover every reference cap. Otherwise
+    caps pair by equal names, then the inlets pair with each other, then the remaining
+    reference caps pair by equal RCR values: ``rcr_by_cap`` of the reference against
+    ``model_rcr`` (model cap -> its RCR ``bc_values``), relative tolerance 1e-6 on Rp, C
+    and Rd. A reference cap left unpaired, a name that neither side has, or an ambiguous
+    RCR match is an ``InputError``.
+    """
+    model_names = list(model_caps)
+
+    if mapping is not None:
+        for m_name, r_name in mapping.items():
+            if m_name not in model_names:
+                raise InputError(f"{mapping_source}: {m_name!r}: not a cap of the model (caps: {', '.join(model_names)}); fix the name")
+            if r_name not in reference_caps:
+                raise InputError(
+                    f"{mapping_source}: {m_name!r}: maps to {r_name!r}, not a cap of the reference "
+                    f"(caps: {', '.join(reference_caps)}); fix the name"
+                )
+        pairs = {r: m for m, r in mapping.items()}
+        if len(pairs) != len(mapping):
+            raise InputError(f"{mapping_source}: two model caps map to the same reference cap; map each cap once")
+        missing = [r for r in reference_caps if r not in pairs]
+        if missing:
+            raise InputError(f"{mapping_source}: reference caps {', '.join(missing)}: missing from the mapping; add an entry for each")
+        return pairs, f"mapping file {mapping_source}"
+
+    pairs = {r: r for r in reference_caps if r in model_names}
+    basis = ["equal names"] if pairs else []
+    if reference_inlet not in pairs and model_inlet not in pairs.values():
+        pairs[reference_inlet] = model_inlet
+        basis.append("inlet to inlet")
+    left = [r for r in reference_caps if r not in pairs]
+    if left and rcr_by_cap:
+        free = [m for m in (model_rcr or {}) if m not in pairs.values()]
+        for r_name in left:
+            if r_name not in rcr_by_cap:
+                continue
+            hits = [m for m in free if _same_rcr(model_rcr[m], rcr_by_cap[r_name])]
+            if len(hits) > 1:
+                raise InputError(
+                    f"{reference_source}: rcr_by_cap: {r_name!r}: RCR values equal those of several model caps "
+                    f"({', '.join(hits)}); give a mapping file (--mapping)"
+                )
+            if hits:
+                pairs[r_name] = hits[0]
+                free.remove(hits[0])
+        basis.append("equal RCR values (rcr_by_cap)")
+    left = [r for r in reference_caps if r not in pairs]
+    if left:
+        raise InputError(
+            f"{reference_source}: caps {', '.join(left)}: no model cap has this name"
+            + (" or equal RCR values" if rcr_by_cap else "")
+            + f" (model caps: {', '.join(model_names)}); give a mapping file (--mapping) model cap -> reference cap"
+        )
+    return pairs, ", ".join(basis)
+
+
+def _same_rcr(model_values: Mapping[str, Any], ref_values: Mapping[str, float]) -> bool:
+    keys = ("Rp", "C", "Rd")
+    try:
+        a = np.array([float(model_values[k]) for k in keys])
+        b = np.array([float(ref_values[k]) for k in keys])
+    except (KeyError, TypeError, ValueError):
+        return False
+    return bool(np.allclose(a, b, rtol=1e-6, atol=0.0))

@@ -1,0 +1,197 @@
+"""Read a ROM's result as cap waveforms over its last cycle.
+
+Accepted results:
+- svZeroDSolver's vessel-based CSV (``name,time,flow_in,flow_out,pressure_in,pressure_out``,
+  written by ``rom2fmu simulate`` and ``svzerodsolver``) or the same table in memory (a pandas
+  DataFrame, or the table ``rom2fmu.simulate`` returns); needs the network to know which
+  vessel end is which cap;
+- svZeroDSolver's variable-based CSV (``name,time,y``: ``pressure:<vessel>:<cap>`` ...),
+  also with the network;
+- an FMU run's output CSV (fmpy: ``time`` and one column per variable, ``P_<cap>`` for every
+  cap, ``Q_<cap>`` for the outlets, ``P_in`` / ``Q_in`` at the inlet); the network is optional
+  (it names the inlet and gives the RCR values for matching caps).
+Flow is read in the downstream convention the 0D solvers use already.
+"""
+from __future__ import annotations
+
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from rom2fmu.compare.caps import NetworkCaps
+from rom2fmu.compare.waveforms import BranchProfile, CapWaveforms, finite_or_error, last_cycle
+from rom2fmu.errors import InputError
+
+VESSEL_COLUMNS = ("name", "time", "flow_in", "flow_out", "pressure_in", "pressure_out")
+VARIABLE_COLUMNS = ("name", "time", "y")
+
+
+def read_results(path: str | Path, network: NetworkCaps | None, period_s: float | None = None) -> CapWaveforms:
+    """Cap waveforms of the last cycle of a result CSV (layouts in the module docstring).
+
+    ``period_s`` is used when the network has no periodic inflow (or there is no network).
+    """
+    path = Path(path)
+    try:
+        table = pd.read_csv(path)
+    except FileNotFoundError:
+        raise InputError(f"{path}: no such file; give the result CSV of 'rom2fmu simulate' or of an FMU run") from None
+    except (OSError, ValueError, pd.errors.ParserError) as err:
+        raise InputError(f"{path}: cannot read it as CSV ({err}); give the result CSV of 'rom2fmu simulate' or of an FMU run") from None
+    table.columns = [str(c).strip() for c in table.columns]
+    if "name" in table.columns:
+        return waveforms_from_table(table, network, str(path), period_s)
+    if "time" in table.columns:
+        return waveforms_from_fmu_output(table, network, str(path), period_s)
+    raise InputError(
+        f"{path}: header: columns {', '.join(table.columns)}; expected svZeroDSolver's "
+        f"({','.join(VESSEL_COLUMNS)}) or an FMU output (time,P_<cap>,...)"
+    )
+
+
+def as_dataframe(table: Any) -> pd.DataFrame:
+    """A result table (pandas DataFrame, column mapping, or an object with ``write_csv``) as a DataFrame."""
+    if isinstance(table, pd.DataFrame):
+        return table
+    for method in ("to_pandas", "to_dataframe"):
+        if hasattr(table, method):
+            return getattr(table, method)()
+    if hasattr(table, "write_csv"):
+        with tempfile.TemporaryDirectory() as tmp:
+            csv = Path(tmp) / "results.csv"
+            table.write_csv(csv)
+            return pd.read_csv(csv)
+    return pd.DataFrame(table)
+
+
+def waveforms_from_table(
+    table: Any, network: NetworkCaps | None, source: str, period_s: float | None = None
+) -> CapWaveforms:
+    """Cap waveforms from svZeroDSolver's vessel- or variable-based result table."""
+    df = as_dataframe(table)
+    if network is None:
+        raise InputError(f"{source}: svZeroDSolver results need the network to find the caps; add --network NETWORK.json")
+    period = _period(network, period_s, source)
+    columns = set(df.columns)
+    if set(VESSEL_COLUMNS) <= columns:
+        get = _vessel_getter(df, source)
+    elif set(VARIABLE_COLUMNS) <= columns:
+        get = _variable_getter(df, network, source)
+    else:
+        raise InputError(
+            f"{source}: header: columns {', '.join(map(str, df.columns))}; svZeroDSolver's vessel-based output "
+            f"needs {','.join(VESSEL_COLUMNS)} (variable-based: {','.join(VARIABLE_COLUMNS)})"
+        )
+    time_s = None
+    pressure: dict[str, np.ndarray] = {}
+    flow: dict[str, np.ndarray] = {}
+    for cap in network.caps:
+        t, p, q = get(cap.vessel, cap.end, cap.name)
+        if time_s is None:
+            time_s, idx = t, last_cycle(t, period, source)
+        elif t.shape != time_s.shape or not np.allclose(t, time_s):
+            raise InputError(f"{source}: {cap.vessel}: time column differs from the other vessels'; give one simulation's output")
+        pressure[cap.name], flow[cap.name] = p[idx], q[idx]
+    branches = {}
+    if set(VESSEL_COLUMNS) <= columns:
+        branches = _branch_profiles(get, network, idx)
+    notes = (f"model period {period:.6g} s ({'inflow of ' + network.source if network.period_s else 'given'})",)
+    return CapWaveforms(time_s[idx], period, pressure, flow, network.inlet.name, source, branches, notes)
+
+
+def _period(network: NetworkCaps | None, period_s: float | None, source: str) -> float:
+    period = network.period_s if network is not None and network.period_s else period_s
+    if not period:
+        raise InputError(f"{source}: the model's inflow is constant, so the cycle is unknown; give --period SECONDS")
+    return float(period)
+
+
+def _vessel_getter(df: pd.DataFrame, source: str):
+    groups = {str(name): rows for name, rows in df.groupby("name", sort=False)}
+
+    def get(vessel: str, end: str, cap: str):
+        if vessel not in groups:
+            raise InputError(
+                f"{source}: name: no rows for vessel {vessel!r} (cap {cap!r}); the result does not belong to this network"
+            )
+        rows, side = groups[vessel], "in" if end == "inlet" else "out"
+        t = finite_or_error(rows["time"].to_numpy(), source, f"{vessel}: time")
+        p = finite_or_error(rows[f"pressure_{side}"].to_numpy(), source, f"{vessel}: pressure_{side}")
+        q = finite_or_error(rows[f"flow_{side}"].to_numpy(), source, f"{vessel}: flow_{side}")
+        return t, p, q
+
+    return get
+
+
+def _variable_getter(df: pd.DataFrame, network: NetworkCaps, source: str):
+    groups = {str(name): rows for name, rows in df.groupby("name", sort=False)}
+
+    def series(name: str, cap: str) -> tuple[np.ndarray, np.ndarray]:
+        if name not in groups:
+            raise InputError(f"{source}: name: no rows for {name!r} (cap {cap!r}); the result does not belong to this network")
+        rows = groups[name]
+        return (finite_or_error(rows["time"].to_numpy(), source, f"{name}: time"),
+                finite_or_error(rows["y"].to_numpy(), source, f"{name}: y"))
+
+    def get(vessel: str, end: str, cap: str):
+        node = f"{cap}:{vessel}" if end == "inlet" else f"{vessel}:{cap}"
+        t, p = series(f"pressure:{node}", cap)
+        _, q = series(f"flow:{node}", cap)
+        return t, p, q
+
+    return get
+
+
+def _branch_profiles(get, network: NetworkCaps, idx: np.ndarray) -> dict[str, BranchProfile]:
+    """Pressure at every segment end along each ``branch<B>`` of the network."""
+    out = {}
+    for branch, segments in network.branches.items():
+        path = [0.0]
+        _, p0, _ = get(segments[0][0], "inlet", branch)
+        rows = [p0[idx]]
+        for vessel, length in segments:
+            _, p, _ = get(vessel, "outlet", branch)
+            path.append(path[-1] + length)
+            rows.append(p[idx])
+        out[branch] = BranchProfile(np.array(path), np.stack(rows))
+    return out
+
+
+def waveforms_from_fmu_output(
+    table: pd.DataFrame, network: NetworkCaps | None, source: str, period_s: float | None = None
+) -> CapWaveforms:
+    """Cap waveforms from an FMU run's output (``time``, ``P_<cap>``, ``Q_<cap>``, ``P_in``, ``Q_in``)."""
+    period = _period(network, period_s, source)
+    t = finite_or_error(table["time"].to_numpy(), source, "time")
+    idx = last_cycle(t, period, source)
+    caps = [c[2:] for c in table.columns if c.startswith("P_") and c != "P_in"]
+    if network is not None:
+        inlet = network.inlet.name
+        unknown = [c for c in caps if c not in {cap.name for cap in network.caps}]
+        if unknown:
+            raise InputError(f"{source}: columns P_{', P_'.join(unknown)}: not caps of {network.source}; give the network the FMU was built from")
+    elif "P_in" in table.columns:
+        same = [c for c in caps if np.array_equal(table[f"P_{c}"].to_numpy(), table["P_in"].to_numpy())]
+        inlet = same[0] if len(same) == 1 else "in"
+    else:
+        raise InputError(f"{source}: header: no P_in column to tell the inlet; add --network NETWORK.json")
+    if inlet not in caps:
+        if "P_in" not in table.columns:
+            raise InputError(f"{source}: header: no P_{inlet} or P_in column for the inlet; record the inlet pressure")
+        table = table.assign(**{f"P_{inlet}": table["P_in"]})
+        caps.insert(0, inlet)
+    if len(caps) < 2:
+        raise InputError(f"{source}: header: needs P_<cap> columns for the inlet and at least one outlet")
+    pressure = {c: finite_or_error(table[f"P_{c}"].to_numpy(), source, f"P_{c}")[idx] for c in [inlet] + [c for c in caps if c != inlet]}
+    flow = {}
+    for c in pressure:
+        column = f"Q_{c}" if f"Q_{c}" in table.columns else ("Q_in" if c == inlet and "Q_in" in table.columns else None)
+        if column is None:
+            if c != inlet:
+                raise InputError(f"{source}: header: no Q_{c} column for outlet {c!r}; record every outlet flow")
+            continue
+        flow[c] = finite_or_error(table[column].to_numpy(), source, column)[idx]
+    return CapWaveforms(t[idx], period, pressure, flow, inlet, source, notes=(f"model period {period:.6g} s",))
