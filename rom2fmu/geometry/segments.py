@@ -1,0 +1,345 @@
+"""Segments within branches: the ROM stage that turns a labelled centerline into vessel pieces.
+
+Input is a ``LabelledCenterline`` (cm); output is a ``SegmentedTree``: for every branch its
+area samples along the path and its segments (length, end areas, stenosis factor), the
+junctions that join branches, and which branch end each cap sits on. Needs numpy, scipy and
+pwlf only (no vtk), like everything downstream of the centerline.
+
+Two ways to cut a branch (``../shared/docs/rom-pipeline.md`` section 5):
+
+* automatic (the reference's default): relative minima of the area are stenoses, relative
+  maxima the healthy areas before them; the stenosis factor of a (minimum a_s, maximum a_0)
+  pair is ``f = (a_0/a_s - 1)^2 / a_0^2`` [1/cm^4]. A branch stays one segment carrying the
+  sum of f unless its largest stenosis has detected stenoses on both sides; then it is cut at
+  the neighbouring minima into proximal, stenosis and distal segments.
+* ``n_segments``: breakpoints from a piecewise-linear least-squares fit of area against path
+  (``pwlf``'s ``fitfast``, seeded so that a build is repeatable); each segment's stenosis
+  factor comes from the smallest and largest area inside it.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.signal import argrelextrema
+
+from rom2fmu.errors import InputError
+from rom2fmu.geometry.centerline_data import LabelledCenterline
+
+
+@dataclass(frozen=True)
+class Segment:
+    """One piece of a branch, the unit that becomes a 0D vessel or a 1D segment.
+
+    Attributes:
+        branch: ``BranchId`` of the branch it belongs to.
+        index: position within the branch, 0 at the upstream end.
+        start_cm: path position of its upstream end, from the start of the branch [cm].
+        length_cm: length along the centerline [cm].
+        area_in_cm2, area_out_cm2: lumen areas at its upstream and downstream ends [cm^2].
+        stenosis_factor: f = (a_0/a_s - 1)^2 / a_0^2 [1/cm^4]; 0 without a stenosis.
+        stenosis: True for the middle segment of a branch cut around its largest stenosis.
+    """
+
+    branch: int
+    index: int
+    start_cm: float
+    length_cm: float
+    area_in_cm2: float
+    area_out_cm2: float
+    stenosis_factor: float
+    stenosis: bool = False
+
+    @property
+    def name(self) -> str:
+        """The vessel name used in every output: ``branch{B}_seg{s}``."""
+        return f"branch{self.branch}_seg{self.index}"
+
+    @property
+    def end_cm(self) -> float:
+        return self.start_cm + self.length_cm
+
+
+@dataclass
+class Branch:
+    """A branch's samples in downstream order and its segments.
+
+    Attributes:
+        id: ``BranchId``.
+        point_ids: centerline point indices, upstream to downstream.
+        path_cm: arc length of each sample from the branch start [cm].
+        area_cm2: lumen area of each sample [cm^2].
+        points_cm: (k, 3) coordinates of the samples [cm].
+        segments: the branch's segments, upstream to downstream.
+    """
+
+    id: int
+    point_ids: np.ndarray
+    path_cm: np.ndarray
+    area_cm2: np.ndarray
+    points_cm: np.ndarray
+    segments: list[Segment] = field(default_factory=list)
+
+    @property
+    def length_cm(self) -> float:
+        return float(self.path_cm[-1])
+
+    def point_at(self, s_cm: float) -> np.ndarray:
+        """Coordinates [cm] at path position ``s_cm``, interpolated between samples."""
+        return np.array([np.interp(s_cm, self.path_cm, self.points_cm[:, k]) for k in range(3)])
+
+
+@dataclass(frozen=True)
+class Junction:
+    """A junction between branches (static pressure continuous, mass conserved).
+
+    Attributes:
+        id: ``BifurcationId`` (or a negative id for two branches touching without junction points).
+        inlets, outlets: ``BranchId`` s upstream and downstream of it.
+    """
+
+    id: int
+    inlets: tuple[int, ...]
+    outlets: tuple[int, ...]
+
+
+@dataclass(frozen=True)
+class CapEnd:
+    """Where a cap sits: the branch and which of its ends (``"inlet"`` or ``"outlet"``)."""
+
+    branch: int
+    end: str
+
+
+@dataclass
+class SegmentedTree:
+    """Branches cut into segments, their junctions and the caps at branch ends (all in cm).
+
+    Attributes:
+        branches: ``BranchId`` -> ``Branch``, in increasing id order.
+        junctions: every junction with its inlet and outlet branches.
+        caps: cap name -> ``CapEnd``; the inlet cap is at the inlet end of its branch.
+        inlet: the inlet cap's name.
+        mode: ``"automatic"`` or ``"pwlf N"``, for reports.
+    """
+
+    branches: dict[int, Branch]
+    junctions: list[Junction]
+    caps: dict[str, CapEnd]
+    inlet: str
+    mode: str
+
+    @property
+    def outlets(self) -> list[str]:
+        """Outlet cap names in a stable (sorted) order."""
+        return sorted(name for name in self.caps if name != self.inlet)
+
+    @property
+    def segments(self) -> list[Segment]:
+        """All segments, branch by branch, upstream to downstream."""
+        return [s for b in self.branches.values() for s in b.segments]
+
+    def cap_segment(self, cap: str) -> Segment:
+        """The segment whose free end is the cap."""
+        end = self.caps[cap]
+        segs = self.branches[end.branch].segments
+        return segs[0] if end.end == "inlet" else segs[-1]
+
+    def cap_area_cm2(self, cap: str) -> float:
+        """Lumen area at the cap [cm^2] (the end area of its segment)."""
+        seg = self.cap_segment(cap)
+        return seg.area_in_cm2 if self.caps[cap].end == "inlet" else seg.area_out_cm2
+
+
+def stenosis_factor(a_healthy: np.ndarray | float, a_stenosis: np.ndarray | float) -> np.ndarray:
+    """f = (a_0/a_s - 1)^2 / a_0^2 [1/cm^4] for healthy area a_0 and stenosis area a_s [cm^2].
+
+    The expression equals (a_0 - a_s)^2 / (a_0 a_s)^2 and is symmetric in its arguments, so
+    the reference's swapped naming gives the same numbers.
+    """
+    a0 = np.asarray(a_healthy, dtype=float)
+    a_s = np.asarray(a_stenosis, dtype=float)
+    return (a0 / a_s - 1.0) ** 2 / a0**2
+
+
+def _segment(branch: int, index: int, start: float, end: float, a_in: float, a_out: float,
+             f: float, stenosis: bool = False) -> Segment:
+    return Segment(branch, index, float(start), float(end - start), float(a_in), float(a_out),
+                   float(f), stenosis)
+
+
+def automatic_segments(branch: int, path_cm: np.ndarray, area_cm2: np.ndarray) -> list[Segment]:
+    """Cut one branch at its largest stenosis, as the reference's automatic mode does.
+
+    The stenosis segment spans from the minimum before the largest stenosis to the minimum
+    after it and carries the throat area at both ends (the reference's choice: it keeps the
+    narrowing's Poiseuille resistance); the proximal and distal segments end at the areas of
+    those neighbouring minima.
+    """
+    i_min = argrelextrema(area_cm2, np.less)[0]
+    i_max = argrelextrema(area_cm2, np.greater)[0]
+    if len(i_min) > len(i_max):
+        i_min = i_min[:-1]
+    elif len(i_max) > len(i_min):
+        i_max = i_max[1:]
+    f = stenosis_factor(area_cm2[i_max], area_cm2[i_min])
+    length = path_cm[-1]
+    whole = [_segment(branch, 0, 0.0, length, area_cm2[0], area_cm2[-1], f.sum())]
+    if len(f) < 3:
+        return whole
+    i = int(np.argmax(f))
+    if i == 0 or i == len(f) - 1:
+        return whole
+    p_before, p_after = path_cm[i_min[i - 1]], path_cm[i_min[i + 1]]
+    throat = area_cm2[i_min[i]]
+    return [
+        _segment(branch, 0, 0.0, p_before, area_cm2[0], area_cm2[i_min[i - 1]], f[:i].sum()),
+        _segment(branch, 1, p_before, p_after, throat, throat, f[i], stenosis=True),
+        _segment(branch, 2, p_after, length, area_cm2[i_min[i + 1]], area_cm2[-1], f[i + 1:].sum()),
+    ]
+
+
+def fitted_segments(branch: int, path_cm: np.ndarray, area_cm2: np.ndarray, n: int,
+                    seed: int = 0) -> list[Segment]:
+    """Cut one branch into ``n`` segments at the breakpoints of a piecewise-linear area fit.
+
+    Each segment's end areas are the sampled area interpolated at its breakpoints, and its
+    stenosis factor comes from the smallest and largest area inside it (ends included).
+    Short branches with fewer than ``n + 1`` samples get one segment per sample interval.
+    """
+    import pwlf
+
+    n = min(n, len(path_cm) - 1)
+    if n <= 1:
+        breaks = np.array([0.0, path_cm[-1]])
+    else:
+        fit = pwlf.PiecewiseLinFit(path_cm, area_cm2, seed=seed)
+        breaks = np.sort(np.clip(np.asarray(fit.fitfast(n, pop=3), dtype=float), 0.0, path_cm[-1]))
+        breaks[0], breaks[-1] = 0.0, path_cm[-1]
+        breaks = breaks[np.concatenate([[True], np.diff(breaks) > 1e-9 * path_cm[-1]])]
+        breaks[-1] = path_cm[-1]
+    ends = np.interp(breaks, path_cm, area_cm2)
+    segments = []
+    for k in range(len(breaks) - 1):
+        inside = (path_cm > breaks[k]) & (path_cm < breaks[k + 1])
+        a = np.concatenate([[ends[k]], area_cm2[inside], [ends[k + 1]]])
+        f = float(stenosis_factor(a.max(), a.min()))
+        segments.append(_segment(branch, k, breaks[k], breaks[k + 1], ends[k], ends[k + 1], f))
+    return segments
+
+
+def _branch_order(cl: LabelledCenterline, points: np.ndarray, b: int) -> np.ndarray:
+    """The points of branch ``b`` as one chain, upstream to downstream (edges point downstream)."""
+    e = cl.edges
+    internal = e[(cl.branch_id[e[:, 0]] == b) & (cl.branch_id[e[:, 1]] == b)]
+    nxt = dict(zip(internal[:, 0].tolist(), internal[:, 1].tolist()))
+    starts = np.setdiff1d(points, internal[:, 1])
+    if len(starts) != 1 or len(nxt) != len(points) - 1:
+        raise InputError(
+            f"centerline: branch {b}: its {len(points)} points do not form one chain; "
+            "relabel the centerline so that each BranchId is a single unbranched line"
+        )
+    order = [int(starts[0])]
+    while order[-1] in nxt:
+        order.append(nxt[order[-1]])
+    if len(order) != len(points):
+        raise InputError(f"centerline: branch {b}: its points are not connected in one line; "
+                         "relabel the centerline")
+    return np.array(order, dtype=np.int64)
+
+
+def _junctions(cl: LabelledCenterline) -> list[Junction]:
+    e = cl.edges
+    bu, bv = cl.branch_id[e[:, 0]], cl.branch_id[e[:, 1]]
+    ins: dict[int, set[int]] = {}
+    outs: dict[int, set[int]] = {}
+    into = (bu >= 0) & (bv < 0)
+    for j, b in zip(cl.bifurcation_id[e[into, 1]], bu[into]):
+        ins.setdefault(int(j), set()).add(int(b))
+    out_of = (bu < 0) & (bv >= 0)
+    for j, b in zip(cl.bifurcation_id[e[out_of, 0]], bv[out_of]):
+        outs.setdefault(int(j), set()).add(int(b))
+    # two branches touching directly (no junction point between them): a junction of their own
+    direct = (bu >= 0) & (bv >= 0) & (bu != bv)
+    for b_up, b_down in zip(bu[direct], bv[direct]):
+        key = -1 - int(b_up)
+        ins.setdefault(key, set()).add(int(b_up))
+        outs.setdefault(key, set()).add(int(b_down))
+    junctions = []
+    for j in sorted(set(ins) | set(outs), key=lambda k: (k < 0, abs(k))):
+        if not ins.get(j) or not outs.get(j):
+            raise InputError(
+                f"centerline: junction {j}: it has {len(ins.get(j, ()))} inlet and "
+                f"{len(outs.get(j, ()))} outlet branches; every junction needs both; "
+                "check the branch/junction labelling (BranchId, BifurcationId)"
+            )
+        junctions.append(Junction(j, tuple(sorted(ins[j])), tuple(sorted(outs[j]))))
+    return junctions
+
+
+def segment_centerline(cl: LabelledCenterline, n_segments: int | None = None,
+                       seed: int = 0) -> SegmentedTree:
+    """Sample every branch of ``cl`` and cut it into segments.
+
+    Args:
+        cl: the labelled centerline (cm).
+        n_segments: ``None`` for automatic stenosis detection, else segments per branch (pwlf).
+        seed: seed of pwlf's stochastic fit (only with ``n_segments``).
+    Raises:
+        InputError: a branch that is not one chain, a junction without inlet or outlet, a cap
+            not at a branch end, or a branch end that is neither a cap nor a junction.
+    """
+    if n_segments is not None and n_segments < 1:
+        raise InputError(f"--segments: {n_segments}: must be at least 1; give a positive number")
+    branch_ids = sorted(int(b) for b in np.unique(cl.branch_id) if b >= 0)
+    if not branch_ids:
+        raise InputError("centerline: no branch points (all BranchId < 0); check the labelling")
+    branches: dict[int, Branch] = {}
+    for b in branch_ids:
+        pts = _branch_order(cl, np.flatnonzero(cl.branch_id == b), b)
+        if len(pts) < 2:
+            raise InputError(f"centerline: branch {b}: has a single point; it needs at least two "
+                             "to have a length; relabel the centerline or resample it more finely")
+        path = cl.path_cm[pts] - cl.path_cm[pts[0]]
+        area = cl.area_cm2[pts]
+        if not np.all(np.diff(path) > 0):
+            raise InputError(f"centerline: branch {b}: Path does not increase downstream; "
+                             "recompute the Path array (arc length from the branch start)")
+        if not np.all(np.isfinite(area)) or np.any(area <= 0):
+            raise InputError(f"centerline: branch {b}: CenterlineSectionArea has non-positive or "
+                             "non-finite values; recompute the cross-sections")
+        segs = (automatic_segments(b, path, area) if n_segments is None
+                else fitted_segments(b, path, area, n_segments, seed))
+        branches[b] = Branch(b, pts, path, area, cl.points_cm[pts], segs)
+
+    caps: dict[str, CapEnd] = {}
+    for name, p in cl.caps.items():
+        b = int(cl.branch_id[p])
+        br = branches.get(b)
+        if br is None:
+            raise InputError(f"centerline: cap {name}: its end point lies in junction "
+                             f"{int(cl.bifurcation_id[p])}, not on a branch; relabel so that cap ends are branch points")
+        if p == br.point_ids[0]:
+            caps[name] = CapEnd(b, "inlet")
+        elif p == br.point_ids[-1]:
+            caps[name] = CapEnd(b, "outlet")
+        else:
+            raise InputError(f"centerline: cap {name}: point {p} is inside branch {b}, not at an end; "
+                             "check the cap point ids")
+    if caps.get(cl.inlet, CapEnd(-1, "")).end != "inlet":
+        raise InputError(f"centerline: inlet cap {cl.inlet}: not at the upstream end of a branch; "
+                         "name the inlet with --inlet")
+
+    junctions = _junctions(cl)
+    fed = {b for j in junctions for b in j.outlets}
+    feeding = {b for j in junctions for b in j.inlets}
+    for b in branch_ids:
+        ends = {c.end for c in caps.values() if c.branch == b}
+        if b not in fed and "inlet" not in ends:
+            raise InputError(f"centerline: branch {b}: its upstream end is neither the inlet nor a "
+                             "junction outlet; check the labelling (is the tree connected?)")
+        if b not in feeding and "outlet" not in ends:
+            raise InputError(f"centerline: branch {b}: its downstream end is neither a cap nor a "
+                             "junction; check the labelling or the caps")
+    mode = "automatic" if n_segments is None else f"pwlf {n_segments}"
+    return SegmentedTree(branches, junctions, caps, cl.inlet, mode)

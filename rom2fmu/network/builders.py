@@ -1,0 +1,293 @@
+"""Build reduced-order models from a segmented tree: the 0D svZeroDSolver network and the 1D deck.
+
+Both take a ``SegmentedTree`` (geometry in cm) and ``BoundaryConditions`` (CGS, keyed by cap
+name) and return plain data: a JSON-ready dict (``zerod_network``) or svOneDSolver deck text
+(``oned_deck``). Element values follow ``../shared/docs/rom-pipeline.md`` section 6, per
+segment of length l with end areas A_in, A_out:
+
+    r = (sqrt(A_in/pi) + sqrt(A_out/pi)) / 2
+    R_poiseuille = 8 mu l / (pi r^4)          L = rho l / (pi r^2)
+    C = 3 l pi r^2 / (2 Eh/r)                 stenosis_coefficient = Kt rho / 2 * f, Kt = 1.52
+
+with Eh/r = k1 exp(k2 r) + k3 (Olufsen) or a constant (linear). Cap names are kept: each
+outlet condition's ``bc_name`` is its cap's name, the inflow is ``INFLOW``, and the top-level
+key ``_rom2fmu_caps`` maps every cap to its vessel end (solvers ignore keys starting with ``_``).
+"""
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass
+
+import numpy as np
+
+from rom2fmu.errors import InputError
+from rom2fmu.geometry.segments import Segment, SegmentedTree
+from rom2fmu.network.bc_files import RCR, BoundaryConditions, Coronary, Inflow, Resistance
+
+KT_STENOSIS = 1.52
+"""Turbulent loss coefficient of the stenosis model (Young and Tsai; the reference's value)."""
+
+INFLOW_NAME = "INFLOW"
+
+
+@dataclass(frozen=True)
+class Blood:
+    """Blood properties: density [g/cm^3] and dynamic viscosity [P = g/(cm s)]."""
+
+    density: float = 1.06
+    viscosity: float = 0.04
+
+
+@dataclass(frozen=True)
+class Material:
+    """Wall stiffness Eh/r [dyn/cm^2] as a function of the radius.
+
+    ``kind`` "olufsen": Eh/r = k1 exp(k2 r) + k3 (k1, k3 in dyn/cm^2, k2 in 1/cm; defaults are
+    the paper's 1e7, -20, 1e7); ``kind`` "linear": Eh/r = ``ehr`` everywhere.
+    """
+
+    kind: str = "olufsen"
+    k1: float = 1.0e7
+    k2: float = -20.0
+    k3: float = 1.0e7
+    ehr: float = 1.0e6
+
+    def __post_init__(self) -> None:
+        if self.kind not in ("olufsen", "linear"):
+            raise InputError(f"--material: {self.kind!r} unknown; use olufsen or linear")
+
+    def eh_over_r(self, r_cm: float) -> float:
+        if self.kind == "linear":
+            return self.ehr
+        return self.k1 * math.exp(self.k2 * r_cm) + self.k3
+
+
+def mean_radius_cm(seg: Segment) -> float:
+    """r = (sqrt(A_in/pi) + sqrt(A_out/pi)) / 2 [cm]."""
+    return 0.5 * (math.sqrt(seg.area_in_cm2 / math.pi) + math.sqrt(seg.area_out_cm2 / math.pi))
+
+
+def vessel_values(seg: Segment, blood: Blood, material: Material) -> dict[str, float]:
+    """svZeroDSolver ``BloodVessel`` values of one segment (CGS)."""
+    r = mean_radius_cm(seg)
+    l = seg.length_cm
+    return {
+        "R_poiseuille": 8.0 * blood.viscosity * l / (math.pi * r**4),
+        "C": 3.0 * l * math.pi * r**2 / (2.0 * material.eh_over_r(r)),
+        "L": blood.density * l / (math.pi * r**2),
+        "stenosis_coefficient": KT_STENOSIS * blood.density / 2.0 * seg.stenosis_factor,
+    }
+
+
+def _check_bcs(tree: SegmentedTree, bcs: BoundaryConditions) -> Inflow:
+    if bcs.inflow is None:
+        raise InputError(f"cap {tree.inlet} (inlet): no inflow; give --inflow FILE, an 'inflow' "
+                         "in --bc, or use --default-outlets")
+    if INFLOW_NAME in tree.caps and tree.caps[INFLOW_NAME].end != "inlet":
+        raise InputError(f"cap {INFLOW_NAME}: an outlet has the name reserved for the inflow; rename the face")
+    bcs.check_caps(tree.inlet, tree.outlets)
+    period = bcs.inflow.period_s
+    for cap, bc in bcs.outlets.items():
+        if isinstance(bc, Coronary) and len(bc.t) > 1 and period > 0:
+            p = bc.t[-1] - bc.t[0]
+            if abs(p - period) > 1e-6 * period:
+                raise InputError(f"{bcs.sources[cap]}: cap {cap}: Pim period {p:g} s differs from the "
+                                 f"inflow period {period:g} s; give both over the same cycle")
+    return bcs.inflow
+
+
+def _bc_values(bc: RCR | Resistance | Coronary) -> tuple[str, dict]:
+    if isinstance(bc, RCR):
+        return "RCR", {"Rp": bc.Rp, "C": bc.C, "Rd": bc.Rd, "Pd": bc.Pd}
+    if isinstance(bc, Resistance):
+        return "RESISTANCE", {"R": bc.R, "Pd": bc.Pd}
+    return "CORONARY", {"Ra1": bc.Ra1, "Ra2": bc.Ra2, "Ca": bc.Ca, "Cc": bc.Cc, "Rv1": bc.Rv1,
+                        "P_v": bc.P_v, "t": list(bc.t), "Pim": list(bc.Pim)}
+
+
+def zerod_network(tree: SegmentedTree, bcs: BoundaryConditions, *, blood: Blood = Blood(),
+                  material: Material = Material(), cycles: int = 10, steps_per_cycle: int = 1000,
+                  model_name: str = "rom2fmu", source: str = "") -> dict:
+    """The svZeroDSolver JSON dict of the tree with its boundary conditions.
+
+    Vessels ``branch{B}_seg{s}`` (ids in that order), junctions ``J{k}``: first the real
+    junctions (all inlet and outlet vessels), then the 1-to-1 joints between consecutive
+    segments. ``_rom2fmu_caps`` maps cap name -> {"vessel", "end", "bc_name", "area_cm2"}.
+    """
+    inflow = _check_bcs(tree, bcs)
+    if cycles < 1 or steps_per_cycle < 2:
+        raise InputError(f"--cycles {cycles} / --steps-per-cycle {steps_per_cycle}: need at least "
+                         "1 cycle and 2 points per cycle")
+    segments = tree.segments
+    ids = {s.name: k for k, s in enumerate(segments)}
+    cap_of_vessel_end = {(tree.cap_segment(c).name, e.end): c for c, e in tree.caps.items()}
+    vessels = []
+    for s in segments:
+        v = {"vessel_id": ids[s.name], "vessel_name": s.name, "vessel_length": s.length_cm,
+             "zero_d_element_type": "BloodVessel", "zero_d_element_values": vessel_values(s, blood, material)}
+        ends = {}
+        if (s.name, "inlet") in cap_of_vessel_end:
+            ends["inlet"] = INFLOW_NAME
+        if (s.name, "outlet") in cap_of_vessel_end:
+            ends["outlet"] = cap_of_vessel_end[(s.name, "outlet")]
+        if ends:
+            v["boundary_conditions"] = ends
+        vessels.append(v)
+
+    junctions = []
+    for j in tree.junctions:
+        junctions.append({
+            "junction_name": f"J{len(junctions)}", "junction_type": "NORMAL_JUNCTION",
+            "inlet_vessels": [ids[tree.branches[b].segments[-1].name] for b in j.inlets],
+            "outlet_vessels": [ids[tree.branches[b].segments[0].name] for b in j.outlets],
+        })
+    for b in tree.branches.values():
+        for up, down in zip(b.segments[:-1], b.segments[1:]):
+            junctions.append({"junction_name": f"J{len(junctions)}", "junction_type": "NORMAL_JUNCTION",
+                              "inlet_vessels": [ids[up.name]], "outlet_vessels": [ids[down.name]]})
+
+    conditions = [{"bc_name": INFLOW_NAME, "bc_type": "FLOW",
+                   "bc_values": {"t": inflow.t_s.tolist(), "Q": inflow.q_ml_s.tolist()}}]
+    for cap in tree.outlets:
+        kind, values = _bc_values(bcs.outlets[cap])
+        conditions.append({"bc_name": cap, "bc_type": kind, "bc_values": values})
+
+    caps = {c: {"vessel": tree.cap_segment(c).name, "end": e.end,
+                "bc_name": INFLOW_NAME if c == tree.inlet else c, "area_cm2": tree.cap_area_cm2(c)}
+            for c, e in tree.caps.items()}
+    return {
+        "_rom2fmu": {"source": source, "segments": tree.mode, "inlet": tree.inlet,
+                     "material": material.__dict__, "notes": list(bcs.notes)},
+        "_rom2fmu_caps": caps,
+        "simulation_parameters": {
+            "density": blood.density, "viscosity": blood.viscosity, "model_name": model_name,
+            "number_of_cardiac_cycles": int(cycles),
+            "number_of_time_pts_per_cardiac_cycle": int(steps_per_cycle),
+        },
+        "vessels": vessels,
+        "junctions": junctions,
+        "boundary_conditions": conditions,
+    }
+
+
+# --------------------------------------------------------------------------- 1D deck
+
+def element_count(seg: Segment, elements_per_cm: float, min_elements: int) -> int:
+    """Finite elements of a 1D segment: ``max(min_elements, ceil(length * elements_per_cm))``."""
+    return max(int(min_elements), int(math.ceil(seg.length_cm * elements_per_cm - 1e-9)))
+
+
+def _token(name: str) -> str:
+    """A deck-safe name (the deck splits on spaces and commas)."""
+    return re.sub(r"[^A-Za-z0-9_.-]", "_", name)
+
+
+def _fmt(x: float) -> str:
+    return f"{x:.12g}"
+
+
+def oned_deck(tree: SegmentedTree, bcs: BoundaryConditions, *, blood: Blood = Blood(),
+              material: Material = Material(), elements_per_cm: float = 10.0, min_elements: int = 5,
+              dt_s: float = 1e-3, cycles: int = 5, save_interval: int = 10, pressure_ref: float = 0.0,
+              model_name: str = "rom2fmu", source: str = "") -> str:
+    """The svOneDSolver deck text of the tree (format: ``../shared/docs/oned-notes.md``).
+
+    One SEGMENT per segment (linear area taper between its end areas, ``elements_per_cm``
+    elements per cm and at least ``min_elements``; the paper uses about 100 per cm), a JOINT
+    at every junction and between consecutive segments of a branch. The stenosis segment of
+    an automatically cut branch gets loss type STENOSIS with its proximal segment upstream.
+    The time step is ``dt_s`` adjusted to divide the inflow period; ``cycles`` periods are run.
+    The material's reference pressure is ``pressure_ref`` [dyn/cm^2]; LINEAR's k1 is 4/3 Eh/r,
+    which gives the same compliance as the 0D model.
+    """
+    inflow = _check_bcs(tree, bcs)
+    period = inflow.period_s if inflow.period_s > 0 else 1.0
+    steps_per_cycle = max(1, round(period / dt_s))
+    dt = period / steps_per_cycle
+    segments = tree.segments
+    ids = {s.name: k for k, s in enumerate(segments)}
+    # node k at the upstream end of segment k (shared at joints); extra nodes at outlet ends
+    node_of_start: dict[str, int] = {}
+    node_xyz: list[np.ndarray] = []
+    for s in segments:
+        node_of_start[s.name] = len(node_xyz)
+        node_xyz.append(tree.branches[s.branch].point_at(s.start_cm))
+    node_of_end: dict[str, int] = {}
+    joints: list[tuple[str, int, list[int], list[int]]] = []
+    for j in tree.junctions:
+        node = node_of_start[tree.branches[j.outlets[0]].segments[0].name]
+        ins = [ids[tree.branches[b].segments[-1].name] for b in j.inlets]
+        outs = [ids[tree.branches[b].segments[0].name] for b in j.outlets]
+        for b in j.outlets:
+            node_of_start[tree.branches[b].segments[0].name] = node
+        for b in j.inlets:
+            node_of_end[tree.branches[b].segments[-1].name] = node
+        joints.append((f"J{len(joints)}", node, ins, outs))
+    for b in tree.branches.values():
+        for up, down in zip(b.segments[:-1], b.segments[1:]):
+            node = node_of_start[down.name]
+            node_of_end[up.name] = node
+            joints.append((f"J{len(joints)}", node, [ids[up.name]], [ids[down.name]]))
+    for s in segments:
+        if s.name not in node_of_end:
+            node_of_end[s.name] = len(node_xyz)
+            node_xyz.append(tree.branches[s.branch].point_at(s.end_cm))
+    used = sorted(set(node_of_start.values()) | set(node_of_end.values()))
+
+    outlet_of = {tree.cap_segment(c).name: c for c in tree.outlets}
+    lines = [f"# svOneDSolver deck written by rom2fmu from {source or 'a segmented centerline'} "
+             f"(CGS units; segments: {tree.mode})", f"MODEL {_token(model_name)}_", ""]
+    lines += [f"NODE {n} " + " ".join(_fmt(x) for x in node_xyz[n]) for n in used]
+    lines.append("")
+    for name, node, ins, outs in joints:
+        lines.append(f"JOINT {name} {node} {name}_IN {name}_OUT")
+        lines.append(f"JOINTINLET {name}_IN {len(ins)} " + " ".join(map(str, ins)))
+        lines.append(f"JOINTOUTLET {name}_OUT {len(outs)} " + " ".join(map(str, outs)))
+    lines.append("")
+    tables: list[str] = []
+    for s in segments:
+        loss, upstream = "NONE", 0
+        if s.stenosis and s.index > 0:
+            loss, upstream = "STENOSIS", ids[tree.branches[s.branch].segments[s.index - 1].name]
+        bc_kind, table = "NOBOUND", "NONE"
+        if s.name in outlet_of:
+            cap = outlet_of[s.name]
+            bc_kind, table = _oned_outlet_table(cap, bcs.outlets[cap], tables)
+        lines.append(
+            f"SEGMENT {s.name} {ids[s.name]} {_fmt(s.length_cm)} "
+            f"{element_count(s, elements_per_cm, min_elements)} {node_of_start[s.name]} "
+            f"{node_of_end[s.name]} {_fmt(s.area_in_cm2)} {_fmt(s.area_out_cm2)} 0.0 MAT1 {loss} "
+            f"0.0 {upstream} 0 {bc_kind} {table}")
+    lines.append("")
+    tables.append(f"DATATABLE {INFLOW_NAME} LIST")
+    tables += [f"{_fmt(t)} {_fmt(q)}" for t, q in zip(inflow.t_s, inflow.q_ml_s)]
+    tables += ["ENDDATATABLE", ""]
+    lines += tables
+    lines.append(f"SOLVEROPTIONS {_fmt(dt)} {int(save_interval)} {int(cycles * steps_per_cycle)} 2 "
+                 f"{INFLOW_NAME} FLOW 1.0e-8 1 1")
+    if material.kind == "olufsen":
+        lines.append(f"MATERIAL MAT1 OLUFSEN {_fmt(blood.density)} {_fmt(blood.viscosity)} "
+                     f"{_fmt(pressure_ref)} 2.0 {_fmt(material.k1)} {_fmt(material.k2)} {_fmt(material.k3)}")
+    else:
+        lines.append(f"MATERIAL MAT1 LINEAR {_fmt(blood.density)} {_fmt(blood.viscosity)} "
+                     f"{_fmt(pressure_ref)} 2.0 {_fmt(4.0 / 3.0 * material.ehr)}")
+    lines += ["OUTPUT TEXT", ""]
+    return "\n".join(lines)
+
+
+def _oned_outlet_table(cap: str, bc: RCR | Resistance | Coronary, tables: list[str]) -> tuple[str, str]:
+    name = f"{_token(cap)}_BC"
+    tables.append(f"DATATABLE {name} LIST")
+    if isinstance(bc, RCR):
+        kind = "RCR"
+        tables += [f"0.0 {_fmt(v)}" for v in (bc.Rp, bc.C, bc.Rd, bc.Pd)]
+    elif isinstance(bc, Resistance):
+        kind = "RESISTANCE"
+        tables += [f"0.0 {_fmt(v)}" for v in (bc.R, bc.Pd)]
+    else:
+        kind = "CORONARY"
+        tables += [f"-1.0 {_fmt(v)}" for v in (bc.Ra1, bc.Ra2, bc.Ca, bc.Cc, bc.Rv1, bc.P_v)]
+        tables += [f"{_fmt(t)} {_fmt(p)}" for t, p in zip(bc.t, bc.Pim)]
+    tables += ["ENDDATATABLE", ""]
+    return kind, name
