@@ -152,8 +152,8 @@ def _plot_branches(comparison: Comparison, path: Path) -> None:
     for ax, name in zip(axes.flat, names):
         r, m = ref.branches[name], model.branches[name]
         ax.plot(r.path_cm, r.pressure[:, comparison.errors.i_sys] / DYN_PER_MMHG, "o-", ms=3, color="black",
-                label=Path(ref.source).name)
-        ax.plot(m.path_cm, m.pressure[:, 0] / DYN_PER_MMHG, "s--", ms=3, color="tab:red", label=Path(comparison.model.source).name)
+                label=f"reference: {Path(ref.source).name}")
+        ax.plot(m.path_cm, m.pressure[:, 0] / DYN_PER_MMHG, "s--", ms=3, color="tab:red", label=f"model: {Path(comparison.model.source).name}")
         ax.set_title(name, fontsize="medium")
         ax.set_xlabel("path [cm]")
         ax.set_ylabel("pressure [mmHg]")
