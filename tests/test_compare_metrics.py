@@ -183,3 +183,13 @@ def test_mapping_errors_name_the_file_and_cap():
         match_caps(*args, reference_source="caps.json", mapping={"RCR_9": "o1"}, mapping_source="map.json")
     with pytest.raises(InputError, match=r"map.json: 'RCR_0': maps to 'o7', not a cap of the reference"):
         match_caps(*args, reference_source="caps.json", mapping={"RCR_0": "o7"}, mapping_source="map.json")
+
+
+def test_cap_names_from_rom2fmu_caps_record():
+    """Networks built by rom2fmu name the inflow condition INFLOW but record the inlet's face name."""
+    built = dict(NETWORK, _rom2fmu_caps={
+        "aorta_in": {"vessel": "branch0_seg0", "end": "inlet", "bc_name": "INFLOW"},
+        "RCR_0": {"vessel": "branch1_seg0", "end": "outlet", "bc_name": "RCR_0"},
+    })
+    net = network_caps(built, "built.json")
+    assert [(c.name, c.bc_name) for c in net.caps] == [("aorta_in", "INFLOW"), ("RCR_0", "RCR_0"), ("RCR_1", "RCR_1")]

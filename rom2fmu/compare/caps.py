@@ -24,7 +24,9 @@ class CapEnd:
     """One cap of a network: the vessel end that carries a boundary condition.
 
     Attributes:
-        name: the cap name (the condition's ``bc_name``).
+        name: the cap name: the face name where the network records it (``_rom2fmu_caps``,
+            written by rom2fmu's builder), else the condition's ``bc_name``.
+        bc_name: the condition's ``bc_name`` (the solver's and the FMU's name for the cap).
         vessel: ``vessel_name`` of the vessel the cap sits on.
         end: ``"inlet"`` or ``"outlet"``: which end of that vessel.
         bc_type: the condition's ``bc_type`` (``FLOW``, ``RCR``, ...).
@@ -32,6 +34,7 @@ class CapEnd:
     """
 
     name: str
+    bc_name: str
     vessel: str
     end: str
     bc_type: str
@@ -81,11 +84,13 @@ def network_caps(config: Mapping[str, Any], source: str = "network") -> NetworkC
     """Find the caps of an svZeroDSolver network given as a dict.
 
     Raises ``InputError`` when the network has no vessel with an inlet condition, more than
-    one, or names a condition it does not define.
+    one, or names a condition it does not define. Cap names come from ``_rom2fmu_caps``
+    (cap name -> {"vessel", "end", "bc_name"}) where present, else from ``bc_name``.
     """
     if not isinstance(config, Mapping) or "vessels" not in config or "boundary_conditions" not in config:
         raise InputError(f"{source}: top level: needs 'vessels' and 'boundary_conditions'; give an svZeroDSolver network JSON")
     bcs = {bc.get("bc_name"): bc for bc in config["boundary_conditions"]}
+    face_of = {(c.get("vessel"), c.get("end")): face for face, c in (config.get("_rom2fmu_caps") or {}).items()}
     inlets: list[CapEnd] = []
     outlets: list[CapEnd] = []
     for vessel in config["vessels"]:
@@ -98,7 +103,8 @@ def network_caps(config: Mapping[str, Any], source: str = "network") -> NetworkC
                     "which 'boundary_conditions' does not define; add it or fix the name"
                 )
             bc = bcs[name]
-            cap = CapEnd(name, vessel["vessel_name"], end, bc.get("bc_type", ""), bc.get("bc_values", {}))
+            cap_name = face_of.get((vessel["vessel_name"], end), name)
+            cap = CapEnd(cap_name, name, vessel["vessel_name"], end, bc.get("bc_type", ""), bc.get("bc_values", {}))
             (inlets if end == "inlet" else outlets).append(cap)
     if len(inlets) != 1:
         raise InputError(

@@ -89,7 +89,7 @@ def waveforms_from_table(
     pressure: dict[str, np.ndarray] = {}
     flow: dict[str, np.ndarray] = {}
     for cap in network.caps:
-        t, p, q = get(cap.vessel, cap.end, cap.name)
+        t, p, q = get(cap.vessel, cap.end, cap.bc_name)
         if time_s is None:
             time_s, idx = t, last_cycle(t, period, source)
         elif t.shape != time_s.shape or not np.allclose(t, time_s):
@@ -137,6 +137,7 @@ def _variable_getter(df: pd.DataFrame, network: NetworkCaps, source: str):
                 finite_or_error(rows["y"].to_numpy(), source, f"{name}: y"))
 
     def get(vessel: str, end: str, cap: str):
+        """``cap`` is the condition's bc_name: it names the node in svZeroDSolver's variables."""
         node = f"{cap}:{vessel}" if end == "inlet" else f"{vessel}:{cap}"
         t, p = series(f"pressure:{node}", cap)
         _, q = series(f"flow:{node}", cap)
@@ -163,35 +164,43 @@ def _branch_profiles(get, network: NetworkCaps, idx: np.ndarray) -> dict[str, Br
 def waveforms_from_fmu_output(
     table: pd.DataFrame, network: NetworkCaps | None, source: str, period_s: float | None = None
 ) -> CapWaveforms:
-    """Cap waveforms from an FMU run's output (``time``, ``P_<cap>``, ``Q_<cap>``, ``P_in``, ``Q_in``)."""
+    """Cap waveforms from an FMU run's output (``time``, ``P_<cap>``, ``Q_<cap>``, ``P_in``, ``Q_in``).
+
+    With the network, each of its caps is looked up as ``P_<bc_name>`` or ``P_<cap name>``
+    (``P_in`` / ``Q_in`` for the inlet); without it, every ``P_<name>`` column is a cap and the
+    inlet is the one equal to ``P_in``.
+    """
     period = _period(network, period_s, source)
     t = finite_or_error(table["time"].to_numpy(), source, "time")
     idx = last_cycle(t, period, source)
-    caps = [c[2:] for c in table.columns if c.startswith("P_") and c != "P_in"]
+    columns = set(table.columns)
     if network is not None:
+        caps = [(c.name, (c.bc_name, c.name)) for c in network.caps]
         inlet = network.inlet.name
-        unknown = [c for c in caps if c not in {cap.name for cap in network.caps}]
-        if unknown:
-            raise InputError(f"{source}: columns P_{', P_'.join(unknown)}: not caps of {network.source}; give the network the FMU was built from")
-    elif "P_in" in table.columns:
-        same = [c for c in caps if np.array_equal(table[f"P_{c}"].to_numpy(), table["P_in"].to_numpy())]
+    elif "P_in" in columns:
+        names = [c[2:] for c in table.columns if c.startswith("P_") and c != "P_in"]
+        same = [c for c in names if np.array_equal(table[f"P_{c}"].to_numpy(), table["P_in"].to_numpy())]
         inlet = same[0] if len(same) == 1 else "in"
+        caps = [(inlet, (inlet,))] + [(c, (c,)) for c in names if c != inlet]
     else:
         raise InputError(f"{source}: header: no P_in column to tell the inlet; add --network NETWORK.json")
-    if inlet not in caps:
-        if "P_in" not in table.columns:
-            raise InputError(f"{source}: header: no P_{inlet} or P_in column for the inlet; record the inlet pressure")
-        table = table.assign(**{f"P_{inlet}": table["P_in"]})
-        caps.insert(0, inlet)
     if len(caps) < 2:
         raise InputError(f"{source}: header: needs P_<cap> columns for the inlet and at least one outlet")
-    pressure = {c: finite_or_error(table[f"P_{c}"].to_numpy(), source, f"P_{c}")[idx] for c in [inlet] + [c for c in caps if c != inlet]}
-    flow = {}
-    for c in pressure:
-        column = f"Q_{c}" if f"Q_{c}" in table.columns else ("Q_in" if c == inlet and "Q_in" in table.columns else None)
-        if column is None:
-            if c != inlet:
-                raise InputError(f"{source}: header: no Q_{c} column for outlet {c!r}; record every outlet flow")
-            continue
-        flow[c] = finite_or_error(table[column].to_numpy(), source, column)[idx]
+
+    def column(prefix: str, cap: str, aliases: tuple[str, ...]) -> str | None:
+        for name in aliases + (("in",) if cap == inlet else ()):
+            if f"{prefix}_{name}" in columns:
+                return f"{prefix}_{name}"
+        return None
+
+    pressure, flow = {}, {}
+    for cap, aliases in caps:
+        p_col, q_col = column("P", cap, aliases), column("Q", cap, aliases)
+        if p_col is None:
+            raise InputError(f"{source}: header: no P_{aliases[0]} column for cap {cap!r}; record every cap pressure")
+        pressure[cap] = finite_or_error(table[p_col].to_numpy(), source, p_col)[idx]
+        if q_col is None and cap != inlet:
+            raise InputError(f"{source}: header: no Q_{aliases[0]} column for outlet {cap!r}; record every outlet flow")
+        if q_col is not None:
+            flow[cap] = finite_or_error(table[q_col].to_numpy(), source, q_col)[idx]
     return CapWaveforms(t[idx], period, pressure, flow, inlet, source, notes=(f"model period {period:.6g} s",))
