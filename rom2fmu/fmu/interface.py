@@ -1,0 +1,238 @@
+"""Which FMI variables a 0D network offers: names, value references, units, causalities.
+
+One cap per boundary condition attached to a vessel end, named by the boundary condition's
+``bc_name`` (for a network built from a surface the outlet conditions already carry the face
+names and the inflow is ``INFLOW``). The interface of a network with inflow ``INFLOW``:
+
+- input ``Q_in`` [mL/s]: the inlet flow, positive into the model;
+- outputs ``P_<cap>`` [dyn/cm2] for every cap including the inlet, ``P_in`` (the inlet
+  pressure again), ``Q_<cap>`` [mL/s] for every outlet, positive out of the model;
+- tunable parameters ``<cap>.<key>`` for every scalar value of every outlet condition
+  (``RCR_1.Rp``, ``RCR_1.C`` ...), the internal time step ``dt`` [s];
+- fixed parameter ``Q_init`` [mL/s]: the inflow of the steady initial state.
+
+``inlet_pressure=True`` swaps the inlet: input ``P_in``, output ``Q_in``, parameter ``P_init``.
+``outlets_external=True`` removes every outlet condition and makes the outlet a port: input
+``P_<cap>``, output ``Q_<cap>``, so an external boundary model closes the loop.
+
+The result is plain data (``FmuInterface``), written into the FMU as JSON; the slave module
+inside the FMU reads it and needs no logic of its own to decide what a variable means.
+"""
+from __future__ import annotations
+
+import copy
+import math
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+from rom2fmu.errors import InputError
+from rom2fmu.network.model import BoundaryCondition, Network
+
+#: FMI unit name -> (SI base-unit exponents, factor to SI): CGS units of SimVascular models.
+UNITS: dict[str, tuple[dict[str, int], float]] = {
+    "s": ({"s": 1}, 1.0),
+    "mL/s": ({"m": 3, "s": -1}, 1e-6),
+    "dyn/cm2": ({"kg": 1, "m": -1, "s": -2}, 0.1),
+    "dyn.s/cm5": ({"kg": 1, "m": -4, "s": -1}, 1e5),
+    "cm5/dyn": ({"kg": -1, "m": 4, "s": 2}, 1e-5),
+    "dyn.s2/cm5": ({"kg": 1, "m": -4}, 1e5),
+}
+
+_KIND_OF_FIRST_LETTER = {"R": "dyn.s/cm5", "C": "cm5/dyn", "P": "dyn/cm2", "L": "dyn.s2/cm5",
+                         "T": "s", "Q": "mL/s"}
+
+
+def parameter_unit(key: str) -> str | None:
+    """The unit of a boundary-condition value by svZeroDSolver's naming (Rp, C, Pd, L, T_vc...)."""
+    return _KIND_OF_FIRST_LETTER.get(key[:1])
+
+
+@dataclass
+class FmuVariable:
+    """One FMI 2.0 scalar Real variable and what it is bound to inside the network.
+
+    ``binding`` is one of ``("input", bc)``, ``("output_pressure", bc)``,
+    ``("output_flow", bc)``, ``("parameter", bc, key)``, ``("time_step",)``,
+    ``("initial_input", bc)``; flows follow ``Simulator.bc_node``'s sign (inlet: into the
+    model, outlet: out of it).
+    """
+
+    name: str
+    value_reference: int
+    causality: str  # input | output | parameter
+    variability: str  # continuous | tunable | fixed
+    unit: str | None
+    description: str
+    binding: tuple
+    start: float = 0.0
+    initial: str | None = None  # exact for outputs and parameters, none for inputs
+
+    @property
+    def tunable(self) -> bool:
+        return self.variability == "tunable"
+
+
+@dataclass
+class FmuInterface:
+    """Every variable of the FMU, plus the boundary conditions that the inputs drive.
+
+    ``network`` is the network the FMU simulates: the source network with the inlet and, for
+    external outlets, the outlet conditions replaced by PRESSURE or FLOW conditions that the
+    inputs drive. ``input_bcs`` lists those conditions.
+    """
+
+    variables: list[FmuVariable]
+    network: Network
+    inlet_bc: str
+    outlet_bcs: list[str]
+    input_bcs: list[str]
+    inlet_pressure: bool = False
+    outlets_external: bool = False
+    mean_inflow: float = 0.0
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def variable(self, name: str) -> FmuVariable:
+        for var in self.variables:
+            if var.name == name:
+                return var
+        raise KeyError(name)
+
+    def of_causality(self, causality: str) -> list[FmuVariable]:
+        return [v for v in self.variables if v.causality == causality]
+
+    def to_json_dict(self) -> dict[str, Any]:
+        """The part the slave module reads at run time (the network travels separately)."""
+        return {
+            "inlet_bc": self.inlet_bc,
+            "outlet_bcs": self.outlet_bcs,
+            "input_bcs": self.input_bcs,
+            "inlet_pressure": self.inlet_pressure,
+            "outlets_external": self.outlets_external,
+            "variables": [asdict(v) for v in self.variables],
+        }
+
+
+def _series_mean(values: list[float], times: list[float]) -> float:
+    """Time average of a linearly interpolated table over its own span (trapezoidal rule)."""
+    if len(values) < 2 or times[-1] <= times[0]:
+        return float(values[0])
+    area = sum(0.5 * (values[i] + values[i + 1]) * (times[i + 1] - times[i]) for i in range(len(values) - 1))
+    return area / (times[-1] - times[0])
+
+
+def _as_list(value: Any) -> list[float]:
+    return [float(v) for v in value] if isinstance(value, (list, tuple)) else [float(value)]
+
+
+def _inflow_mean(bc: BoundaryCondition, source: str) -> float:
+    key = "Q" if bc.type == "FLOW" else "P"
+    if key not in bc.values:
+        raise InputError(f"{source}: boundary condition {bc.name}: no '{key}' values; "
+                         f"give the {bc.type} table as '{key}' and 't'")
+    values = _as_list(bc.values[key])
+    times = _as_list(bc.values.get("t", [0.0] * len(values)))
+    return _series_mean(values, times)
+
+
+def _constant_table(key: str, value: float) -> dict[str, Any]:
+    return {key: [value, value], "t": [0.0, 1.0]}
+
+
+def find_caps(network: Network, source: str = "network") -> tuple[str, list[str]]:
+    """The inlet condition (the one FLOW or PRESSURE at a vessel inlet) and the outlet conditions."""
+    inlets = [v.inlet_bc for v in network.vessels if v.inlet_bc]
+    outlets = [v.outlet_bc for v in network.vessels if v.outlet_bc]
+    by_name = {bc.name: bc for bc in network.boundary_conditions}
+    for name in inlets + outlets:
+        if name not in by_name:
+            raise InputError(f"{source}: vessel boundary condition '{name}' is not defined; "
+                             f"add it to 'boundary_conditions' or fix the vessel's name for it")
+    flow_inlets = [n for n in inlets if by_name[n].type in ("FLOW", "PRESSURE")]
+    if len(flow_inlets) != 1 or len(inlets) != 1:
+        raise InputError(
+            f"{source}: boundary_conditions: the FMU needs exactly one inlet condition of type FLOW "
+            f"(found inlets {inlets or 'none'}); keep one FLOW condition at the inlet vessel")
+    if not outlets:
+        raise InputError(f"{source}: vessels: no outlet boundary condition; "
+                         f"attach a condition (RCR, RESISTANCE...) to every outlet vessel")
+    return flow_inlets[0], list(dict.fromkeys(outlets))
+
+
+def build_interface(network: Network, *, inlet_pressure: bool = False, outlets_external: bool = False,
+                    source: str = "network") -> FmuInterface:
+    """The FMU interface of ``network`` (start values of outputs are filled in later by export)."""
+    inlet, outlets = find_caps(network, source)
+    net = copy.deepcopy(network)
+    by_name = {bc.name: bc for bc in net.boundary_conditions}
+    inlet_cond = by_name[inlet]
+    mean_in = _inflow_mean(inlet_cond, source)
+    if inlet_cond.type != "FLOW" and not inlet_pressure:
+        raise InputError(f"{source}: boundary condition {inlet}: the inlet is {inlet_cond.type}, the "
+                         f"FMU's input Q_in needs FLOW; use --inlet-pressure for a pressure inlet")
+    if inlet_pressure and inlet_cond.type == "FLOW":
+        # The steady inlet pressure for the mean inflow is found at export (start of P_in, P_init).
+        inlet_cond.type, inlet_cond.values = "PRESSURE", _constant_table("P", 0.0)
+    if outlets_external:
+        for name in outlets:
+            by_name[name].type, by_name[name].values = "PRESSURE", _constant_table("P", 0.0)
+
+    variables: list[FmuVariable] = []
+
+    def add(name: str, causality: str, variability: str, unit: str | None, description: str,
+            binding: tuple, start: float = 0.0) -> None:
+        if any(v.name == name for v in variables):
+            raise InputError(f"{source}: boundary conditions: two FMU variables would be called "
+                             f"'{name}'; rename one of the boundary conditions")
+        initial = None if causality == "input" else "exact"
+        variables.append(FmuVariable(name, len(variables), causality, variability, unit, description,
+                                     binding, float(start), initial))
+
+    # inputs first, then outputs, then parameters (value references in that order)
+    if inlet_pressure:
+        add("P_in", "input", "continuous", "dyn/cm2", f"inlet pressure at {inlet}", ("input", inlet))
+    else:
+        add("Q_in", "input", "continuous", "mL/s", f"inlet flow at {inlet}, positive into the model",
+            ("input", inlet), mean_in)
+    if outlets_external:
+        for name in outlets:
+            add(f"P_{name}", "input", "continuous", "dyn/cm2", f"pressure imposed at outlet {name}",
+                ("input", name))
+
+    if inlet_pressure:
+        add("Q_in", "output", "continuous", "mL/s", f"inlet flow at {inlet}, positive into the model",
+            ("output_flow", inlet))
+    else:
+        add("P_in", "output", "continuous", "dyn/cm2", f"inlet pressure (same as P_{inlet})",
+            ("output_pressure", inlet))
+        add(f"P_{inlet}", "output", "continuous", "dyn/cm2", f"pressure at inlet cap {inlet}",
+            ("output_pressure", inlet))
+    for name in outlets:
+        if not outlets_external:
+            add(f"P_{name}", "output", "continuous", "dyn/cm2", f"pressure at outlet cap {name}",
+                ("output_pressure", name))
+        add(f"Q_{name}", "output", "continuous", "mL/s", f"flow out of the model at outlet cap {name}",
+            ("output_flow", name))
+
+    if not outlets_external:
+        for name in outlets:
+            bc = by_name[name]
+            for key, value in bc.values.items():
+                if isinstance(value, bool) or not isinstance(value, (int, float)) or key.startswith("_"):
+                    continue  # tables and flags stay as in the network
+                add(f"{name}.{key}", "parameter", "tunable", parameter_unit(key),
+                    f"{bc.type} outlet {name}: {key}", ("parameter", name, key), float(value))
+    add("dt", "parameter", "tunable", "s", "internal time step of the generalized-alpha solver",
+        ("time_step",))
+    if inlet_pressure:
+        add("P_init", "parameter", "fixed", "dyn/cm2", "inlet pressure of the steady initial state",
+            ("initial_input", inlet))
+    else:
+        add("Q_init", "parameter", "fixed", "mL/s",
+            "inlet flow of the steady initial state (default: mean of the source inflow)",
+            ("initial_input", inlet), mean_in)
+
+    for var in variables:
+        if not math.isfinite(var.start):
+            raise InputError(f"{source}: {var.name}: value {var.start} is not finite; give a number")
+    input_bcs = [inlet] + (outlets if outlets_external else [])
+    return FmuInterface(variables, net, inlet, outlets, input_bcs, inlet_pressure, outlets_external, mean_in)

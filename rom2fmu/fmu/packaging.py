@@ -1,0 +1,289 @@
+"""Assemble the FMU archive: the slave module, the solver copy, the loader, the model description.
+
+Layout of a rom2fmu network FMU (FMI 2.0 co-simulation, linux64)::
+
+    modelDescription.xml
+    binaries/linux64/<id>.so      the C loader (fmu_templates/fmu_loader.c), or, without a C
+                                  compiler, pythonfmu's binary itself
+    resources/slavemodule.txt     name of the slave module, read by pythonfmu's binary
+    resources/<slave>.py          fmu_templates/slave_module.py with the package name filled in
+    resources/<package>/          rom2fmu's network model and solver, renamed (relative imports)
+    resources/pythonfmu/          pythonfmu's Python runtime (base class of the slave)
+    resources/network.json        the network the FMU simulates (svZeroDSolver JSON)
+    resources/interface.json      every value reference and what it is bound to
+    resources/pythonfmu_export.so pythonfmu's binary, loaded by the loader
+    resources/libpython.txt, pythonpath.txt   the exporting interpreter, for non-Python hosts
+
+We zip it ourselves instead of calling ``pythonfmu build``: the builder imports and
+instantiates the slave in the exporting process (leaving its module in ``sys.modules`` and its
+folder on ``sys.path``) and writes a model description without units, dependencies or
+``initial="exact"`` that we would replace anyway; its runtime files and binary are reused as is.
+"""
+from __future__ import annotations
+
+import ast
+import hashlib
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+import sysconfig
+import tempfile
+import uuid
+import zipfile
+from dataclasses import dataclass
+from datetime import datetime, timezone
+from pathlib import Path
+from xml.dom import minidom
+from xml.etree import ElementTree as ET
+
+import pythonfmu
+
+from rom2fmu.fmu.interface import UNITS, FmuInterface
+
+PACKAGE_ROOT = Path(__file__).resolve().parents[1]  # rom2fmu/
+TEMPLATES = PACKAGE_ROOT.parent / "fmu_templates"
+SLAVE_TEMPLATE = TEMPLATES / "slave_module.py"
+LOADER_SOURCE = TEMPLATES / "fmu_loader.c"
+PYTHONFMU_DIR = Path(pythonfmu.__file__).resolve().parent
+PYTHONFMU_BINARY = PYTHONFMU_DIR / "resources" / "binaries" / "linux64" / "libpythonfmu-export.so"
+FMI_HEADERS = Path(__import__("fmpy").__file__).resolve().parent / "c-code"
+
+#: What an FMU carries of rom2fmu, relative to rom2fmu/: these modules, every module they
+#: import relatively, and the __init__.py of each package on the way. The one place that decides.
+CARRIED_ROOTS: tuple[str, ...] = ("errors.py", "network/model.py", "network/svzerod_json.py", "solver/**/*.py")
+#: Top-level modules the carried code may import absolutely (besides the standard library).
+CARRIED_THIRD_PARTY = frozenset({"numpy", "scipy"})
+#: The slave reads fmi2SetRealInputDerivatives(vr) as fmi2SetReal(vr + this), mapped by the loader.
+DERIVATIVE_VR_OFFSET = 1 << 30
+PACKAGE_PLACEHOLDER = "__ROM2FMU_PACKAGE__"
+
+
+def _relative_imports(path: Path, rel: Path) -> tuple[set[Path], set[str]]:
+    """Modules ``path`` imports relatively (as paths relative to rom2fmu/) and absolute top names."""
+    tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+    package = rel.parent
+    relative: set[Path] = set()
+    absolute: set[str] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            absolute.update(alias.name.split(".")[0] for alias in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            if node.level == 0:
+                absolute.add((node.module or "").split(".")[0])
+                continue
+            base = package
+            for _ in range(node.level - 1):
+                base = base.parent
+            parts = node.module.split(".") if node.module else []
+            target = base.joinpath(*parts)
+            candidates = [target.with_suffix(".py"), target / "__init__.py"]
+            if not parts:  # from . import name: each name is a module of the package
+                candidates = [base / f"{a.name}.py" for a in node.names] + [base / "__init__.py"]
+            else:
+                candidates += [target / f"{a.name}.py" for a in node.names]
+            relative.update(c for c in candidates if (PACKAGE_ROOT / c).is_file())
+    return relative, absolute
+
+
+def carried_sources() -> list[Path]:
+    """The rom2fmu modules an FMU carries (paths relative to rom2fmu/), import-closed.
+
+    Raises RuntimeError if one of them imports anything but the standard library, numpy,
+    scipy or another carried module: the FMU must run in a host with only numpy and scipy.
+    """
+    todo: list[Path] = []
+    for pattern in CARRIED_ROOTS:
+        todo += sorted(p.relative_to(PACKAGE_ROOT) for p in PACKAGE_ROOT.glob(pattern))
+    seen: set[Path] = set()
+    allowed = CARRIED_THIRD_PARTY | set(sys.stdlib_module_names) | {"__future__"}
+    while todo:
+        rel = todo.pop()
+        if rel in seen:
+            continue
+        seen.add(rel)
+        for parent in rel.parents:
+            if parent != Path(".") and (PACKAGE_ROOT / parent / "__init__.py").is_file():
+                todo.append(parent / "__init__.py")
+        relative, absolute = _relative_imports(PACKAGE_ROOT / rel, rel)
+        bad = sorted(absolute - allowed)
+        if bad:
+            raise RuntimeError(f"rom2fmu/{rel} imports {', '.join(bad)}: the FMU's solver copy may "
+                               f"import only the standard library, numpy, scipy and relative modules")
+        todo += sorted(relative - seen)
+    return sorted(seen)
+
+
+@dataclass
+class BuiltFmu:
+    """What ``write_fmu`` made: names and the capability it could provide."""
+
+    path: Path
+    model_identifier: str
+    guid: str
+    slave_module: str
+    package: str
+    loader_compiled: bool
+
+
+def _identifier(name: str) -> str:
+    ident = re.sub(r"\W", "_", name)
+    return ident if re.match(r"[A-Za-z_]", ident) else f"fmu_{ident}"
+
+
+def _python_library() -> str | None:
+    """Path of the exporting interpreter's shared libpython, if it has one."""
+    libdir, ldlib = sysconfig.get_config_var("LIBDIR"), sysconfig.get_config_var("LDLIBRARY")
+    if not (libdir and ldlib and ".so" in ldlib):
+        return None  # a statically linked interpreter: C hosts cannot load it
+    path = Path(libdir) / ldlib
+    return str(path) if path.is_file() else None
+
+
+def compile_loader(target: Path) -> str | None:
+    """Compile the loader into ``target``; returns None on success, else why it was not built."""
+    compiler = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
+    if compiler is None:
+        return "no C compiler (cc or gcc, or $CC) found"
+    cmd = [compiler, "-shared", "-fPIC", "-O2", "-o", str(target), str(LOADER_SOURCE), f"-I{FMI_HEADERS}",
+           f"-DROM2FMU_DERIVATIVE_VR_OFFSET={DERIVATIVE_VR_OFFSET}u", "-ldl", "-lpthread"]
+    try:
+        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    except (OSError, subprocess.TimeoutExpired) as err:
+        return f"{compiler} failed: {err}"
+    if proc.returncode != 0:
+        return f"{compiler} failed: {proc.stderr.strip()[:500]}"
+    return None
+
+
+def _model_description(iface: FmuInterface, *, model_name: str, model_identifier: str, guid: str,
+                       description: str, generation_tool: str, can_interpolate: bool,
+                       default_experiment: dict[str, float], timestamp: str | None) -> bytes:
+    attrib = {"fmiVersion": "2.0", "modelName": model_name, "guid": guid, "description": description,
+              "generationTool": generation_tool, "variableNamingConvention": "flat",
+              "numberOfEventIndicators": "0"}
+    if timestamp:
+        attrib["generationDateAndTime"] = timestamp
+    root = ET.Element("fmiModelDescription", attrib)
+    ET.SubElement(root, "CoSimulation", {
+        "modelIdentifier": model_identifier,
+        "needsExecutionTool": "false",
+        "canHandleVariableCommunicationStepSize": "true",
+        "canInterpolateInputs": str(can_interpolate).lower(),
+        "maxOutputDerivativeOrder": "0",
+        "canRunAsynchronuously": "false",
+        "canBeInstantiatedOnlyOncePerProcess": "false",
+        "canNotUseMemoryManagementFunctions": "true",
+        "canGetAndSetFMUstate": "true",
+        "canSerializeFMUstate": "true",
+        "providesDirectionalDerivative": "false",
+    })
+    used_units = sorted({v.unit for v in iface.variables if v.unit})
+    if used_units:
+        units = ET.SubElement(root, "UnitDefinitions")
+        for name in used_units:
+            exponents, factor = UNITS[name]
+            unit = ET.SubElement(units, "Unit", {"name": name})
+            ET.SubElement(unit, "BaseUnit", {**{k: str(e) for k, e in exponents.items()}, "factor": repr(factor)})
+    categories = ET.SubElement(root, "LogCategories")
+    for name, text in (("logStatusWarning", "messages with status warning"),
+                       ("logStatusDiscard", "refused steps (status discard)"),
+                       ("logStatusError", "refused calls (status error)"),
+                       ("logStatusFatal", "fatal errors"), ("logAll", "all messages")):
+        ET.SubElement(categories, "Category", {"name": name, "description": text})
+    ET.SubElement(root, "DefaultExperiment", {k: repr(float(v)) for k, v in default_experiment.items()})
+    variables = ET.SubElement(root, "ModelVariables")
+    for var in iface.variables:
+        attrs = {"name": var.name, "valueReference": str(var.value_reference), "description": var.description,
+                 "causality": var.causality, "variability": var.variability}
+        if var.initial:
+            attrs["initial"] = var.initial
+        sv = ET.SubElement(variables, "ScalarVariable", attrs)
+        real = {"start": repr(float(var.start))}
+        if var.unit:
+            real["unit"] = var.unit
+        ET.SubElement(sv, "Real", real)
+    structure = ET.SubElement(root, "ModelStructure")
+    outputs = ET.SubElement(structure, "Outputs")
+    for index, var in enumerate(iface.variables, start=1):
+        if var.causality == "output":
+            # Outputs are the state after the last doStep: no direct feedthrough of any input.
+            ET.SubElement(outputs, "Unknown", {"index": str(index), "dependencies": ""})
+    text = ET.tostring(root, encoding="unicode")
+    return minidom.parseString(text).toprettyxml(indent="  ", encoding="UTF-8")
+
+
+def write_fmu(target: Path, iface: FmuInterface, network_dict: dict, *, model_name: str, description: str,
+              version: str, default_experiment: dict[str, float], dt: float,
+              with_loader: bool = True) -> BuiltFmu:
+    """Write the FMU archive for ``iface`` to ``target`` (the caller makes it atomic)."""
+    sources = carried_sources()
+    network_json = json.dumps(network_dict, indent=1, sort_keys=True)
+    template = SLAVE_TEMPLATE.read_text(encoding="utf-8")
+    content = hashlib.sha256()
+    for part in [version, network_json, template, LOADER_SOURCE.read_text(encoding="utf-8"),
+                 json.dumps(iface.to_json_dict(), sort_keys=True), repr(dt), model_name, description]:
+        content.update(part.encode("utf-8"))
+    for rel in sources:
+        content.update(str(rel).encode() + b"\0" + (PACKAGE_ROOT / rel).read_bytes())
+    digest = content.hexdigest()
+    package = f"rom2fmu_core_{digest[:16]}"
+    slave = f"rom2fmu_slave_{digest[:16]}"
+    model_identifier = _identifier(model_name)
+    spec = iface.to_json_dict()
+    spec.update(dt=dt, derivative_vr_offset=DERIVATIVE_VR_OFFSET, package=package)
+
+    with tempfile.TemporaryDirectory(prefix="rom2fmu_fmu_") as tmp:
+        loader = Path(tmp) / "loader.so"
+        why_not = compile_loader(loader) if with_loader else "disabled"
+        has_loader = why_not is None
+        files: dict[str, bytes] = {
+            "resources/slavemodule.txt": slave.encode(),
+            f"resources/{slave}.py": template.replace(PACKAGE_PLACEHOLDER, package).encode(),
+            "resources/network.json": network_json.encode(),
+            "resources/interface.json": json.dumps(spec, indent=1).encode(),
+            f"resources/{package}/__init__.py": f'"""rom2fmu {version}: network model and solver."""\n'.encode(),
+        }
+        for rel in sources:
+            files[f"resources/{package}/{rel.as_posix()}"] = (PACKAGE_ROOT / rel).read_bytes()
+        for py in sorted(PYTHONFMU_DIR.glob("*.py")):
+            files[f"resources/pythonfmu/{py.name}"] = py.read_bytes()
+        binary = f"binaries/linux64/{model_identifier}.so"
+        if has_loader:
+            files[binary] = loader.read_bytes()
+            files["resources/pythonfmu_export.so"] = PYTHONFMU_BINARY.read_bytes()
+            libpython = _python_library()
+            if libpython:
+                files["resources/libpython.txt"] = libpython.encode()
+            paths = dict.fromkeys(sysconfig.get_paths()[k] for k in ("purelib", "platlib"))
+            files["resources/pythonpath.txt"] = os.pathsep.join(paths).encode()
+        else:
+            files[binary] = PYTHONFMU_BINARY.read_bytes()
+        files["documentation/rom2fmu.txt"] = (
+            f"{description}\n\nGenerated by rom2fmu {version} with pythonfmu {pythonfmu.__version__}.\n"
+            + ("Loader: compiled (input derivatives, C hosts).\n" if has_loader
+               else f"Loader: not compiled ({why_not}); Python hosts only, inputs held over a step.\n")).encode()
+
+        guid_hash = hashlib.sha256()
+        for name in sorted(files):
+            guid_hash.update(name.encode() + b"\0" + files[name])
+        guid = "{" + str(_uuid_from(guid_hash.digest())) + "}"
+        timestamp = datetime.now(timezone.utc).isoformat(timespec="seconds").replace("+00:00", "Z")
+        files["modelDescription.xml"] = _model_description(
+            iface, model_name=model_name, model_identifier=model_identifier, guid=guid, description=description,
+            generation_tool=f"rom2fmu {version} (pythonfmu {pythonfmu.__version__})", can_interpolate=has_loader,
+            default_experiment=default_experiment, timestamp=timestamp)
+        with zipfile.ZipFile(target, "w", compression=zipfile.ZIP_DEFLATED) as zf:
+            for name in sorted(files):
+                info = zipfile.ZipInfo(name, date_time=(2020, 1, 1, 0, 0, 0))
+                info.compress_type = zipfile.ZIP_DEFLATED
+                info.external_attr = (0o755 if name.endswith(".so") else 0o644) << 16
+                zf.writestr(info, files[name])
+    return BuiltFmu(target, model_identifier, guid, slave, package, has_loader)
+
+
+def _uuid_from(digest: bytes) -> uuid.UUID:
+    """A name-based (version 5 layout) UUID from a content digest."""
+    return uuid.UUID(bytes=digest[:16], version=5)
