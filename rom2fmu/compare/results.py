@@ -98,7 +98,7 @@ def waveforms_from_table(
     branches = {}
     if set(VESSEL_COLUMNS) <= columns:
         branches = _branch_profiles(get, network, idx)
-    notes = (f"model period {period:.6g} s ({'inflow of ' + network.source if network.period_s else 'given'})",)
+    notes = (_period_note(source, period, network),)
     return CapWaveforms(time_s[idx], period, pressure, flow, network.inlet.name, source, branches, notes)
 
 
@@ -107,6 +107,11 @@ def _period(network: NetworkCaps | None, period_s: float | None, source: str) ->
     if not period:
         raise InputError(f"{source}: the model's inflow is constant, so the cycle is unknown; give --period SECONDS")
     return float(period)
+
+
+def _period_note(source: str, period: float, network: NetworkCaps | None) -> str:
+    origin = f"the inflow of {network.source}" if network is not None and network.period_s else "given"
+    return f"{source}: last cycle of period {period:.6g} s ({origin})"
 
 
 def _vessel_getter(df: pd.DataFrame, source: str):
@@ -203,4 +208,4 @@ def waveforms_from_fmu_output(
             raise InputError(f"{source}: header: no Q_{aliases[0]} column for outlet {cap!r}; record every outlet flow")
         if q_col is not None:
             flow[cap] = finite_or_error(table[q_col].to_numpy(), source, q_col)[idx]
-    return CapWaveforms(t[idx], period, pressure, flow, inlet, source, notes=(f"model period {period:.6g} s",))
+    return CapWaveforms(t[idx], period, pressure, flow, inlet, source, notes=(_period_note(source, period, network),))
