@@ -7,11 +7,13 @@ pwlf only (no vtk), like everything downstream of the centerline.
 
 Two ways to cut a branch (``../shared/docs/rom-pipeline.md`` section 5):
 
-* automatic (the reference's default): relative minima of the area are stenoses, relative
-  maxima the healthy areas before them; the stenosis factor of a (minimum a_s, maximum a_0)
-  pair is ``f = (a_0/a_s - 1)^2 / a_0^2`` [1/cm^4]. A branch stays one segment carrying the
-  sum of f unless its largest stenosis has detected stenoses on both sides; then it is cut at
-  the neighbouring minima into proximal, stenosis and distal segments.
+* automatic (the reference's default): relative minima of the area are stenoses, the
+  lumen on both sides of each gives its healthy area; the stenosis factor of a (throat a_s, healthy
+  a_0) pair is ``f = (a_0/a_s - 1)^2 / a_0^2`` [1/cm^4]. A branch stays one segment carrying
+  the sum of f unless its largest stenosis has detected stenoses on both sides; then it is
+  cut at the neighbouring minima into proximal, stenosis and distal segments. The
+  reference's own pairing of minima with maxima is available (``reference_pairing``); it
+  misses an isolated narrowing (see ``detect_stenoses``).
 * ``n_segments``: breakpoints from a piecewise-linear least-squares fit of area against path
   (``pwlf``'s ``fitfast``, seeded so that a build is repeatable); each segment's stenosis
   factor comes from the smallest and largest area inside it.
@@ -168,21 +170,45 @@ def _segment(branch: int, index: int, start: float, end: float, a_in: float, a_o
                    float(f), stenosis)
 
 
-def automatic_segments(branch: int, path_cm: np.ndarray, area_cm2: np.ndarray) -> list[Segment]:
-    """Cut one branch at its largest stenosis, as the reference's automatic mode does.
+def detect_stenoses(area_cm2: np.ndarray, reference_pairing: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """Stenoses along a branch: sample indices of their throats and their factors f [1/cm^4].
 
-    The stenosis segment spans from the minimum before the largest stenosis to the minimum
-    after it and carries the throat area at both ends (the reference's choice: it keeps the
-    narrowing's Poiseuille resistance); the proximal and distal segments end at the areas of
-    those neighbouring minima.
+    Throats are the relative minima of the area (``argrelextrema(A, np.less)``). The healthy
+    area of each is the smaller of the largest areas on either side of it, each side reaching
+    to the neighbouring throat or the branch end: the flow re-expands only as far as the lumen
+    does, so a taper with small wiggles gives small f, while a narrowing between wider parts
+    gives the full Young-Tsai factor. With ``reference_pairing`` the pairing is the reference's:
+    minima and relative maxima paired in order, after dropping the last minimum when there
+    are more minima, or the first maximum when there are more maxima. That rule gives an
+    isolated narrowing in an otherwise smooth branch (one minimum, no interior maximum)
+    f = 0, which is why it is not the default.
     """
     i_min = argrelextrema(area_cm2, np.less)[0]
-    i_max = argrelextrema(area_cm2, np.greater)[0]
-    if len(i_min) > len(i_max):
-        i_min = i_min[:-1]
-    elif len(i_max) > len(i_min):
-        i_max = i_max[1:]
-    f = stenosis_factor(area_cm2[i_max], area_cm2[i_min])
+    if reference_pairing:
+        i_max = argrelextrema(area_cm2, np.greater)[0]
+        if len(i_min) > len(i_max):
+            i_min = i_min[:len(i_max)]
+        elif len(i_max) > len(i_min):
+            i_max = i_max[len(i_max) - len(i_min):]
+        return i_min, stenosis_factor(area_cm2[i_max], area_cm2[i_min])
+    bounds = np.concatenate([[0], i_min, [len(area_cm2) - 1]])
+    before = [area_cm2[a:b + 1].max() for a, b in zip(bounds[:-2], bounds[1:-1])]
+    after = [area_cm2[a:b + 1].max() for a, b in zip(bounds[1:-1], bounds[2:])]
+    healthy = np.minimum(before, after)
+    return i_min, stenosis_factor(healthy, area_cm2[i_min])
+
+
+def automatic_segments(branch: int, path_cm: np.ndarray, area_cm2: np.ndarray,
+                       reference_pairing: bool = False) -> list[Segment]:
+    """Cut one branch at its largest stenosis, as the reference's automatic mode does.
+
+    Fewer than three stenoses, or the largest one first or last: one segment with the sum of
+    f. Otherwise proximal, stenosis and distal segments split at the throats next to the
+    largest stenosis, with f = [sum before, largest, sum after]. The stenosis segment carries
+    the throat area at both ends (the reference's choice: it keeps the narrowing's Poiseuille
+    resistance); the proximal and distal segments end at the areas of the neighbouring throats.
+    """
+    i_min, f = detect_stenoses(area_cm2, reference_pairing)
     length = path_cm[-1]
     whole = [_segment(branch, 0, 0.0, length, area_cm2[0], area_cm2[-1], f.sum())]
     if len(f) < 3:
@@ -278,13 +304,14 @@ def _junctions(cl: LabelledCenterline) -> list[Junction]:
 
 
 def segment_centerline(cl: LabelledCenterline, n_segments: int | None = None,
-                       seed: int = 0) -> SegmentedTree:
+                       seed: int = 0, reference_pairing: bool = False) -> SegmentedTree:
     """Sample every branch of ``cl`` and cut it into segments.
 
     Args:
         cl: the labelled centerline (cm).
         n_segments: ``None`` for automatic stenosis detection, else segments per branch (pwlf).
         seed: seed of pwlf's stochastic fit (only with ``n_segments``).
+        reference_pairing: pair throats with maxima as the reference does (automatic mode).
     Raises:
         InputError: a branch that is not one chain, a junction without inlet or outlet, a cap
             not at a branch end, or a branch end that is neither a cap nor a junction.
@@ -308,7 +335,7 @@ def segment_centerline(cl: LabelledCenterline, n_segments: int | None = None,
         if not np.all(np.isfinite(area)) or np.any(area <= 0):
             raise InputError(f"centerline: branch {b}: CenterlineSectionArea has non-positive or "
                              "non-finite values; recompute the cross-sections")
-        segs = (automatic_segments(b, path, area) if n_segments is None
+        segs = (automatic_segments(b, path, area, reference_pairing) if n_segments is None
                 else fitted_segments(b, path, area, n_segments, seed))
         branches[b] = Branch(b, pts, path, area, cl.points_cm[pts], segs)
 
