@@ -162,3 +162,14 @@ def test_results_of_another_network(case, capsys):
 def test_svzerod_results_without_network(case, capsys):
     err = _expect_error(capsys, case, case["dir"] / "bad6", case["results"], "--reference", case["caps"])
     assert f"{case['results']}: svZeroDSolver results need the network" in err
+
+
+def test_variable_based_results_give_the_same_metrics(case):
+    config = dict(case["config"], simulation_parameters=dict(case["config"]["simulation_parameters"], output_variable_based=True))
+    csv = case["dir"] / "variables.csv"
+    svzerod.simulate(config).to_csv(csv, index=False)
+    by_variable = compare_files(csv, case["caps"], network=case["network"])
+    by_vessel = compare_files(case["results"], case["caps"], network=case["network"])
+    for quantity in ("pressure", "flow"):
+        for cap, metrics in getattr(by_vessel.errors, quantity).items():
+            assert getattr(by_variable.errors, quantity)[cap] == pytest.approx(metrics, abs=1e-12)

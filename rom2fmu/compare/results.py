@@ -79,7 +79,7 @@ def waveforms_from_table(
     if set(VESSEL_COLUMNS) <= columns:
         get = _vessel_getter(df, source)
     elif set(VARIABLE_COLUMNS) <= columns:
-        get = _variable_getter(df, network, source)
+        get = _variable_getter(df, source)
     else:
         raise InputError(
             f"{source}: header: columns {', '.join(map(str, df.columns))}; svZeroDSolver's vessel-based output "
@@ -131,7 +131,7 @@ def _vessel_getter(df: pd.DataFrame, source: str):
     return get
 
 
-def _variable_getter(df: pd.DataFrame, network: NetworkCaps, source: str):
+def _variable_getter(df: pd.DataFrame, source: str):
     groups = {str(name): rows for name, rows in df.groupby("name", sort=False)}
 
     def series(name: str, cap: str) -> tuple[np.ndarray, np.ndarray]:
