@@ -1,0 +1,191 @@
+"""Caps: the flat ends of the vessels, where boundary conditions attach.
+
+Three kinds of input surface, one result (a closed, outward-oriented surface whose every
+triangle has a ``ModelFaceID``, and the list of caps with their names):
+
+* ``ModelFaceID`` present (SimVascular): the caps are the faces the .mdl types "cap"; with
+  no names, the planar faces. Names are the face names, or ``cap_<id>``.
+* open ends (STL/VTP without face ids): every boundary loop is a cap; it is closed by a fan
+  of triangles around the loop's centroid and named ``cap_<id>``.
+* closed without face ids: planar regions bounded by sharp edges are caps.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from rom2fmu.errors import InputError
+from rom2fmu.geometry.surface import TriSurface, _where, edge_table, orient_outward, triangle_normals
+
+WALL_FACE_ID = 1
+# Triangles within this angle of their neighbour count as one flat region [deg].
+COPLANAR_DEG = 2.0
+# A flat region is a cap only if every edge around it is at least this sharp [deg].
+SHARP_RIM_DEG = 30.0
+# A face counts as planar if all its triangle normals lie within this angle of the mean [deg].
+PLANAR_FACE_DEG = 5.0
+
+
+@dataclass(frozen=True)
+class Cap:
+    """One cap: its name, face id, centroid [cm], outward unit normal and area [cm^2]."""
+
+    name: str
+    face_id: int
+    centroid_cm: np.ndarray
+    normal: np.ndarray
+    area_cm2: float
+
+    @property
+    def radius_cm(self) -> float:
+        """Radius of the circle with the cap's area [cm]."""
+        return float(np.sqrt(self.area_cm2 / np.pi))
+
+
+@dataclass
+class CappedSurface:
+    """A closed, outward-oriented triangulated surface with face ids, and its caps."""
+
+    surface: TriSurface
+    caps: list[Cap]
+    how: str  # "faces", "open ends" or "planar caps": how the caps were found
+
+    def cap(self, name: str) -> Cap:
+        return next(c for c in self.caps if c.name == name)
+
+
+def find_caps(surface: TriSurface) -> CappedSurface:
+    """Find the caps of ``surface`` (see the module docstring) and close it if it is open."""
+    edges, tri_edges, counts = edge_table(surface.triangles)
+    n_open = int(np.count_nonzero(counts == 1))
+    if surface.face_id is not None:
+        if n_open:
+            where = _where(surface.points_cm[edges[counts == 1]].reshape(-1, 3))
+            raise InputError(
+                f"{surface.source}: not watertight: {n_open} open edges (holes) near {where} although the "
+                f"surface has ModelFaceID caps; close the holes, or give the open-ended surface without ModelFaceID"
+            )
+        return _caps_from_faces(surface)
+    if n_open:
+        return _caps_from_open_ends(surface, edges[counts == 1])
+    return _caps_from_planar_regions(surface, edges, tri_edges, counts)
+
+
+def _finish(surface: TriSurface, names: dict[int, str], how: str) -> CappedSurface:
+    surface = orient_outward(surface)
+    normals = triangle_normals(surface.points_cm, surface.triangles)
+    caps = []
+    for fid, name in names.items():
+        sel = surface.face_id == fid
+        verts = np.unique(surface.triangles[sel])
+        n = normals[sel].sum(axis=0)
+        area = float(np.linalg.norm(normals[sel], axis=1).sum())
+        caps.append(Cap(name, int(fid), surface.points_cm[verts].mean(axis=0), n / np.linalg.norm(n), area))
+    if len(caps) < 2:
+        raise InputError(
+            f"{surface.source}: found {len(caps)} cap(s) ({how}); a vessel model needs an inlet and at least one "
+            "outlet: give the .mdl with the cap faces (--faces), or a surface with open or flat ends"
+        )
+    return CappedSurface(surface, caps, how)
+
+
+def _caps_from_faces(surface: TriSurface) -> CappedSurface:
+    ids = np.unique(surface.face_id)
+    if surface.face_names:
+        unknown = sorted(set(ids.tolist()) - set(surface.face_names))
+        if unknown:
+            raise InputError(
+                f"{surface.source}: ModelFaceID {unknown} not named in the face file; give the .mdl that belongs "
+                "to this surface (--faces)"
+            )
+        names = {int(f): surface.face_names[int(f)][0] for f in ids if surface.face_names[int(f)][1] == "cap"}
+        return _finish(surface, names, "faces")
+    normals = triangle_normals(surface.points_cm, surface.triangles)
+    unit = normals / np.linalg.norm(normals, axis=1, keepdims=True)
+    names = {}
+    for f in ids:
+        u = unit[surface.face_id == f]
+        mean = u.sum(axis=0)
+        mean /= np.linalg.norm(mean)
+        if np.degrees(np.arccos(np.clip(u @ mean, -1, 1))).max() <= PLANAR_FACE_DEG:
+            names[int(f)] = f"cap_{int(f)}"
+    return _finish(surface, names, "faces (planar ones, no face names given)")
+
+
+def _loops(open_edges: np.ndarray) -> list[np.ndarray]:
+    """Order the open edges into closed vertex loops."""
+    nxt: dict[int, list[int]] = {}
+    for a, b in open_edges.tolist():
+        nxt.setdefault(a, []).append(b)
+        nxt.setdefault(b, []).append(a)
+    seen: set[int] = set()
+    loops = []
+    for start in nxt:
+        if start in seen:
+            continue
+        loop, prev, cur = [start], -1, start
+        seen.add(start)
+        while True:
+            a, b = nxt[cur]
+            step = b if a == prev else a
+            if step == start or step in seen:
+                break
+            loop.append(step)
+            seen.add(step)
+            prev, cur = cur, step
+        loops.append(np.array(loop))
+    return loops
+
+
+def _caps_from_open_ends(surface: TriSurface, open_edges: np.ndarray) -> CappedSurface:
+    points = [surface.points_cm]
+    tris = [surface.triangles]
+    fids = [np.full(surface.n_triangles, WALL_FACE_ID)]
+    names = {}
+    n = len(surface.points_cm)
+    for k, loop in enumerate(_loops(open_edges)):
+        fid = WALL_FACE_ID + 1 + k
+        centre = surface.points_cm[loop].mean(axis=0)
+        points.append(centre[None])
+        fan = np.column_stack([loop, np.roll(loop, -1), np.full(len(loop), n)])
+        tris.append(fan)
+        fids.append(np.full(len(loop), fid))
+        names[fid] = f"cap_{fid}"
+        n += 1
+    capped = TriSurface(np.vstack(points), np.vstack(tris), np.concatenate(fids), {}, surface.source,
+                        surface.warnings)
+    return _finish(capped, names, "open ends")
+
+
+def _caps_from_planar_regions(surface: TriSurface, edges: np.ndarray, tri_edges: np.ndarray,
+                              counts: np.ndarray) -> CappedSurface:
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    normals = triangle_normals(surface.points_cm, surface.triangles)
+    unit = normals / np.linalg.norm(normals, axis=1, keepdims=True)
+    # the two triangles of every (manifold, closed) edge
+    flat = tri_edges.ravel()
+    order = np.argsort(flat, kind="stable")
+    pairs = (order // 3).reshape(-1, 2)
+    cosang = np.abs(np.einsum("ij,ij->i", unit[pairs[:, 0]], unit[pairs[:, 1]]))  # orientation not yet fixed
+    coplanar = cosang >= np.cos(np.radians(COPLANAR_DEG))
+    t = surface.n_triangles
+    graph = coo_matrix((np.ones(coplanar.sum()), (pairs[coplanar, 0], pairs[coplanar, 1])), shape=(t, t))
+    n_regions, region = connected_components(graph, directed=False)
+    sharp = cosang <= np.cos(np.radians(SHARP_RIM_DEG))
+    crossing = region[pairs[:, 0]] != region[pairs[:, 1]]
+    smooth_rim = np.zeros(n_regions, dtype=bool)
+    smooth_rim[region[pairs[crossing & ~sharp].ravel()]] = True
+    sizes = np.bincount(region, minlength=n_regions)
+    wall = np.argmax(sizes)
+    cap_regions = [r for r in range(n_regions) if r != wall and not smooth_rim[r] and sizes[r] >= 2]
+    face_id = np.full(t, WALL_FACE_ID)
+    names = {}
+    for k, r in enumerate(cap_regions):
+        fid = WALL_FACE_ID + 1 + k
+        face_id[region == r] = fid
+        names[fid] = f"cap_{fid}"
+    found = TriSurface(surface.points_cm, surface.triangles, face_id, {}, surface.source, surface.warnings)
+    return _finish(found, names, "planar caps")

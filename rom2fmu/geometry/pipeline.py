@@ -1,0 +1,162 @@
+"""Surface to labelled centerline: the surface stages of the pipeline, one call.
+
+read (units to cm) -> caps -> inlet -> VMTK centerlines merged and smoothed -> sections
+(slicing) with the junction criteria -> branch/junction labelling -> ``LabelledCenterline``.
+"""
+from __future__ import annotations
+
+import os
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from rom2fmu.errors import InputError
+from rom2fmu.geometry.branches import chain_of_points, colour_surface, edge_chain, junction_mask, label_tree
+from rom2fmu.geometry.caps import CappedSurface, find_caps
+from rom2fmu.geometry.centerline_data import LabelledCenterline
+from rom2fmu.geometry.centerlines import CenterlineTree, compute_centerline_tree
+from rom2fmu.geometry.sections import slice_sections
+from rom2fmu.geometry.surface import TriSurface, read_surface
+from rom2fmu.progress import Progress
+
+# Cap points are moved this fraction of the cap radius into the vessel before slicing,
+# so that the plane does not coincide with the flat cap.
+CAP_INSET_RADII = 0.02
+
+
+@dataclass
+class PipelineReport:
+    """What the surface stages did: timings [s] per stage, the inlet and why, warnings, caps."""
+
+    timings_s: dict[str, float] = field(default_factory=dict)
+    inlet: str = ""
+    inlet_reason: str = ""
+    warnings: list[str] = field(default_factory=list)
+    cap_names: list[str] = field(default_factory=list)
+    caps_found_by: str = ""
+
+    @property
+    def total_s(self) -> float:
+        return float(sum(self.timings_s.values()))
+
+
+class _Stages:
+    """Times the stages and shows them on the progress display."""
+
+    def __init__(self, report: PipelineReport, progress: Progress) -> None:
+        self.report, self.progress, self._name, self._t0 = report, progress, "", 0.0
+
+    def start(self, name: str, label: str) -> None:
+        self.stop()
+        self._name, self._t0 = name, time.perf_counter()
+        self.progress.stage(label)
+
+    def stop(self) -> None:
+        if self._name:
+            self.report.timings_s[self._name] = time.perf_counter() - self._t0
+            self._name = ""
+        self.progress.done()
+
+
+def choose_inlet(capped: CappedSurface, inlet: str | int | None) -> tuple[str, str]:
+    """The inlet cap's name and why it was chosen (by name, by face id, or the largest cap)."""
+    names = [c.name for c in capped.caps]
+    if inlet is None:
+        big = max(capped.caps, key=lambda c: c.area_cm2)
+        return big.name, f"largest cap ({big.area_cm2:.3g} cm^2); pass --inlet to choose another"
+    text = str(inlet)
+    if text in names:
+        return text, "named by --inlet"
+    if text.isdigit():
+        by_id = [c for c in capped.caps if c.face_id == int(text)]
+        if by_id:
+            return by_id[0].name, f"face id {text} given by --inlet"
+    raise InputError(f"{capped.surface.source}: --inlet {text!r} is not a cap; caps are {', '.join(names)}")
+
+
+def labelled_centerline_from_tree(tree: CenterlineTree, capped: CappedSurface, stages: _Stages,
+                                  progress: Progress) -> LabelledCenterline:
+    """Sections, junction criteria and labels for a smoothed centerline tree."""
+    surface = capped.surface
+    chain, _ = chain_of_points(tree)
+    colour = colour_surface(surface.points_cm, tree, chain)
+    centres = tree.points_cm.copy()
+    caps = {c.name: c for c in capped.caps}
+    for name, idx in tree.caps.items():
+        centres[idx] = tree.points_cm[idx] - caps[name].normal * CAP_INSET_RADII * caps[name].radius_cm
+    sections = slice_sections(
+        surface, centres, tree.tangent, tree.misr_cm, point_colour=colour,
+        centerline_edges=tree.edges, centerline_chain=edge_chain(tree, chain), progress=progress,
+    )
+    stages.start("labelling", "labelling branches and junctions")
+    labels = label_tree(tree, junction_mask(tree, sections.n_colours, sections.n_chains))
+    return LabelledCenterline(
+        points_cm=tree.points_cm,
+        edges=tree.edges,
+        branch_id=labels.branch_id,
+        bifurcation_id=labels.bifurcation_id,
+        path_cm=labels.path_cm,
+        global_node_id=np.arange(tree.n_points),
+        centerline_id=tree.centerline_id,
+        area_cm2=sections.area_cm2,
+        misr_cm=tree.misr_cm,
+        area_from_misr=sections.from_misr,
+        caps=dict(tree.caps),
+        inlet=tree.inlet,
+    )
+
+
+def centerline_from_capped(capped: CappedSurface, *, inlet: str | int | None = None,
+                           progress: Progress | None = None,
+                           report: PipelineReport | None = None) -> tuple[LabelledCenterline, PipelineReport]:
+    """The stages after reading: inlet, centerlines, sections, labelling."""
+    progress = progress or Progress.silent()
+    report = report or PipelineReport()
+    stages = _Stages(report, progress)
+    report.inlet, report.inlet_reason = choose_inlet(capped, inlet)
+    report.cap_names = [c.name for c in capped.caps]
+    report.caps_found_by = capped.how
+    stages.start("centerlines", "centerlines (VMTK)")
+    tree = compute_centerline_tree(capped, report.inlet, progress)
+    stages.start("sections", "cross-sections")
+    cl = labelled_centerline_from_tree(tree, capped, stages, progress)
+    stages.stop()
+    n_flagged = int(cl.area_from_misr.sum())
+    if n_flagged:
+        report.warnings.append(
+            f"{capped.surface.source}: slicing failed at {n_flagged} of {cl.n_points} centerline points; "
+            "their area is pi * MISR^2 (flagged in CenterlineSectionFromMISR)"
+        )
+    return cl, report
+
+
+def centerline_from_surface(
+    path: str | os.PathLike[str],
+    *,
+    units: str = "cm",
+    inlet: str | int | None = None,
+    faces_mdl: str | os.PathLike[str] | None = None,
+    progress: Progress | None = None,
+) -> tuple[LabelledCenterline, PipelineReport]:
+    """Labelled centerline (cm) of a vascular surface, and a report of what was done.
+
+    Args:
+        path: .vtp (with or without ``ModelFaceID``) or .stl surface.
+        units: unit of the surface coordinates, "cm" or "mm"; converted to cm at once.
+        inlet: inlet cap name or face id; default the largest cap (the report says so).
+        faces_mdl: SimVascular .mdl (or ``ModelFaceID,name,type`` CSV) with face names;
+            default: one found beside the surface.
+        progress: progress display for the long stages.
+    """
+    progress = progress or Progress.silent()
+    report = PipelineReport()
+    stages = _Stages(report, progress)
+    stages.start("read", f"reading {Path(path).name}")
+    surface: TriSurface = read_surface(path, units=units, faces=faces_mdl)
+    report.warnings.extend(surface.warnings)
+    stages.start("caps", "finding caps")
+    capped = find_caps(surface)
+    stages.stop()
+    return centerline_from_capped(capped, inlet=inlet, progress=progress, report=report)

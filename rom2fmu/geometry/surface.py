@@ -1,0 +1,314 @@
+"""Surface input: read a vascular surface, convert it to cm once, and check it is usable.
+
+A ``TriSurface`` is plain data (numpy arrays in cm) so that the later stages (caps,
+slicing, colouring) work on arrays; ``to_polydata`` builds the VTK object VMTK needs.
+Face names come from a SimVascular ``.mdl`` file or a ``ModelFaceID,name,type`` CSV
+(as beside the Glenn model), given explicitly or found beside the surface.
+"""
+from __future__ import annotations
+
+import csv
+import os
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import vtk
+from vtk.util.numpy_support import numpy_to_vtk, vtk_to_numpy
+
+from rom2fmu.errors import InputError
+from rom2fmu.geometry.centerline_io import read_polydata, unit_scale_to_cm
+
+FACE_ARRAY = "ModelFaceID"
+# Plausible overall size of a vascular model (bounding-box diagonal) [cm].
+PLAUSIBLE_DIAGONAL_CM = (0.3, 150.0)
+
+
+@dataclass
+class TriSurface:
+    """A triangulated surface in cm.
+
+    Attributes:
+        points_cm: (n, 3) vertex coordinates [cm].
+        triangles: (t, 3) vertex indices, consistently oriented (normals point outward once
+            ``orient_outward`` ran).
+        face_id: (t,) ``ModelFaceID`` per triangle, or None when the file has none.
+        face_names: face id -> (name, type) from the .mdl/.csv ("wall" or "cap"); may be empty.
+        source: the file the surface came from (for messages).
+        warnings: things the user should know (implausible size for the unit, ...).
+    """
+
+    points_cm: np.ndarray
+    triangles: np.ndarray
+    face_id: np.ndarray | None
+    face_names: dict[int, tuple[str, str]] = field(default_factory=dict)
+    source: str = "<surface>"
+    warnings: list[str] = field(default_factory=list)
+
+    @property
+    def n_triangles(self) -> int:
+        return int(self.triangles.shape[0])
+
+
+def read_face_names(path: str | os.PathLike[str]) -> dict[int, tuple[str, str]]:
+    """Face id -> (name, type) from a SimVascular ``.mdl`` XML or a ``ModelFaceID,name,type`` CSV."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"{path}: face-name file not found; give the model's .mdl (or a ModelFaceID,name,type CSV)")
+    faces: dict[int, tuple[str, str]] = {}
+    if path.suffix.lower() == ".csv":
+        with path.open(newline="") as fh:
+            rows = list(csv.DictReader(fh))
+        for k, row in enumerate(rows, start=2):
+            try:
+                faces[int(row["ModelFaceID"])] = (row["name"].strip(), (row.get("type") or "").strip().lower())
+            except (KeyError, ValueError, AttributeError):
+                raise InputError(f"{path}: line {k}: expected columns ModelFaceID,name,type; fix that line") from None
+    else:
+        # SimVascular writes several top-level elements (<format/>, <model>): wrap them in one root
+        text = path.read_text(errors="replace")
+        if text.lstrip().startswith("<?xml"):
+            text = text.split("?>", 1)[1]
+        try:
+            root = ET.fromstring(f"<mdl>{text}</mdl>")
+        except ET.ParseError as err:
+            raise InputError(f"{path}: not valid XML ({err}); give SimVascular's .mdl file") from None
+        for face in root.iter("face"):
+            try:
+                faces[int(face.attrib["id"])] = (face.attrib["name"], face.attrib.get("type", "").lower())
+            except (KeyError, ValueError):
+                raise InputError(f"{path}: a <face> element lacks a numeric id or a name; fix the .mdl") from None
+    if not faces:
+        raise InputError(f"{path}: no faces listed; give the model's .mdl with its <faces> section")
+    return faces
+
+
+def find_face_file(surface_path: Path) -> Path | None:
+    """A face-name file beside the surface: a single ``*.mdl``, or ``face_ids.csv``."""
+    folder = surface_path.parent
+    mdl = sorted(folder.glob("*.mdl"))
+    if len(mdl) == 1:
+        return mdl[0]
+    same_stem = folder / f"{surface_path.stem}.mdl"
+    if same_stem.is_file():
+        return same_stem
+    csv_path = folder / "face_ids.csv"
+    return csv_path if csv_path.is_file() else None
+
+
+def triangulate(poly: vtk.vtkPolyData) -> vtk.vtkPolyData:
+    """Polygons and strips to triangles, coincident points merged (exact duplicates only)."""
+    clean = vtk.vtkCleanPolyData()
+    clean.SetInputData(poly)
+    clean.PointMergingOn()
+    clean.SetTolerance(0.0)
+    tri = vtk.vtkTriangleFilter()
+    tri.SetInputConnection(clean.GetOutputPort())
+    tri.PassLinesOff()
+    tri.PassVertsOff()
+    tri.Update()
+    return tri.GetOutput()
+
+
+def surface_from_polydata(poly: vtk.vtkPolyData, scale_to_cm: float, source: str) -> TriSurface:
+    poly = triangulate(poly)
+    if poly.GetNumberOfPolys() == 0:
+        raise InputError(f"{source}: no surface triangles; give a triangulated surface (.vtp or .stl)")
+    pts = vtk_to_numpy(poly.GetPoints().GetData()).astype(float) * scale_to_cm
+    tris = vtk_to_numpy(poly.GetPolys().GetConnectivityArray()).astype(np.int64).reshape(-1, 3)
+    arr = poly.GetCellData().GetArray(FACE_ARRAY)
+    face_id = None if arr is None else vtk_to_numpy(arr).astype(np.int64).ravel()
+    # drop vertices no triangle uses
+    used, inverse = np.unique(tris, return_inverse=True)
+    return TriSurface(pts[used], inverse.reshape(-1, 3), face_id, source=source)
+
+
+def read_surface(
+    path: str | os.PathLike[str],
+    *,
+    units: str = "cm",
+    faces: str | os.PathLike[str] | None = None,
+) -> TriSurface:
+    """Read a .vtp/.stl/.vtk surface, convert to cm, attach face names, check its topology.
+
+    Args:
+        path: the surface file.
+        units: unit of the file's coordinates, "cm" or "mm" (converted here, once).
+        faces: a .mdl (or ``ModelFaceID,name,type`` CSV) with face names; by default one found
+            beside the surface is used when the surface has ``ModelFaceID``.
+    """
+    path = Path(path)
+    scale = unit_scale_to_cm(units, f"{path}: --units")
+    surface = surface_from_polydata(read_polydata(path), scale, str(path))
+    if surface.face_id is not None:
+        face_file = Path(faces) if faces is not None else find_face_file(path)
+        if face_file is not None:
+            surface.face_names = read_face_names(face_file)
+    elif faces is not None:
+        raise InputError(f"{path}: --faces given but the surface has no {FACE_ARRAY} cell array; "
+                         "drop --faces (caps are then found from open ends or planar regions)")
+    check_topology(surface)
+    diag_cm = float(np.linalg.norm(np.ptp(surface.points_cm, axis=0)))
+    lo, hi = PLAUSIBLE_DIAGONAL_CM
+    if not lo <= diag_cm <= hi:
+        other = "mm" if units == "cm" else "cm"
+        surface.warnings.append(
+            f"{path}: the model measures {diag_cm:.3g} cm across with --units {units}, implausible for "
+            f"blood vessels; if the file is in {other}, pass --units {other}"
+        )
+    return surface
+
+
+def edge_table(triangles: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Unique undirected edges (e, 2), the edge index of each triangle side (t, 3), and use counts (e,)."""
+    sides = np.stack([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]], axis=1)
+    keys = np.sort(sides.reshape(-1, 2), axis=1)
+    edges, inverse, counts = np.unique(keys, axis=0, return_inverse=True, return_counts=True)
+    return edges, inverse.reshape(-1, 3), counts
+
+
+def _where(points: np.ndarray) -> str:
+    return "(" + ", ".join(f"{x:.3g}" for x in points.mean(axis=0)) + ") cm"
+
+
+def check_topology(surface: TriSurface) -> None:
+    """Raise InputError for non-manifold edges, several disconnected pieces or vessel loops.
+
+    Open boundaries are allowed here (open-ended surfaces get their caps from them); a
+    surface that has ``ModelFaceID`` caps must be closed, which ``caps`` checks.
+    """
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    src = surface.source
+    edges, _, counts = edge_table(surface.triangles)
+    bad = edges[counts > 2]
+    if len(bad):
+        raise InputError(
+            f"{src}: non-manifold surface: {len(bad)} edges are shared by more than two triangles, "
+            f"the first near {_where(surface.points_cm[bad[0]])}; repair the mesh (e.g. remesh in SimVascular or MeshLab)"
+        )
+    n = len(surface.points_cm)
+    graph = coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n))
+    n_parts, labels = connected_components(graph, directed=False)
+    if n_parts > 1:
+        sizes = np.bincount(labels)
+        small = np.argsort(sizes)[0]
+        raise InputError(
+            f"{src}: the surface has {n_parts} disconnected pieces (the smallest, {sizes[small]} points, "
+            f"near {_where(surface.points_cm[labels == small])}); keep only the vessel lumen"
+        )
+    boundary = edges[counts == 1]
+    if len(boundary):
+        per_vertex = np.bincount(boundary.ravel(), minlength=n)
+        pinched = np.flatnonzero(per_vertex > 2)
+        if len(pinched):
+            raise InputError(
+                f"{src}: non-manifold surface: {len(pinched)} boundary vertices join more than two open "
+                f"edges, the first at {_where(surface.points_cm[pinched[:1]])}; repair the mesh"
+            )
+    pinched = pinched_vertices(surface.triangles, edges, counts)
+    if len(pinched):
+        raise InputError(
+            f"{src}: non-manifold surface: {len(pinched)} vertices join otherwise separate sheets of triangles "
+            f"(vessels touching at a point), the first at {_where(surface.points_cm[pinched[:1]])}; "
+            "repair the mesh so that touching vessels either merge or separate"
+        )
+    n_loops = boundary_loop_count(boundary, n)
+    euler = n - len(edges) + surface.n_triangles
+    genus2 = 2 - n_loops - euler  # = 2g for an orientable surface with n_loops boundary loops
+    if genus2 > 0:
+        raise InputError(
+            f"{src}: the vessels form {genus2 // 2 or 1} closed loop(s) (the surface has genus "
+            f"{genus2 / 2:g}); 0D/1D networks from this pipeline must be trees: cut each loop "
+            "(for example open one vessel of a circle of Willis into two caps) and try again"
+        )
+
+
+def pinched_vertices(triangles: np.ndarray, edges: np.ndarray, counts: np.ndarray) -> np.ndarray:
+    """Vertices whose triangles form more than one fan (two sheets meeting at one point)."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    t = len(triangles)
+    _, tri_edges, _ = edge_table(triangles)
+    # corner k of triangle i is node 3 i + k; corners of one vertex in two triangles sharing
+    # an edge through that vertex are linked
+    flat = tri_edges.ravel()
+    order = np.argsort(flat, kind="stable")
+    shared = counts[flat[order]] == 2
+    first, second = order[shared][0::2], order[shared][1::2]
+    links = []
+    for end in (0, 1):
+        vert = edges[flat[first], end]
+        ca = 3 * (first // 3) + np.argmax(triangles[first // 3] == vert[:, None], axis=1)
+        cb = 3 * (second // 3) + np.argmax(triangles[second // 3] == vert[:, None], axis=1)
+        links.append(np.column_stack([ca, cb]))
+    links = np.vstack(links)
+    graph = coo_matrix((np.ones(len(links)), (links[:, 0], links[:, 1])), shape=(3 * t, 3 * t))
+    _, fan = connected_components(graph, directed=False)
+    vertex = triangles.ravel()
+    fans = np.unique(np.column_stack([vertex, fan]), axis=0)[:, 0]
+    return np.flatnonzero(np.bincount(fans) > 1)
+
+
+def boundary_loop_count(boundary_edges: np.ndarray, n_points: int) -> int:
+    """Number of closed loops formed by the open (single-use) edges."""
+    if len(boundary_edges) == 0:
+        return 0
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    verts = np.unique(boundary_edges)
+    remap = np.full(n_points, -1)
+    remap[verts] = np.arange(len(verts))
+    e = remap[boundary_edges]
+    graph = coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(len(verts), len(verts)))
+    return int(connected_components(graph, directed=False)[0])
+
+
+def to_polydata(surface: TriSurface) -> vtk.vtkPolyData:
+    """The surface as ``vtkPolyData`` (cm) with the ``ModelFaceID`` cell array when known."""
+    poly = vtk.vtkPolyData()
+    pts = vtk.vtkPoints()
+    pts.SetData(numpy_to_vtk(np.ascontiguousarray(surface.points_cm), deep=True))
+    poly.SetPoints(pts)
+    cells = vtk.vtkCellArray()
+    tris = np.ascontiguousarray(surface.triangles, dtype=np.int64)
+    cells.SetData(numpy_to_vtk(np.arange(0, 3 * len(tris) + 1, 3, dtype=np.int64), deep=True, array_type=vtk.VTK_ID_TYPE),
+                  numpy_to_vtk(tris.ravel(), deep=True, array_type=vtk.VTK_ID_TYPE))
+    poly.SetPolys(cells)
+    if surface.face_id is not None:
+        arr = numpy_to_vtk(surface.face_id.astype(np.int32), deep=True, array_type=vtk.VTK_INT)
+        arr.SetName(FACE_ARRAY)
+        poly.GetCellData().AddArray(arr)
+    return poly
+
+
+def triangle_normals(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
+    """Area-weighted triangle normals (t, 3): half the cross product, so |n| is the area."""
+    a, b, c = (points[triangles[:, k]] for k in range(3))
+    return 0.5 * np.cross(b - a, c - a)
+
+
+def orient_outward(surface: TriSurface) -> TriSurface:
+    """Make triangle orientation consistent and outward (VMTK and slicing rely on it)."""
+    poly = to_polydata(surface)
+    normals = vtk.vtkPolyDataNormals()
+    normals.SetInputData(poly)
+    normals.ConsistencyOn()
+    normals.AutoOrientNormalsOn()  # needs a closed surface: call after capping
+    normals.SplittingOff()
+    normals.ComputeCellNormalsOff()
+    normals.ComputePointNormalsOn()
+    normals.Update()
+    out = normals.GetOutput()
+    tris = vtk_to_numpy(out.GetPolys().GetConnectivityArray()).astype(np.int64).reshape(-1, 3)
+    # the signed volume decides in the end (AutoOrient may fail on unusual shapes)
+    n = triangle_normals(surface.points_cm, tris)
+    volume = np.einsum("ij,ij->", surface.points_cm[tris[:, 0]], n) / 3.0
+    if volume < 0:
+        tris = tris[:, ::-1]
+    return TriSurface(surface.points_cm, tris, surface.face_id, surface.face_names, surface.source,
+                      surface.warnings)
