@@ -112,12 +112,10 @@ class FmuInterface:
         }
 
 
-def _series_mean(values: list[float], times: list[float]) -> float:
-    """Time average of a linearly interpolated table over its own span (trapezoidal rule)."""
-    if len(values) < 2 or times[-1] <= times[0]:
-        return float(values[0])
-    area = sum(0.5 * (values[i] + values[i + 1]) * (times[i + 1] - times[i]) for i in range(len(values) - 1))
-    return area / (times[-1] - times[0])
+def _series_mean(values: list[float]) -> float:
+    """The steady value of a table as svZeroDSolver's steady start takes it: the plain mean of
+    all its samples (not the time average), so ``Q_init`` reproduces that start exactly."""
+    return sum(values) / len(values)
 
 
 def _as_list(value: Any) -> list[float]:
@@ -129,9 +127,7 @@ def _inflow_mean(bc: BoundaryCondition, source: str) -> float:
     if key not in bc.values:
         raise InputError(f"{source}: boundary condition {bc.name}: no '{key}' values; "
                          f"give the {bc.type} table as '{key}' and 't'")
-    values = _as_list(bc.values[key])
-    times = _as_list(bc.values.get("t", [0.0] * len(values)))
-    return _series_mean(values, times)
+    return _series_mean(_as_list(bc.values[key]))
 
 
 def _constant_table(key: str, value: float) -> dict[str, Any]:

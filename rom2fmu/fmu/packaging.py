@@ -53,7 +53,7 @@ FMI_HEADERS = Path(__import__("fmpy").__file__).resolve().parent / "c-code"
 
 #: What an FMU carries of rom2fmu, relative to rom2fmu/: these modules, every module they
 #: import relatively, and the __init__.py of each package on the way. The one place that decides.
-CARRIED_ROOTS: tuple[str, ...] = ("errors.py", "network/model.py", "network/svzerod_json.py", "solver/**/*.py")
+CARRIED_ROOTS: tuple[str, ...] = ("errors.py", "network/model.py", "network/svzerod_json.py", "solver/simulator.py")
 #: Top-level modules the carried code may import absolutely (besides the standard library).
 CARRIED_THIRD_PARTY = frozenset({"numpy", "scipy"})
 #: The slave reads fmi2SetRealInputDerivatives(vr) as fmi2SetReal(vr + this), mapped by the loader.

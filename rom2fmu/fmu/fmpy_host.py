@@ -1,0 +1,59 @@
+"""Drive a network FMU from fmpy with the network's own inflow as the input signal.
+
+Two facts of fmpy 0.3.32 shape this module (both reproduced here):
+
+- ``simulate_fmu(..., set_input_derivatives=True)`` fails for any FMU with other than nine
+  continuous inputs ("Can only assign sequence of same size": its derivative buffer has a fixed
+  length of 9). ``simulate`` below sizes the buffer to the inputs.
+- At a communication point that falls exactly on a sample of the input signal, fmpy's
+  derivative is the slope of the segment *before* the sample, unless the sample is repeated
+  (an "event"), in which case it takes the segment after it; at or before the first sample it
+  is zero. ``inflow_signal`` therefore repeats every sample and starts one sample before t = 0
+  (the end of the previous period), so the slope applied over a step is that of the step.
+"""
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import os
+from typing import Any, Iterator
+
+import fmpy
+import fmpy.simulation
+import numpy as np
+
+
+def inflow_signal(times: list[float] | np.ndarray, values: list[float] | np.ndarray, cycles: int,
+                  name: str = "Q_in") -> np.ndarray:
+    """A periodic table repeated over ``cycles`` periods as fmpy input, every sample repeated."""
+    times, values = np.asarray(times, dtype=float), np.asarray(values, dtype=float)
+    period = times[-1] - times[0]
+    t = np.concatenate([times[-2:-1] - period] + [times[:-1] + k * period for k in range(cycles)]
+                       + [times[-1:] + (cycles - 1) * period])
+    v = np.concatenate([values[-2:-1]] + [values[:-1]] * cycles + [values[-1:]])
+    signal = np.zeros(2 * len(t), dtype=[("time", float), (name, float)])
+    signal["time"], signal[name] = np.repeat(t, 2), np.repeat(v, 2)
+    return signal
+
+
+@contextlib.contextmanager
+def _sized_derivative_buffers() -> Iterator[None]:
+    original = fmpy.simulation.Input.__init__
+
+    def init(self: Any, *args: Any, **kwargs: Any) -> None:
+        original(self, *args, **kwargs)
+        self.continuous = [c._replace(derivatives=(ctypes.c_double * len(c.vrs))()) for c in self.continuous]
+
+    fmpy.simulation.Input.__init__ = init
+    try:
+        yield
+    finally:
+        fmpy.simulation.Input.__init__ = original
+
+
+def simulate(fmu: str | os.PathLike[str], signal: np.ndarray | None, stop_time: float, step: float,
+             **kwargs: Any) -> np.ndarray:
+    """``fmpy.simulate_fmu`` with communication step ``step`` and input derivatives set."""
+    with _sized_derivative_buffers():
+        return fmpy.simulate_fmu(str(fmu), stop_time=stop_time, output_interval=step, input=signal,
+                                 set_input_derivatives=signal is not None, **kwargs)
