@@ -69,9 +69,160 @@ def _run_compare(args: argparse.Namespace) -> int:
     return 0
 
 
+def _add_build(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "build",
+        help="surface (or labelled centerline) -> 0D network, 1D deck or labelled centerline",
+        description="Build a reduced-order model from a vascular surface (.vtp/.stl) or a labelled "
+        "centerline VTP. The suffix of -o chooses the output: .json svZeroDSolver network, "
+        ".in svOneDSolver deck, .vtp labelled centerline. Boundary conditions: "
+        "docs/boundary-conditions.md.",
+    )
+    p.add_argument("input", help="surface .vtp/.stl (or a labelled centerline .vtp with BranchId)")
+    p.add_argument("-o", "--output", help="output file: .json (0D), .in (1D) or .vtp (centerline)")
+    p.add_argument("--plot", metavar="PNG", help="also write the area along each branch with its segments")
+    g = p.add_argument_group("geometry")
+    g.add_argument("--units", choices=("cm", "mm"), default="cm", help="length unit of the input (default cm)")
+    g.add_argument("--inlet", help="inlet cap: face name or ModelFaceID (default: the largest cap)")
+    g.add_argument("--faces", metavar="MDL", help="SimVascular .mdl file naming the faces")
+    g.add_argument("--segments", type=int, metavar="N",
+                   help="N segments per branch from a piecewise-linear area fit (default: automatic stenosis detection)")
+    g.add_argument("--reference-pairing", action="store_true",
+                   help="pair area minima with maxima exactly as SimVascular's reference does "
+                   "(it misses an isolated narrowing; default: healthy area from both sides of each throat)")
+    b = p.add_argument_group("boundary conditions")
+    b.add_argument("--bc", metavar="FILE", help="rom2fmu boundary conditions (.json/.yaml)")
+    b.add_argument("--inflow", metavar="FILE", help="inflow 't Q' file (sign convention detected)")
+    b.add_argument("--rcrt", metavar="FILE", help="SimVascular rcrt.dat (ROM variant, with face names)")
+    b.add_argument("--resistance", metavar="FILE", help="SimVascular resistance.dat")
+    b.add_argument("--coronary", metavar="FILE", help="SimVascular cort.dat (ROM variant, with face names)")
+    b.add_argument("--default-outlets", nargs="?", const="RCR", choices=("RCR", "RESISTANCE"),
+                   help="fill caps without a condition (and a missing inflow) with documented defaults")
+    b.add_argument("--target-pressure", type=float, default=90.0, metavar="MMHG",
+                   help="mean pressure the default outlets are sized for (default 90 mmHg)")
+    b.add_argument("--cardiac-output", type=float, default=5.0, metavar="L_PER_MIN",
+                   help="mean of the default inflow when none is given (default 5 L/min)")
+    m = p.add_argument_group("blood, wall and time")
+    m.add_argument("--density", type=float, default=1.06, help="blood density [g/cm^3] (default 1.06)")
+    m.add_argument("--viscosity", type=float, default=0.04, help="blood viscosity [P] (default 0.04)")
+    m.add_argument("--material", choices=("olufsen", "linear"), default="olufsen",
+                   help="wall law: Eh/r = k1 exp(k2 r) + k3, or the constant --ehr")
+    m.add_argument("--k1", type=float, default=1.0e7, help="Olufsen k1 [dyn/cm^2] (default 1e7)")
+    m.add_argument("--k2", type=float, default=-20.0, help="Olufsen k2 [1/cm] (default -20)")
+    m.add_argument("--k3", type=float, default=1.0e7, help="Olufsen k3 [dyn/cm^2] (default 1e7)")
+    m.add_argument("--ehr", type=float, default=1.0e6, help="linear Eh/r [dyn/cm^2] (default 1e6)")
+    m.add_argument("--cycles", type=int, default=None,
+                   help="cardiac cycles to simulate (default 10 for 0D, 5 for 1D)")
+    m.add_argument("--steps-per-cycle", type=int, default=1000, help="0D time points per cycle (default 1000)")
+    m.add_argument("--elements-per-cm", type=float, default=10.0, help="1D elements per cm (default 10, at least 5 per segment)")
+    p.add_argument("--quiet", action="store_true", help="no progress display")
+
+
+def _build_centerline(args: argparse.Namespace, progress):
+    """The labelled centerline of ``args.input``: read if it is one, else computed from the surface."""
+    from rom2fmu.geometry.centerline_io import read_labelled_centerline, read_polydata
+
+    poly = read_polydata(args.input)
+    if poly.GetPointData().GetArray("BranchId") is not None and poly.GetNumberOfLines() > 0:
+        cl = read_labelled_centerline(args.input, units=args.units)
+        print(f"rom2fmu: {args.input}: labelled centerline, caps {', '.join(cl.caps)}, inlet {cl.inlet}")
+        return cl
+    from rom2fmu.geometry.pipeline import centerline_from_surface
+
+    cl, report = centerline_from_surface(args.input, units=args.units, inlet=args.inlet,
+                                         faces_mdl=args.faces, progress=progress)
+    for note in getattr(report, "notes", []):
+        print(f"rom2fmu: {note}")
+    return cl
+
+
+def _build_zerod_dict(args: argparse.Namespace, progress) -> tuple[dict, object]:
+    """Run the geometry and ROM stages for ``build``; return the 0D JSON dict and the tree.
+
+    Also the entry point for other outputs built from a surface (the FMU exporter).
+    """
+    return _build_model(args, progress, "0d")
+
+
+def _build_model(args: argparse.Namespace, progress, fidelity: str):
+    """Geometry and ROM stages for ``build``: ``fidelity`` "tree" returns (centerline, tree),
+    "0d" (JSON dict, tree), "1d" (deck text, tree)."""
+    from pathlib import Path
+
+    from rom2fmu.geometry.segments import segment_centerline
+    from rom2fmu.network import bc_files
+    from rom2fmu.network.builders import Blood, Material, oned_deck, zerod_network
+
+    cl = _build_centerline(args, progress)
+    progress.stage("segments")
+    tree = segment_centerline(cl, args.segments, reference_pairing=args.reference_pairing)
+    progress.done()
+    if args.plot:
+        from rom2fmu.geometry.area_plot import write_area_plot
+
+        write_area_plot(tree, args.plot, title=f"{args.input}: lumen area and segments ({tree.mode})")
+        print(f"rom2fmu: area plot written to {args.plot}")
+    if fidelity == "tree":
+        return cl, tree
+    bcs = bc_files.gather_conditions(bc_file=args.bc, inflow=args.inflow, rcrt=args.rcrt,
+                                     resistance=args.resistance, coronary=args.coronary)
+    defaults = None
+    if args.default_outlets:
+        defaults = bc_files.OutletDefaults(kind=args.default_outlets, mean_pressure_mmHg=args.target_pressure,
+                                           cardiac_output_l_min=args.cardiac_output)
+    bc_files.complete_conditions(bcs, tree.inlet, {c: tree.cap_area_cm2(c) for c in tree.outlets}, defaults)
+    for note in bcs.notes:
+        print(f"rom2fmu: {note}")
+    blood = Blood(args.density, args.viscosity)
+    material = Material(args.material, args.k1, args.k2, args.k3, args.ehr)
+    name = Path(args.input).stem
+    if fidelity == "1d":
+        return oned_deck(tree, bcs, blood=blood, material=material, elements_per_cm=args.elements_per_cm,
+                         cycles=args.cycles or 5, model_name=name, source=str(args.input)), tree
+    return zerod_network(tree, bcs, blood=blood, material=material, cycles=args.cycles or 10,
+                         steps_per_cycle=args.steps_per_cycle, model_name=name, source=str(args.input)), tree
+
+
+def _run_build(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from rom2fmu.progress import Progress
+
+    progress = Progress(enabled=False if args.quiet else None)
+    suffix = Path(args.output).suffix.lower() if args.output else ""
+    if not args.output and not args.plot:
+        raise InputError("-o: missing; give an output file (.json, .in or .vtp) or --plot PNG")
+    if args.output and suffix not in (".json", ".in", ".vtp"):
+        raise InputError(f"-o {args.output}: unknown output suffix {suffix!r}; use .json (0D network), "
+                         ".in (1D deck) or .vtp (labelled centerline)")
+    if suffix == ".json":
+        from rom2fmu.network.svzerod_json import network_from_dict, save_network
+
+        data, tree = _build_zerod_dict(args, progress)
+        save_network(network_from_dict(data, source=args.output), args.output)
+        print(f"rom2fmu: 0D network with {len(data['vessels'])} vessels, {len(tree.junctions)} junctions, "
+              f"caps {', '.join(tree.caps)} written to {args.output}")
+    elif suffix == ".in":
+        from rom2fmu.atomic import write_text_atomic
+
+        deck, tree = _build_model(args, progress, "1d")
+        write_text_atomic(args.output, deck)
+        print(f"rom2fmu: 1D deck with {len(tree.segments)} segments written to {args.output}")
+    else:
+        cl, tree = _build_model(args, progress, "tree")
+        if suffix == ".vtp":
+            from rom2fmu.geometry.centerline_io import write_labelled_centerline
+
+            write_labelled_centerline(cl, args.output)
+            print(f"rom2fmu: labelled centerline ({len(tree.branches)} branches, "
+                  f"{len(tree.junctions)} junctions) written to {args.output}")
+    return 0
+
+
 COMMANDS: dict[str, tuple[Callable, Callable]] = {
     "simulate": (_add_simulate, _run_simulate),
     "compare": (_add_compare, _run_compare),
+    "build": (_add_build, _run_build),
 }
 
 

@@ -1,0 +1,264 @@
+"""0D network and 1D deck builders: analytic element values, steady networks against hand
+calculation run through svzerod, the demo aorta with its real boundary conditions, the CLI."""
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from rom2fmu.cli import main
+from rom2fmu.errors import InputError
+from rom2fmu.geometry.segments import Branch, CapEnd, Junction, Segment, SegmentedTree
+from rom2fmu.network import bc_files as bf
+from rom2fmu.network.builders import (
+    KT_STENOSIS,
+    Blood,
+    Material,
+    element_count,
+    oned_deck,
+    vessel_values,
+    zerod_network,
+)
+
+svzerod = pytest.importorskip("svzerod")
+
+
+def test_vessel_values_are_the_analytic_formulas():
+    blood = Blood(1.06, 0.04)
+    seg = Segment(0, 0, 0.0, 10.0, math.pi, math.pi, 0.3)  # r = 1 cm
+    v = vessel_values(seg, blood, Material("olufsen", 1e7, -20.0, 1e7))
+    assert v["R_poiseuille"] == pytest.approx(8 * 0.04 * 10 / math.pi, rel=1e-14)
+    assert v["L"] == pytest.approx(1.06 * 10 / math.pi, rel=1e-14)
+    assert v["C"] == pytest.approx(3 * 10 * math.pi / (2 * (1e7 * math.exp(-20.0) + 1e7)), rel=1e-14)
+    assert v["stenosis_coefficient"] == pytest.approx(1.52 * 1.06 / 2 * 0.3, rel=1e-14)
+    taper = Segment(0, 0, 0.0, 4.0, 4 * math.pi, math.pi, 0.0)  # radii 2 and 1: mean radius 1.5
+    v = vessel_values(taper, blood, Material("linear", ehr=2e6))
+    assert v["R_poiseuille"] == pytest.approx(8 * 0.04 * 4 / (math.pi * 1.5**4), rel=1e-14)
+    assert v["C"] == pytest.approx(3 * 4 * math.pi * 1.5**2 / (2 * 2e6), rel=1e-14)
+    assert v["stenosis_coefficient"] == 0.0
+    with pytest.raises(InputError, match="--material"):
+        Material("elastic")
+
+
+def y_tree() -> SegmentedTree:
+    """Branch 0 (prox / stenosis / distal), branches 1 and 2 with one segment each."""
+    pts = lambda n, z0: np.column_stack([np.zeros(n), np.zeros(n), z0 - np.linspace(0, 1, n)])
+    b0 = Branch(0, np.arange(3), np.array([0.0, 4.0, 10.0]), np.array([3.0, 1.0, 3.0]), pts(3, 0.0), [
+        Segment(0, 0, 0.0, 3.0, 3.0, 2.5, 0.01),
+        Segment(0, 1, 3.0, 2.0, 0.8, 0.8, 0.5, stenosis=True),
+        Segment(0, 2, 5.0, 5.0, 2.5, 2.8, 0.02),
+    ])
+    b1 = Branch(1, np.arange(2), np.array([0.0, 8.0]), np.array([1.2, 1.0]), pts(2, -1.0),
+                [Segment(1, 0, 0.0, 8.0, 1.2, 1.0, 0.0)])
+    b2 = Branch(2, np.arange(2), np.array([0.0, 6.0]), np.array([0.9, 0.7]), pts(2, -1.0),
+                [Segment(2, 0, 0.0, 6.0, 0.9, 0.7, 0.0)])
+    caps = {"in": CapEnd(0, "inlet"), "right": CapEnd(1, "outlet"), "left": CapEnd(2, "outlet")}
+    return SegmentedTree({0: b0, 1: b1, 2: b2}, [Junction(0, (0,), (1, 2))], caps, "in", "automatic")
+
+
+def steady_bcs(q: float, r_right: float, r_left: float) -> bf.BoundaryConditions:
+    bcs = bf.BoundaryConditions()
+    bcs.set_inflow(bf.inflow_from_samples(np.array([0.0, 1.0]), np.array([q, q]), "constant"))
+    bcs.add_outlets({"right": bf.Resistance(r_right), "left": bf.Resistance(r_left, 500.0)}, "test")
+    return bcs
+
+
+def last(df, name, column):
+    return float(df[df["name"] == name][column].iloc[-1])
+
+
+def test_steady_network_matches_hand_calculation_in_svzerod():
+    tree, blood, mat = y_tree(), Blood(), Material()
+    q, r_right, r_left, pd_left = 100.0, 1000.0, 2000.0, 500.0
+    net = zerod_network(tree, steady_bcs(q, r_right, r_left), blood=blood, material=mat,
+                        cycles=2, steps_per_cycle=11)
+    assert [v["vessel_name"] for v in net["vessels"]] == [
+        "branch0_seg0", "branch0_seg1", "branch0_seg2", "branch1_seg0", "branch2_seg0"]
+    assert net["junctions"][0] == {"junction_name": "J0", "junction_type": "NORMAL_JUNCTION",
+                                   "inlet_vessels": [2], "outlet_vessels": [3, 4]}
+    assert [j["inlet_vessels"] + j["outlet_vessels"] for j in net["junctions"][1:]] == [[0, 1], [1, 2]]
+    assert net["vessels"][3]["boundary_conditions"] == {"outlet": "right"}
+    assert net["_rom2fmu_caps"]["left"] == {"vessel": "branch2_seg0", "end": "outlet", "bc_name": "left", "area_cm2": 0.7}
+    assert net["_rom2fmu_caps"]["in"]["bc_name"] == "INFLOW"
+    # hand calculation of the steady state
+    vals = {s.name: vessel_values(s, blood, mat) for s in tree.segments}
+    rt_right = vals["branch1_seg0"]["R_poiseuille"] + r_right
+    rt_left = vals["branch2_seg0"]["R_poiseuille"] + r_left
+    q_right = (q * rt_left + pd_left) / (rt_right + rt_left)  # equal junction pressure
+    p_junction = q_right * rt_right
+    p_in = p_junction + sum(vals[f"branch0_seg{k}"]["R_poiseuille"] * q
+                            + vals[f"branch0_seg{k}"]["stenosis_coefficient"] * q * q for k in range(3))
+    assert vals["branch0_seg1"]["stenosis_coefficient"] == pytest.approx(KT_STENOSIS * 1.06 / 2 * 0.5)
+    df = svzerod.simulate(net)
+    assert last(df, "branch1_seg0", "flow_out") == pytest.approx(q_right, rel=1e-7)
+    assert last(df, "branch2_seg0", "flow_out") == pytest.approx(q - q_right, rel=1e-7)
+    assert last(df, "branch0_seg2", "pressure_out") == pytest.approx(p_junction, rel=1e-7)
+    assert last(df, "branch0_seg0", "pressure_in") == pytest.approx(p_in, rel=1e-7)
+    # the lead's reader accepts it and keeps the cap map
+    from rom2fmu.network.svzerod_json import network_from_dict, network_to_dict
+
+    assert network_to_dict(network_from_dict(net))["_rom2fmu_caps"] == net["_rom2fmu_caps"]
+
+
+def test_missing_and_misnamed_conditions():
+    tree = y_tree()
+    bcs = steady_bcs(1.0, 1.0, 1.0)
+    del bcs.outlets["left"]
+    with pytest.raises(InputError, match="cap left: no boundary condition"):
+        zerod_network(tree, bcs)
+    bcs.add_outlets({"lft": bf.Resistance(1.0)}, "bc.yaml")
+    with pytest.raises(InputError, match="bc.yaml: cap lft: no such outlet in the model; outlets are left, right"):
+        zerod_network(tree, bcs)
+    bcs = steady_bcs(1.0, 1.0, 1.0)
+    bcs.inflow = None
+    with pytest.raises(InputError, match="cap in \\(inlet\\): no inflow"):
+        oned_deck(tree, bcs)
+
+
+def test_oned_deck_segments_joints_tables():
+    tree = y_tree()
+    bcs = steady_bcs(100.0, 1000.0, 2000.0)
+    bcs.outlets["left"] = bf.RCR(100.0, 1e-4, 900.0)
+    bcs.inflow = bf.inflow_from_samples(np.linspace(0, 0.8, 5), np.array([10, 50, 30, 10, 10.0]), "wave")
+    deck = oned_deck(tree, bcs, elements_per_cm=3.0, min_elements=5, dt_s=1e-3, cycles=4)
+    cards = [line.split() for line in deck.splitlines() if line and not line.startswith("#")]
+    segs = {c[1]: c for c in cards if c[0] == "SEGMENT"}
+    assert list(segs) == [s.name for s in tree.segments]
+    # name id length nElem inNode outNode Ain Aout Q0 mat loss angle upstream branch bc table
+    s1 = segs["branch0_seg1"]
+    assert s1[2:4] == ["1", "2"] and s1[4] == "6" and s1[11] == "STENOSIS" and s1[13] == "0"
+    assert segs["branch0_seg0"][4] == "9" and segs["branch0_seg2"][4] == "15"
+    assert segs["branch2_seg0"][4] == str(max(5, math.ceil(6.0 * 3.0)))
+    assert float(segs["branch1_seg0"][7]) == 1.2 and float(segs["branch1_seg0"][8]) == 1.0
+    assert segs["branch1_seg0"][15:] == ["RESISTANCE", "right_BC"]
+    assert segs["branch2_seg0"][15:] == ["RCR", "left_BC"]
+    assert all(segs[n][15:] == ["NOBOUND", "NONE"] for n in ("branch0_seg0", "branch0_seg1", "branch0_seg2"))
+    # nodes chain the segments: each segment starts where its upstream neighbour ends
+    assert segs["branch0_seg1"][5] == segs["branch0_seg0"][6] and segs["branch0_seg2"][5] == segs["branch0_seg1"][6]
+    assert segs["branch1_seg0"][5] == segs["branch2_seg0"][5] == segs["branch0_seg2"][6]
+    nodes = {c[1] for c in cards if c[0] == "NODE"}
+    assert {s[5] for s in segs.values()} | {s[6] for s in segs.values()} == nodes
+    joints = {c[1]: c[2:] for c in cards if c[0] in ("JOINTINLET", "JOINTOUTLET")}
+    assert joints["J0_IN"] == ["1", "2"] and joints["J0_OUT"] == ["2", "3", "4"]
+    assert "DATATABLE left_BC LIST\n0.0 100\n0.0 0.0001\n0.0 900\n0.0 0\nENDDATATABLE" in deck
+    solver = next(c for c in cards if c[0] == "SOLVEROPTIONS")
+    assert solver[1:4] == ["0.001", "10", "3200"] and solver[5:7] == ["INFLOW", "FLOW"]
+    assert ["MATERIAL", "MAT1", "OLUFSEN", "1.06", "0.04", "0", "2.0", "10000000", "-20", "10000000"] in cards
+    lin = oned_deck(tree, bcs, material=Material("linear", ehr=1.5e6))
+    assert "MATERIAL MAT1 LINEAR 1.06 0.04 0 2.0 2000000" in lin
+    assert element_count(tree.segments[0], 100.0, 5) == 300
+
+
+# --------------------------------------------------------------------------- real data
+
+def demo_cap_centroids(folder):
+    """Cap name -> centroid [cm] of the demo surface's cap faces (names from Models_demo.mdl)."""
+    import vtk
+    from vtk.util.numpy_support import vtk_to_numpy
+
+    reader = vtk.vtkXMLPolyDataReader()
+    reader.SetFileName(str(folder / "model_surface.vtp"))
+    reader.Update()
+    poly = reader.GetOutput()
+    face = vtk_to_numpy(poly.GetCellData().GetArray("ModelFaceID"))
+    conn = vtk_to_numpy(poly.GetPolys().GetConnectivityArray()).reshape(-1, 3)
+    pts = vtk_to_numpy(poly.GetPoints().GetData())
+    names = {3: "cap_aorta", 4: "cap_right_iliac", 5: "cap_aorta_2"}
+    return {n: pts[np.unique(conn[face == k])].mean(axis=0) for k, n in names.items()}
+
+
+@pytest.fixture(scope="module")
+def demo_centerline(shared_data):
+    from rom2fmu.geometry.centerline_io import read_labelled_centerline
+
+    folder = shared_data / "sv_demo_aorta_iliac"
+    return read_labelled_centerline(folder / "centerlines.vtp", cap_centroids=demo_cap_centroids(folder))
+
+
+def cap_waveforms(df, net, cap):
+    """(pressure, flow) at a cap's vessel end over the last cycle (its end point dropped,
+    so that means over the samples are cycle means)."""
+    info = net["_rom2fmu_caps"][cap]
+    rows = df[df["name"] == info["vessel"]]
+    side = "in" if info["end"] == "inlet" else "out"
+    return rows[f"pressure_{side}"].to_numpy()[:-1], rows[f"flow_{side}"].to_numpy()[:-1]
+
+
+def test_demo_aorta_with_given_conditions(shared_data, demo_centerline):
+    from rom2fmu.geometry.segments import segment_centerline
+
+    folder = shared_data / "sv_demo_aorta_iliac"
+    assert demo_centerline.inlet == "cap_aorta"
+    tree = segment_centerline(demo_centerline)
+    bcs = bf.gather_conditions(inflow=folder / "inflow.flow", rcrt=folder / "rcrt.dat",
+                               resistance=folder / "resistance.dat")
+    net = zerod_network(tree, bcs, steps_per_cycle=500)
+    df = svzerod.simulate(net)
+    p_in, q_in = cap_waveforms(df, net, "cap_aorta")
+    assert q_in.mean() == pytest.approx(bcs.inflow.mean_ml_s, rel=2e-3)
+    # each condition sits on its own cap: resistance 10 at cap_aorta_2, RCR at cap_right_iliac
+    p2, q2 = cap_waveforms(df, net, "cap_aorta_2")
+    np.testing.assert_allclose(p2, 10.0 * q2, rtol=1e-8, atol=1e-9)
+    p1, q1 = cap_waveforms(df, net, "cap_right_iliac")
+    assert p1.mean() / q1.mean() == pytest.approx(90.0 + 1200.0, rel=1e-3)  # periodic: no mean flow into C
+    assert q1.mean() + q2.mean() == pytest.approx(bcs.inflow.mean_ml_s, rel=1e-3)
+    # R = 10 dyn s/cm^5 drains almost all the flow: the given conditions cannot give
+    # physiological pressures (mean well below 1 mmHg); the default outlets below do
+    assert p_in.mean() / bf.MMHG < 1.0
+
+
+def test_demo_aorta_with_default_outlets_is_physiological(shared_data, demo_centerline):
+    from rom2fmu.geometry.segments import segment_centerline
+
+    folder = shared_data / "sv_demo_aorta_iliac"
+    tree = segment_centerline(demo_centerline)
+    bcs = bf.gather_conditions(inflow=folder / "inflow.flow")
+    bf.complete_conditions(bcs, tree.inlet, {c: tree.cap_area_cm2(c) for c in tree.outlets}, bf.OutletDefaults())
+    net = zerod_network(tree, bcs, cycles=12, steps_per_cycle=500)
+    df = svzerod.simulate(net)
+    p_in, _ = cap_waveforms(df, net, "cap_aorta")
+    p_mmhg = p_in / bf.MMHG
+    assert 90.0 <= p_mmhg.mean() <= 92.0  # target 90 mmHg at the outlets plus the vessels' small drop
+    assert 100.0 < p_mmhg.max() < 160.0 and 50.0 < p_mmhg.min() < 90.0
+    for cap in tree.outlets:
+        p, _ = cap_waveforms(df, net, cap)
+        assert p.mean() / bf.MMHG == pytest.approx(90.0, abs=1.0)
+
+
+def test_cli_build_outputs_and_errors(shared_data, demo_centerline, tmp_path, capsys):
+    from rom2fmu.geometry.centerline_io import read_labelled_centerline, write_labelled_centerline
+
+    folder = shared_data / "sv_demo_aorta_iliac"
+    cl_path = tmp_path / "demo_cl.vtp"
+    write_labelled_centerline(demo_centerline, cl_path)
+    given = ["--inflow", str(folder / "inflow.flow"), "--rcrt", str(folder / "rcrt.dat"),
+             "--resistance", str(folder / "resistance.dat"), "--quiet"]
+    out = tmp_path / "net.json"
+    assert main([str(cl_path), "-o", str(out), "--plot", str(tmp_path / "area.png"), *given]) == 0
+    net = json.loads(out.read_text())
+    assert sorted(b["bc_name"] for b in net["boundary_conditions"]) == ["INFLOW", "cap_aorta_2", "cap_right_iliac"]
+    assert set(net["_rom2fmu_caps"]) == {"cap_aorta", "cap_aorta_2", "cap_right_iliac"}
+    assert (tmp_path / "area.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    df = svzerod.simulate(str(out))
+    assert np.isfinite(df["pressure_in"]).all()
+    assert main([str(cl_path), "-o", str(tmp_path / "m.in"), "--segments", "2", *given]) == 0
+    assert (tmp_path / "m.in").read_text().count("\nSEGMENT ") == 6
+    assert main([str(cl_path), "-o", str(tmp_path / "again.vtp"), "--quiet"]) == 0
+    again = read_labelled_centerline(tmp_path / "again.vtp")
+    assert again.caps == demo_centerline.caps and again.inlet == "cap_aorta"
+    capsys.readouterr()
+    # a cap without a condition: exit 2, the cap named, no output file
+    bad = tmp_path / "bad.json"
+    assert main([str(cl_path), "-o", str(bad), "--inflow", str(folder / "inflow.flow"),
+                 "--rcrt", str(folder / "rcrt.dat"), "--quiet"]) == 2
+    assert "cap cap_aorta_2: no boundary condition" in capsys.readouterr().err
+    assert not bad.exists()
+    nan = tmp_path / "nan.flow"
+    nan.write_text("0 1\n0.3 nan\n0.6 1\n")
+    assert main([str(cl_path), "-o", str(bad), "--inflow", str(nan), "--default-outlets", "--quiet"]) == 2
+    assert f"{nan}: line 2: value nan is not finite" in capsys.readouterr().err
+    assert not bad.exists()
+    assert main([str(cl_path), "-o", str(tmp_path / "x.csv"), "--quiet"]) == 2
+    assert "unknown output suffix" in capsys.readouterr().err
