@@ -1,0 +1,148 @@
+"""Segment ends: the boundary flux of the weak form, and the conditions of the network.
+
+Integration by parts leaves dt [Q, F_mom] at every segment end (added at inlets,
+subtracted at outlets). At joint ends and PRESSURE outlets the flux is the end's own; at
+RESISTANCE, RCR and CORONARY outlets the flow in it is the condition's flow
+Q_bc = g0 + g1 p(S) (:mod:`rom2fmu.oned.outlets`), so the condition enters naturally.
+Prescribed values (inlet flow or pressure, outlet pressure) replace their rows by
+U - value = 0.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from rom2fmu.oned.material import Wall
+from rom2fmu.oned.mesh import Mesh
+from rom2fmu.oned.model import OneDModel
+from rom2fmu.oned.outlets import OUTLET_MODELS, periodic_interp
+
+
+@dataclass
+class EndFluxes:
+    """Flux terms of a set of end nodes: ``sign`` +1 at segment inlets, -1 at outlets;
+    ``g0``/``g1`` (None for the end's own flow) make the flow that of a lumped outlet."""
+
+    nodes: np.ndarray
+    sign: float
+    wall: Wall
+    rho: np.ndarray
+    delta: np.ndarray
+    g0: np.ndarray | None = None
+    g1: np.ndarray | None = None
+
+    def _flux(self, s: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        if self.g0 is not None:
+            q = self.g0 + self.g1 * self.wall.pressure(s)
+        return q, (1.0 + self.delta) * q * q / s + self.wall.pressure_integral(s) / self.rho
+
+    def residual(self, u: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        f1, f2 = self._flux(u[2 * self.nodes], u[2 * self.nodes + 1])
+        return (np.concatenate([2 * self.nodes, 2 * self.nodes + 1]),
+                self.sign * dt * np.concatenate([f1, f2]))
+
+    def pattern(self) -> tuple[np.ndarray, np.ndarray]:
+        s, q = 2 * self.nodes, 2 * self.nodes + 1
+        return np.concatenate([s, s, q, q]), np.concatenate([s, q, s, q])
+
+    def jacobian(self, u: np.ndarray, dt: float) -> np.ndarray:
+        """Values at :meth:`pattern` (d row/d col for mass and momentum rows)."""
+        s, q = u[2 * self.nodes], u[2 * self.nodes + 1]
+        dpds = self.wall.dp_ds(s)
+        if self.g0 is not None:
+            qb = self.g0 + self.g1 * self.wall.pressure(s)
+            dq_ds, dq_dq = self.g1 * dpds, np.zeros_like(s)
+        else:
+            qb, dq_ds, dq_dq = q, np.zeros_like(s), np.ones_like(s)
+        c = 1.0 + self.delta
+        dmom_ds = c * (2.0 * qb * dq_ds / s - qb * qb / (s * s)) + s * dpds / self.rho
+        dmom_dq = c * 2.0 * qb * dq_dq / s
+        return self.sign * dt * np.concatenate([dq_ds, dq_dq, dmom_ds, dmom_dq])
+
+
+@dataclass
+class Prescribed:
+    """Rows replaced by U[dof] = value(t): ``tables`` of (t, value) per dof; ``kind`` flow
+    or pressure (a pressure is turned into the area of the wall law at that node)."""
+
+    dofs: np.ndarray
+    tables: list[tuple[np.ndarray, np.ndarray]]
+    is_pressure: np.ndarray
+    wall: Wall
+
+    def values(self, t: float) -> np.ndarray:
+        v = np.array([periodic_interp(tt, vv, t) for tt, vv in self.tables])
+        if self.is_pressure.any():
+            v = np.where(self.is_pressure, self.wall.area(v), v)
+        return v
+
+
+@dataclass
+class Boundaries:
+    """All end terms of a network: fluxes, lumped outlets (by type) and prescribed rows."""
+
+    fluxes: list[EndFluxes]
+    lumped: list[tuple[EndFluxes, object]]     # (its flux block, its outlet model)
+    prescribed: Prescribed
+
+    @classmethod
+    def build(cls, model: OneDModel, mesh: Mesh, rcr_scheme: str = "implicit") -> "Boundaries":
+        fl, wn = mesh.fluid, mesh.wall_node
+        segs = model.segments
+
+        def block(nodes, sign):
+            nodes = np.asarray(nodes, int)
+            sg = mesh.node_seg[nodes]
+            return EndFluxes(nodes, sign, wn.take(nodes), fl.rho[sg], fl.delta[sg])
+
+        fluxes = [block(mesh.first_node, 1.0)]
+        natural = [k for k, s in enumerate(segs) if s.outlet in ("NOBOUND", "PRESSURE", "PRESSURE_WAVE")]
+        if natural:
+            fluxes.append(block(mesh.last_node[natural], -1.0))
+        lumped = []
+        for kind, outlet_cls in OUTLET_MODELS.items():
+            ks = [k for k, s in enumerate(segs) if s.outlet == kind]
+            if not ks:
+                continue
+            b = block(mesh.last_node[ks], -1.0)
+            tables = [model.tables[segs[k].outlet_table] for k in ks]
+            q0 = np.array([segs[k].q0_ml_s if k == 0 else 0.0 for k in ks])
+            outlet = outlet_cls.from_tables(tables, pref=mesh.law.pref_barye[ks].copy(), q0=q0,
+                                            rcr_scheme=rcr_scheme)
+            lumped.append((b, outlet))
+
+        opts = model.options
+        inlet = model.tables[opts.inlet_table]
+        n0 = int(mesh.first_node[0])
+        dofs, tables, is_p, nodes = [], [], [], []
+        dofs.append(2 * n0 + (1 if opts.inlet_type == "FLOW" else 0))
+        tables.append((np.array(inlet.times), np.array(inlet.values)))
+        is_p.append(opts.inlet_type == "PRESSURE_WAVE")
+        nodes.append(n0)
+        for k, s in enumerate(segs):
+            if s.outlet in ("PRESSURE", "PRESSURE_WAVE"):
+                t = model.tables[s.outlet_table]
+                times, vals = np.array(t.times), np.array(t.values)
+                if len(times) == 1:
+                    times, vals = np.array([0.0, 1.0]), np.array([vals[0], vals[0]])
+                dofs.append(2 * int(mesh.last_node[k]))
+                tables.append((times, vals))
+                is_p.append(True)
+                nodes.append(int(mesh.last_node[k]))
+        prescribed = Prescribed(np.array(dofs), tables, np.array(is_p), wn.take(np.array(nodes)))
+        return cls(fluxes, lumped, prescribed)
+
+    def all_fluxes(self) -> list[EndFluxes]:
+        return self.fluxes + [b for b, _ in self.lumped]
+
+    def begin_step(self, t: float, dt: float) -> None:
+        """Set the lumped outlets' flow coefficients for the step ending at ``t``."""
+        for b, outlet in self.lumped:
+            b.g0, b.g1 = (np.broadcast_to(np.asarray(g, float), b.nodes.shape).copy()
+                          for g in outlet.coefficients(t, dt))
+
+    def end_step(self, u: np.ndarray, t: float, dt: float) -> None:
+        """Advance the lumped outlets' states with the converged outlet pressures."""
+        for b, outlet in self.lumped:
+            outlet.advance(b.wall.pressure(u[2 * b.nodes]), t, dt)

@@ -1,0 +1,158 @@
+"""Lumped outlet conditions: each gives the outlet flow as an affine function of the outlet
+pressure for the coming time step, Q = g0 + g1 p, and advances its own states afterwards.
+
+The states of RCR and CORONARY (capacitor pressures) obey linear ODEs; backward Euler makes
+their new values affine in the new outlet pressure, so they are eliminated exactly from
+the step's Newton system (static condensation: the same solution as carrying them as
+unknowns, with a smaller matrix). Adding a condition is one class here and one line in
+``OUTLET_MODELS``. Units CGS: R in barye s/mL, C in mL/barye.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from rom2fmu.oned.model import DataTable
+
+
+def periodic_interp(table_t: np.ndarray, table_v: np.ndarray, t: float) -> float:
+    """Linear interpolation in a table repeated with period = its last time (as svOneDSolver);
+    before the first time it interpolates from the last value."""
+    period = table_t[-1]
+    tm = t - np.floor(t / period) * period if period > 0 else 0.0
+    if table_t[0] > 0.0:
+        table_t = np.concatenate([[0.0], table_t])
+        table_v = np.concatenate([[table_v[-1]], table_v])
+    return float(np.interp(tm, table_t, table_v))
+
+
+@dataclass
+class ResistanceOutlets:
+    """Q = (p - Pd)/R. Table rows: R [, Pd]."""
+
+    r: np.ndarray
+    pd: np.ndarray
+
+    @classmethod
+    def from_tables(cls, tables: list[DataTable], **_) -> "ResistanceOutlets":
+        return cls(np.array([t.values[0] for t in tables]),
+                   np.array([t.values[1] if len(t.values) > 1 else 0.0 for t in tables]))
+
+    def coefficients(self, t: float, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        return -self.pd / self.r, 1.0 / self.r
+
+    def advance(self, p: np.ndarray, t: float, dt: float) -> None:
+        pass
+
+
+@dataclass
+class RCROutlets:
+    """Windkessel: Q = (p - Pc)/Rp, C dPc/dt = Q - (Pc - Pd)/Rd. Table rows: Rp, C, Rd [, Pd].
+
+    ``scheme`` "implicit": backward Euler on Pc (L-stable, default).
+    ``scheme`` "convolution": svOneDSolver's exponential convolution of the outlet pressure,
+    which uses the pressure up to the previous step only (one step behind); kept to
+    reproduce the reference's numbers.
+    Initial Pc = pref - Rp Q0 (the reference's choice).
+    """
+
+    rp: np.ndarray
+    c: np.ndarray
+    rd: np.ndarray
+    pd: np.ndarray
+    pc: np.ndarray
+    scheme: str = "implicit"
+    q0: np.ndarray | None = None
+    pref: np.ndarray | None = None
+    memory: np.ndarray = field(default=None)
+    p_last: np.ndarray = field(default=None)
+    step: int = 0
+
+    @classmethod
+    def from_tables(cls, tables: list[DataTable], pref: np.ndarray, q0: np.ndarray,
+                    rcr_scheme: str = "implicit", **_) -> "RCROutlets":
+        v = [t.values for t in tables]
+        rp, c, rd = (np.array([x[k] for x in v]) for k in range(3))
+        pd = np.array([x[3] if len(x) > 3 else 0.0 for x in v])
+        return cls(rp, c, rd, pd, pc=pref - rp * q0, scheme=rcr_scheme, q0=q0, pref=pref,
+                   memory=np.zeros(len(v)), p_last=pref.copy())
+
+    def coefficients(self, t: float, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        if self.scheme == "convolution":
+            alpha = (self.rp + self.rd) / (self.rp * self.rd * self.c)
+            if self.step >= 1:
+                decay = np.exp(-alpha * dt)
+                self.memory = self.memory * decay + self.p_last / alpha * (1.0 - decay)
+            rsum = self.rp + self.rd
+            g0 = (-self.pd / rsum + (self.q0 - self.pref / self.rp + self.pd / rsum) * np.exp(-alpha * t)
+                  - self.memory / (self.rp ** 2 * self.c))
+            return g0, 1.0 / self.rp
+        k = self.c / dt + 1.0 / self.rp + 1.0 / self.rd
+        g1 = 1.0 / self.rp - 1.0 / (self.rp ** 2 * k)
+        g0 = -(self.c / dt * self.pc + self.pd / self.rd) / (self.rp * k)
+        return g0, g1
+
+    def advance(self, p: np.ndarray, t: float, dt: float) -> None:
+        k = self.c / dt + 1.0 / self.rp + 1.0 / self.rd
+        self.pc = (self.c / dt * self.pc + p / self.rp + self.pd / self.rd) / k
+        self.p_last = p.copy()
+        self.step += 1
+
+
+@dataclass
+class CoronaryOutlets:
+    """Coronary bed (Kim et al. 2010): Ra1 - node 1 (Ca to ground) - Ra2 - node 2 (Cc to
+    the intramyocardial pressure P_LV(t)) - Rv1 - venous pressure Pv.
+
+    Table rows: Ra1, Ra2, Ca, Cc, Rv1, Pv (times < 0), then (t, P_LV) rows.
+    Backward Euler on the capacitor pressures P1, P2; they start at the steady state for
+    the reference pressure.
+    """
+
+    ra1: np.ndarray
+    ra2: np.ndarray
+    ca: np.ndarray
+    cc: np.ndarray
+    rv: np.ndarray
+    pv: np.ndarray
+    plv: list[tuple[np.ndarray, np.ndarray]]
+    p1: np.ndarray
+    p2: np.ndarray
+
+    @classmethod
+    def from_tables(cls, tables: list[DataTable], pref: np.ndarray, **_) -> "CoronaryOutlets":
+        par = np.array([t.values[:6] for t in tables])
+        ra1, ra2, ca, cc, rv, pv = par.T
+        plv = [(np.array(t.times[6:]), np.array(t.values[6:])) for t in tables]
+        q = (pref - pv) / (ra1 + ra2 + rv)
+        p1 = pref - q * ra1
+        return cls(ra1, ra2, ca, cc, rv, pv, plv, p1=p1, p2=p1 - q * ra2)
+
+    def _p_lv(self, t: float) -> np.ndarray:
+        return np.array([periodic_interp(tt, vv, t) for tt, vv in self.plv])
+
+    def _solve(self, t: float, dt: float):
+        """P1 = e0 + e1 p, P2 = f0 + f1 p for the step ending at t."""
+        d_lv = self._p_lv(t) - self._p_lv(t - dt)
+        m00 = self.ca / dt + 1.0 / self.ra1 + 1.0 / self.ra2
+        m01 = -1.0 / self.ra2
+        m11 = self.cc / dt + 1.0 / self.ra2 + 1.0 / self.rv
+        b0 = self.ca / dt * self.p1
+        b1 = self.cc / dt * (self.p2 + d_lv) + self.pv / self.rv
+        det = m00 * m11 - m01 * m01
+        # inverse of [[m00, m01], [m01, m11]] applied to (b0 + p/Ra1, b1)
+        e0, e1 = (m11 * b0 - m01 * b1) / det, m11 / (self.ra1 * det)
+        f0, f1 = (m00 * b1 - m01 * b0) / det, -m01 / (self.ra1 * det)
+        return e0, e1, f0, f1
+
+    def coefficients(self, t: float, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        e0, e1, _, _ = self._solve(t, dt)
+        return -e0 / self.ra1, (1.0 - e1) / self.ra1
+
+    def advance(self, p: np.ndarray, t: float, dt: float) -> None:
+        e0, e1, f0, f1 = self._solve(t, dt)
+        self.p1, self.p2 = e0 + e1 * p, f0 + f1 * p
+
+
+OUTLET_MODELS = {"RESISTANCE": ResistanceOutlets, "RCR": RCROutlets, "CORONARY": CoronaryOutlets}

@@ -1,0 +1,246 @@
+"""Backward-Euler time integration of a 1D network with one monolithic Newton system.
+
+Each step solves R(U) = 0 for all nodal (S, Q) and joint multipliers at once:
+elements (:mod:`elements`), segment ends and outlets (:mod:`boundaries`), joints
+(:mod:`junctions`). The Jacobian is assembled from vectorised element blocks into a fixed
+sparse pattern (finite differences of the element residuals, four evaluations for all
+elements together) and factorised with SuperLU (``scipy.sparse.linalg.splu``). The
+factorisation is kept across Newton iterations and time steps while Newton still converges
+quickly (a contraction of at least ``_REUSE_RATE`` per iteration) and rebuilt otherwise.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.linalg import splu
+
+from rom2fmu.errors import InputError
+from rom2fmu.oned.boundaries import Boundaries
+from rom2fmu.oned.elements import element_residual, stenosis_friction
+from rom2fmu.oned.junctions import Junctions
+from rom2fmu.oned.mesh import Mesh, build_mesh, initial_state
+from rom2fmu.oned.model import OneDModel
+from rom2fmu.progress import Progress
+
+_MAX_ITER = 30
+_REUSE_RATE = 0.25      # keep a factorisation while each iteration shrinks the residual this much
+_FD_STEP = 1e-7         # relative finite-difference step of the element Jacobian
+
+
+@dataclass
+class OneDResult:
+    """Saved states of a run: ``times_s`` (n_save,), nodal ``area_cm2`` and ``flow_ml_s``
+    (n_save, n_nodes); per-segment fields in svOneDSolver's layout via :meth:`segment`."""
+
+    model: OneDModel
+    mesh: Mesh
+    times_s: np.ndarray
+    area_cm2: np.ndarray
+    flow_ml_s: np.ndarray
+    stats: dict = field(default_factory=dict)
+
+    def segment(self, k: int) -> dict[str, np.ndarray]:
+        """Fields of segment number ``k`` (position in the deck), each (n_nodes_seg, n_save):
+        rows FE nodes inlet -> outlet, columns saved times (as svOneDSolver's .dat files).
+        Keys: flow, area, pressure, Re, wss (CGS)."""
+        nodes = np.arange(self.mesh.first_node[k], self.mesh.last_node[k] + 1)
+        s = self.area_cm2[:, nodes].T
+        q = self.flow_ml_s[:, nodes].T
+        wall = self.mesh.wall_node.take(nodes)
+        p = wall.pressure(s.T).T
+        rho, mu = self.mesh.fluid.rho[k], self.mesh.fluid.mu[k]
+        r = np.sqrt(s / np.pi)
+        return {"flow": q, "area": s, "pressure": p,
+                "Re": rho / mu * q / np.sqrt(s) * np.sqrt(4.0 / np.pi),
+                "wss": 4.0 * mu * q / (np.pi * r ** 3)}
+
+
+class _Assembler:
+    """Fixed sparse pattern of the Jacobian and the scatter of residual/Jacobian values."""
+
+    def __init__(self, mesh: Mesh, bcs: Boundaries, junctions: Junctions) -> None:
+        self.mesh, self.bcs, self.junctions = mesh, bcs, junctions
+        n = mesh.n_dof
+        ed = mesh.el_dofs
+        rows = [np.repeat(ed, 4, axis=1).ravel()]
+        cols = [np.tile(ed, (1, 4)).ravel()]
+        for b in bcs.all_fluxes():
+            r, c = b.pattern()
+            rows.append(r)
+            cols.append(c)
+        r, c = junctions.pattern()
+        rows.append(r)
+        cols.append(c)
+        fixed = bcs.prescribed.dofs
+        rows.append(fixed)
+        cols.append(fixed)
+        rows, cols = np.concatenate(rows), np.concatenate(cols)
+        self.n_entries = rows.size
+        self.keep = ~np.isin(rows, fixed)
+        self.keep[-fixed.size:] = True
+        key = cols.astype(np.int64) * n + rows
+        uniq, self.slot = np.unique(key, return_inverse=True)
+        self.indices = (uniq % n).astype(np.int32)
+        self.indptr = np.searchsorted(uniq // n, np.arange(n + 1)).astype(np.int32)
+        self.nnz = uniq.size
+        self.n = n
+
+    def residual(self, u: np.ndarray, un: np.ndarray, friction: np.ndarray, dt: float,
+                 stabilize: bool, fixed_values: np.ndarray) -> np.ndarray:
+        mesh = self.mesh
+        ed = mesh.el_dofs
+        r_el = element_residual(mesh, u[ed], un[ed], friction, dt, stabilize)
+        rows, vals = [ed.ravel()], [r_el.ravel()]
+        for b in self.bcs.all_fluxes():
+            r, v = b.residual(u, dt)
+            rows.append(r)
+            vals.append(v)
+        r, v = self.junctions.residual(u)
+        rows.append(r)
+        vals.append(v)
+        res = np.bincount(np.concatenate(rows), np.concatenate(vals), minlength=self.n)
+        fixed = self.bcs.prescribed.dofs
+        res[fixed] = u[fixed] - fixed_values
+        return res
+
+    def jacobian(self, u: np.ndarray, un: np.ndarray, friction: np.ndarray, dt: float,
+                 stabilize: bool) -> sp.csc_matrix:
+        mesh = self.mesh
+        ed = mesh.el_dofs
+        ue, une = u[ed], un[ed]
+        base = element_residual(mesh, ue, une, friction, dt, stabilize)
+        jel = np.empty((ue.shape[0], 4, 4))
+        for k in range(4):
+            step = _FD_STEP * np.maximum(np.abs(ue[:, k]), 1e-3)
+            up = ue.copy()
+            up[:, k] += step
+            jel[:, :, k] = (element_residual(mesh, up, une, friction, dt, stabilize) - base) / step[:, None]
+        vals = [jel.ravel()]
+        vals += [b.jacobian(u, dt) for b in self.bcs.all_fluxes()]
+        vals.append(self.junctions.jacobian(u))
+        vals.append(np.ones(self.bcs.prescribed.dofs.size))
+        vals = np.concatenate(vals) * self.keep
+        data = np.bincount(self.slot, vals, minlength=self.nnz)
+        return sp.csc_matrix((data, self.indices, self.indptr), shape=(self.n, self.n))
+
+
+def solve(model: OneDModel, progress: Progress | None = None, rcr_scheme: str = "implicit") -> OneDResult:
+    """Run the deck's time integration; return the saved states.
+
+    ``rcr_scheme``: "implicit" (backward Euler RCR states, default) or "convolution"
+    (svOneDSolver's one-step-lagged pressure convolution, to reproduce its numbers).
+    Raises ``InputError`` (naming the deck) when Newton fails or an area turns negative.
+    """
+    progress = progress or Progress.silent()
+    opts = model.options
+    if opts is None:
+        raise InputError(f"{model.source}: SOLVEROPTIONS: missing; add the card")
+    if rcr_scheme not in ("implicit", "convolution"):
+        raise ValueError(f"unknown rcr_scheme {rcr_scheme!r}")
+    first, last = _end_nodes(model)
+    n_nodes = int(last[-1] + 1)
+    junctions = Junctions.from_model(model, first, last, 2 * n_nodes)
+    mesh = build_mesh(model, junctions.n_multipliers)
+    junctions = junctions.on_mesh(mesh)
+    bcs = Boundaries.build(model, mesh, rcr_scheme=rcr_scheme)
+    asm = _Assembler(mesh, bcs, junctions)
+
+    index = model.segment_index()
+    sten = np.array([k for k, s in enumerate(model.segments) if s.loss == "STENOSIS"], int)
+    sten_up = np.array([index[model.segments[k].upstream_segment] for k in sten], int)
+    base_friction = mesh.fluid.friction[mesh.el_seg]
+    sten_el = [np.flatnonzero(mesh.el_seg == k) for k in sten]
+
+    def friction(u):
+        if sten.size == 0:
+            return base_friction
+        f = base_friction.copy()
+        for els, val in zip(sten_el, stenosis_friction(mesh, u, sten, sten_up)):
+            f[els] = val
+        return f
+
+    dt, tol, stab = opts.dt_s, opts.newton_tol, opts.stabilization
+    node_rows = np.ones(mesh.n_dof, bool)
+    node_rows[2 * mesh.n_nodes:] = False
+    node_rows[bcs.prescribed.dofs] = False
+    s_rows = np.flatnonzero(node_rows & (np.arange(mesh.n_dof) % 2 == 0))
+    q_rows = np.flatnonzero(node_rows & (np.arange(mesh.n_dof) % 2 == 1))
+    link_rows, mass_rows = junctions.link_dof, np.unique(junctions.mass_dof)
+    # pressure-continuity rows are in barye: converged when equal to ~1e-12 of the pressure
+    link_tol = max(tol, 1e-12 * float(np.max(np.abs(mesh.law.pref_barye)) + np.max(mesh.wall_node.ehr_barye)))
+
+    u = initial_state(model, mesh)
+    n_save = opts.n_steps // opts.save_every + 1
+    times = np.zeros(n_save)
+    area = np.zeros((n_save, mesh.n_nodes))
+    flow = np.zeros((n_save, mesh.n_nodes))
+    area[0], flow[0] = u[0:2 * mesh.n_nodes:2], u[1:2 * mesh.n_nodes:2]
+    lu = None
+    n_fact = n_iter = 0
+    progress.stage(f"1D solve {model.name}")
+    saved = 1
+    for step in range(1, opts.n_steps + 1):
+        t = step * dt
+        un = u.copy()
+        bcs.begin_step(t, dt)
+        fixed = bcs.prescribed.values(t)
+        u[bcs.prescribed.dofs] = fixed
+        fresh = False
+        prev_norm = np.inf
+        for it in range(_MAX_ITER + 1):
+            fr = friction(u)
+            res = asm.residual(u, un, fr, dt, stab, fixed)
+            ns, nq = np.linalg.norm(res[s_rows]), np.linalg.norm(res[q_rows])
+            if not (np.isfinite(ns) and np.isfinite(nq)):
+                raise _diverged(model, t, "the residual is not finite")
+            norm = max(ns, nq)
+            done = (ns < tol and nq < tol and np.all(np.abs(res[mass_rows]) < tol)
+                    and np.all(np.abs(res[link_rows]) < link_tol))
+            if it == _MAX_ITER and not done:
+                raise _diverged(model, t, f"Newton did not converge in {_MAX_ITER} iterations "
+                                f"(residual {norm:.3g})")
+            if lu is None or (not fresh and norm > _REUSE_RATE * prev_norm):
+                lu = splu(asm.jacobian(u, un, fr, dt, stab))
+                n_fact += 1
+                fresh = True
+            prev_norm = norm
+            # the increment of the last residual is applied even when it already passes:
+            # a back-substitution is cheap and takes the state to rounding level
+            du = lu.solve(res)
+            u -= du
+            n_iter += 1
+            if np.any(u[0:2 * mesh.n_nodes:2] <= 0.0):
+                raise _diverged(model, t, "an area became negative")
+            # a residual stuck at rounding level (stiff walls) is converged once a fresh
+            # Newton step no longer moves the state
+            if done or (fresh and _negligible(du[:2 * mesh.n_nodes], u[:2 * mesh.n_nodes])):
+                break
+        bcs.end_step(u, t, dt)
+        if step % opts.save_every == 0 and saved < n_save:
+            times[saved] = t
+            area[saved], flow[saved] = u[0:2 * mesh.n_nodes:2], u[1:2 * mesh.n_nodes:2]
+            saved += 1
+        progress.update(step / opts.n_steps)
+    progress.done()
+    return OneDResult(model, mesh, times, area, flow,
+                      stats={"factorizations": n_fact, "newton_iterations": n_iter, "steps": opts.n_steps,
+                             "unknowns": mesh.n_dof})
+
+
+def _negligible(du: np.ndarray, u: np.ndarray) -> bool:
+    """Newton increment at rounding level for areas (even entries) and flows (odd)."""
+    ds, dq = np.abs(du[0::2]).max(), np.abs(du[1::2]).max()
+    return bool(ds <= 1e-10 * np.abs(u[0::2]).max() and dq <= 1e-10 * max(np.abs(u[1::2]).max(), 1e-3))
+
+
+def _end_nodes(model: OneDModel) -> tuple[np.ndarray, np.ndarray]:
+    n_el = np.array([s.n_elements for s in model.segments])
+    first = np.concatenate([[0], np.cumsum(n_el + 1)[:-1]])
+    return first, first + n_el
+
+
+def _diverged(model: OneDModel, t: float, what: str) -> InputError:
+    return InputError(f"{model.source}: SOLVEROPTIONS: at t = {t:.6g} s {what}; "
+                      "use a smaller time step, more elements, or check the boundary conditions")
