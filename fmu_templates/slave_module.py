@@ -52,7 +52,7 @@ class Rom2fmuNetworkSlave(Fmi2Slave):
         self._params = []  # (vr, bc name, key)
         self._initial_inputs = {}  # bc name -> vr of its initial value
         out_vrs, out_idx = [], []
-        offset = int(spec["derivative_vr_offset"])
+        offset = self._offset = int(spec["derivative_vr_offset"])
         for v in variables:
             vr, binding = v["value_reference"], v["binding"]
             kind = binding[0]
@@ -115,9 +115,13 @@ class Rom2fmuNetworkSlave(Fmi2Slave):
             if self._mode == _TERMINATED:
                 self._refuse(f"{self._names[vr]}: set after fmi2Terminate; value ignored")
             elif self._finite(vr, value, "parameter"):
-                self._v[vr] = value
                 if self._mode == _STEPPING:
-                    self.sim.set_parameter(bc, key, value)
+                    try:
+                        self.sim.set_parameter(bc, key, value)
+                    except Exception as err:  # e.g. a value the block cannot take
+                        self._refuse(f"{self._names[vr]}: {err}; value ignored")
+                        return
+                self._v[vr] = value
         return set_tunable
 
     def _time_step_setter(self, vr):
@@ -218,10 +222,17 @@ class Rom2fmuNetworkSlave(Fmi2Slave):
         for vr, value in zip(vrs, values):
             setter = setters.get(vr)
             if setter is None:
-                what = self._names[vr] if 0 <= vr < len(self._names) else f"value reference {vr}"
-                self._refuse(f"fmi2SetReal: {what} cannot be set (an output, or unknown)")
+                self._refuse(self._not_settable(vr))
             else:
                 setter(value)
+
+    def _not_settable(self, vr):
+        names = self._names
+        if 0 <= vr - self._offset < len(names):
+            return f"fmi2SetRealInputDerivatives: {names[vr - self._offset]} is not an input"
+        if 0 <= vr < len(names):
+            return f"fmi2SetReal: {names[vr]} is an output and cannot be set"
+        return f"fmi2SetReal: unknown value reference {vr}"
 
     # ---- full state: the solver state and every variable -----------------------------------
     def _get_fmu_state(self):

@@ -79,7 +79,8 @@ def _add_build(sub: argparse._SubParsersAction) -> None:
         "docs/boundary-conditions.md.",
     )
     p.add_argument("input", help="surface .vtp/.stl (or a labelled centerline .vtp with BranchId)")
-    p.add_argument("-o", "--output", help="output file: .json (0D), .in (1D) or .vtp (centerline)")
+    p.add_argument("-o", "--output", help="output file: .json (0D), .in (1D), .vtp (centerline) or .fmu "
+                   "(FMI 2.0 co-simulation unit; the input may also be an svZeroDSolver .json network)")
     p.add_argument("--plot", metavar="PNG", help="also write the area along each branch with its segments")
     g = p.add_argument_group("geometry")
     g.add_argument("--units", choices=("cm", "mm"), default="cm", help="length unit of the input (default cm)")
@@ -115,6 +116,7 @@ def _add_build(sub: argparse._SubParsersAction) -> None:
                    help="cardiac cycles to simulate (default 10 for 0D, 5 for 1D)")
     m.add_argument("--steps-per-cycle", type=int, default=1000, help="0D time points per cycle (default 1000)")
     m.add_argument("--elements-per-cm", type=float, default=10.0, help="1D elements per cm (default 10, at least 5 per segment)")
+    _add_fmu_options(p)
     p.add_argument("--quiet", action="store_true", help="no progress display")
 
 
@@ -191,10 +193,12 @@ def _run_build(args: argparse.Namespace) -> int:
     progress = Progress(enabled=False if args.quiet else None)
     suffix = Path(args.output).suffix.lower() if args.output else ""
     if not args.output and not args.plot:
-        raise InputError("-o: missing; give an output file (.json, .in or .vtp) or --plot PNG")
-    if args.output and suffix not in (".json", ".in", ".vtp"):
+        raise InputError("-o: missing; give an output file (.json, .in, .vtp or .fmu) or --plot PNG")
+    if args.output and suffix not in (".json", ".in", ".vtp", ".fmu"):
         raise InputError(f"-o {args.output}: unknown output suffix {suffix!r}; use .json (0D network), "
-                         ".in (1D deck) or .vtp (labelled centerline)")
+                         ".in (1D deck), .vtp (labelled centerline) or .fmu (co-simulation unit)")
+    if suffix == ".fmu":
+        return _build_fmu(args, progress)
     if suffix == ".json":
         from rom2fmu.network.svzerod_json import network_from_dict, save_network
 
@@ -219,10 +223,76 @@ def _run_build(args: argparse.Namespace) -> int:
     return 0
 
 
+def _add_fmu_options(p: argparse.ArgumentParser) -> None:
+    f = p.add_argument_group("FMU (-o net.fmu)")
+    f.add_argument("--inlet-pressure", action="store_true",
+                   help="the inlet is driven by pressure: input P_in, output Q_in (default: input Q_in)")
+    f.add_argument("--outlets", choices=("internal", "external"), default="internal",
+                   help="external: every outlet becomes a port (input P_<cap>, output Q_<cap>) without "
+                   "its own condition, for coupling external boundary models (default internal)")
+
+
+def _build_fmu(args: argparse.Namespace, progress) -> int:
+    """``build ... -o net.fmu``: from an svZeroDSolver network (.json) or from a surface."""
+    from pathlib import Path
+
+    from rom2fmu.fmu.export import build_fmu
+    from rom2fmu.network.svzerod_json import load_network, network_from_dict
+
+    if Path(args.input).suffix.lower() == ".json":
+        network = load_network(args.input)
+    else:
+        data, _ = _build_zerod_dict(args, progress)
+        network = network_from_dict(data, source=args.input)
+    built = build_fmu(network, args.output, source=Path(args.input).name, inlet_pressure=args.inlet_pressure,
+                      outlets_external=args.outlets == "external", progress=progress)
+    _report_fmu(built)
+    return 0
+
+
+def _report_fmu(built) -> None:
+    note = "" if built.loader_compiled else " (no C compiler: Python hosts only, inputs held over a step)"
+    print(f"rom2fmu: FMU {built.model_identifier} written to {built.path}{note}; "
+          f"`rom2fmu info {built.path}` lists its variables")
+
+
+def _add_info(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("info", help="print the interface of an FMU (inputs, outputs, parameters, units)")
+    p.add_argument("fmu", help="an .fmu file")
+
+
+def _run_info(args: argparse.Namespace) -> int:
+    from rom2fmu.fmu.inspect import describe_fmu
+
+    print(describe_fmu(args.fmu))
+    return 0
+
+
+def _add_demo(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("demo", help="build the FMU of the built-in idealized aorto-iliac bifurcation")
+    p.add_argument("-o", "--output", default="demo.fmu", help="FMU to write (default demo.fmu)")
+    _add_fmu_options(p)
+    p.add_argument("--quiet", action="store_true", help="no progress display")
+
+
+def _run_demo(args: argparse.Namespace) -> int:
+    from rom2fmu.fmu.demo import demo_network
+    from rom2fmu.fmu.export import build_fmu
+    from rom2fmu.progress import Progress
+
+    built = build_fmu(demo_network(), args.output, source="rom2fmu's built-in aorto-iliac bifurcation",
+                      inlet_pressure=args.inlet_pressure, outlets_external=args.outlets == "external",
+                      progress=Progress(enabled=False if args.quiet else None))
+    _report_fmu(built)
+    return 0
+
+
 COMMANDS: dict[str, tuple[Callable, Callable]] = {
     "simulate": (_add_simulate, _run_simulate),
     "compare": (_add_compare, _run_compare),
     "build": (_add_build, _run_build),
+    "info": (_add_info, _run_info),
+    "demo": (_add_demo, _run_demo),
 }
 
 

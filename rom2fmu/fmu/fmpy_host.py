@@ -16,11 +16,14 @@ from __future__ import annotations
 import contextlib
 import ctypes
 import os
+from dataclasses import dataclass, field
 from typing import Any, Iterator
 
 import fmpy
 import fmpy.simulation
 import numpy as np
+from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
 
 
 def inflow_signal(times: list[float] | np.ndarray, values: list[float] | np.ndarray, cycles: int,
@@ -57,3 +60,59 @@ def simulate(fmu: str | os.PathLike[str], signal: np.ndarray | None, stop_time: 
     with _sized_derivative_buffers():
         return fmpy.simulate_fmu(str(fmu), stop_time=stop_time, output_interval=step, input=signal,
                                  set_input_derivatives=signal is not None, **kwargs)
+
+
+@dataclass
+class Slave:
+    """One instance of an FMU driven call by call (fmpy's FMU2Slave), variables by name.
+
+    ``messages`` collects ``(status, text)`` of everything the FMU logs.
+    """
+
+    fmu: FMU2Slave
+    vr: dict[str, int]
+    unzipdir: str
+    messages: list[tuple[int, str]] = field(default_factory=list)
+    _callbacks: Any = None
+
+    def set(self, **values: float) -> None:
+        names = list(values)
+        self.fmu.setReal([self.vr[n] for n in names], [float(values[n]) for n in names])
+
+    def set_derivative(self, name: str, value: float) -> None:
+        self.fmu.setRealInputDerivatives([self.vr[name]], [1], [float(value)])
+
+    def get(self, names: list[str]) -> np.ndarray:
+        return np.array(self.fmu.getReal([self.vr[n] for n in names]))
+
+    def initialize(self, start_time: float = 0.0, **parameters: float) -> None:
+        self.fmu.setupExperiment(startTime=start_time)
+        self.fmu.enterInitializationMode()
+        if parameters:
+            self.set(**parameters)
+        self.fmu.exitInitializationMode()
+
+    def free(self) -> None:
+        self.fmu.terminate()
+        self.fmu.freeInstance()
+
+
+def open_slave(fmu: str | os.PathLike[str], unzipdir: str | None = None, instance_name: str = "rom2fmu",
+               logging: bool = False) -> Slave:
+    """Instantiate an FMU (extracting it unless ``unzipdir`` is given); not yet initialised."""
+    md = fmpy.read_model_description(str(fmu))
+    unzipdir = unzipdir or fmpy.extract(str(fmu))
+    slave = FMU2Slave(guid=md.guid, unzipDirectory=unzipdir, modelIdentifier=md.coSimulation.modelIdentifier,
+                      instanceName=instance_name)
+    result = Slave(slave, {v.name: v.valueReference for v in md.modelVariables}, unzipdir)
+
+    def log(env: Any, name: bytes, status: int, category: bytes, message: bytes) -> None:
+        result.messages.append((status, message.decode("utf-8", "replace")))
+
+    callbacks = fmi2CallbackFunctions()
+    callbacks.logger = fmi2CallbackLoggerTYPE(log)
+    callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(fmpy.calloc)
+    callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(fmpy.free)
+    result._callbacks = (callbacks, log)  # keep the ctypes callbacks alive as long as the slave
+    slave.instantiate(callbacks=callbacks, loggingOn=logging)
+    return result
