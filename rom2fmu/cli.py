@@ -22,6 +22,8 @@ def _add_simulate(sub: argparse._SubParsersAction) -> None:
 
 
 def _run_simulate(args: argparse.Namespace) -> int:
+    if str(args.input).lower().endswith(".in"):
+        return _run_simulate_oned(args)
     from rom2fmu.network.svzerod_json import load_network
     from rom2fmu.solver.simulate import simulate_network
     from rom2fmu.progress import Progress
@@ -29,6 +31,17 @@ def _run_simulate(args: argparse.Namespace) -> int:
     network = load_network(args.input)
     table = simulate_network(network, progress=Progress(enabled=False if args.quiet else None))
     table.write_csv(args.output)
+    return 0
+
+
+def _run_simulate_oned(args: argparse.Namespace) -> int:
+    """``simulate DECK.in -o OUTDIR``: svOneDSolver-layout .dat files and a tidy CSV in OUTDIR."""
+    from rom2fmu.oned import read_deck, solve, write_results
+    from rom2fmu.progress import Progress
+
+    model = read_deck(args.input)
+    result = solve(model, progress=Progress(enabled=False if args.quiet else None))
+    write_results(result, args.output)
     return 0
 
 
