@@ -45,7 +45,8 @@ def _sized_derivative_buffers() -> Iterator[None]:
 
     def init(self: Any, *args: Any, **kwargs: Any) -> None:
         original(self, *args, **kwargs)
-        self.continuous = [c._replace(derivatives=(ctypes.c_double * len(c.vrs))()) for c in self.continuous]
+        self.continuous = [c._replace(derivatives=(ctypes.c_double * len(c.vrs))())
+                           for c in getattr(self, "continuous", [])]
 
     fmpy.simulation.Input.__init__ = init
     try:
