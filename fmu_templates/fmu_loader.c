@@ -14,7 +14,9 @@
  *   - the slave reports refused calls by logging with status error or discard; the loader
  *     always enables the real binary's logging, returns the worst status logged during a
  *     call as the call's status, and passes messages to the master (ok-level messages only
- *     when the master enabled logging).
+ *     when the master enabled logging);
+ *   - instances a master never freed are freed at exit while the interpreter still runs (else
+ *     the interpreter is finalized under live numpy/scipy objects and the exit can abort).
  * Compiled at export by rom2fmu with the system C compiler; the FMI headers come from fmpy.
  */
 #define _GNU_SOURCE
@@ -33,13 +35,14 @@
 #define MAX_PATH_LEN 4096
 #define MAX_MESSAGE_LEN 4096
 
-typedef struct {
+typedef struct Instance_ {
     fmi2Component inner;
     fmi2CallbackFunctions host;   /* the master's callbacks */
     fmi2CallbackFunctions relay;  /* ours, handed to the real binary */
     fmi2Status logged;            /* worst status logged during the current call */
     fmi2Boolean host_logging;
     char name[256];
+    struct Instance_ *next;  /* live instances, freed at exit if the master did not */
 } Instance;
 
 /* The real binary's entry points. */
@@ -93,6 +96,32 @@ static void keep_thread_state(void)
         py_save_thread();  /* ... then releases the GIL, keeping the state for later calls */
     }
     thread_state_kept = 1;
+}
+
+static Instance *live_instances;
+static int exit_handler_set;
+
+static void unlink_instance(Instance *in)
+{
+    for (Instance **p = &live_instances; *p; p = &(*p)->next)
+        if (*p == in) {
+            *p = in->next;
+            return;
+        }
+}
+
+static void free_live_instances(void)
+{
+    if (!py_is_initialized || !py_is_initialized()) return;  /* a Python host already finalized */
+    pthread_mutex_lock(&load_lock);
+    while (live_instances != NULL) {
+        Instance *in = live_instances;
+        live_instances = in->next;
+        keep_thread_state();
+        real.FreeInstance(in->inner);
+        free(in);
+    }
+    pthread_mutex_unlock(&load_lock);
 }
 
 static void host_log(const fmi2CallbackFunctions *cb, fmi2String name, fmi2Status status, const char *text)
@@ -264,6 +293,11 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         free(in);
         return NULL;
     }
+    pthread_mutex_lock(&load_lock);
+    in->next = live_instances;
+    live_instances = in;
+    if (!exit_handler_set) exit_handler_set = atexit(free_live_instances) == 0;
+    pthread_mutex_unlock(&load_lock);
     return in;
 }
 
@@ -271,6 +305,9 @@ void fmi2FreeInstance(fmi2Component c)
 {
     Instance *in = (Instance *)c;
     if (in == NULL) return;
+    pthread_mutex_lock(&load_lock);
+    unlink_instance(in);
+    pthread_mutex_unlock(&load_lock);
     keep_thread_state();
     real.FreeInstance(in->inner);
     free(in);
