@@ -146,8 +146,10 @@ def _build_centerline(args: argparse.Namespace, progress):
 
     cl, report = centerline_from_surface(args.input, units=args.units, inlet=args.inlet,
                                          faces_mdl=args.faces, progress=progress)
-    for note in getattr(report, "notes", []):
-        print(f"rom2fmu: {note}")
+    print(f"rom2fmu: {args.input}: caps {', '.join(report.cap_names)} ({report.caps_found_by}); "
+          f"inlet {report.inlet}: {report.inlet_reason}")
+    for warning in report.warnings:
+        print(f"rom2fmu: warning: {warning}", file=sys.stderr)
     return cl
 
 

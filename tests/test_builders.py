@@ -262,3 +262,72 @@ def test_cli_build_outputs_and_errors(shared_data, demo_centerline, tmp_path, ca
     assert not bad.exists()
     assert main([str(cl_path), "-o", str(tmp_path / "x.csv"), "--quiet"]) == 2
     assert "unknown output suffix" in capsys.readouterr().err
+
+
+# --------------------------------------------------------------------------- from the surface
+
+def inlet_pressure_mmhg(json_path):
+    net = json.loads(json_path.read_text())
+    df = svzerod.simulate(net)
+    p, _ = cap_waveforms(df, net, net["_rom2fmu"]["inlet"])
+    return p / bf.MMHG, net, df
+
+
+def test_demo_surface_gives_the_network_of_simvascular_centerline(shared_data, demo_centerline, tmp_path):
+    pytest.importorskip("rom2fmu.geometry.pipeline")
+    from rom2fmu.geometry.centerline_io import write_labelled_centerline
+
+    folder = shared_data / "sv_demo_aorta_iliac"
+    sv_cl = tmp_path / "sv.vtp"
+    write_labelled_centerline(demo_centerline, sv_cl)
+    common = ["--inflow", str(folder / "inflow.flow"), "--default-outlets", "--cycles", "12",
+              "--steps-per-cycle", "500", "--quiet"]
+    ours, theirs = tmp_path / "ours.json", tmp_path / "sv.json"
+    # face names come from Models_demo.mdl beside the surface; the largest cap is the inlet
+    assert main([str(folder / "model_surface.vtp"), "-o", str(ours), *common]) == 0
+    assert main([str(sv_cl), "-o", str(theirs), *common]) == 0
+    p_ours, net_ours, _ = inlet_pressure_mmhg(ours)
+    p_sv, net_sv, _ = inlet_pressure_mmhg(theirs)
+    assert set(net_ours["_rom2fmu_caps"]) == set(net_sv["_rom2fmu_caps"]) == {
+        "cap_aorta", "cap_right_iliac", "cap_aorta_2"}
+    assert net_ours["_rom2fmu"]["inlet"] == "cap_aorta"
+    # the same 0D behaviour from our surface pipeline and from SimVascular's centerline
+    for stat in (np.mean, np.max, np.min):
+        assert stat(p_ours) == pytest.approx(stat(p_sv), rel=0.02)
+    assert 90.0 <= p_ours.mean() <= 92.0
+
+
+def test_glenn_network_runs(shared_data, tmp_path):
+    pytest.importorskip("rom2fmu.geometry.pipeline")
+    import csv
+
+    folder = shared_data / "glenn_lpa_stenosis"
+    with open(folder / "outlet_rcr_from_cplBC_parameters.csv") as f:
+        rows = list(csv.DictReader(line for line in f if not line.startswith("#")))
+    q_svc = 25.0  # mL/s, 1.5 L/min
+    bc = {"pressure_unit": "mmHg", "inflow": q_svc,
+          "outlets": {r["face"]: {"type": "RCR", "Rp": float(r["Rp"]), "C": float(r["C"]), "Rd": float(r["Rd"])}
+                      for r in rows}}
+    bc_path = tmp_path / "glenn_bc.json"
+    bc_path.write_text(json.dumps(bc))
+    out = tmp_path / "glenn.json"
+    assert main([str(folder / "glenn_exterior_with_ModelFaceID_mm.vtp"), "--units", "mm",
+                 "--faces", str(folder / "face_ids.csv"), "--inlet", "inlet", "--bc", str(bc_path),
+                 "--steps-per-cycle", "101", "--cycles", "3", "-o", str(out), "--quiet"]) == 0
+    p_in, net, df = inlet_pressure_mmhg(out)
+    caps = net["_rom2fmu_caps"]
+    assert len(caps) == 21 and sorted(c for c in caps if caps[c]["end"] == "outlet") == sorted(r["face"] for r in rows)
+    assert all(c["area_cm2"] > 0 for c in caps.values())
+    values = [v["zero_d_element_values"] for v in net["vessels"]]
+    assert all(v["R_poiseuille"] > 0 and v["C"] > 0 and v["L"] > 0 for v in values)
+    # one connected tree: every vessel is reachable from the inlet vessel through the junctions
+    reach, edges = {caps["inlet"]["vessel"]}, [(j["inlet_vessels"], j["outlet_vessels"]) for j in net["junctions"]]
+    names = {v["vessel_id"]: v["vessel_name"] for v in net["vessels"]}
+    for _ in range(len(net["vessels"])):
+        for ins, outs in edges:
+            if any(names[i] in reach for i in ins):
+                reach |= {names[o] for o in outs}
+    assert reach == set(names.values())
+    q_out = sum(cap_waveforms(df, net, c)[1][-1] for c in caps if caps[c]["end"] == "outlet")
+    assert q_out == pytest.approx(q_svc, rel=1e-6)  # steady: constant inflow from the steady start
+    assert 5.0 < p_in.mean() < 25.0  # a Glenn's pulmonary pressure, mmHg
