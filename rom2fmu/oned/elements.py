@@ -21,93 +21,73 @@ import numpy as np
 
 from rom2fmu.oned.mesh import Mesh
 
-# stabilisation blows up with a vanishing viscosity (the reference drops |C| below this)
-_SMALL_NU = 1e-4
-
-
-def _abs2x2(a00, a01, a10, a11):
-    """Matrix absolute value |A| = (A^2 + |det A| I) / sqrt(tr A^2 + 2 |det A|) of 2x2
-    matrices with real eigenvalues (element-wise arrays); zero where A vanishes."""
-    b00 = a00 * a00 + a01 * a10
-    b01 = a00 * a01 + a01 * a11
-    b10 = a10 * a00 + a11 * a10
-    b11 = a10 * a01 + a11 * a11
-    det = np.abs(a00 * a11 - a01 * a10)
-    scale = np.sqrt(np.maximum(b00 + b11 + 2.0 * det, 0.0))
-    inv = np.where(scale > 1e-8, 1.0 / np.where(scale > 1e-8, scale, 1.0), 0.0)
-    return (b00 + det) * inv, b01 * inv, b10 * inv, (b11 + det) * inv
-
-
 def element_residual(mesh: Mesh, ue: np.ndarray, une: np.ndarray, friction_el: np.ndarray,
                      dt: float, stabilize: bool) -> np.ndarray:
     """Residuals (n_el, 4) ordered [mass_a, momentum_a, mass_b, momentum_b].
 
     ``ue``/``une``: current / previous element unknowns (n_el, 4) = S_a, Q_a, S_b, Q_b;
-    ``friction_el``: friction coefficient N per element (cm^2/s).
+    ``friction_el``: friction coefficient N per element (cm^2/s). Quadrature sums are
+    matrix products with the weights (w) and weighted shape functions (w N_a).
     """
     fl, seg = mesh.fluid, mesh.el_seg
-    rho, nu, delta = fl.rho[seg][:, None], fl.nu[seg][:, None], fl.delta[seg][:, None]
+    rho, nu, delta = fl.rho_el[:, None], fl.nu_el[:, None], fl.delta_el[:, None]
     n_fr = friction_el[:, None]
     h = mesh.el_h[:, None]
-    na, nb = mesh.qp_shape
-    s = ue[:, 0:1] * na + ue[:, 2:3] * nb
-    q = ue[:, 1:2] * na + ue[:, 3:4] * nb
+    shape = mesh.qp_shape                    # (2, n_qp)
+    w = mesh.qp_weight                       # (n_qp,)
+    wn = (shape * w).T                       # (n_qp, 2): w N_a
+    half_h = 0.5 * mesh.el_h[:, None]
+    s = ue[:, 0::2] @ shape
+    q = ue[:, 1::2] @ shape
     ds = (ue[:, 2:3] - ue[:, 0:1]) / h
     dq = (ue[:, 3:4] - ue[:, 1:2]) / h
-    s_old = une[:, 0:1] * na + une[:, 2:3] * nb
-    q_old = une[:, 1:2] * na + une[:, 3:4] * nb
-    wall = mesh.wall_qp
-    jw = h / 2.0 * mesh.qp_weight
+    ds_t = s - une[:, 0::2] @ shape
+    dq_t = q - une[:, 1::2] @ shape
+    integral, source, dpds, dpdz = mesh.wall_qp.momentum_terms(s, stabilize)
 
     u = q / s
-    f_mom = (1.0 + delta) * q * u + wall.pressure_integral(s) / rho
-    g_mom = n_fr * u + wall.taper_source(s) / rho
-    visc = nu * dq
-    ds_t, dq_t = s - s_old, q - q_old
-    out = np.empty((ue.shape[0], 4))
-    dn = (-1.0 / h, 1.0 / h)
-    shapes = (na, nb)
+    c_mom = 1.0 + delta
+    f_mom = c_mom * q * u + integral / rho - nu * dq
+    g_mom = n_fr * u + source / rho
+    sign = np.array([-1.0, 1.0])             # h dN_a/dz
+    # mass: dt dN_a int(Q) - int(N_a dS);  momentum: dt dN_a int(F - nu Q') + int(N_a (dt G - dQ))
+    flux1 = (dt * (q @ w))[:, None] * 0.5 * sign
+    flux2 = (dt * (f_mom @ w))[:, None] * 0.5 * sign
+    r1 = flux1 - half_h * (ds_t @ wn)
+    r2 = flux2 + half_h * ((dt * g_mom - dq_t) @ wn)
 
     if stabilize:
-        dpds, dpdz = wall.dp_ds(s), wall.dp_dz(s)
-        a21 = -(1.0 + delta) * u * u + s / rho * dpds
-        a22 = 2.0 * (1.0 + delta) * u
+        a21 = -c_mom * u * u + s / rho * dpds
+        a22 = 2.0 * c_mom * u
         c21 = -dpdz / rho
         c22 = n_fr / s
-        g2 = n_fr * u - s / rho * dpdz
-        zero = np.zeros_like(a21)
-        m00, m01, m10, m11 = _abs2x2(zero, zero + 1.0, a21, a22)
-        if np.all(fl.nu >= _SMALL_NU):
-            k00, k01, k10, k11 = _abs2x2(zero, zero, c21, c22)
-        else:
-            small = (nu < _SMALL_NU)
-            k00, k01, k10, k11 = (np.where(small, 0.0, x) for x in _abs2x2(zero, zero, c21, c22))
-        t00 = 2.0 / dt + 2.0 / h * m00 + k00
-        t01 = 2.0 / h * m01 + k01
+        # |A| for A = [[0, 1], [a21, a22]] (real eigenvalues: subcritical flow)
+        det = np.abs(a21)
+        scale = np.sqrt(2.0 * a21 + a22 * a22 + 2.0 * det)
+        m00, m01, m10, m11 = (a21 + det) / scale, a22 / scale, a22 * a21 / scale, (a21 + a22 * a22 + det) / scale
+        # |C| for C = [[0, 0], [c21, c22]]: [[0, 0], [c21 sign(c22), |c22|]] (zero where the
+        # viscosity is negligible, as the reference)
+        k11 = np.abs(c22)
+        k10 = c21 * np.sign(c22)
+        if mesh.fluid.small_nu_el is not None:
+            k11 = np.where(mesh.fluid.small_nu_el[:, None], 0.0, k11)
+            k10 = np.where(mesh.fluid.small_nu_el[:, None], 0.0, k10)
+        t00 = 2.0 / dt + 2.0 / h * m00
+        t01 = 2.0 / h * m01
         t10 = 2.0 / h * m10 + k10
         t11 = 2.0 / dt + 2.0 / h * m11 + 12.0 / (h * h) * nu + k11
-        det = t00 * t11 - t01 * t10
-        tau00, tau01, tau10, tau11 = t11 / det, -t01 / det, -t10 / det, t00 / det
-        # strong residual of the steady operator (the reference leaves the time term out)
+        inv_det = 1.0 / (t00 * t11 - t01 * t10)
         res1 = dq
-        res2 = a21 * ds + a22 * dq - g2
-
-    for a in (0, 1):
-        n_a, dn_a = shapes[a], dn[a]
-        r1 = dt * dn_a * q - n_a * ds_t
-        r2 = dt * (dn_a * f_mom - dn_a * visc + n_a * g_mom) - n_a * dq_t
-        if stabilize:
-            # (A^T-like test operator of node a) . tau . strong residual
-            b10 = dn_a * a21 - n_a * c21
-            b11 = dn_a * a22 - n_a * c22
-            c0 = dn_a * tau10           # row 0 of (aux_a . tau); aux_a row 0 = [0, dn_a]
-            c1 = dn_a * tau11
-            d0 = b10 * tau00 + b11 * tau10
-            d1 = b10 * tau01 + b11 * tau11
-            r1 = r1 + dt * (c0 * res1 + c1 * res2)
-            r2 = r2 + dt * (d0 * res1 + d1 * res2)
-        out[:, 2 * a] = np.sum(jw * r1, axis=1)
-        out[:, 2 * a + 1] = np.sum(jw * r2, axis=1)
+        res2 = a21 * ds + a22 * dq - (n_fr * u - s / rho * dpdz)
+        x = (t11 * res1 - t01 * res2) * inv_det     # tau . strong residual
+        y = (t00 * res2 - t10 * res1) * inv_det
+        gy = (dt * (y @ w))[:, None] * 0.5 * sign
+        gm = (dt * ((a21 * x + a22 * y) @ w))[:, None] * 0.5 * sign
+        r1 = r1 + gy
+        r2 = r2 + gm - dt * half_h * ((c21 * x + c22 * y) @ wn)
+    out = np.empty((ue.shape[0], 4))
+    out[:, 0::2] = r1
+    out[:, 1::2] = r2
     return out
 
 

@@ -91,6 +91,23 @@ class Wall:
             lambda: self.ds0_dz * self.ehr_barye * (ratio - 1.0) - self.s0_cm2 * (ratio - 1.0) ** 2 * self.dehr_dz,
             lambda: self.ehr_barye / 3.0 * self.ds0_dz * (ratio ** 3 - 1.0))
 
+    def momentum_terms(self, s: np.ndarray, slopes: bool):
+        """(I, J, dp/dS, dp/dz) at once, sharing one square root; dp/dS and dp/dz only
+        when ``slopes`` (else None). Same formulas as the single functions."""
+        root = np.sqrt(s / self.s0_cm2)
+        rm1 = root - 1.0
+        if self.linear is None and not self.all_linear:
+            ehr = self.ehr_barye
+            integral = ehr * self.s0_cm2 * rm1
+            source = (self.ds0_dz * ehr - self.s0_cm2 * rm1 * self.dehr_dz) * rm1
+            if not slopes:
+                return integral, source, None, None
+            inv_root = 1.0 / root
+            return (integral, source, 0.5 * ehr * inv_root / s,
+                    self.dehr_dz * (1.0 - inv_root) - ehr * self.dr0_dz * inv_root / self.r0_cm)
+        return (self.pressure_integral(s), self.taper_source(s),
+                self.dp_ds(s) if slopes else None, self.dp_dz(s) if slopes else None)
+
     def dp_dz(self, s: np.ndarray) -> np.ndarray:
         """dp/dz at fixed S [barye/cm]."""
         r = np.sqrt(s / np.pi)

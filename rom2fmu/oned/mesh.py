@@ -25,6 +25,13 @@ class Fluid:
     nu: np.ndarray
     delta: np.ndarray
     friction: np.ndarray
+    rho_el: np.ndarray = None          # the same, per element
+    nu_el: np.ndarray = None
+    delta_el: np.ndarray = None
+    small_nu_el: np.ndarray | None = None  # elements where the stabilisation ignores friction
+
+# the stabilisation blows up with a vanishing viscosity; below this the reference drops |C|
+SMALL_NU = 1e-4
 
 
 @dataclass(frozen=True)
@@ -78,7 +85,11 @@ def build_mesh(model: OneDModel, n_multipliers: int) -> Mesh:
     mu = np.array([m.viscosity_poise for m in mats])
     zeta = np.array([m.zeta for m in mats])
     nu = mu / rho
-    fluid = Fluid(rho=rho, mu=mu, nu=nu, delta=1.0 / (1.0 + zeta), friction=-2.0 * np.pi * nu * (zeta + 2.0))
+    delta = 1.0 / (1.0 + zeta)
+    small = nu[el_seg] < SMALL_NU
+    fluid = Fluid(rho=rho, mu=mu, nu=nu, delta=delta, friction=-2.0 * np.pi * nu * (zeta + 2.0),
+                  rho_el=rho[el_seg], nu_el=nu[el_seg], delta_el=delta[el_seg],
+                  small_nu_el=small if small.any() else None)
     return Mesh(n_nodes=n_nodes, n_dof=2 * n_nodes + n_multipliers, first_node=first, last_node=last,
                 node_seg=node_seg, node_z=node_z, el_seg=el_seg, el_node=el_node, el_h=el_h, el_dofs=el_dofs,
                 qp_shape=shape, qp_weight=w, wall_qp=wall_at(law, seg_qp, z_qp),

@@ -184,6 +184,9 @@ def solve(model: OneDModel, progress: Progress | None = None, rcr_scheme: str = 
     for step in range(1, opts.n_steps + 1):
         t = step * dt
         un = u.copy()
+        if step > 2:
+            u += u - u_prev  # linear extrapolation: a start O(dt^2) from the solution
+        u_prev = un
         bcs.begin_step(t, dt)
         fixed = bcs.prescribed.values(t)
         u[bcs.prescribed.dofs] = fixed
