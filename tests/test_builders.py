@@ -331,3 +331,23 @@ def test_glenn_network_runs(shared_data, tmp_path):
     q_out = sum(cap_waveforms(df, net, c)[1][-1] for c in caps if caps[c]["end"] == "outlet")
     assert q_out == pytest.approx(q_svc, rel=1e-6)  # steady: constant inflow from the steady start
     assert 5.0 < p_in.mean() < 25.0  # a Glenn's pulmonary pressure, mmHg
+
+
+def test_oned_deck_and_zerod_network_describe_the_same_model():
+    """Steady flow through uniform segments: the 1D solver on our deck and svzerod on our JSON
+    give the same pressures (the 1D wall distends slightly under pressure: 1e-3)."""
+    pytest.importorskip("rom2fmu.oned.solver")
+    from rom2fmu.oned.deck import read_deck
+    from rom2fmu.oned.solver import solve
+
+    tree = y_tree()
+    for b in tree.branches.values():
+        b.segments = [Segment(s.branch, s.index, s.start_cm, s.length_cm, s.area_in_cm2, s.area_in_cm2, 0.0)
+                      for s in b.segments]
+    bcs = steady_bcs(20.0, 1000.0, 2000.0)
+    oned = solve(read_deck(oned_deck(tree, bcs, dt_s=0.01, cycles=3, elements_per_cm=2)))
+    df = svzerod.simulate(zerod_network(tree, bcs, cycles=2, steps_per_cycle=11))
+    for k, s in enumerate(tree.segments):
+        fields = oned.segment(k)
+        assert fields["pressure"][0, -1] == pytest.approx(last(df, s.name, "pressure_in"), rel=1e-3)
+        assert fields["flow"][-1, -1] == pytest.approx(last(df, s.name, "flow_out"), rel=1e-6)
