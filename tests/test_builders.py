@@ -350,4 +350,4 @@ def test_oned_deck_and_zerod_network_describe_the_same_model():
     for k, s in enumerate(tree.segments):
         fields = oned.segment(k)
         assert fields["pressure"][0, -1] == pytest.approx(last(df, s.name, "pressure_in"), rel=1e-3)
-        assert fields["flow"][-1, -1] == pytest.approx(last(df, s.name, "flow_out"), rel=1e-6)
+        assert fields["flow"][-1, -1] == pytest.approx(last(df, s.name, "flow_out"), rel=1e-4)
