@@ -140,6 +140,9 @@ def _build_centerline(args: argparse.Namespace, progress):
     poly = read_polydata(args.input)
     if poly.GetPointData().GetArray("BranchId") is not None and poly.GetNumberOfLines() > 0:
         cl = read_labelled_centerline(args.input, units=args.units)
+        if args.inlet is not None and args.inlet != cl.inlet:
+            raise InputError(f"{args.input}: --inlet {args.inlet}: a labelled centerline fixes its inlet "
+                             f"({cl.inlet}, the start of branch 0); drop --inlet or build from the surface")
         print(f"rom2fmu: {args.input}: labelled centerline, caps {', '.join(cl.caps)}, inlet {cl.inlet}")
         return cl
     from rom2fmu.geometry.pipeline import centerline_from_surface

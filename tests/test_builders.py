@@ -351,3 +351,25 @@ def test_oned_deck_and_zerod_network_describe_the_same_model():
         fields = oned.segment(k)
         assert fields["pressure"][0, -1] == pytest.approx(last(df, s.name, "pressure_in"), rel=1e-3)
         assert fields["flow"][-1, -1] == pytest.approx(last(df, s.name, "flow_out"), rel=1e-4)
+
+
+def test_mm_geometry_gives_the_same_network_as_cm(demo_centerline, tmp_path):
+    """The reference's mm bug (f not rescaled): a centerline in mm read with --units mm gives
+    element values identical to the same centerline in cm, stenosis coefficients included."""
+    from dataclasses import replace
+
+    from rom2fmu.geometry.centerline_io import write_labelled_centerline
+
+    cl_mm = replace(demo_centerline, points_cm=demo_centerline.points_cm * 10, path_cm=demo_centerline.path_cm * 10,
+                    area_cm2=demo_centerline.area_cm2 * 100, misr_cm=demo_centerline.misr_cm * 10)
+    write_labelled_centerline(cl_mm, tmp_path / "mm.vtp")  # the file now holds mm
+    write_labelled_centerline(demo_centerline, tmp_path / "cm.vtp")
+    common = ["--default-outlets", "--quiet"]
+    assert main([str(tmp_path / "mm.vtp"), "--units", "mm", "-o", str(tmp_path / "mm.json"), *common]) == 0
+    assert main([str(tmp_path / "cm.vtp"), "-o", str(tmp_path / "cm.json"), *common]) == 0
+    a, b = (json.loads((tmp_path / f"{u}.json").read_text()) for u in ("mm", "cm"))
+    assert any(v["zero_d_element_values"]["stenosis_coefficient"] > 0 for v in b["vessels"])
+    for va, vb in zip(a["vessels"], b["vessels"]):
+        for key, value in vb["zero_d_element_values"].items():
+            assert va["zero_d_element_values"][key] == pytest.approx(value, rel=1e-12)
+    assert main([str(tmp_path / "cm.vtp"), "--inlet", "cap_aorta_2", "-o", str(tmp_path / "x.json"), *common]) == 2
