@@ -262,6 +262,18 @@ def test_cli_build_outputs_and_errors(shared_data, demo_centerline, tmp_path, ca
     assert not bad.exists()
     assert main([str(cl_path), "-o", str(tmp_path / "x.csv"), "--quiet"]) == 2
     assert "unknown output suffix" in capsys.readouterr().err
+    # svSolver's negative inflow is flipped and the flip stated; the default outlets are stated
+    vmr_inflow = shared_data / "vmr_0075_1001" / "inflow_svsolver_sign.txt"
+    assert main([str(cl_path), "-o", str(tmp_path / "vmr.json"), "--inflow", str(vmr_inflow),
+                 "--default-outlets", "--quiet"]) == 0
+    said = capsys.readouterr().out
+    assert "net flow is negative" in said and "flipped to positive into the model" in said
+    assert "default outlets for cap_aorta_2, cap_right_iliac: RCR sized for mean pressure 90 mmHg" in said
+    flow = json.loads((tmp_path / "vmr.json").read_text())["boundary_conditions"][0]["bc_values"]["Q"]
+    assert flow == pytest.approx((-np.loadtxt(vmr_inflow)[:, 1]).tolist())
+    # --plot alone writes only the plot
+    assert main([str(cl_path), "--plot", str(tmp_path / "only.png"), "--quiet"]) == 0
+    assert (tmp_path / "only.png").is_file()
 
 
 # --------------------------------------------------------------------------- from the surface
