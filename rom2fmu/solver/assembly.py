@@ -1,0 +1,235 @@
+"""Assembly: unknowns, equations and the global residual and Jacobian of a network.
+
+The assembler numbers the unknowns in the reference's order (one flow and one pressure per
+connection, then each block's internal unknowns), groups same-kind blocks so that each
+group's equations are evaluated at once, and adds up
+
+    r(y, ydot, t) = E ydot + F y + c(t)            (groups whose equations are affine with
+                                                    constant coefficients: assembled once)
+                  + sum of the other groups' residuals, evaluated every Newton iteration.
+
+It knows nothing about physics: blocks state their equations (``block.py``).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import scipy.sparse as sp
+
+from ..errors import InputError
+from ..network.model import Network
+from ..network.topology import HEART_NAME, BlockSpec, blocks, connections
+from .block import Block, Context, Unknowns, port_names
+from .blocks import REGISTRY
+from .blocks.coronary import ClosedLoopCoronary
+from .dual import Dual
+
+
+@dataclass
+class Group:
+    """Same-kind blocks evaluated together: where their unknowns and equations live globally."""
+
+    block: Block
+    local: dict[str, int]          # local unknown name -> row of ``cols``
+    cols: np.ndarray               # (n_local, n_instances) global unknown indices
+    rows: np.ndarray               # (n_equations, n_instances) global equation indices
+    constant: bool                 # affine with time-independent coefficients
+    post_solve: dict[str, np.ndarray] = field(default_factory=dict)
+
+    def unknowns(self, y: np.ndarray, ydot: np.ndarray) -> Unknowns:
+        return Unknowns(self.local, y[self.cols], ydot[self.cols], self.block.n_in, self.block.n_out)
+
+
+@dataclass
+class _Linear:
+    """The assembled part of constant groups for one mode (steady or not)."""
+
+    E: sp.csr_matrix
+    F: sp.csr_matrix
+    triplets: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]  # rows, cols, dE, dF
+
+
+class Assembly:
+    """The equations of one network, ready for time integration."""
+
+    def __init__(self, network: Network, period: float) -> None:
+        self.network = network
+        self.period = period
+        specs = blocks(network)
+        conns = connections(network)
+        names: list[str] = []
+        inlet_nodes: dict[str, list[int]] = {s.name: [] for s in specs}
+        outlet_nodes: dict[str, list[int]] = {s.name: [] for s in specs}
+        for k, (up, down) in enumerate(conns):
+            names += [f"flow:{up}:{down}", f"pressure:{up}:{down}"]
+            outlet_nodes[up].append(k)
+            inlet_nodes[down].append(k)
+        kinds = {}
+        for s in specs:
+            kind = REGISTRY.get(s.type)
+            if kind is None:
+                raise InputError(f"{s.category} '{s.name}': block type '{s.type}' has no solver element")
+            kinds[s.name] = kind
+        internal_index: dict[str, dict[str, int]] = {}
+        for s in specs:
+            internal_index[s.name] = {}
+            for local, prefix in kinds[s.name].internal.items():
+                internal_index[s.name][local] = len(names)
+                names.append(f"{prefix}:{s.name}")
+        self.variable_names = names
+        self.index = {name: i for i, name in enumerate(names)}
+        self.size = len(names)
+
+        # group blocks by kind and port counts, in first-appearance order
+        grouped: dict[tuple, list[BlockSpec]] = {}
+        for s in specs:
+            key = (kinds[s.name], len(inlet_nodes[s.name]), len(outlet_nodes[s.name]))
+            grouped.setdefault(key, []).append(s)
+        self.groups: list[Group] = []
+        self.row_block: list[str] = []
+        heart_params = network.closed_loop_heart.parameters if network.closed_loop_heart else None
+        for (kind, n_in, n_out), members in grouped.items():
+            block = kind(members, n_in, n_out, period)
+            mask = block.nonlinear_mask()
+            parts = [(block.subset(mask), False), (block.subset(~mask), True)] if mask.any() and not mask.all() \
+                else [(block, not mask.any())]
+            for part, affine in parts:
+                if isinstance(part, ClosedLoopCoronary):
+                    part.set_heart([heart_params] * part.n)
+                self.groups.append(self._group(part, affine, inlet_nodes, outlet_nodes, internal_index))
+        if len(self.row_block) != self.size:
+            raise InputError(
+                f"the network has {self.size} unknowns but {len(self.row_block)} equations; "
+                "check that every vessel end is connected to exactly one boundary condition or junction"
+            )
+        self.exact_newton = any(getattr(g.block, "exact_newton", False) for g in self.groups)
+        self.general = [g for g in self.groups if not g.constant]
+        self._linear: dict[bool, _Linear] = {}
+        self._offset_cache: dict[bool, tuple[float | None, np.ndarray]] = {}
+
+    def _group(self, block: Block, affine: bool, inlet_nodes, outlet_nodes, internal_index) -> Group:
+        local_names = port_names(block.n_in, block.n_out) + list(block.internal)
+        externals = [block.external(s) for s in block.specs]
+        local_names += list(externals[0]) if externals else []
+        cols = np.empty((len(local_names), block.n), dtype=np.int64)
+        for i, s in enumerate(block.specs):
+            ids: list[int] = []
+            for node in inlet_nodes[s.name] + outlet_nodes[s.name]:
+                ids += [2 * node + 1, 2 * node]  # pressure, flow
+            ids += [internal_index[s.name][local] for local in block.internal]
+            for var in externals[i].values():
+                if var not in self.index:
+                    raise InputError(f"block '{s.name}' needs the unknown '{var}' (is the heart block {HEART_NAME} there?)")
+                ids.append(self.index[var])
+            cols[:, i] = ids
+        n_eq = block.equations(block.n_in, block.n_out)
+        rows = np.empty((n_eq, block.n), dtype=np.int64)
+        for i, s in enumerate(block.specs):
+            start = len(self.row_block)
+            rows[:, i] = np.arange(start, start + n_eq)
+            self.row_block += [s.name] * n_eq
+        constant = affine and not block.time_dependent and not block.has_time_varying(
+            [n for n in block._params if n not in block.offset_params])
+        return Group(block, {name: k for k, name in enumerate(local_names)}, cols, rows, constant)
+
+    # -- invalidation ------------------------------------------------------------------
+    def changed(self, coefficients: bool = True) -> None:
+        """Forget cached parts after parameters (or initial-state values) change."""
+        if coefficients:
+            self._linear.clear()
+        self._offset_cache.clear()
+
+    # -- linear part -------------------------------------------------------------------
+    def _linear_part(self, steady: bool) -> _Linear:
+        part = self._linear.get(steady)
+        if part is None:
+            ctx = Context(0.0, steady, self.period)
+            zeros = np.zeros(self.size)
+            r_, c_, e_, f_ = [], [], [], []
+            for g in self.groups:
+                if g.constant:
+                    for rows, cols, dE, dF in self._derivatives(g, zeros, zeros, ctx):
+                        r_.append(rows), c_.append(cols), e_.append(dE), f_.append(dF)
+            cat = (lambda xs: np.concatenate(xs) if xs else np.zeros(0))
+            rows, cols, dE, dF = cat(r_).astype(np.int64), cat(c_).astype(np.int64), cat(e_), cat(f_)
+            shape = (self.size, self.size)
+            part = _Linear(sp.csr_matrix((dE, (rows, cols)), shape=shape), sp.csr_matrix((dF, (rows, cols)), shape=shape),
+                           (rows, cols, dE, dF))
+            self._linear[steady] = part
+        return part
+
+    def _offsets(self, ctx: Context) -> np.ndarray:
+        """c(t) of the constant groups: their residual at y = ydot = 0."""
+        cached = self._offset_cache.get(ctx.steady)
+        if cached is not None and (cached[0] is None or cached[0] == ctx.t):
+            return cached[1]
+        c = np.zeros(self.size)
+        zeros = np.zeros(self.size)
+        varying = False
+        for g in self.groups:
+            if g.constant:
+                varying |= g.block.has_time_varying()
+                self._scatter(c, g, g.block.residuals(g.unknowns(zeros, zeros), g.block.params(ctx.t, ctx.steady), ctx))
+        self._offset_cache[ctx.steady] = (ctx.t if varying else None, c)
+        return c
+
+    # -- evaluation --------------------------------------------------------------------
+    @staticmethod
+    def _scatter(r: np.ndarray, g: Group, values: list[Any]) -> None:
+        for k, v in enumerate(values):
+            r[g.rows[k]] += v
+
+    def residual(self, y: np.ndarray, ydot: np.ndarray, ctx: Context) -> np.ndarray:
+        """r(y, ydot) at ``ctx`` (zero at the solution)."""
+        lin = self._linear_part(ctx.steady)
+        r = lin.E @ ydot + lin.F @ y + self._offsets(ctx)
+        for g in self.general:
+            self._scatter(r, g, g.block.residuals(g.unknowns(y, ydot), g.block.params(ctx.t, ctx.steady), ctx))
+        return r
+
+    def _derivatives(self, g: Group, y: np.ndarray, ydot: np.ndarray, ctx: Context):
+        """Per equation: (rows, cols, dr/dydot, dr/dy) triplets of one group, from dual numbers."""
+        Y, YD = y[g.cols], ydot[g.cols]
+        n_local = len(g.local)
+        u = Unknowns(g.local, [Dual(Y[j], {j: 1.0}) for j in range(n_local)],
+                     [Dual(YD[j], {n_local + j: 1.0}) for j in range(n_local)], g.block.n_in, g.block.n_out)
+        values = g.block.residuals(u, g.block.params(ctx.t, ctx.steady), ctx)
+        n = g.block.n
+        for k, v in enumerate(values):
+            if not isinstance(v, Dual):
+                continue
+            for key, coef in v.grad.items():
+                j, rate = (key - n_local, True) if key >= n_local else (key, False)
+                coef = np.broadcast_to(np.asarray(coef, dtype=float), (n,))
+                zero = np.zeros(n)
+                yield g.rows[k], g.cols[j], (coef if rate else zero), (zero if rate else coef)
+
+    def jacobian(self, y: np.ndarray, ydot: np.ndarray, ctx: Context, c_rate: float, c_value: float) -> sp.csc_matrix:
+        """c_rate * dr/dydot + c_value * dr/dy at (y, ydot)."""
+        rows, cols, dE, dF = self._linear_part(ctx.steady).triplets
+        r_, c_, v_ = [rows], [cols], [c_rate * dE + c_value * dF]
+        for g in self.general:
+            for rr, cc, e, f in self._derivatives(g, y, ydot, ctx):
+                r_.append(rr), c_.append(cc), v_.append(c_rate * e + c_value * f)
+        return sp.csc_matrix((np.concatenate(v_), (np.concatenate(r_), np.concatenate(c_))), shape=(self.size, self.size))
+
+    def post_solve(self, y: np.ndarray) -> None:
+        """Let blocks overwrite unknowns after a linear solve (the heart's closed-valve flows)."""
+        for g in self.general:
+            hook = getattr(g.block, "post_solve", None)
+            if hook is None:
+                continue
+            for name, mask in hook().items():
+                idx = g.cols[g.local[name]][mask]
+                y[idx] = 0.0
+
+    def initial_state(self, y: np.ndarray, ydot: np.ndarray) -> None:
+        """Give blocks the initial state (the reference's initial-state-dependent parameters)."""
+        for g in self.groups:
+            g.block.initial_state(g.unknowns(y, ydot), g.block.params(0.0, False))
+        self.changed(coefficients=False)
+
+    def block_of_row(self, row: int) -> str:
+        return self.row_block[row]

@@ -1,0 +1,207 @@
+"""The element interface: each block kind owns its unknowns and states its equations once.
+
+A ``Block`` subclass describes one kind of element (a blood vessel, an RCR, a chamber...)
+and is instantiated once per group of same-kind elements with the same port counts, so that
+its equations are evaluated for all of them at once with numpy. It declares
+
+- ``types``: the svZeroDSolver type names it implements;
+- ``internal``: its internal unknowns, local name -> the reference's variable prefix
+  (the global name is ``<prefix>:<block name>``);
+- ``equations(n_in, n_out)``: how many equations it contributes;
+- ``residuals(u, p, ctx)``: the equations, as expressions in the named local unknowns
+  (``u.P_in``, ``u.Q_out``, ``u.P_c``; time derivatives ``u.dP_in``...), parameters
+  (``p.R_poiseuille``...) and time; each returns an array over the group's instances.
+
+The same ``residuals`` code gives the residual (on arrays) and the Jacobian (on ``Dual``
+numbers, see ``dual.py``): nothing is written twice. The assembler knows no physics.
+Ports: the first inlet is ``P_in``/``Q_in``, further ones ``P_in1``, ``Q_in1``...; likewise
+``P_out``/``Q_out``. ``u.inlets("P")`` lists all inlet pressures.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, ClassVar, Sequence
+
+import numpy as np
+
+from ..network import schema
+from ..network.topology import BlockSpec
+from .parameters import Series, series_or_constant
+
+
+@dataclass
+class Context:
+    """Where the equations are evaluated: time [s] (t_n + alpha_f dt), steady mode, period [s]."""
+
+    t: float
+    steady: bool
+    period: float
+
+
+@dataclass
+class Ramp:
+    """An input set from outside: ``value + slope * (t - t0)`` (an FMU input with its derivative)."""
+
+    value: float
+    slope: float
+    t0: float
+
+    def at(self, t: float) -> float:
+        return self.value + self.slope * (t - self.t0)
+
+    @property
+    def mean(self) -> float:
+        return self.value
+
+
+def port_names(n_in: int, n_out: int) -> list[str]:
+    """Local names of the port unknowns, in the reference's column order."""
+    names = []
+    for side, count in (("in", n_in), ("out", n_out)):
+        for k in range(count):
+            suffix = "" if k == 0 else str(k)
+            names += [f"P_{side}{suffix}", f"Q_{side}{suffix}"]
+    return names
+
+
+class Unknowns:
+    """The local unknowns of a group: ``u.NAME`` is y, ``u.dNAME`` its time derivative."""
+
+    __slots__ = ("_rows", "_y", "_yd", "n_in", "n_out")
+
+    def __init__(self, rows: dict[str, int], y: Sequence[Any], yd: Sequence[Any], n_in: int, n_out: int) -> None:
+        self._rows, self._y, self._yd, self.n_in, self.n_out = rows, y, yd, n_in, n_out
+
+    def __getattr__(self, name: str) -> Any:
+        rows = self._rows
+        if name in rows:
+            return self._y[rows[name]]
+        if name[0] == "d" and name[1:] in rows:
+            return self._yd[rows[name[1:]]]
+        raise AttributeError(f"no local unknown '{name}'")
+
+    def inlets(self, quantity: str, rate: bool = False) -> list[Any]:
+        """All inlet pressures (``"P"``) or flows (``"Q"``), or their rates."""
+        return [getattr(self, f"{'d' if rate else ''}{quantity}_in{k or ''}") for k in range(self.n_in)]
+
+    def outlets(self, quantity: str, rate: bool = False) -> list[Any]:
+        """All outlet pressures (``"P"``) or flows (``"Q"``), or their rates."""
+        return [getattr(self, f"{'d' if rate else ''}{quantity}_out{k or ''}") for k in range(self.n_out)]
+
+
+class Params:
+    """Parameter values of a group at one time: ``p.NAME`` is an array over instances."""
+
+    def __init__(self, values: dict[str, np.ndarray]) -> None:
+        self.__dict__.update(values)
+
+
+class Block:
+    """Base class of all element kinds (see the module docstring)."""
+
+    types: ClassVar[tuple[str, ...]] = ()
+    internal: ClassVar[dict[str, str]] = {}
+    #: parameters that enter the equations only as additive terms: their variation in time
+    #: leaves the Jacobian unchanged
+    offset_params: ClassVar[tuple[str, ...]] = ()
+    #: parameters replaced in steady mode (the reference zeroes Windkessel capacitances)
+    steady_values: ClassVar[dict[str, float]] = {}
+    #: True when the residual is affine in the unknowns for every instance
+    linear: ClassVar[bool] = False
+    #: True when the coefficients depend on time even for constant parameters (activation)
+    time_dependent: ClassVar[bool] = False
+
+    def __init__(self, specs: list[BlockSpec], n_in: int, n_out: int, period: float) -> None:
+        self.specs = specs
+        self.names = [s.name for s in specs]
+        self.n_in, self.n_out = n_in, n_out
+        self.period = period
+        self.n = len(specs)
+        self._params: dict[str, list[float | Series | Ramp]] = {}
+        self._lists: dict[str, np.ndarray] = {}
+        for p in schema.BLOCK_PARAMETERS[specs[0].type]:
+            if p.kind == "series":
+                self._params[p.name] = [
+                    series_or_constant(s.values.get(p.name, p.default), s.values.get("t"), s.periodic) for s in specs
+                ]
+            elif p.kind == "scalar":
+                self._params[p.name] = [float(s.values.get(p.name, p.default)) for s in specs]
+            elif p.kind == "list":
+                self._lists[p.name] = np.array([self._list_value(s, p.name) for s in specs], dtype=float)
+        self.derived: dict[str, np.ndarray] = {}
+        self.setup()
+
+    def _list_value(self, spec: BlockSpec, name: str) -> list[float]:
+        value = spec.values[name]
+        width = self.list_width()
+        return list(value) * width if len(value) == 1 else list(value)
+
+    # -- declarations subclasses override -------------------------------------------------
+    def setup(self) -> None:
+        """Derive per-group constants after parameters are read (optional)."""
+
+    @classmethod
+    def equations(cls, n_in: int, n_out: int) -> int:
+        raise NotImplementedError
+
+    def list_width(self) -> int:
+        """Entries a list parameter has per instance (default: one per outlet)."""
+        return self.n_out
+
+    def nonlinear_mask(self) -> np.ndarray:
+        """Which instances have a residual that is not affine in the unknowns."""
+        return np.full(self.n, not self.linear)
+
+    def external(self, spec: BlockSpec) -> dict[str, str]:
+        """Unknowns of other blocks this block reads: local name -> global variable name."""
+        return {}
+
+    def residuals(self, u: Unknowns, p: Params, ctx: Context) -> list[Any]:
+        raise NotImplementedError
+
+    def initial_state(self, u: Unknowns, p: Params) -> None:
+        """Hook after the initial state is known (the reference's initial-state parameters)."""
+
+    def post_step(self, u: Unknowns) -> None:
+        """Hook after each converged step (optional)."""
+
+    # -- parameter access -----------------------------------------------------------------
+    def params(self, t: float, steady: bool) -> Params:
+        values: dict[str, np.ndarray] = {}
+        for name, items in self._params.items():
+            if steady and name in self.steady_values:
+                values[name] = np.full(self.n, self.steady_values[name])
+                continue
+            values[name] = np.array([
+                x if isinstance(x, float) else (x.mean if steady else x.at(t)) for x in items
+            ])
+        values.update(self._lists)
+        return Params(values)
+
+    def has_time_varying(self, names: Sequence[str] | None = None) -> bool:
+        """Whether any (of the named) parameters is a series or an input ramp."""
+        for name, items in self._params.items():
+            if names is not None and name not in names:
+                continue
+            if any(not isinstance(x, float) for x in items):
+                return True
+        return False
+
+    def get_parameter(self, index: int, name: str) -> float | Series | Ramp:
+        return self._params[name][index]
+
+    def set_parameter(self, index: int, name: str, value: float | Series | Ramp) -> None:
+        if name not in self._params:
+            raise KeyError(name)
+        self._params[name][index] = value
+
+    def subset(self, mask: np.ndarray) -> "Block":
+        """A block of the same kind holding only the instances where ``mask`` is True."""
+        block = type(self)([s for s, m in zip(self.specs, mask) if m], self.n_in, self.n_out, self.period)
+        return block
+
+
+def fmod_period(t: float, period: float) -> float:
+    """t modulo the cardiac period, as the reference's C fmod."""
+    return math.fmod(t, period)

@@ -1,0 +1,103 @@
+"""Chamber activation functions A(t) in [0, 1] (svZeroDSolver's ``activation_function``)."""
+from __future__ import annotations
+
+import math
+from typing import Any, Callable
+
+import numpy as np
+
+#: 25-mode Fourier series of the normalised ventricular elastance (Sankaran et al. 2012),
+#: (cosine, sine) coefficients of mode i, as in the reference's closed-loop heart.
+FOURIER_MODES = np.array([
+    (0.283748803, 0.000000000), (0.031830626, -0.374299825), (-0.209472400, -0.018127770),
+    (0.020520047, 0.073971113), (0.008316883, -0.047249597), (-0.041677660, 0.003212163),
+    (0.000867323, 0.019441411), (-0.001675379, -0.005565534), (-0.011252277, 0.003401432),
+    (-0.000414677, 0.008376795), (0.000253749, -0.000071880), (-0.002584966, 0.001566861),
+    (0.000584752, 0.003143555), (0.000028502, -0.000024787), (0.000022961, -0.000007476),
+    (0.000018735, -0.000001281), (0.000015573, 0.000001781), (0.000013133, 0.000003494),
+    (0.000011199, 0.000004507), (0.000009634, 0.000005117), (0.000008343, 0.000005481),
+    (0.000007265, 0.000005687), (0.000006354, 0.000005789), (0.000005575, 0.000005821),
+    (0.000004903, 0.000005805),
+])
+
+
+def fourier_elastance(tc: float, period: float) -> float:
+    """The unscaled 25-mode elastance at cycle time ``tc``."""
+    i = np.arange(FOURIER_MODES.shape[0])
+    phase = 2.0 * np.pi * i * tc / period
+    return float(np.sum(FOURIER_MODES[:, 0] * np.cos(phase) - FOURIER_MODES[:, 1] * np.sin(phase)))
+
+
+def atrial_cosine(tc: float, period: float, Tsa: float, tpwave: float) -> float:
+    """The atrial activation of the closed-loop heart, wrapping over the cycle boundary.
+
+    ``Tsa`` is the atrial systole as a fraction of the period, the P wave starts at
+    ``period / tpwave`` (the reference divides).
+    """
+    tsa, tpw = period * Tsa, period / tpwave
+    if tc <= tpw:
+        return 0.5 * (1.0 - math.cos(2.0 * math.pi * (tc - tpw + tsa) / tsa))
+    if tc >= period - tsa + tpw and tc < period:
+        return 0.5 * (1.0 - math.cos(2.0 * math.pi * (tc - tpw - (period - tsa)) / tsa))
+    return 0.0
+
+
+def make_activation(spec: dict[str, Any], period: float) -> Callable[[float], float]:
+    """A(t) for an ``activation_function`` dict (t is absolute time [s])."""
+    kind = spec["type"]
+    if kind == "half_cosine":
+        t_active, t_twitch = spec["t_active"], spec["t_twitch"]
+
+        def half_cosine(t: float) -> float:
+            tc = math.fmod(t, period)
+            contract = tc - t_active if tc >= t_active else 0.0
+            return -0.5 * math.cos(2.0 * math.pi * contract / t_twitch) + 0.5 if contract <= t_twitch else 0.0
+
+        return half_cosine
+    if kind == "piecewise_cosine":
+        c0, r0 = spec["contract_start"], spec["relax_start"]
+        cd, rd = spec["contract_duration"], spec["relax_duration"]
+
+        def piecewise_cosine(t: float) -> float:
+            c = math.fmod(t - c0, period)
+            if 0.0 <= c < cd:
+                return 0.5 * (1.0 - math.cos(math.pi * c / cd))
+            r = math.fmod(t - r0, period)
+            if 0.0 <= r < rd:
+                return 0.5 * (1.0 + math.cos(math.pi * r / rd))
+            return 0.0
+
+        return piecewise_cosine
+    if kind == "two_hill":
+        shift, tau1, tau2, m1, m2 = (spec[k] for k in ("t_shift", "tau_1", "tau_2", "m1", "m2"))
+
+        def shape(s: Any) -> Any:
+            g1, g2 = (s / tau1) ** m1, (s / tau2) ** m2
+            return g1 / (1.0 + g1) / (1.0 + g2)
+
+        # The reference normalises by the maximum over samples 1e-5 s apart, accumulated
+        # by repeated addition; the same samples give the same factor.
+        samples = np.cumsum(np.full(int(period / 1e-5) + 2, 1e-5)) - 1e-5
+        peak = float(np.max(shape(samples[samples < period])))
+        factor = 1.0 / peak
+
+        def two_hill(t: float) -> float:
+            s = math.fmod(math.fmod(t, period) - shift, period)
+            if s < 0.0:
+                s += period
+            return factor * shape(s)
+
+        return two_hill
+    if kind == "fourier":
+        grid = np.linspace(0.0, period, 10001)
+        values = np.array([fourier_elastance(x, period) for x in grid])
+        lo, hi = float(values.min()), float(values.max())
+
+        def fourier(t: float) -> float:
+            return (fourier_elastance(math.fmod(t, period), period) - lo) / (hi - lo)
+
+        return fourier
+    if kind == "wrapping_cosine":
+        Tsa, tpwave = spec["Tsa"], spec["tpwave"]
+        return lambda t: atrial_cosine(math.fmod(t, period), period, Tsa, tpwave)
+    raise ValueError(f"unknown activation function {kind!r}")

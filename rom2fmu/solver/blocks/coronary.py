@@ -1,0 +1,124 @@
+"""Coronary outlets (Kim et al. 2010): arterial, intramyocardial and venous compartments.
+
+Ra (Ra1) and Ram (Ra2) in series, arterial compliance Ca between them, intramyocardial
+compliance Cim (Cc) loaded by the intramyocardial pressure Pim(t), venous Rv (Rv1) to P_v.
+Unknown ``V_im``: the intramyocardial volume. The reference shifts Pim by its value and the
+compliance pressure at the initial state (``Pim_0``, ``P_Cim_0``), so that a steady start
+carries over smoothly; this block does the same.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ..block import Block, Context, Params, Unknowns
+from .boundary import port
+
+
+def _coronary_residuals(u: Unknowns, p: Params, Ram, derived: dict, steady: bool, Rv_sum_steady) -> list:
+    P, Q = port(u)
+    dP, dQ = (u.dP_in, u.dQ_in) if u.n_in else (u.dP_out, u.dQ_out)
+    Ra, Rv, Ca, Cim, Pv = p.Ra1, p.Rv1, p.Ca, p.Cc, p.P_v
+    if steady:
+        return [u.V_im, -P + Rv_sum_steady * Q + Pv]
+    Pim0, Pcim0 = derived["Pim_0"], derived["P_Cim_0"]
+    return [
+        Cim * Rv * Q - u.V_im - Ca * Cim * Rv * dP + Ra * Ca * Cim * Rv * dQ - Cim * Rv * u.dV_im
+        + Cim * (-p.Pim + Pv + Pim0 - Pcim0),
+        Cim * Rv * P - Cim * Rv * Ra * Q - (Rv + Ram) * u.V_im - Cim * Rv * Ram * u.dV_im
+        + Ram * Cim * Pv - Cim * (Rv + Ram) * (p.Pim + Pcim0 - Pim0),
+    ]
+
+
+def _initial_compliance_state(u: Unknowns, p: Params, Ram) -> dict:
+    P, Q = port(u)
+    dP, dQ = (u.dP_in, u.dQ_in) if u.n_in else (u.dP_out, u.dQ_out)
+    P_Ca = P - p.Ra1 * Q
+    Q_am = Q - p.Ca * (dP - p.Ra1 * dQ)
+    return {"P_Cim_0": np.asarray(P_Ca - Ram * Q_am, dtype=float), "Pim_0": np.asarray(p.Pim, dtype=float)}
+
+
+class Coronary(Block):
+    """CORONARY: the open-loop coronary outlet."""
+
+    types = ("CORONARY",)
+    internal = {"V_im": "volume_im"}
+    linear = True
+    offset_params = ("Pim", "P_v")
+
+    @classmethod
+    def equations(cls, n_in: int, n_out: int) -> int:
+        return 2
+
+    def setup(self) -> None:
+        self.derived = {"Pim_0": np.zeros(self.n), "P_Cim_0": np.zeros(self.n)}
+
+    def residuals(self, u: Unknowns, p: Params, ctx: Context) -> list:
+        return _coronary_residuals(u, p, p.Ra2, self.derived, ctx.steady, p.Ra1 + p.Ra2 + p.Rv1)
+
+    def initial_state(self, u: Unknowns, p: Params) -> None:
+        self.derived = _initial_compliance_state(u, p, p.Ra2)
+
+
+class CoronaryVarRes(Block):
+    """CORONARY_VAR_RES: Ra2 varies between Ra2_min and Ra2_max with a cosine contraction.
+
+    As in the reference, the contraction clock is the absolute time (not modulo the period).
+    """
+
+    types = ("CORONARY_VAR_RES",)
+    internal = {"V_im": "volume_im"}
+    time_dependent = True
+
+    @classmethod
+    def equations(cls, n_in: int, n_out: int) -> int:
+        return 2
+
+    def setup(self) -> None:
+        self.derived = {"Pim_0": np.zeros(self.n), "P_Cim_0": np.zeros(self.n)}
+
+    @staticmethod
+    def _ram(p: Params, t: float):
+        Tvc, Tvr = p.T_vc, p.T_vr
+        e = np.where(t <= Tvc, 0.5 * (1.0 - np.cos(np.pi * t / Tvc)),
+                     np.where(t <= Tvc + Tvr, 0.5 * (1.0 + np.cos(np.pi * (t - Tvc) / Tvr)), 0.0))
+        lo, hi = np.sqrt(p.Ra2_min), np.sqrt(p.Ra2_max)
+        return (lo + (hi - lo) * e) ** 2
+
+    def residuals(self, u: Unknowns, p: Params, ctx: Context) -> list:
+        return _coronary_residuals(u, p, self._ram(p, ctx.t), self.derived, ctx.steady, p.Ra1 + p.Ra2_min + p.Rv1)
+
+    def initial_state(self, u: Unknowns, p: Params) -> None:
+        self.derived = _initial_compliance_state(u, p, p.Ra2_min)
+
+
+class ClosedLoopCoronary(Block):
+    """ClosedLoopCoronaryLeft/Right: a coronary bed loaded by the heart's ventricular pressure.
+
+    The intramyocardial pressure is ``im * P_ventricle`` (iml with P_LV on the left, imr
+    with P_RV on the right) read from the heart block ``CLH``; the outlet drains to the heart.
+    """
+
+    types = ("ClosedLoopCoronaryLeft", "ClosedLoopCoronaryRight")
+    internal = {"V_im": "volume_im"}
+
+    @classmethod
+    def equations(cls, n_in: int, n_out: int) -> int:
+        return 3
+
+    def external(self, spec) -> dict[str, str]:
+        return {"P_vent": "P_LV:CLH" if spec.type == "ClosedLoopCoronaryLeft" else "P_RV:CLH"}
+
+    def set_heart(self, heart_params: list[dict]) -> None:
+        """Attach the heart's ``iml``/``imr`` (one dict of heart parameters per instance)."""
+        self.derived = {"im": np.array([
+            hp["iml"] if s.type == "ClosedLoopCoronaryLeft" else hp["imr"] for s, hp in zip(self.specs, heart_params)
+        ], dtype=float)}
+
+    def residuals(self, u: Unknowns, p: Params, ctx: Context) -> list:
+        Ra, Ram, Rv, Ca, Cim = p.Ra, p.Ram, p.Rv, p.Ca, p.Cim
+        P_im = self.derived["im"] * u.P_vent
+        return [
+            -u.P_in + (Ra + Ram) * u.Q_in + u.P_out + Rv * u.Q_out - Ram * Ca * u.dP_in + Ram * Ra * Ca * u.dQ_in,
+            u.Q_in - u.Q_out - Ca * u.dP_in + Ca * Ra * u.dQ_in - u.dV_im,
+            Cim * u.P_out + Cim * Rv * u.Q_out - u.V_im - Cim * P_im,
+        ]

@@ -1,0 +1,136 @@
+"""Generalized-alpha time integration (Jansen, Whiting and Hulbert 2000) with Newton's method.
+
+One step from (y_n, ydot_n) to (y_{n+1}, ydot_{n+1}) solves r(y_af, ydot_am, t_n + alpha_f dt) = 0
+with y_af = y_n + alpha_f (y_{n+1} - y_n), ydot_am = ydot_n + alpha_m (ydot_{n+1} - ydot_n),
+y_{n+1} = y_n + dt ydot_n + gamma dt (ydot_{n+1} - ydot_n), as svZeroDSolver does; Newton
+iterates on ydot_{n+1} with the Jacobian alpha_m dr/dydot + alpha_f gamma dt dr/dy until
+max |r| < atol.
+
+The Jacobian is factorised once and reused across iterations and steps for as long as Newton
+keeps converging fast with it (a network without stenoses or valves never refactorises); a
+step that stalls is redone with fresh Jacobians.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as sla
+import scipy.sparse.linalg as spla
+
+from .assembly import Assembly
+from .block import Context
+
+#: refactorise when an iteration reduces the residual by less than this factor
+_STALL_RATIO = 0.1
+#: below this size a dense LU is faster than a sparse one
+_DENSE_SIZE = 64
+
+
+class NewtonDivergence(RuntimeError):
+    """Newton's method did not converge; says when and in which block the residual is largest."""
+
+    def __init__(self, t: float, block: str, residual: float, iterations: int) -> None:
+        super().__init__(
+            f"Newton's method did not converge at t = {t:.6g} s after {iterations} iterations: the largest "
+            f"residual, {residual:.3g}, is in block '{block}'; check that block's parameters, or raise "
+            "maximum_nonlinear_iterations / absolute_tolerance, or take smaller time steps"
+        )
+        self.t, self.block, self.residual = t, block, residual
+
+
+class _Factor:
+    """An LU factorisation, dense or sparse by size."""
+
+    def __init__(self, matrix) -> None:
+        if matrix.shape[0] <= _DENSE_SIZE:
+            self._dense = sla.lu_factor(matrix.toarray(), check_finite=False)
+            self._sparse = None
+        else:
+            self._dense = None
+            self._sparse = spla.splu(matrix.tocsc())
+
+    def solve(self, b: np.ndarray) -> np.ndarray:
+        if self._dense is not None:
+            return sla.lu_solve(self._dense, b, check_finite=False)
+        return self._sparse.solve(b)
+
+
+@dataclass
+class StepStats:
+    """Counters over a run: steps, Newton iterations, factorisations."""
+
+    steps: int = 0
+    iterations: int = 0
+    factorisations: int = 0
+
+
+class GeneralizedAlpha:
+    """The integrator for one ``Assembly``; ``step`` advances a state by ``dt``."""
+
+    def __init__(self, assembly: Assembly, rho_infty: float, atol: float, max_iter: int) -> None:
+        self.assembly = assembly
+        self.alpha_m = 0.5 * (3.0 - rho_infty) / (1.0 + rho_infty)
+        self.alpha_f = 1.0 / (1.0 + rho_infty)
+        self.gamma = 0.5 + self.alpha_m - self.alpha_f
+        self.atol = atol
+        self.max_iter = max_iter
+        self.stats = StepStats()
+        self._factor: _Factor | None = None
+        self._factor_key: tuple[float, bool] | None = None
+        self.factor_point: tuple | None = None
+
+    def invalidate(self) -> None:
+        """Drop the factorisation (after parameters change)."""
+        self._factor = None
+        self._factor_key = None
+        self.factor_point = None
+
+    def factorise(self, y_af: np.ndarray, ydot_am: np.ndarray, ctx: Context, dt: float) -> None:
+        """Factorise the Jacobian at (y_af, ydot_am); remembers the point so a state can restore it."""
+        jac = self.assembly.jacobian(y_af, ydot_am, ctx, self.alpha_m, self.alpha_f * self.gamma * dt)
+        self._factor = _Factor(jac)
+        self._factor_key = (dt, ctx.steady)
+        self.factor_point = (y_af.copy(), ydot_am.copy(), ctx.t, dt, ctx.steady)
+        self.stats.factorisations += 1
+
+    def step(self, y: np.ndarray, ydot: np.ndarray, t: float, dt: float, steady: bool = False,
+             period: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+        """Advance (y, ydot) at time t by dt; returns the new (y, ydot)."""
+        asm = self.assembly
+        try:
+            return self._newton(y, ydot, t, dt, steady, period, exact=asm.exact_newton)
+        except NewtonDivergence:
+            if asm.exact_newton:
+                raise
+            return self._newton(y, ydot, t, dt, steady, period, exact=True)
+
+    def _newton(self, y_n, ydot_n, t, dt, steady, period, exact):
+        asm = self.assembly
+        am, af, gamma = self.alpha_m, self.alpha_f, self.gamma
+        ctx = Context(t + af * dt, steady, period)
+        ydot = ydot_n * (1.0 - 1.0 / gamma)
+        y = y_n.copy()
+        key = (dt, steady)
+        previous = np.inf
+        self.stats.steps += 1
+        for i in range(self.max_iter):
+            y_af = y_n + (y - y_n) * af
+            ydot_am = ydot_n + (ydot - ydot_n) * am
+            r = asm.residual(y_af, ydot_am, ctx)
+            norm = float(np.max(np.abs(r))) if r.size else 0.0
+            if norm < self.atol:
+                return y, ydot
+            if not np.isfinite(norm) or i == self.max_iter - 1:
+                worst = int(np.nanargmax(np.abs(r))) if np.isfinite(r).any() else 0
+                raise NewtonDivergence(t, asm.block_of_row(worst), norm, i + 1)
+            stale = self._factor is None or self._factor_key != key
+            if exact or stale or (asm.general and norm > _STALL_RATIO * previous):
+                self.factorise(y_af, ydot_am, ctx, dt)
+            previous = norm
+            dydot = self._factor.solve(-r)
+            asm.post_solve(y)
+            ydot += dydot
+            y += dydot * (gamma * dt)
+            self.stats.iterations += 1
+        raise AssertionError("unreachable")

@@ -1,0 +1,214 @@
+"""A whole svZeroDSolver run: steady start, cycles, cycle-to-cycle convergence, output table.
+
+The loop reproduces the reference's (which states it keeps, when, and how the times of the
+last cycle are shifted), so that its results and ours can be compared row by row.
+"""
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..network.model import Network
+from ..network.topology import blocks
+from .simulator import Simulator
+
+#: block types written in the vessel-based output, as the reference writes them
+VESSEL_OUTPUT_TYPES = ("BloodVessel", "BloodVesselCRL", "ChamberSphere", "LinearElastanceChamber", "PiecewiseValve")
+VESSEL_COLUMNS = ("flow_in", "flow_out", "pressure_in", "pressure_out")
+
+
+@dataclass
+class ResultTable:
+    """Columns of equal length: ``name`` (str), ``time`` (float; NaN in mean-only rows), values."""
+
+    columns: dict[str, np.ndarray]
+
+    @property
+    def names(self) -> list[str]:
+        return list(self.columns)
+
+    def __len__(self) -> int:
+        return len(self.columns["name"])
+
+    def __getitem__(self, key: str) -> np.ndarray:
+        return self.columns[key]
+
+    def where(self, name: str) -> dict[str, np.ndarray]:
+        """The rows of one vessel or variable, as columns."""
+        mask = self.columns["name"] == name
+        return {k: v[mask] for k, v in self.columns.items() if k != "name"}
+
+    def to_pandas(self):
+        """A pandas DataFrame (needs pandas)."""
+        import pandas as pd  # noqa: PLC0415 - optional dependency
+
+        return pd.DataFrame(self.columns)
+
+    def to_csv(self) -> str:
+        """The CSV text svZeroDSolver writes (``%.16e``, empty time in mean-only rows)."""
+        keys = [k for k in self.columns if k != "name"]
+        lines = [",".join(["name"] + keys)]
+        cols = [self.columns[k] for k in keys]
+        for i, name in enumerate(self.columns["name"]):
+            fields = [name] + ["" if np.isnan(c[i]) and k == "time" else f"{c[i]:.16e}" for k, c in zip(keys, cols)]
+            lines.append(",".join(fields))
+        return "\n".join(lines) + "\n"
+
+    def write_csv(self, path: str | os.PathLike[str]) -> None:
+        from ..atomic import write_text_atomic  # noqa: PLC0415 - not part of an FMU's solver copy
+
+        write_text_atomic(path, self.to_csv())
+
+
+def _cycle_settings(network: Network, sim: Simulator) -> tuple[int, int]:
+    """(time points per cycle, number of cycles), as the reference chooses them."""
+    sp = network.simulation_parameters
+    if sp.coupled_simulation:
+        return sp.number_of_time_pts, 1
+    pts, cycles = sp.number_of_time_pts_per_cardiac_cycle, sp.number_of_cardiac_cycles
+    rcrs = [bc for bc in network.boundary_conditions if bc.type == "RCR"]
+    if sp.use_cycle_to_cycle_error and rcrs:
+        tau = max(_scalar(bc.values["Rd"]) * _scalar(bc.values["C"]) for bc in rcrs)
+        cycles = int(math.ceil(-tau / sim.period * math.log(sp.sim_cycle_to_cycle_percent_error / 100.0)))
+    return pts, cycles
+
+
+def _scalar(value) -> float:
+    return float(value[0] if isinstance(value, list) else value)
+
+
+def _cap_dofs(network: Network, sim: Simulator) -> list[tuple[int, int]]:
+    """(flow, pressure) unknowns at the vessel caps, as the reference's cycle-to-cycle check picks them."""
+    out = []
+    for v in network.vessels:
+        if v.outlet_bc is not None:  # the reference's vessel type ends as "outlet" when both are set
+            p, q = sim.index(f"pressure:{v.name}:{v.outlet_bc}"), sim.index(f"flow:{v.name}:{v.outlet_bc}")
+        elif v.inlet_bc is not None:
+            p, q = sim.index(f"pressure:{v.inlet_bc}:{v.name}"), sim.index(f"flow:{v.inlet_bc}:{v.name}")
+        else:
+            continue
+        out.append((q, p))
+    return out
+
+
+def _converged(states: list[np.ndarray], pts: int, caps: list[tuple[int, int]], tol: float) -> bool:
+    ys = np.array(states)
+    for q, p in caps:
+        for k in (q, p):
+            prev, last = ys[:pts, k].sum() / pts, ys[pts - 1:, k].sum() / pts
+            if abs((last - prev) / prev) > tol:
+                return False
+    return True
+
+
+def run(network: Network, progress=None) -> tuple[Simulator, np.ndarray, np.ndarray, np.ndarray]:
+    """Simulate as the reference does: returns the simulator and the kept times, y and ydot."""
+    sp = network.simulation_parameters
+    sim = Simulator(network)
+    pts, cycles = _cycle_settings(network, sim)
+    num_steps = (pts - 1) * cycles + 1 if not sp.coupled_simulation else pts
+    sim.initialize()
+    times: list[float] = []
+    ys: list[np.ndarray] = []
+    yds: list[np.ndarray] = []
+    all_cycles, interval = sp.output_all_cycles, sp.output_interval
+    start_last = num_steps - pts
+
+    def keep(t: float) -> None:
+        times.append(t)
+        ys.append(sim.y.copy())
+        yds.append(sim.ydot.copy())
+
+    if all_cycles or start_last <= 0:
+        keep(0.0)
+    c2c = sp.use_cycle_to_cycle_error and not sp.coupled_simulation
+    two = 2 * (pts - 1) + 1
+    window: list[np.ndarray] = []
+    counter = 0
+    time = 0.0
+    for i in range(1, num_steps):
+        if c2c and i == num_steps - two + 1:
+            window.append(sim.y.copy())
+        _step_at(sim, time)
+        if c2c and window:
+            window.append(sim.y.copy())
+        counter += 1
+        time = sim.dt * i
+        if counter == interval or (not all_cycles and i == start_last):
+            if all_cycles or i >= start_last:
+                keep(time)
+            counter = 0
+        if progress is not None:
+            progress.update(i / num_steps)
+    has_rcr = any(bc.type == "RCR" for bc in network.boundary_conditions)
+    if c2c and not has_rcr:
+        caps = _cap_dofs(network, sim)
+        tol = sp.sim_cycle_to_cycle_percent_error / 100.0
+        while not _converged(window, pts, caps, tol):
+            window = window[pts - 1:]
+            for i in range(1, pts):
+                _step_at(sim, time)
+                window.append(sim.y.copy())
+                counter += 1
+                time = sim.dt * i
+                if counter == interval or (not all_cycles and i == start_last):
+                    if all_cycles or i >= start_last:
+                        keep(time)
+                    counter = 0
+    t = np.array(times)
+    if not all_cycles and t.size:
+        t = t - t[0]
+    return sim, t, np.array(ys), np.array(yds)
+
+
+def _step_at(sim: Simulator, time: float) -> None:
+    """One internal step starting at ``time`` (the reference passes its own clock)."""
+    sim.t = time
+    sim.step()
+
+
+def simulate_network(network: Network, progress=None) -> ResultTable:
+    """Run ``network`` and return svZeroDSolver's output table for its output options."""
+    sim, t, ys, yds = run(network, progress)
+    return result_table(network, sim, t, ys, yds)
+
+
+def result_table(network: Network, sim: Simulator, t: np.ndarray, ys: np.ndarray, yds: np.ndarray) -> ResultTable:
+    sp = network.simulation_parameters
+    mean, deriv = sp.output_mean_only, sp.output_derivative
+    if sp.output_variable_based:
+        series = [(name, [k]) for k, name in enumerate(sim.variable_names)]
+        value_cols = ["y"]
+    else:
+        series = []
+        for spec in blocks(network):
+            if spec.type in VESSEL_OUTPUT_TYPES:
+                g, i = sim._where[spec.name]
+                idx = [int(g.cols[g.local[n], i]) for n in ("Q_in", "Q_out", "P_in", "P_out")]
+                series.append((spec.name, idx))
+        value_cols = list(VESSEL_COLUMNS)
+    names: list[str] = []
+    time_col: list[np.ndarray] = []
+    values = {c: [] for c in value_cols}
+    rates = {c: [] for c in value_cols}
+    for name, idx in series:
+        n = 1 if mean else t.size
+        names += [name] * n
+        time_col.append(np.full(1, np.nan) if mean else t)
+        for c, k in zip(value_cols, idx):
+            values[c].append(np.array([ys[:, k].mean()]) if mean else ys[:, k])
+            rates[c].append(np.array([yds[:, k].mean()]) if mean else yds[:, k])
+    columns: dict[str, np.ndarray] = {"name": np.array(names, dtype=object), "time": _cat(time_col)}
+    for c in value_cols:
+        columns[c] = _cat(values[c])
+    if deriv:
+        for c in value_cols:
+            columns["ydot" if c == "y" else f"d_{c}"] = _cat(rates[c])
+    return ResultTable(columns)
+
+
+def _cat(parts: list[np.ndarray]) -> np.ndarray:
+    return np.concatenate(parts) if parts else np.zeros(0)

@@ -1,0 +1,254 @@
+"""The stepping API: initialise a network, step it with given inputs, read and restore its state.
+
+This is what an FMU wraps and what ``simulate`` drives. Times in s; values in the network's
+units. Unknowns are named as svZeroDSolver names them (``pressure:INFLOW:branch0_seg0``,
+``pressure_c:RCR_1``, ...).
+"""
+from __future__ import annotations
+
+import io
+import json
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..network.model import Network
+from ..network.topology import blocks
+from .assembly import Assembly
+from .block import Context, Ramp
+from .generalized_alpha import GeneralizedAlpha
+from .parameters import Series
+
+#: steps and step size of the reference's steady start: 31 steps of a tenth of the period
+STEADY_STEPS = 31
+STEADY_FRACTION = 0.1
+
+
+def cardiac_period(network: Network) -> float:
+    """The period every periodic input shares (the reader checked they agree); 1 s if none."""
+    sim = network.simulation_parameters
+    if sim.cardiac_period is not None and sim.cardiac_period > 0:
+        return float(sim.cardiac_period)
+    for spec in blocks(network):
+        if not spec.periodic:
+            continue
+        t = spec.values.get("t")
+        if isinstance(t, list) and len(t) > 1 and any(isinstance(v, list) and len(v) > 1 for v in spec.values.values()
+                                                      if v is not t):
+            return float(t[-1] - t[0])
+    if network.closed_loop_heart is not None:
+        return float(network.closed_loop_heart.cardiac_cycle_period)
+    return 1.0
+
+
+@dataclass
+class SimulatorState:
+    """Everything needed to resume a simulation exactly: time, unknowns, inputs, tuned values."""
+
+    t: float
+    y: np.ndarray
+    ydot: np.ndarray
+    inputs: dict[str, tuple[float, float, float]] = field(default_factory=dict)
+    parameters: dict[str, float] = field(default_factory=dict)
+    derived: dict[str, np.ndarray] = field(default_factory=dict)
+    factor_point: tuple | None = None
+
+    def to_bytes(self) -> bytes:
+        """A self-describing binary form (numpy .npz, no pickling)."""
+        arrays = {"y": self.y, "ydot": self.ydot}
+        arrays.update({f"derived/{k}": v for k, v in self.derived.items()})
+        header = {"t": self.t, "inputs": self.inputs, "parameters": self.parameters, "factor": None}
+        if self.factor_point is not None:
+            y_af, ydot_am, t_eval, dt, steady = self.factor_point
+            arrays["factor/y_af"], arrays["factor/ydot_am"] = y_af, ydot_am
+            header["factor"] = [t_eval, dt, steady]
+        arrays["header"] = np.frombuffer(json.dumps(header).encode(), dtype=np.uint8)
+        buffer = io.BytesIO()
+        np.savez(buffer, **arrays)
+        return buffer.getvalue()
+
+    @classmethod
+    def from_bytes(cls, data: bytes) -> "SimulatorState":
+        with np.load(io.BytesIO(data), allow_pickle=False) as npz:
+            header = json.loads(npz["header"].tobytes().decode())
+            derived = {k.split("/", 1)[1]: npz[k].copy() for k in npz.files if k.startswith("derived/")}
+            factor = None
+            if header["factor"] is not None:
+                t_eval, dt, steady = header["factor"]
+                factor = (npz["factor/y_af"].copy(), npz["factor/ydot_am"].copy(), t_eval, dt, steady)
+            return cls(t=header["t"], y=npz["y"].copy(), ydot=npz["ydot"].copy(),
+                       inputs={k: tuple(v) for k, v in header["inputs"].items()},
+                       parameters=header["parameters"], derived=derived, factor_point=factor)
+
+
+class Simulator:
+    """A network ready to step in time.
+
+    ``dt`` defaults to the network's: cardiac period / (number_of_time_pts_per_cardiac_cycle - 1)
+    (for coupled networks: external_step_size / (number_of_time_pts - 1)).
+    """
+
+    def __init__(self, network: Network, dt: float | None = None) -> None:
+        self.network = network
+        sim = network.simulation_parameters
+        self.period = cardiac_period(network)
+        self.assembly = Assembly(network, self.period)
+        self.integrator = GeneralizedAlpha(self.assembly, sim.rho_infty, sim.absolute_tolerance,
+                                           sim.maximum_nonlinear_iterations)
+        if dt is None:
+            if sim.coupled_simulation:
+                dt = sim.external_step_size / (sim.number_of_time_pts - 1)
+            else:
+                dt = self.period / (sim.number_of_time_pts_per_cardiac_cycle - 1)
+        self.dt = float(dt)
+        self.variable_names = self.assembly.variable_names
+        self._where = {}
+        for g in self.assembly.groups:
+            for i, name in enumerate(g.block.names):
+                self._where[name] = (g, i)
+        self._inputs: dict[str, Ramp] = {}
+        self._tuned: dict[str, float] = {}
+        self.t = 0.0
+        self.y, self.ydot = self._initial_condition()
+
+    # -- names -------------------------------------------------------------------------
+    def index(self, name: str) -> int:
+        """Position of the unknown called ``name``."""
+        return self.assembly.index[name]
+
+    def bc_node(self, bc_name: str) -> tuple[int, int]:
+        """(pressure index, flow index) of the node a boundary condition sits on."""
+        g, i = self._where[bc_name]
+        return int(g.cols[g.local["P_in" if g.block.n_in else "P_out"], i]), \
+            int(g.cols[g.local["Q_in" if g.block.n_in else "Q_out"], i])
+
+    # -- initial state -------------------------------------------------------------------
+    def _initial_condition(self) -> tuple[np.ndarray, np.ndarray]:
+        y = np.zeros(self.assembly.size)
+        ydot = np.zeros(self.assembly.size)
+        ic, icd = self.network.initial_condition, self.network.initial_condition_d
+        p_all, q_all = ic.get("pressure_all"), ic.get("flow_all")
+        for k, name in enumerate(self.variable_names):
+            if name in ic:
+                y[k] = ic[name]
+            elif p_all is not None and (name.startswith("pressure:") or name.startswith("P_c:")):
+                y[k] = p_all
+            elif q_all is not None and name.startswith("flow:"):
+                y[k] = q_all
+            ydot[k] = icd.get(name, 0.0)
+        return y, ydot
+
+    def initialize(self, steady: bool | None = None) -> None:
+        """t = 0, the network's initial condition, then (by default as the network says) the
+        reference's steady start: 31 steps of period/10 with mean inputs and no Windkessel
+        capacitance. Uses the current inputs and parameters."""
+        if steady is None:
+            steady = self.network.simulation_parameters.steady_initial
+        self.t = 0.0
+        self.y, self.ydot = self._initial_condition()
+        self.integrator.invalidate()
+        if steady:
+            dt = self.period * STEADY_FRACTION
+            for i in range(STEADY_STEPS):
+                self.y, self.ydot = self.integrator.step(self.y, self.ydot, dt * i, dt, steady=True, period=self.period)
+            self.integrator.invalidate()
+        self.assembly.initial_state(self.y, self.ydot)
+
+    # -- inputs and parameters ------------------------------------------------------------
+    def set_input(self, bc_name: str, value: float, slope: float = 0.0) -> None:
+        """From now on the FLOW or PRESSURE condition ``bc_name`` is value + slope (t - now)."""
+        g, i = self._where[bc_name]
+        key = {"FLOW": "Q", "PRESSURE": "P"}.get(g.block.specs[i].type)
+        if key is None:
+            raise ValueError(f"'{bc_name}' is a {g.block.specs[i].type} block, not a FLOW or PRESSURE condition")
+        ramp = Ramp(float(value), float(slope), self.t)
+        g.block.set_parameter(i, key, ramp)
+        self._inputs[bc_name] = ramp
+        self.assembly.changed(coefficients=False)
+
+    def clear_input(self, bc_name: str) -> None:
+        """Give the condition ``bc_name`` its own table back."""
+        g, i = self._where[bc_name]
+        spec = g.block.specs[i]
+        key = {"FLOW": "Q", "PRESSURE": "P"}[spec.type]
+        from .parameters import series_or_constant  # noqa: PLC0415
+
+        g.block.set_parameter(i, key, series_or_constant(spec.values[key], spec.values.get("t"), spec.periodic))
+        self._inputs.pop(bc_name, None)
+        self.assembly.changed(coefficients=False)
+
+    def get_parameter(self, block_name: str, key: str) -> float:
+        """The current value of a block parameter (a series is evaluated at the current time)."""
+        g, i = self._where[block_name]
+        value = g.block.get_parameter(i, key)
+        return value if isinstance(value, float) else value.at(self.t)
+
+    def set_parameter(self, block_name: str, key: str, value: float) -> None:
+        """Change a scalar block parameter between steps (e.g. an outlet's ``Rp``)."""
+        g, i = self._where[block_name]
+        old = g.block.get_parameter(i, key)
+        g.block.set_parameter(i, key, float(value))
+        if g.constant and g.block.nonlinear_mask()[i]:
+            g.block.set_parameter(i, key, old)
+            raise ValueError(f"setting {block_name}.{key} would make a linear block nonlinear; not tunable")
+        self._tuned[f"{block_name}\x1f{key}"] = float(value)
+        offset = key in g.block.offset_params
+        self.assembly.changed(coefficients=not offset)
+        if not offset:
+            self.integrator.invalidate()
+
+    # -- stepping ------------------------------------------------------------------------
+    def step(self, dt: float | None = None) -> None:
+        """One generalized-alpha step of ``dt`` (default: the internal step)."""
+        dt = self.dt if dt is None else float(dt)
+        self.y, self.ydot = self.integrator.step(self.y, self.ydot, self.t, dt, period=self.period)
+        self.t += dt
+
+    def advance_to(self, t_end: float) -> None:
+        """Internal steps up to ``t_end``; the last one is shortened to land on it."""
+        eps = 1e-12 * max(1.0, abs(t_end))
+        while self.t < t_end - eps:
+            self.step(min(self.dt, t_end - self.t))
+        self.t = t_end if abs(self.t - t_end) <= eps else self.t
+
+    # -- state ---------------------------------------------------------------------------
+    def get_state(self) -> SimulatorState:
+        derived = {}
+        for gi, g in enumerate(self.assembly.groups):
+            for k, v in g.block.derived.items():
+                derived[f"{gi}/{k}"] = np.array(v, copy=True)
+        return SimulatorState(
+            t=self.t, y=self.y.copy(), ydot=self.ydot.copy(),
+            inputs={k: (r.value, r.slope, r.t0) for k, r in self._inputs.items()},
+            parameters=dict(self._tuned), derived=derived,
+            factor_point=None if self.integrator.factor_point is None else tuple(
+                np.array(x, copy=True) if isinstance(x, np.ndarray) else x for x in self.integrator.factor_point),
+        )
+
+    def set_state(self, state: SimulatorState) -> None:
+        for key, value in state.parameters.items():
+            block_name, name = key.split("\x1f")
+            self.set_parameter(block_name, name, value)
+        for bc_name in list(self._inputs):
+            if bc_name not in state.inputs:
+                self.clear_input(bc_name)
+        for bc_name, (value, slope, t0) in state.inputs.items():
+            g, i = self._where[bc_name]
+            ramp = Ramp(value, slope, t0)
+            g.block.set_parameter(i, {"FLOW": "Q", "PRESSURE": "P"}[g.block.specs[i].type], ramp)
+            self._inputs[bc_name] = ramp
+        for key, value in state.derived.items():
+            gi, name = key.split("/", 1)
+            self.assembly.groups[int(gi)].block.derived[name] = np.array(value, copy=True)
+        self.assembly.changed()
+        self.t, self.y, self.ydot = state.t, state.y.copy(), state.ydot.copy()
+        self.integrator.invalidate()
+        if state.factor_point is not None:
+            y_af, ydot_am, t_eval, dt, steady = state.factor_point
+            self.integrator.factorise(y_af, ydot_am, Context(t_eval, steady, self.period), dt)
+
+    # -- diagnostics ---------------------------------------------------------------------
+    def series_parameters(self, block_name: str) -> dict[str, Series]:
+        """The time-dependent parameters of a block (e.g. a FLOW condition's table)."""
+        g, i = self._where[block_name]
+        return {k: v[i] for k, v in g.block._params.items() if isinstance(v[i], Series)}
