@@ -21,40 +21,41 @@ import numpy as np
 
 from rom2fmu.oned.mesh import Mesh
 
-def element_residual(mesh: Mesh, ue: np.ndarray, une: np.ndarray, friction_el: np.ndarray,
-                     dt: float, stabilize: bool) -> np.ndarray:
-    """Residuals (n_el, 4) ordered [mass_a, momentum_a, mass_b, momentum_b].
+def element_residual(mesh: Mesh, ue: tuple, une: tuple, friction_el: np.ndarray,
+                     dt: float, stabilize: bool) -> tuple:
+    """Residuals (mass_a, momentum_a, mass_b, momentum_b), each (n_el,).
 
-    ``ue``/``une``: current / previous element unknowns (n_el, 4) = S_a, Q_a, S_b, Q_b;
-    ``friction_el``: friction coefficient N per element (cm^2/s). Quadrature sums are
-    matrix products with the weights (w) and weighted shape functions (w N_a).
+    ``ue``/``une``: current / previous element unknowns (S_a, Q_a, S_b, Q_b), each (n_el,);
+    ``friction_el``: friction coefficient N per element (cm^2/s). Quadrature-point arrays
+    are (n_qp, n_el) so that every operation runs over contiguous memory.
     """
-    fl, seg = mesh.fluid, mesh.el_seg
-    rho, nu, delta = fl.rho_el[:, None], fl.nu_el[:, None], fl.delta_el[:, None]
-    n_fr = friction_el[:, None]
-    h = mesh.el_h[:, None]
-    shape = mesh.qp_shape                    # (2, n_qp)
-    w = mesh.qp_weight                       # (n_qp,)
-    wn = (shape * w).T                       # (n_qp, 2): w N_a
-    half_h = 0.5 * mesh.el_h[:, None]
-    s = ue[:, 0::2] @ shape
-    q = ue[:, 1::2] @ shape
-    ds = (ue[:, 2:3] - ue[:, 0:1]) / h
-    dq = (ue[:, 3:4] - ue[:, 1:2]) / h
-    ds_t = s - une[:, 0::2] @ shape
-    dq_t = q - une[:, 1::2] @ shape
+    fl = mesh.fluid
+    rho, nu, c_mom = fl.rho_el, fl.nu_el, 1.0 + fl.delta_el
+    n_fr = friction_el
+    h = mesh.el_h
+    na, nb = mesh.qp_shape[0][:, None], mesh.qp_shape[1][:, None]   # (n_qp, 1)
+    w = mesh.qp_weight[:, None]
+    wna, wnb = w * na, w * nb
+    sa, qa, sb, qb = ue
+    s = na * sa + nb * sb
+    q = na * qa + nb * qb
+    ds = (sb - sa) / h
+    dq = (qb - qa) / h
+    ds_t = s - (na * une[0] + nb * une[2])
+    dq_t = q - (na * une[1] + nb * une[3])
     integral, source, dpds, dpdz = mesh.wall_qp.momentum_terms(s, stabilize)
 
     u = q / s
-    c_mom = 1.0 + delta
     f_mom = c_mom * q * u + integral / rho - nu * dq
-    g_mom = n_fr * u + source / rho
-    sign = np.array([-1.0, 1.0])             # h dN_a/dz
+    g_t = dt * (n_fr * u + source / rho) - dq_t
+    half_h = 0.5 * h
     # mass: dt dN_a int(Q) - int(N_a dS);  momentum: dt dN_a int(F - nu Q') + int(N_a (dt G - dQ))
-    flux1 = (dt * (q @ w))[:, None] * 0.5 * sign
-    flux2 = (dt * (f_mom @ w))[:, None] * 0.5 * sign
-    r1 = flux1 - half_h * (ds_t @ wn)
-    r2 = flux2 + half_h * ((dt * g_mom - dq_t) @ wn)
+    flux1 = 0.5 * dt * (w * q).sum(axis=0)
+    flux2 = 0.5 * dt * (w * f_mom).sum(axis=0)
+    m_a, m_b = half_h * (wna * ds_t).sum(axis=0), half_h * (wnb * ds_t).sum(axis=0)
+    g_a, g_b = half_h * (wna * g_t).sum(axis=0), half_h * (wnb * g_t).sum(axis=0)
+    r1a, r1b = -flux1 - m_a, flux1 - m_b
+    r2a, r2b = -flux2 + g_a, flux2 + g_b
 
     if stabilize:
         a21 = -c_mom * u * u + s / rho * dpds
@@ -63,32 +64,28 @@ def element_residual(mesh: Mesh, ue: np.ndarray, une: np.ndarray, friction_el: n
         c22 = n_fr / s
         # |A| for A = [[0, 1], [a21, a22]] (real eigenvalues: subcritical flow)
         det = np.abs(a21)
-        scale = np.sqrt(2.0 * a21 + a22 * a22 + 2.0 * det)
-        m00, m01, m10, m11 = (a21 + det) / scale, a22 / scale, a22 * a21 / scale, (a21 + a22 * a22 + det) / scale
-        # |C| for C = [[0, 0], [c21, c22]]: [[0, 0], [c21 sign(c22), |c22|]] (zero where the
-        # viscosity is negligible, as the reference)
-        k11 = np.abs(c22)
-        k10 = c21 * np.sign(c22)
-        if mesh.fluid.small_nu_el is not None:
-            k11 = np.where(mesh.fluid.small_nu_el[:, None], 0.0, k11)
-            k10 = np.where(mesh.fluid.small_nu_el[:, None], 0.0, k10)
-        t00 = 2.0 / dt + 2.0 / h * m00
-        t01 = 2.0 / h * m01
-        t10 = 2.0 / h * m10 + k10
-        t11 = 2.0 / dt + 2.0 / h * m11 + 12.0 / (h * h) * nu + k11
+        inv_scale = 1.0 / np.sqrt(2.0 * a21 + a22 * a22 + 2.0 * det)
+        two_h = 2.0 / h
+        # |C| for C = [[0, 0], [c21, c22]] is [[0, 0], [c21 sign(c22), |c22|]]; the reference
+        # drops it where the viscosity is negligible
+        k10, k11 = c21 * np.sign(c22), np.abs(c22)
+        if fl.small_nu_el is not None:
+            k10, k11 = np.where(fl.small_nu_el, 0.0, k10), np.where(fl.small_nu_el, 0.0, k11)
+        t00 = 2.0 / dt + two_h * (a21 + det) * inv_scale
+        t01 = two_h * a22 * inv_scale
+        t10 = two_h * a22 * a21 * inv_scale + k10
+        t11 = 2.0 / dt + two_h * (a21 + a22 * a22 + det) * inv_scale + 12.0 / (h * h) * nu + k11
         inv_det = 1.0 / (t00 * t11 - t01 * t10)
-        res1 = dq
         res2 = a21 * ds + a22 * dq - (n_fr * u - s / rho * dpdz)
-        x = (t11 * res1 - t01 * res2) * inv_det     # tau . strong residual
-        y = (t00 * res2 - t10 * res1) * inv_det
-        gy = (dt * (y @ w))[:, None] * 0.5 * sign
-        gm = (dt * ((a21 * x + a22 * y) @ w))[:, None] * 0.5 * sign
-        r1 = r1 + gy
-        r2 = r2 + gm - dt * half_h * ((c21 * x + c22 * y) @ wn)
-    out = np.empty((ue.shape[0], 4))
-    out[:, 0::2] = r1
-    out[:, 1::2] = r2
-    return out
+        x = (t11 * dq - t01 * res2) * inv_det     # tau . strong residual (res1 = dQ/dz)
+        y = (t00 * res2 - t10 * dq) * inv_det
+        gy = 0.5 * dt * (w * y).sum(axis=0)
+        gm = 0.5 * dt * (w * (a21 * x + a22 * y)).sum(axis=0)
+        cxy = c21 * x + c22 * y
+        ca, cb = dt * half_h * (wna * cxy).sum(axis=0), dt * half_h * (wnb * cxy).sum(axis=0)
+        r1a, r1b = r1a - gy, r1b + gy
+        r2a, r2b = r2a - gm - ca, r2b + gm - cb
+    return r1a, r2a, r1b, r2b
 
 
 def stenosis_friction(mesh: Mesh, u: np.ndarray, seg: np.ndarray, upstream: np.ndarray,

@@ -50,7 +50,7 @@ class Mesh:
     el_dofs: np.ndarray          # (n_el, 4): S_a, Q_a, S_b, Q_b
     qp_shape: np.ndarray         # (2, n_qp): shape functions N_a at the Gauss points
     qp_weight: np.ndarray        # (n_qp,)
-    wall_qp: Wall                # (n_el, n_qp)
+    wall_qp: Wall                # (n_qp, n_el)
     wall_node: Wall              # (n_nodes,)
     law: SegmentLaw
     fluid: Fluid
@@ -80,7 +80,8 @@ def build_mesh(model: OneDModel, n_multipliers: int) -> Mesh:
     z_qp = z_a[:, None] + (xi[None, :] + 1.0) / 2.0 * el_h[:, None]
 
     law = SegmentLaw.from_materials(mats, [s.area_in_cm2 for s in segs], [s.area_out_cm2 for s in segs], length)
-    seg_qp = np.broadcast_to(el_seg[:, None], z_qp.shape)
+    z_qp = np.ascontiguousarray(z_qp.T)
+    seg_qp = np.ascontiguousarray(np.broadcast_to(el_seg[None, :], z_qp.shape))
     rho = np.array([m.density_g_cm3 for m in mats])
     mu = np.array([m.viscosity_poise for m in mats])
     zeta = np.array([m.zeta for m in mats])

@@ -63,9 +63,11 @@ class _Assembler:
     def __init__(self, mesh: Mesh, bcs: Boundaries, junctions: Junctions) -> None:
         self.mesh, self.bcs, self.junctions = mesh, bcs, junctions
         n = mesh.n_dof
-        ed = mesh.el_dofs
-        rows = [np.repeat(ed, 4, axis=1).ravel()]
-        cols = [np.tile(ed, (1, 4)).ravel()]
+        ed = mesh.el_dofs.T                       # (4, n_el)
+        self.el_index = ed
+        self.el_rows = ed.ravel()
+        rows = [np.broadcast_to(ed[:, None, :], (4, 4, ed.shape[1])).ravel()]
+        cols = [np.broadcast_to(ed[None, :, :], (4, 4, ed.shape[1])).ravel()]
         for b in bcs.all_fluxes():
             r, c = b.pattern()
             rows.append(r)
@@ -87,12 +89,15 @@ class _Assembler:
         self.nnz = uniq.size
         self.n = n
 
+    def _local(self, u: np.ndarray) -> tuple:
+        """Element unknowns (S_a, Q_a, S_b, Q_b), each contiguous (n_el,)."""
+        return tuple(u[i] for i in self.el_index)
+
     def residual(self, u: np.ndarray, un: np.ndarray, friction: np.ndarray, dt: float,
                  stabilize: bool, fixed_values: np.ndarray) -> np.ndarray:
         mesh = self.mesh
-        ed = mesh.el_dofs
-        r_el = element_residual(mesh, u[ed], un[ed], friction, dt, stabilize)
-        rows, vals = [ed.ravel()], [r_el.ravel()]
+        r_el = element_residual(mesh, self._local(u), self._local(un), friction, dt, stabilize)
+        rows, vals = [self.el_rows], [np.concatenate(r_el)]
         for b in self.bcs.all_fluxes():
             r, v = b.residual(u, dt)
             rows.append(r)
@@ -108,15 +113,16 @@ class _Assembler:
     def jacobian(self, u: np.ndarray, un: np.ndarray, friction: np.ndarray, dt: float,
                  stabilize: bool) -> sp.csc_matrix:
         mesh = self.mesh
-        ed = mesh.el_dofs
-        ue, une = u[ed], un[ed]
+        ue, une = self._local(u), self._local(un)
         base = element_residual(mesh, ue, une, friction, dt, stabilize)
-        jel = np.empty((ue.shape[0], 4, 4))
+        jel = np.empty((4, 4, mesh.el_h.size))   # [row, col, element]
         for k in range(4):
-            step = _FD_STEP * np.maximum(np.abs(ue[:, k]), 1e-3)
-            up = ue.copy()
-            up[:, k] += step
-            jel[:, :, k] = (element_residual(mesh, up, une, friction, dt, stabilize) - base) / step[:, None]
+            step = _FD_STEP * np.maximum(np.abs(ue[k]), 1e-3)
+            up = list(ue)
+            up[k] = ue[k] + step
+            pert = element_residual(mesh, tuple(up), une, friction, dt, stabilize)
+            for i in range(4):
+                jel[i, k] = (pert[i] - base[i]) / step
         vals = [jel.ravel()]
         vals += [b.jacobian(u, dt) for b in self.bcs.all_fluxes()]
         vals.append(self.junctions.jacobian(u))
