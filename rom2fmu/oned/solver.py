@@ -26,6 +26,7 @@ from rom2fmu.progress import Progress
 
 _MAX_ITER = 30
 _REUSE_RATE = 0.25      # keep a factorisation while each iteration shrinks the residual this much
+_REFRESH_AFTER = 3      # rebuild the factorisation after a step that needed more iterations
 _FD_STEP = 1e-7         # relative finite-difference step of the element Jacobian
 
 
@@ -184,20 +185,25 @@ def solve(model: OneDModel, progress: Progress | None = None, rcr_scheme: str = 
     flow = np.zeros((n_save, mesh.n_nodes))
     area[0], flow[0] = u[0:2 * mesh.n_nodes:2], u[1:2 * mesh.n_nodes:2]
     lu = None
-    n_fact = n_iter = 0
+    n_fact = n_iter = last_iters = 0
     progress.stage(f"1D solve {model.name}")
     saved = 1
     for step in range(1, opts.n_steps + 1):
         t = step * dt
         un = u.copy()
-        if step > 2:
-            u += u - u_prev  # linear extrapolation: a start O(dt^2) from the solution
-        u_prev = un
+        # quadratic extrapolation of the last three states: a start O(dt^3) from the solution
+        if step > 3:
+            u += 2.0 * (u - u_prev) - (u_prev - u_prev2)
+        elif step > 2:
+            u += u - u_prev
+        u_prev2, u_prev = (u_prev if step > 1 else un), un
         bcs.begin_step(t, dt)
         fixed = bcs.prescribed.values(t)
         u[bcs.prescribed.dofs] = fixed
         fresh = False
-        prev_norm = np.inf
+        if last_iters > _REFRESH_AFTER:
+            lu = None  # the factorisation has aged: rebuild it at this step's first iteration
+        prev_norm = prev_ns = prev_nq = np.inf
         for it in range(_MAX_ITER + 1):
             fr = friction(u)
             res = asm.residual(u, un, fr, dt, stab, fixed)
@@ -205,8 +211,12 @@ def solve(model: OneDModel, progress: Progress | None = None, rcr_scheme: str = 
             if not (np.isfinite(ns) and np.isfinite(nq)):
                 raise _diverged(model, t, "the residual is not finite")
             norm = max(ns, nq)
-            done = (ns < tol and nq < tol and np.all(np.abs(res[mass_rows]) < tol)
-                    and np.all(np.abs(res[link_rows]) < link_tol))
+            joints_ok = np.all(np.abs(res[mass_rows]) < tol) and np.all(np.abs(res[link_rows]) < link_tol)
+            done = ns < tol and nq < tol and joints_ok
+            # or done after this increment, judging by this step's contraction rate (saves
+            # the residual evaluation that would only confirm it)
+            done = done or (it > 0 and joints_ok and ns * ns / prev_ns < 0.5 * tol and nq * nq / prev_nq < 0.5 * tol)
+            prev_ns, prev_nq = ns, nq
             if it == _MAX_ITER and not done:
                 raise _diverged(model, t, f"Newton did not converge in {_MAX_ITER} iterations "
                                 f"(residual {norm:.3g})")
@@ -226,6 +236,7 @@ def solve(model: OneDModel, progress: Progress | None = None, rcr_scheme: str = 
             # Newton step no longer moves the state
             if done or (fresh and _negligible(du[:2 * mesh.n_nodes], u[:2 * mesh.n_nodes])):
                 break
+        last_iters = it + 1
         bcs.end_step(u, t, dt)
         if step % opts.save_every == 0 and saved < n_save:
             times[saved] = t
