@@ -6,6 +6,7 @@ naming the file and the line, so a user can fix the deck without reading code.
 """
 from __future__ import annotations
 
+import math
 import os
 from pathlib import Path
 
@@ -65,7 +66,10 @@ def _parse(where: _Where, card: str, label: str, text: str, kind: type):
             if not value.is_integer():
                 raise ValueError(text)
             return int(value)
-        return kind(text)
+        value = kind(text)
+        if kind is float and not math.isfinite(value):
+            raise ValueError(text)
+        return value
     except ValueError:
         raise where.error(f"{card} {label}", f"'{text}' is not a {kind.__name__}",
                           f"write a {'whole number' if kind is int else 'number'} there") from None
