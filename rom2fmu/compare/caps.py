@@ -69,8 +69,12 @@ class NetworkCaps:
 
 
 def read_network_caps(path: str | Path) -> NetworkCaps:
-    """Read the caps of an svZeroDSolver JSON network file (see ``network_caps``)."""
+    """Read the caps of an svZeroDSolver JSON network (``network_caps``) or a 1D deck (``deck_caps``)."""
     path = Path(path)
+    if path.suffix.lower() == ".in":
+        from rom2fmu.oned import read_deck
+
+        return deck_caps(read_deck(path), str(path))
     try:
         data = json.loads(path.read_text())
     except OSError as err:
@@ -114,6 +118,37 @@ def network_caps(config: Mapping[str, Any], source: str = "network") -> NetworkC
     t = inlets[0].bc_values.get("t")
     period = float(t[-1] - t[0]) if isinstance(t, list) and len(t) > 1 else None
     return NetworkCaps(tuple(inlets + outlets), period, _branches(config["vessels"]), source)
+
+
+def deck_caps(model: Any, source: str = "deck") -> NetworkCaps:
+    """The caps of an svOneDSolver deck (a ``rom2fmu.oned.OneDModel``).
+
+    The inlet cap is the inlet end of the segment no other segment feeds, named by the inlet
+    table (``SOLVEROPTIONS``); each outlet cap is the outlet end of a segment with an outlet
+    condition, named by its table without a trailing ``_BC`` (rom2fmu's decks name the table
+    ``<cap>_BC``). RCR tables give the RCR values for pairing caps.
+    """
+    fed = {seg.out_node for seg in model.segments}
+    roots = [seg for seg in model.segments if seg.in_node not in fed]
+    if len(roots) != 1 or model.options is None:
+        raise InputError(f"{source}: SEGMENT: {len(roots)} segments start the tree; cap comparison needs one inlet")
+    inlet_table = model.tables.get(model.options.inlet_table)
+    times = list(inlet_table.times) if inlet_table is not None else []
+    inlet = CapEnd(model.options.inlet_table, model.options.inlet_table, roots[0].name, "inlet",
+                   model.options.inlet_type, {"t": times, "Q": list(inlet_table.values) if inlet_table else []})
+    outlets = []
+    for seg in model.segments:
+        if seg.outlet == "NOBOUND":
+            continue
+        table = model.tables.get(seg.outlet_table)
+        values: dict[str, float] = {}
+        if seg.outlet == "RCR" and table is not None and len(table.values) >= 3:
+            values = dict(zip(("Rp", "C", "Rd", "Pd"), table.values))
+        name = seg.outlet_table.removesuffix("_BC") if seg.outlet_table != "NONE" else seg.name
+        outlets.append(CapEnd(name, seg.outlet_table, seg.name, "outlet", seg.outlet, values))
+    period = float(times[-1] - times[0]) if len(times) > 1 else None
+    vessels = [{"vessel_name": seg.name, "vessel_length": seg.length_cm} for seg in model.segments]
+    return NetworkCaps(tuple([inlet] + outlets), period, _branches(vessels), source)
 
 
 def _branches(vessels: list[Mapping[str, Any]]) -> dict[str, list[tuple[str, float]]]:

@@ -128,7 +128,8 @@ def _plot_cap(comparison: Comparison, cap: str, path: Path) -> None:
         (axes[0, 1], "flow", 1.0, "flow [mL/s], positive downstream"),
     ):
         ref_y = getattr(ref, quantity)[cap]
-        ax.plot(ref.time_s, ref_y * scale, "o-", ms=3.5, color="black", label=f"reference ({Path(ref.source).name})")
+        style = "o-" if ref.time_s.size <= 60 else "-"  # markers only where samples are few (3D caps)
+        ax.plot(ref.time_s, ref_y * scale, style, ms=3.5, color="black", label=f"reference ({Path(ref.source).name})")
         model_y = getattr(model, quantity).get(m_cap)
         if model_y is not None:
             t, y = _cycle(model, model_y)

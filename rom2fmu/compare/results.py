@@ -9,7 +9,10 @@ Accepted results:
   also with the network;
 - an FMU run's output CSV (fmpy: ``time`` and one column per variable, ``P_<cap>`` for every
   cap, ``Q_<cap>`` for the outlets, ``P_in`` / ``Q_in`` at the inlet); the network is optional
-  (it names the inlet and gives the RCR values for matching caps).
+  (it names the inlet and gives the RCR values for matching caps);
+- the 1D solver's tidy CSV (``time_s,segment,end,flow_ml_s,pressure_barye,...``, one row per
+  saved time and segment end; or the folder ``rom2fmu simulate DECK.in -o OUTDIR`` wrote),
+  with the deck (or a 0D network with the same segment names) as the network.
 Flow is read in the downstream convention the 0D solvers use already.
 """
 from __future__ import annotations
@@ -27,6 +30,7 @@ from rom2fmu.errors import InputError
 
 VESSEL_COLUMNS = ("name", "time", "flow_in", "flow_out", "pressure_in", "pressure_out")
 VARIABLE_COLUMNS = ("name", "time", "y")
+ONED_COLUMNS = ("time_s", "segment", "end", "flow_ml_s", "pressure_barye")
 
 
 def read_results(path: str | Path, network: NetworkCaps | None, period_s: float | None = None) -> CapWaveforms:
@@ -35,6 +39,11 @@ def read_results(path: str | Path, network: NetworkCaps | None, period_s: float 
     ``period_s`` is used when the network has no periodic inflow (or there is no network).
     """
     path = Path(path)
+    if path.is_dir():
+        found = sorted(path.glob("*results.csv"))
+        if len(found) != 1:
+            raise InputError(f"{path}: folder holds {len(found)} '*results.csv' files; give the result CSV itself")
+        path = found[0]
     try:
         table = pd.read_csv(path)
     except FileNotFoundError:
@@ -42,13 +51,15 @@ def read_results(path: str | Path, network: NetworkCaps | None, period_s: float 
     except (OSError, ValueError, pd.errors.ParserError) as err:
         raise InputError(f"{path}: cannot read it as CSV ({err}); give the result CSV of 'rom2fmu simulate' or of an FMU run") from None
     table.columns = [str(c).strip() for c in table.columns]
+    if set(ONED_COLUMNS) <= set(table.columns):
+        return waveforms_from_oned_table(table, network, str(path), period_s)
     if "name" in table.columns:
         return waveforms_from_table(table, network, str(path), period_s)
     if "time" in table.columns:
         return waveforms_from_fmu_output(table, network, str(path), period_s)
     raise InputError(
         f"{path}: header: columns {', '.join(table.columns)}; expected svZeroDSolver's "
-        f"({','.join(VESSEL_COLUMNS)}) or an FMU output (time,P_<cap>,...)"
+        f"({','.join(VESSEL_COLUMNS)}), an FMU output (time,P_<cap>,...) or the 1D solver's ({','.join(ONED_COLUMNS)},...)"
     )
 
 
@@ -85,6 +96,35 @@ def waveforms_from_table(
             f"{source}: header: columns {', '.join(map(str, df.columns))}; svZeroDSolver's vessel-based output "
             f"needs {','.join(VESSEL_COLUMNS)} (variable-based: {','.join(VARIABLE_COLUMNS)})"
         )
+    return _cap_waveforms(get, network, source, period, branches=set(VESSEL_COLUMNS) <= columns)
+
+
+def waveforms_from_oned_table(
+    table: pd.DataFrame, network: NetworkCaps | None, source: str, period_s: float | None = None
+) -> CapWaveforms:
+    """Cap waveforms from the 1D solver's tidy CSV (one row per saved time and segment end)."""
+    if network is None:
+        raise InputError(f"{source}: 1D results need their deck (or the 0D network of the same segments) "
+                         "to find the caps; add --network DECK.in")
+    groups = {(str(seg), str(end)): rows for (seg, end), rows in table.groupby(["segment", "end"], sort=False)}
+
+    def get(vessel: str, end: str, cap: str):
+        if (vessel, end) not in groups:
+            raise InputError(f"{source}: segment: no rows for the {end} of {vessel!r} (cap {cap!r}); "
+                             "the result does not belong to this network")
+        rows = groups[(vessel, end)]
+        return (finite_or_error(rows["time_s"].to_numpy(), source, f"{vessel} {end}: time_s"),
+                finite_or_error(rows["pressure_barye"].to_numpy(), source, f"{vessel} {end}: pressure_barye"),
+                finite_or_error(rows["flow_ml_s"].to_numpy(), source, f"{vessel} {end}: flow_ml_s"))
+
+    return _cap_waveforms(get, network, source, _period(network, period_s, source), branches=True)
+
+
+def _cap_waveforms(get, network: NetworkCaps, source: str, period: float, *, branches: bool) -> CapWaveforms:
+    """The last cycle at every cap (and along every branch) of a result read by ``get``.
+
+    ``get(vessel, end, bc_name) -> (time, pressure, flow)`` reads one vessel end.
+    """
     time_s = None
     pressure: dict[str, np.ndarray] = {}
     flow: dict[str, np.ndarray] = {}
@@ -95,11 +135,9 @@ def waveforms_from_table(
         elif t.shape != time_s.shape or not np.allclose(t, time_s):
             raise InputError(f"{source}: {cap.vessel}: time column differs from the other vessels'; give one simulation's output")
         pressure[cap.name], flow[cap.name] = p[idx], q[idx]
-    branches = {}
-    if set(VESSEL_COLUMNS) <= columns:
-        branches = _branch_profiles(get, network, idx)
+    profiles = _branch_profiles(get, network, idx) if branches else {}
     notes = (_period_note(source, period, network),)
-    return CapWaveforms(time_s[idx], period, pressure, flow, network.inlet.name, source, branches, notes)
+    return CapWaveforms(time_s[idx], period, pressure, flow, network.inlet.name, source, profiles, notes)
 
 
 def _period(network: NetworkCaps | None, period_s: float | None, source: str) -> float:
