@@ -385,3 +385,18 @@ def test_mm_geometry_gives_the_same_network_as_cm(demo_centerline, tmp_path):
         for key, value in vb["zero_d_element_values"].items():
             assert va["zero_d_element_values"][key] == pytest.approx(value, rel=1e-12)
     assert main([str(tmp_path / "cm.vtp"), "--inlet", "cap_aorta_2", "-o", str(tmp_path / "x.json"), *common]) == 2
+
+
+def test_element_values_match_simvascular_generated_model(shared_data):
+    """SimVascular's pipeline wrote VMR 0075_1001's 0D model (Olufsen 1e7, -20, 1e7; rho 1.06,
+    mu 0.04). Each vessel's R and L fix its mean radius (L/R = rho r^2 / (8 mu)); from that
+    radius and the length our formulas must give the reference's C, R and L."""
+    ref = json.loads((shared_data / "vmr_0075_1001" / "0075_1001_standard_0d.json").read_text())
+    blood, mat = Blood(1.06, 0.04), Material("olufsen", 1e7, -20.0, 1e7)
+    for v in ref["vessels"]:
+        values = v["zero_d_element_values"]
+        r2 = 8 * blood.viscosity * values["L"] / (blood.density * values["R_poiseuille"])
+        seg = Segment(0, 0, 0.0, v["vessel_length"], math.pi * r2, math.pi * r2, 0.0)
+        ours = vessel_values(seg, blood, mat)
+        for key in ("R_poiseuille", "C", "L"):
+            assert ours[key] == pytest.approx(values[key], rel=1e-9), (v["vessel_name"], key)
