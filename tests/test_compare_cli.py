@@ -173,3 +173,19 @@ def test_variable_based_results_give_the_same_metrics(case):
     for quantity in ("pressure", "flow"):
         for cap, metrics in getattr(by_vessel.errors, quantity).items():
             assert getattr(by_variable.errors, quantity)[cap] == pytest.approx(metrics, abs=1e-12)
+
+
+def test_nan_in_results(case, capsys):
+    bad = case["dir"] / "nan_results.csv"
+    df = pd.read_csv(case["results"])
+    df.loc[df.index[df["name"] == "branch3_seg0"][10], "pressure_out"] = float("nan")
+    df.to_csv(bad, index=False)
+    err = _expect_error(capsys, case, case["dir"] / "bad7", bad, "--reference", case["caps"], "--network", case["network"])
+    assert f"{bad}: branch3_seg0: pressure_out: value nan at sample 10" in err
+
+
+def test_output_that_is_a_file(case, capsys):
+    target = case["dir"] / "report.txt"
+    target.write_text("not a directory")
+    code, _, err = run(capsys, case["results"], "--reference", case["caps"], "--network", case["network"], "-o", target)
+    assert code == 2 and f"{target}: exists and is not a directory" in err and target.read_text() == "not a directory"

@@ -16,6 +16,7 @@ from rom2fmu.atomic import atomic_path
 from rom2fmu.compare.comparison import Comparison
 from rom2fmu.compare.metrics import KINDS
 from rom2fmu.compare.waveforms import CapWaveforms
+from rom2fmu.errors import InputError
 
 DYN_PER_MMHG = 1333.22  # dyn/cm^2 per mmHg, for readable plot axes
 _NAMES = {"avg": "average", "max": "maximum", "sys": "systolic", "dia": "diastolic"}
@@ -75,6 +76,8 @@ def write_report(comparison: Comparison, out_dir: str | Path) -> Path:
     """Write metrics.json, metrics.md, ``cap_<name>.png`` per cap and, when both sides have
     branches, ``branch_pressure_systole.png`` into ``out_dir`` (replaced as a whole)."""
     out_dir = Path(out_dir)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise InputError(f"{out_dir}: exists and is not a directory; give a report directory for -o")
     metrics = metrics_dict(comparison)
     with atomic_path(out_dir) as tmp:
         tmp.mkdir()
