@@ -5,8 +5,10 @@
  * at load time and, in hosts that are not Python programs, the exporting environment's
  * site-packages. This library stands in front of it:
  *   - when no interpreter is in the process it loads the libpython recorded at export
- *     (resources/libpython.txt) with RTLD_GLOBAL and, if PYTHONPATH is unset, sets it from
- *     resources/pythonpath.txt; then it loads the real binary and forwards every fmi2 call;
+ *     (resources/libpython.txt) with RTLD_GLOBAL, sets PYTHONHOME and PYTHONPATH (when unset)
+ *     from resources/pythonhome.txt and pythonpath.txt, and starts the interpreter itself; it
+ *     never finalizes it (pythonfmu would, at exit, under numpy's and scipy's feet: that
+ *     aborted the process now and then); then it loads the real binary and forwards every call;
  *   - it keeps one Python thread state per host thread, so a C master's call does not create
  *     and destroy a thread state every time (pythonfmu calls PyGILState_Ensure per call);
  *   - fmi2SetRealInputDerivatives (first order) becomes fmi2SetReal on value reference
@@ -15,8 +17,13 @@
  *     always enables the real binary's logging, returns the worst status logged during a
  *     call as the call's status, and passes messages to the master (ok-level messages only
  *     when the master enabled logging);
- *   - instances a master never freed are freed at exit while the interpreter still runs (else
- *     the interpreter is finalized under live numpy/scipy objects and the exit can abort).
+ *   - when the loader is unloaded or the process exits, it frees instances the master left
+ *     alive (while the interpreter still runs) and calls the real binary's
+ *     finalizePythonInterpreter itself. The real binary cannot be unloaded (it has GNU unique
+ *     symbols), so at exit() glibc runs its static destructors before its destructor function,
+ *     which then releases pythonfmu 0.7.0's already destroyed shared_ptr and corrupts the heap
+ *     (seen under valgrind, and as aborts in libgfortran's exit handlers); released early, the
+ *     pointer is null by then and both are harmless.
  * Compiled at export by rom2fmu with the system C compiler; the FMI headers come from fmpy.
  */
 #define _GNU_SOURCE
@@ -99,7 +106,6 @@ static void keep_thread_state(void)
 }
 
 static Instance *live_instances;
-static int exit_handler_set;
 
 static void unlink_instance(Instance *in)
 {
@@ -110,17 +116,26 @@ static void unlink_instance(Instance *in)
         }
 }
 
-static void free_live_instances(void)
+/* Registered with atexit() once the real binary is loaded, so it runs before that binary's own
+ * exit handlers, or when the host unloads this library. */
+static void unload_real(void)
 {
-    if (!py_is_initialized || !py_is_initialized()) return;  /* a Python host already finalized */
     pthread_mutex_lock(&load_lock);
-    while (live_instances != NULL) {
-        Instance *in = live_instances;
-        live_instances = in->next;
-        keep_thread_state();
-        real.FreeInstance(in->inner);
-        free(in);
+    if (py_is_initialized && py_is_initialized()) {  /* else a Python host has finalized already */
+        while (live_instances != NULL) {
+            Instance *in = live_instances;
+            live_instances = in->next;
+            keep_thread_state();
+            real.FreeInstance(in->inner);
+            free(in);
+        }
     }
+    if (real_handle != NULL) {
+        void (*finalize)(void) = (void (*)(void))dlsym(real_handle, "finalizePythonInterpreter");
+        if (finalize != NULL) finalize();
+        dlclose(real_handle);
+    }
+    real_handle = NULL;
     pthread_mutex_unlock(&load_lock);
 }
 
@@ -208,6 +223,7 @@ static int read_line(const char *dir, const char *file, char *out, size_t size)
 static int load_real(const char *resources, char *error, size_t error_size)
 {
     char path[MAX_PATH_LEN], line[MAX_PATH_LEN];
+    int start_interpreter = 0;
     if (real_handle != NULL) return 1;
     if (dlsym(RTLD_DEFAULT, "Py_IsInitialized") == NULL) {
         if (!read_line(resources, "libpython.txt", line, sizeof line)) {
@@ -218,21 +234,34 @@ static int load_real(const char *resources, char *error, size_t error_size)
             snprintf(error, error_size, "cannot load libpython %s: %s", line, dlerror());
             return 0;
         }
+        if (getenv("PYTHONHOME") == NULL && read_line(resources, "pythonhome.txt", line, sizeof line))
+            setenv("PYTHONHOME", line, 0);
         if (getenv("PYTHONPATH") == NULL && read_line(resources, "pythonpath.txt", line, sizeof line))
             setenv("PYTHONPATH", line, 0);
+        start_interpreter = 1;
     }
     py_is_initialized = (int (*)(void))dlsym(RTLD_DEFAULT, "Py_IsInitialized");
     py_this_thread_state = (void *(*)(void))dlsym(RTLD_DEFAULT, "PyGILState_GetThisThreadState");
     py_gil_ensure = (int (*)(void))dlsym(RTLD_DEFAULT, "PyGILState_Ensure");
     py_save_thread = (void *(*)(void))dlsym(RTLD_DEFAULT, "PyEval_SaveThread");
     if (!py_this_thread_state || !py_gil_ensure || !py_save_thread) py_is_initialized = NULL;
+    if (start_interpreter && py_is_initialized && !py_is_initialized()) {
+        void (*initialize)(int) = (void (*)(int))dlsym(RTLD_DEFAULT, "Py_InitializeEx");
+        if (initialize == NULL) {
+            snprintf(error, error_size, "libpython %s has no Py_InitializeEx", line);
+            return 0;
+        }
+        initialize(0);     /* 0: leave the host's signal handlers alone */
+        py_save_thread();  /* release the GIL; this thread keeps its state */
+        thread_state_kept = 1;
+    }
     snprintf(path, sizeof path, "%s/pythonfmu_export.so", resources);
-    /* RTLD_NODELETE: unloading would finalize an interpreter that numpy cannot re-enter. */
-    real_handle = dlopen(path, RTLD_NOW | RTLD_LOCAL | RTLD_NODELETE);
+    real_handle = dlopen(path, RTLD_NOW | RTLD_LOCAL);
     if (real_handle == NULL) {
         snprintf(error, error_size, "cannot load %s: %s", path, dlerror());
         return 0;
     }
+    atexit(unload_real);
     RESOLVE(Instantiate, "fmi2Instantiate") RESOLVE(FreeInstance, "fmi2FreeInstance")
     RESOLVE(SetDebugLogging, "fmi2SetDebugLogging") RESOLVE(SetupExperiment, "fmi2SetupExperiment")
     RESOLVE(EnterInitializationMode, "fmi2EnterInitializationMode")
@@ -296,7 +325,6 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     pthread_mutex_lock(&load_lock);
     in->next = live_instances;
     live_instances = in;
-    if (!exit_handler_set) exit_handler_set = atexit(free_live_instances) == 0;
     pthread_mutex_unlock(&load_lock);
     return in;
 }

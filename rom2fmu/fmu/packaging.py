@@ -12,7 +12,8 @@ Layout of a rom2fmu network FMU (FMI 2.0 co-simulation, linux64)::
     resources/network.json        the network the FMU simulates (svZeroDSolver JSON)
     resources/interface.json      every value reference and what it is bound to
     resources/pythonfmu_export.so pythonfmu's binary, loaded by the loader
-    resources/libpython.txt, pythonpath.txt   the exporting interpreter, for non-Python hosts
+    resources/libpython.txt, pythonhome.txt, pythonpath.txt
+                                  the exporting interpreter, for hosts without Python
 
 We zip it ourselves instead of calling ``pythonfmu build``: the builder imports and
 instantiates the slave in the exporting process (leaving its module in ``sys.modules`` and its
@@ -259,6 +260,7 @@ def write_fmu(target: Path, iface: FmuInterface, network_dict: dict, *, model_na
                 files["resources/libpython.txt"] = libpython.encode()
             paths = dict.fromkeys(sysconfig.get_paths()[k] for k in ("purelib", "platlib"))
             files["resources/pythonpath.txt"] = os.pathsep.join(paths).encode()
+            files["resources/pythonhome.txt"] = sys.base_prefix.encode()
         else:
             files[binary] = PYTHONFMU_BINARY.read_bytes()
         files["documentation/rom2fmu.txt"] = (
