@@ -53,10 +53,12 @@ def _add_compare(sub: argparse._SubParsersAction) -> None:
         "pressure and flow, in percent) of RESULTS against the reference; writes "
         "REPORT_DIR/metrics.json, metrics.md and PNG plots.",
     )
-    p.add_argument("results", help="result CSV: 'rom2fmu simulate' / svzerodsolver output, or an FMU run's output")
+    p.add_argument("results", help="result CSV: 'rom2fmu simulate' / svzerodsolver output, an FMU run's output, "
+                   "or the 1D solver's CSV (or its output folder)")
     p.add_argument("--reference", required=True,
-                   help="CAPS.json with reference cap waveforms, or another ROM's result CSV")
-    p.add_argument("--network", help="the svZeroDSolver JSON network of RESULTS (which vessel end is which cap)")
+                   help="CAPS.json with reference cap waveforms, or another ROM's result (as RESULTS)")
+    p.add_argument("--network", help="the network of RESULTS: svZeroDSolver JSON or 1D deck .in "
+                   "(which vessel end is which cap)")
     p.add_argument("--reference-network", help="the network of a ROM given as --reference")
     p.add_argument("--mapping", help="JSON/YAML object model cap -> reference cap (default: equal names, "
                    "inlet to inlet, equal RCR values from the reference's rcr_by_cap)")
