@@ -176,8 +176,8 @@ def _build_model(args: argparse.Namespace, progress, fidelity: str):
     from rom2fmu.network.builders import Blood, Material, oned_deck, zerod_network
 
     cl = _build_centerline(args, progress)
-    progress.stage("segments")
-    tree = segment_centerline(cl, args.segments, reference_pairing=args.reference_pairing)
+    progress.stage(f"segments ({f'pwlf, {args.segments} per branch' if args.segments else 'stenosis detection'})")
+    tree = segment_centerline(cl, args.segments, reference_pairing=args.reference_pairing, progress=progress)
     progress.done()
     if args.plot:
         from rom2fmu.geometry.area_plot import write_area_plot

@@ -27,6 +27,7 @@ from scipy.signal import argrelextrema
 
 from rom2fmu.errors import InputError
 from rom2fmu.geometry.centerline_data import LabelledCenterline
+from rom2fmu.progress import Progress
 
 
 @dataclass(frozen=True)
@@ -304,7 +305,8 @@ def _junctions(cl: LabelledCenterline) -> list[Junction]:
 
 
 def segment_centerline(cl: LabelledCenterline, n_segments: int | None = None,
-                       seed: int = 0, reference_pairing: bool = False) -> SegmentedTree:
+                       seed: int = 0, reference_pairing: bool = False,
+                       progress: Progress | None = None) -> SegmentedTree:
     """Sample every branch of ``cl`` and cut it into segments.
 
     Args:
@@ -312,6 +314,7 @@ def segment_centerline(cl: LabelledCenterline, n_segments: int | None = None,
         n_segments: ``None`` for automatic stenosis detection, else segments per branch (pwlf).
         seed: seed of pwlf's stochastic fit (only with ``n_segments``).
         reference_pairing: pair throats with maxima as the reference does (automatic mode).
+        progress: reports the fraction of branches done (the pwlf fits take a while).
     Raises:
         InputError: a branch that is not one chain, a junction without inlet or outlet, a cap
             not at a branch end, or a branch end that is neither a cap nor a junction.
@@ -321,8 +324,10 @@ def segment_centerline(cl: LabelledCenterline, n_segments: int | None = None,
     branch_ids = sorted(int(b) for b in np.unique(cl.branch_id) if b >= 0)
     if not branch_ids:
         raise InputError("centerline: no branch points (all BranchId < 0); check the labelling")
+    progress = progress or Progress.silent()
     branches: dict[int, Branch] = {}
-    for b in branch_ids:
+    for k, b in enumerate(branch_ids):
+        progress.update(k / len(branch_ids))
         pts = _branch_order(cl, np.flatnonzero(cl.branch_id == b), b)
         if len(pts) < 2:
             raise InputError(f"centerline: branch {b}: has a single point; it needs at least two "
