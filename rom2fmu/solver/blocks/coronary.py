@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..block import Block, Context, Params, Unknowns
+from ..dual import value
 from .boundary import port
 
 
@@ -60,10 +61,8 @@ class Coronary(Block):
 
 
 class CoronaryVarRes(Block):
-    """CORONARY_VAR_RES: Ra2 varies between Ra2_min and Ra2_max with a cosine contraction.
-
-    As in the reference, the contraction clock is the absolute time (not modulo the period).
-    """
+    """CORONARY_VAR_RES: Ra2 varies between Ra2_min and Ra2_max with a cosine contraction
+    (``T_vc`` long, then relaxation over ``T_vr``), once per cardiac cycle."""
 
     types = ("CORONARY_VAR_RES",)
     internal = {"V_im": "volume_im"}
@@ -85,7 +84,7 @@ class CoronaryVarRes(Block):
         return (lo + (hi - lo) * e) ** 2
 
     def residuals(self, u: Unknowns, p: Params, ctx: Context) -> list:
-        return _coronary_residuals(u, p, self._ram(p, ctx.t), self.derived, ctx.steady, p.Ra1 + p.Ra2_min + p.Rv1)
+        return _coronary_residuals(u, p, self._ram(p, np.fmod(ctx.t, ctx.period)), self.derived, ctx.steady, p.Ra1 + p.Ra2_min + p.Rv1)
 
     def initial_state(self, u: Unknowns, p: Params) -> None:
         self.derived = _initial_compliance_state(u, p, p.Ra2_min)
@@ -116,7 +115,9 @@ class ClosedLoopCoronary(Block):
 
     def residuals(self, u: Unknowns, p: Params, ctx: Context) -> list:
         Ra, Ram, Rv, Ca, Cim = p.Ra, p.Ram, p.Rv, p.Ca, p.Cim
-        P_im = self.derived["im"] * u.P_vent
+        # The reference leaves the heart pressure out of this equation's Jacobian; so do we,
+        # because the heart's closed-valve flows depend on the Newton path (see heart.py).
+        P_im = self.derived["im"] * value(u.P_vent)
         return [
             -u.P_in + (Ra + Ram) * u.Q_in + u.P_out + Rv * u.Q_out - Ram * Ca * u.dP_in + Ram * Ra * Ca * u.dQ_in,
             u.Q_in - u.Q_out - Ca * u.dP_in + Ca * Ra * u.dQ_in - u.dV_im,

@@ -8,9 +8,10 @@ from ..dual import where
 
 
 class ValveTanh(Block):
-    """Smooth switch: R = Rmin + (Rmax - Rmin) (1 + tanh(k (P_out - P_in))) / 2.
+    """Smooth switch: R = Rmin + (Rmax - Rmin) s, s = (1 + tanh(k (P_out - P_in))) / 2.
 
-    ``valve_status`` = (1 + tanh(k (P_in - P_out))) / 2 is 1 when open, 0 when closed.
+    The unknown ``valve_status`` is s, as the reference defines it: 0 when the valve is
+    open (forward pressure drop), 1 when it is closed.
     """
 
     types = ("ValveTanh",)
@@ -25,7 +26,7 @@ class ValveTanh(Block):
         return [
             u.P_in - u.P_out - (p.Rmin + (p.Rmax - p.Rmin) * closed) * u.Q_in,
             u.Q_in - u.Q_out,
-            u.status - 0.5 * (1.0 + np.tanh(p.Steepness * (u.P_in - u.P_out))),
+            u.status - closed,
         ]
 
 

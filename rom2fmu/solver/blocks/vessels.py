@@ -87,9 +87,9 @@ class ChamberSphere(Block):
         a = p.alpha_max * f + p.alpha_min * (1.0 - f)
         r0sq = r0 * r0
         R5, R6, r06 = R ** 5, R ** 6, r0sq ** 3
-        elastic = 4.0 * (u.dr * p.eta * (R6 * R6 - 2.0 * r06 * r06) + R5 * (R6 - r06) * (p.W1 * r0sq + p.W2 * R * R)) / (
-            r0sq * R ** 11
-        )
+        # Mooney-Rivlin wall with viscosity eta, as the reference's current ChamberSphere
+        elastic = 2.0 * (u.dr * p.eta * (R6 * R6 + 2.0 * r06 * r06)
+                         + 2.0 * R5 * (R6 - r06) * (p.W1 * r0sq + p.W2 * R * R)) / (r0sq * R ** 11)
         return [
             p.rho * h0 * u.dv + R * (-u.P_out * R + u.S * h0) / r0sq,
             -u.S + u.tau + elastic,
