@@ -400,3 +400,19 @@ def test_element_values_match_simvascular_generated_model(shared_data):
         ours = vessel_values(seg, blood, mat)
         for key in ("R_poiseuille", "C", "L"):
             assert ours[key] == pytest.approx(values[key], rel=1e-9), (v["vessel_name"], key)
+
+
+def test_coronary_outlet_runs_and_its_period_must_match():
+    tree = y_tree()
+    bcs = steady_bcs(10.0, 1000.0, 2000.0)
+    bcs.inflow = bf.inflow_from_samples(np.linspace(0.0, 0.8, 9), 10 + 5 * np.sin(np.linspace(0, 2 * np.pi, 9)), "wave")
+    pim = tuple(1e4 * np.sin(np.linspace(0, np.pi, 5)))
+    bcs.outlets["left"] = bf.Coronary(1.0e3, 1.6e3, 8e-6, 6e-5, 5.0e2, 0.0, tuple(np.linspace(0, 0.8, 5)), pim)
+    net = zerod_network(tree, bcs, cycles=3, steps_per_cycle=81)
+    cor = next(b for b in net["boundary_conditions"] if b["bc_name"] == "left")
+    assert cor["bc_type"] == "CORONARY" and cor["bc_values"]["Pim"] == list(pim)
+    df = svzerod.simulate(net)
+    assert np.isfinite(df["pressure_in"]).all() and df[df["name"] == "branch2_seg0"]["flow_out"].mean() > 0
+    bcs.outlets["left"] = bf.Coronary(1.0e3, 1.6e3, 8e-6, 6e-5, 5.0e2, 0.0, (0.0, 1.0), (0.0, 0.0))
+    with pytest.raises(InputError, match="cap left: Pim period 1 s differs from the inflow period 0.8 s"):
+        zerod_network(tree, bcs)
