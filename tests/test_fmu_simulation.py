@@ -12,7 +12,7 @@ from fmpy.fmi1 import FMICallException
 
 from rom2fmu.fmu.demo import demo_network
 from rom2fmu.fmu.export import build_fmu
-from rom2fmu.fmu.fmpy_host import inflow_signal, open_slave, simulate
+from rom2fmu.fmu.fmpy_host import inflow_signal, input_signal, open_slave, simulate
 from rom2fmu.network.svzerod_json import load_network, network_from_dict, network_to_dict
 from rom2fmu.solver.simulate import run
 from rom2fmu.solver.simulator import Simulator
@@ -92,6 +92,66 @@ def test_svzerodsolver_case_through_the_fmu(shared_data, tmp_path):
     for ours, theirs in ((result["P_INFLOW"], peer["pressure_in"]), (result["P_OUT"], peer["pressure_out"]),
                          (result["Q_OUT"], peer["flow_out"])):
         assert np.all(np.abs(ours - theirs.to_numpy()) <= 1e-7 * (1 + np.abs(theirs.to_numpy())))
+
+
+@pytest.fixture(scope="module")
+def flow_run(demo):
+    """The flow-driven demo over 120 steps: times, outputs by name."""
+    bc = _demo().boundary_condition("INFLOW")
+    result = simulate(demo, inflow_signal(bc.values["t"], bc.values["Q"], 1), stop_time=0.6, step=0.005,
+                      output=["P_in"] + OUTPUTS)
+    return result
+
+
+def test_pressure_inlet_fmu_recovers_the_inflow(flow_run, tmp_path):
+    """--inlet-pressure: driven by the inlet pressure the flow FMU computed, the pressure FMU
+    gives back the inflow (and the same outlet pressures)."""
+    path = tmp_path / "pressure.fmu"
+    build_fmu(_demo(), path, inlet_pressure=True)
+    t = flow_run["time"]
+    result = simulate(path, input_signal(t, {"P_in": flow_run["P_in"]}), stop_time=t[-1], step=0.005,
+                      output=["Q_in", "P_RCR_left_iliac"])
+    bc = _demo().boundary_condition("INFLOW")
+    q_table = np.interp(t, bc.values["t"], bc.values["Q"])
+    # the steady starts differ a little (pressure- vs flow-driven), then the runs coincide
+    assert np.max(np.abs(result["Q_in"][10:] - q_table[10:])) < 1e-3 * np.max(q_table)
+    np.testing.assert_allclose(result["P_RCR_left_iliac"][10:], flow_run["P_RCR_left_iliac"][10:], rtol=1e-5)
+
+
+def test_external_outlets_closed_by_the_master_reproduce_the_internal_rcr(tmp_path):
+    """--outlets external: a master closes each port with the same RCR (implicit Euler on Pc,
+    P = Pc + Rp Q, Jacobi coupling at 5 ms); by the third cycle the outlet pressure follows the
+    FMU with internal RCRs within 1.5 % of the pulse pressure (co-simulation error)."""
+    net = _demo(cycles=3)
+    inner, ports = tmp_path / "inner.fmu", tmp_path / "ports.fmu"
+    build_fmu(net, inner)
+    build_fmu(net, ports, outlets_external=True)
+    bc = net.boundary_condition("INFLOW")
+    tq, qq = np.array(bc.values["t"]), np.array(bc.values["Q"])
+    h, n = 0.005, 600
+    internal = simulate(inner, inflow_signal(tq, qq, 3), stop_time=n * h, step=h,
+                        output=["P_RCR_left_iliac"])["P_RCR_left_iliac"][1:]
+    rcr = net.boundary_condition("RCR_left_iliac").values
+    caps = ["Q_RCR_left_iliac", "Q_RCR_right_iliac"]
+    s = open_slave(ports)
+    s.initialize()
+    q = s.get(caps)
+    pc = internal[0] - rcr["Rp"] * q  # the distal capacitor's steady pressure
+    coupled = []
+    for k in range(n):
+        p = pc + rcr["Rp"] * q
+        q0, q1 = np.interp(k * h % 1.0, tq, qq), np.interp((k * h % 1.0) + h, tq, qq)
+        s.set(Q_in=q0, P_RCR_left_iliac=p[0], P_RCR_right_iliac=p[1])
+        s.set_derivative("Q_in", (q1 - q0) / h)
+        s.fmu.doStep(k * h, h)
+        q = s.get(caps)
+        pc = (pc + h * q / rcr["C"]) / (1.0 + h / (rcr["Rd"] * rcr["C"]))
+        coupled.append(pc[0] + rcr["Rp"] * q[0])
+    s.free()
+    last = slice(400, 600)
+    pulse = np.ptp(internal[last])
+    assert pulse > 5e4
+    assert np.max(np.abs(np.array(coupled)[last] - internal[last])) < 0.015 * pulse
 
 
 def test_two_instances_in_one_process(demo):

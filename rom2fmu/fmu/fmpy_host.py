@@ -26,16 +26,31 @@ from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFr
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
 
 
+def input_signal(times: list[float] | np.ndarray, columns: dict[str, np.ndarray | list[float]],
+                 before: dict[str, float] | None = None) -> np.ndarray:
+    """Samples of inputs as an fmpy input signal: every sample repeated, plus one sample one
+    interval before the first (``before``, default: the first segment extended backwards)."""
+    t = np.asarray(times, dtype=float)
+    t = np.concatenate([[2 * t[0] - t[1]], t])
+    signal = np.zeros(2 * len(t), dtype=[("time", float)] + [(name, float) for name in columns])
+    signal["time"] = np.repeat(t, 2)
+    for name, values in columns.items():
+        v = np.asarray(values, dtype=float)
+        first = (before or {}).get(name, 2 * v[0] - v[1])
+        signal[name] = np.repeat(np.concatenate([[first], v]), 2)
+    return signal
+
+
 def inflow_signal(times: list[float] | np.ndarray, values: list[float] | np.ndarray, cycles: int,
                   name: str = "Q_in") -> np.ndarray:
-    """A periodic table repeated over ``cycles`` periods as fmpy input, every sample repeated."""
+    """A periodic table repeated over ``cycles`` periods as fmpy input (see ``input_signal``);
+    the sample before t = 0 is the end of the previous period."""
     times, values = np.asarray(times, dtype=float), np.asarray(values, dtype=float)
     period = times[-1] - times[0]
-    t = np.concatenate([times[-2:-1] - period] + [times[:-1] + k * period for k in range(cycles)]
-                       + [times[-1:] + (cycles - 1) * period])
-    v = np.concatenate([values[-2:-1]] + [values[:-1]] * cycles + [values[-1:]])
-    signal = np.zeros(2 * len(t), dtype=[("time", float), (name, float)])
-    signal["time"], signal[name] = np.repeat(t, 2), np.repeat(v, 2)
+    t = np.concatenate([times[:-1] + k * period for k in range(cycles)] + [times[-1:] + (cycles - 1) * period])
+    v = np.concatenate([values[:-1]] * cycles + [values[-1:]])
+    signal = input_signal(t, {name: v}, before={name: float(values[-2])})
+    signal["time"][:2] = times[-2] - period
     return signal
 
 

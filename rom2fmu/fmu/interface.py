@@ -131,7 +131,8 @@ def _inflow_mean(bc: BoundaryCondition, source: str) -> float:
 
 
 def _constant_table(key: str, value: float) -> dict[str, Any]:
-    return {key: [value, value], "t": [0.0, 1.0]}
+    """A constant FLOW/PRESSURE value (no table: a table would take part in the period)."""
+    return {key: value}
 
 
 def find_caps(network: Network, source: str = "network") -> tuple[str, list[str]]:
