@@ -76,14 +76,14 @@ def junction_mask(tree: CenterlineTree, n_colours: np.ndarray, n_chains: np.ndar
     junction |= forks
     # regions without a fork are bends that crossed colours, not junctions
     regions = _regions(tree, junction)
-    has_fork = np.zeros(regions.max() + 1, dtype=bool)
+    has_fork = np.zeros(regions.max() + 2, dtype=bool)
     has_fork[regions[forks]] = True
     junction &= (regions >= 0) & has_fork[np.maximum(regions, 0)]
     # short branch runs squeezed between junction points join the junction
     caps = np.zeros(tree.n_points, dtype=bool)
     caps[list(tree.caps.values())] = True
     branch_regions = _regions(tree, ~junction)
-    sizes = np.bincount(branch_regions[branch_regions >= 0])
+    sizes = np.bincount(branch_regions[branch_regions >= 0], minlength=1)
     with_cap = np.zeros(len(sizes), dtype=bool)
     with_cap[branch_regions[caps & ~junction]] = True
     short = (sizes < MIN_BRANCH_POINTS) & ~with_cap

@@ -68,7 +68,7 @@ def find_caps(surface: TriSurface) -> CappedSurface:
             )
         return _caps_from_faces(surface)
     if n_open:
-        return _caps_from_open_ends(surface, edges[counts == 1])
+        return _caps_from_open_ends(surface)
     return _caps_from_planar_regions(surface, edges, tri_edges, counts)
 
 
@@ -138,24 +138,34 @@ def _loops(open_edges: np.ndarray) -> list[np.ndarray]:
     return loops
 
 
-def _caps_from_open_ends(surface: TriSurface, open_edges: np.ndarray) -> CappedSurface:
+def close_open_ends(surface: TriSurface) -> tuple[TriSurface, dict[int, np.ndarray]]:
+    """Close every boundary loop with a fan of triangles around the loop's centroid.
+
+    Returns the closed surface (wall ``WALL_FACE_ID``, caps 2, 3, ...) and each cap face id's
+    loop centroid [cm].
+    """
+    edges, _, counts = edge_table(surface.triangles)
     points = [surface.points_cm]
     tris = [surface.triangles]
     fids = [np.full(surface.n_triangles, WALL_FACE_ID)]
-    names = {}
+    centres = {}
     n = len(surface.points_cm)
-    for k, loop in enumerate(_loops(open_edges)):
+    for k, loop in enumerate(_loops(edges[counts == 1])):
         fid = WALL_FACE_ID + 1 + k
         centre = surface.points_cm[loop].mean(axis=0)
         points.append(centre[None])
-        fan = np.column_stack([loop, np.roll(loop, -1), np.full(len(loop), n)])
-        tris.append(fan)
+        tris.append(np.column_stack([loop, np.roll(loop, -1), np.full(len(loop), n)]))
         fids.append(np.full(len(loop), fid))
-        names[fid] = f"cap_{fid}"
+        centres[fid] = centre
         n += 1
-    capped = TriSurface(np.vstack(points), np.vstack(tris), np.concatenate(fids), {}, surface.source,
+    closed = TriSurface(np.vstack(points), np.vstack(tris), np.concatenate(fids), {}, surface.source,
                         surface.warnings)
-    return _finish(capped, names, "open ends")
+    return closed, centres
+
+
+def _caps_from_open_ends(surface: TriSurface) -> CappedSurface:
+    closed, centres = close_open_ends(surface)
+    return _finish(closed, {fid: f"cap_{fid}" for fid in centres}, "open ends")
 
 
 def _caps_from_planar_regions(surface: TriSurface, edges: np.ndarray, tri_edges: np.ndarray,

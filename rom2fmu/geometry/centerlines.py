@@ -29,6 +29,10 @@ from rom2fmu.progress import Progress
 RADIUS_ARRAY = "MaximumInscribedSphereRadius"
 # Two centerline points closer than this fraction of the local MISR are the same point.
 SAME_POINT_FRACTION = 1e-3
+# Centerline points closer than this fraction of the MISR to the previous kept point are
+# dropped: VMTK's backtracing on smooth (e.g. idealized) surfaces gives points 1/100 of a
+# radius apart, which only slows slicing down.
+MIN_SPACING_MISR = 0.05
 # Smoothing: passes of the (1/4, 1/2, 1/4) moving average in the interior of each chain.
 SMOOTHING_PASSES = 4
 # Within this many cap radii of a cap the centerline is pulled onto the cap's normal line.
@@ -194,6 +198,30 @@ def merge_centerlines(poly: vtk.vtkPolyData, capped: CappedSurface, inlet: str) 
     return CenterlineTree(np.array(points), np.array(parent), np.array(radii), cid, outlets, caps, inlet)
 
 
+def thin_tree(tree: CenterlineTree) -> CenterlineTree:
+    """Drop points closer than ``MIN_SPACING_MISR`` radii to the last kept one along each chain;
+    chain ends (inlet, caps, bifurcation points) are always kept."""
+    keep = np.zeros(tree.n_points, dtype=bool)
+    pts = tree.points_cm
+    for chain in tree.chains():
+        keep[chain[0]] = keep[chain[-1]] = True
+        last = pts[chain[0]]
+        for i in chain[1:-1]:
+            if np.linalg.norm(pts[i] - last) >= MIN_SPACING_MISR * tree.misr_cm[i]:
+                keep[i] = True
+                last = pts[i]
+    kept_ancestor = np.arange(tree.n_points)
+    for i in range(1, tree.n_points):  # topological order
+        if not keep[i]:
+            kept_ancestor[i] = kept_ancestor[tree.parent[i]]
+    new_index = np.cumsum(keep) - 1
+    old = np.flatnonzero(keep)
+    parent = np.where(tree.parent[old] >= 0, new_index[kept_ancestor[np.maximum(tree.parent[old], 0)]], -1)
+    caps = {name: int(new_index[i]) for name, i in tree.caps.items()}
+    return CenterlineTree(pts[old], parent, tree.misr_cm[old], tree.centerline_id[old], tree.outlets, caps,
+                          tree.inlet)
+
+
 def smooth_tree(tree: CenterlineTree, capped: CappedSurface) -> CenterlineTree:
     """Smooth each chain (ends fixed) and straighten the ends onto their cap normals.
 
@@ -257,4 +285,4 @@ def compute_centerline_tree(capped: CappedSurface, inlet: str,
     if raw.GetNumberOfPoints() == 0:
         raise InputError(f"{capped.surface.source}: VMTK found no centerline; check that the surface is closed "
                          "and the caps are at vessel ends")
-    return smooth_tree(merge_centerlines(raw, capped, inlet), capped)
+    return smooth_tree(thin_tree(merge_centerlines(raw, capped, inlet)), capped)

@@ -85,14 +85,14 @@ def read_face_names(path: str | os.PathLike[str]) -> dict[int, tuple[str, str]]:
 
 
 def find_face_file(surface_path: Path) -> Path | None:
-    """A face-name file beside the surface: a single ``*.mdl``, or ``face_ids.csv``."""
+    """A face-name file beside the surface: ``<stem>.mdl``, the only ``*.mdl``, or ``face_ids.csv``."""
     folder = surface_path.parent
-    mdl = sorted(folder.glob("*.mdl"))
-    if len(mdl) == 1:
-        return mdl[0]
     same_stem = folder / f"{surface_path.stem}.mdl"
     if same_stem.is_file():
         return same_stem
+    mdl = sorted(folder.glob("*.mdl"))
+    if len(mdl) == 1:
+        return mdl[0]
     csv_path = folder / "face_ids.csv"
     return csv_path if csv_path.is_file() else None
 
