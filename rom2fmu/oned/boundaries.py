@@ -87,7 +87,9 @@ class Boundaries:
     prescribed: Prescribed
 
     @classmethod
-    def build(cls, model: OneDModel, mesh: Mesh, rcr_scheme: str = "implicit") -> "Boundaries":
+    def build(cls, model: OneDModel, mesh: Mesh, rcr_scheme: str = "implicit",
+              initial_pressure: float | None = None) -> "Boundaries":
+        """``initial_pressure`` (barye) starts the outlet states there instead of at pref."""
         fl, wn = mesh.fluid, mesh.wall_node
         segs = model.segments
 
@@ -108,8 +110,9 @@ class Boundaries:
             b = block(mesh.last_node[ks], -1.0)
             tables = [model.tables[segs[k].outlet_table] for k in ks]
             q0 = np.array([segs[k].q0_ml_s if k == 0 else 0.0 for k in ks])
-            outlet = outlet_cls.from_tables(tables, pref=mesh.law.pref_barye[ks].copy(), q0=q0,
-                                            rcr_scheme=rcr_scheme)
+            p0 = mesh.law.pref_barye[ks].copy() if initial_pressure is None else np.full(len(ks), float(initial_pressure))
+            outlet = outlet_cls.from_tables(tables, pref=p0, q0=q0, rcr_scheme=rcr_scheme,
+                                            steady=initial_pressure is not None)
             lumped.append((b, outlet))
 
         opts = model.options

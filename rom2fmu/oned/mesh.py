@@ -97,14 +97,18 @@ def build_mesh(model: OneDModel, n_multipliers: int) -> Mesh:
                 wall_node=wall_at(law, node_seg, node_z), law=law, fluid=fluid)
 
 
-def initial_state(model: OneDModel, mesh: Mesh) -> np.ndarray:
-    """Reference areas (linear in area between the segment ends, as svOneDSolver starts),
-    no flow except the first segment's inlet Q0, zero multipliers."""
+def initial_state(model: OneDModel, mesh: Mesh, pressure_barye: float | None = None) -> np.ndarray:
+    """Reference areas (linear in area between the segment ends, as svOneDSolver starts) or,
+    given ``pressure_barye``, the areas at that pressure; no flow except the first
+    segment's inlet Q0, zero multipliers."""
     u = np.zeros(mesh.n_dof)
     seg = mesh.node_seg
-    a_in = np.array([s.area_in_cm2 for s in model.segments])[seg]
-    a_out = np.array([s.area_out_cm2 for s in model.segments])[seg]
-    frac = mesh.node_z / mesh.law.length_cm[seg]
-    u[0:2 * mesh.n_nodes:2] = a_in + frac * (a_out - a_in)
+    if pressure_barye is None:
+        a_in = np.array([s.area_in_cm2 for s in model.segments])[seg]
+        a_out = np.array([s.area_out_cm2 for s in model.segments])[seg]
+        frac = mesh.node_z / mesh.law.length_cm[seg]
+        u[0:2 * mesh.n_nodes:2] = a_in + frac * (a_out - a_in)
+    else:
+        u[0:2 * mesh.n_nodes:2] = mesh.wall_node.area(np.full(mesh.n_nodes, float(pressure_barye)))
     u[2 * mesh.first_node[0] + 1] = model.segments[0].q0_ml_s
     return u

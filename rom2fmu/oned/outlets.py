@@ -71,11 +71,13 @@ class RCROutlets:
 
     @classmethod
     def from_tables(cls, tables: list[DataTable], pref: np.ndarray, q0: np.ndarray,
-                    rcr_scheme: str = "implicit", **_) -> "RCROutlets":
+                    rcr_scheme: str = "implicit", steady: bool = False, **_) -> "RCROutlets":
+        """``steady``: start Pc at the steady state for outlet pressure ``pref`` instead."""
         v = [t.values for t in tables]
         rp, c, rd = (np.array([x[k] for x in v]) for k in range(3))
         pd = np.array([x[3] if len(x) > 3 else 0.0 for x in v])
-        return cls(rp, c, rd, pd, pc=pref - rp * q0, scheme=rcr_scheme, q0=q0, pref=pref,
+        pc = pd + (pref - pd) * rd / (rp + rd) if steady else pref - rp * q0
+        return cls(rp, c, rd, pd, pc=pc, scheme=rcr_scheme, q0=q0, pref=pref,
                    memory=np.zeros(len(v)), p_last=pref.copy())
 
     def coefficients(self, t: float, dt: float) -> tuple[np.ndarray, np.ndarray]:

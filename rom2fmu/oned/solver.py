@@ -133,8 +133,12 @@ class _Assembler:
         return sp.csc_matrix((data, self.indices, self.indptr), shape=(self.n, self.n))
 
 
-def solve(model: OneDModel, progress: Progress | None = None, rcr_scheme: str = "implicit") -> OneDResult:
+def solve(model: OneDModel, progress: Progress | None = None, rcr_scheme: str = "implicit",
+          initial_pressure_barye: float | None = None) -> OneDResult:
     """Run the deck's time integration; return the saved states.
+
+    ``initial_pressure_barye``: start every vessel and outlet state at this pressure (at
+    rest) instead of the reference pressure, which shortens the start-up transient.
 
     ``rcr_scheme``: "implicit" (backward Euler RCR states, default) or "convolution"
     (svOneDSolver's one-step-lagged pressure convolution, to reproduce its numbers).
@@ -151,7 +155,7 @@ def solve(model: OneDModel, progress: Progress | None = None, rcr_scheme: str = 
     junctions = Junctions.from_model(model, first, last, 2 * n_nodes)
     mesh = build_mesh(model, junctions.n_multipliers)
     junctions = junctions.on_mesh(mesh)
-    bcs = Boundaries.build(model, mesh, rcr_scheme=rcr_scheme)
+    bcs = Boundaries.build(model, mesh, rcr_scheme=rcr_scheme, initial_pressure=initial_pressure_barye)
     asm = _Assembler(mesh, bcs, junctions)
 
     index = model.segment_index()
@@ -178,7 +182,7 @@ def solve(model: OneDModel, progress: Progress | None = None, rcr_scheme: str = 
     # pressure-continuity rows are in barye: converged when equal to ~1e-12 of the pressure
     link_tol = max(tol, 1e-12 * float(np.max(np.abs(mesh.law.pref_barye)) + np.max(mesh.wall_node.ehr_barye)))
 
-    u = initial_state(model, mesh)
+    u = initial_state(model, mesh, initial_pressure_barye)
     n_save = opts.n_steps // opts.save_every + 1
     times = np.zeros(n_save)
     area = np.zeros((n_save, mesh.n_nodes))

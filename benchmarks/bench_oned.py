@@ -1,0 +1,68 @@
+"""Speed of the 1D solver on svOneDSolver's two largest decks, beside the reference's figures.
+
+    .venv/bin/python benchmarks/bench_oned.py [--cases 05 14] [--data ../shared/data]
+
+Each deck runs in a fresh subprocess so that its peak memory (max RSS) is its own. The
+reference svOneDSolver cannot be installed on these machines; its wall times and peak memory
+were measured here on the same 2 cores (``../shared/docs/oned-notes.md``): 19.3 s for
+05_bifurcation_RCR, 193 s and 11.2 GB for 14_AortoFem_Pulse_RCR with its fastest linear
+solver (csparse). Target: one tenth of those times, under 2 GB.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+REFERENCE = {  # deck -> (svOneDSolver wall time s, peak memory GB or None)
+    "05_bifurcation_RCR": (19.3, None),
+    "14_AortoFem_Pulse_RCR": (193.0, 11.2),
+}
+
+_CHILD = r"""
+import json, resource, sys, time
+from rom2fmu.oned import read_deck, solve
+t0 = time.perf_counter()
+model = read_deck(sys.argv[1])
+result = solve(model)
+wall = time.perf_counter() - t0
+peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0 ** 2  # kB -> GB
+print(json.dumps({"wall_s": wall, "peak_gb": peak, **result.stats}))
+"""
+
+
+def run(deck: Path) -> dict:
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")
+    out = subprocess.run([sys.executable, "-c", _CHILD, str(deck)], capture_output=True, text=True, env=env,
+                         check=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--data", default=str(ROOT.parent / "shared" / "data"), help="the shared data folder")
+    ap.add_argument("--cases", nargs="*", default=["05", "14"], help="deck number prefixes (default 05 14)")
+    args = ap.parse_args()
+    rows = []
+    for prefix in args.cases:
+        name = next(n for n in REFERENCE if n.startswith(prefix))
+        stats = run(Path(args.data) / "svoned_cases" / f"{name}.in")
+        ref_t, ref_m = REFERENCE[name]
+        rows.append((name, stats, ref_t, ref_m))
+        print(f"{name}: {stats['wall_s']:.1f} s, peak {stats['peak_gb']:.2f} GB, {stats['unknowns']} unknowns, "
+              f"{stats['steps']} steps, {stats['newton_iterations']} Newton iterations, "
+              f"{stats['factorizations']} factorisations", flush=True)
+    print("\n| deck | unknowns | steps | rom2fmu wall [s] | svOneDSolver [s] | time ratio | rom2fmu peak [GB] | svOneDSolver peak [GB] |")
+    print("|---|---|---|---|---|---|---|---|")
+    for name, s, ref_t, ref_m in rows:
+        print(f"| {name} | {s['unknowns']} | {s['steps']} | {s['wall_s']:.1f} | {ref_t:.1f} | {s['wall_s'] / ref_t:.2f} | "
+              f"{s['peak_gb']:.2f} | {'-' if ref_m is None else f'{ref_m:.1f}'} |")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

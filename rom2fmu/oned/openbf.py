@@ -1,0 +1,88 @@
+"""openBF network files (YAML, SI units) as :class:`OneDModel` (CGS) for the 1D benchmark.
+
+Boileau et al. 2015 give their cases as openBF inputs: vessels with length L, radius R0
+and wall thickness h0 [m] at zero transmural pressure, Young's modulus E [Pa], velocity
+profile exponent gamma, and three-element Windkessel outlets R1, R2 [Pa s/m^3], Cc
+[m^3/Pa]; the inlet file holds (t [s], Q [m^3/s]). Their tube law
+P = beta (sqrt(A) - sqrt(A0)), beta = 4/3 sqrt(pi) E h0 / A0, is the LINEAR law with
+k1 = 4/3 E h0 / R0 and pref = 0. Conversion: 1 Pa = 10 barye, 1 m = 100 cm,
+R: 1 Pa s/m^3 = 1e-5 barye s/cm^3, C: 1 m^3/Pa = 1e5 cm^3/barye.
+"""
+from __future__ import annotations
+
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+
+from rom2fmu.errors import InputError
+from rom2fmu.oned.model import DataTable, Joint, Material, Node, OneDModel, Segment, SolverOptions
+
+PA = 10.0            # barye per Pa
+M = 100.0            # cm per m
+R_SI = PA / M ** 3   # barye s/cm^3 per Pa s/m^3
+C_SI = M ** 3 / PA   # cm^3/barye per m^3/Pa
+
+
+def read_openbf(path: str | os.PathLike[str], dt_s: float = 1e-4, cycles: int = 10,
+                elements_per_cm: float = 10.0, save_dt_s: float = 1e-3, stabilization: bool = False,
+                newton_tol: float = 1e-6) -> OneDModel:
+    """Model of an openBF YAML file (the inlet file beside it); time step, cycles, mesh
+    density and saving interval chosen by the caller. Segment order: the inlet vessel first."""
+    import yaml
+
+    path = Path(path)
+    try:
+        spec = yaml.safe_load(path.read_text())
+        blood, vessels = spec["blood"], spec["network"]
+        inlet = np.loadtxt(path.parent / spec["inlet_file"], ndmin=2)
+    except (OSError, KeyError, TypeError, ValueError, yaml.YAMLError) as err:
+        raise InputError(f"{path}: not a readable openBF network ({err}); give the YAML with blood, "
+                         "network and inlet_file and the inlet file beside it") from None
+    # PyYAML reads numbers like 700.0e3 (no exponent sign) as strings: convert explicitly
+    num = float
+    vessels = [{k: (val if k in ("label", "sn", "tn", "inlet_impedance_matching") else num(val))
+                for k, val in v.items()} for v in vessels]
+    rho, mu = num(blood["rho"]) / 1000.0, num(blood["mu"]) * PA
+    sources = {v["sn"] for v in vessels}
+    targets = {v["tn"] for v in vessels}
+    roots = [v for v in vessels if v["sn"] not in targets]
+    if len(roots) != 1:
+        raise InputError(f"{path}: network: {len(roots)} inlet vessels; openBF cases have one inlet")
+    ordered = roots + [v for v in vessels if v is not roots[0]]
+    model = OneDModel(name=spec.get("project_name", path.stem) + "_", source=str(path))
+    for name in dict.fromkeys(str(v[end]) for v in ordered for end in ("sn", "tn")):
+        model.nodes.append(Node(name, 0.0, 0.0, 0.0))
+    for k, v in enumerate(ordered):
+        name = v.get("label", f"v{k}")
+        length = v["L"] * M
+        r0 = v["R0"] * M
+        mat = Material(name=f"mat_{name}", kind="LINEAR", density_g_cm3=rho, viscosity_poise=mu, pref_barye=0.0,
+                       zeta=float(v.get("gamma_profile", 9)), k1=4.0 / 3.0 * v["E"] * PA * v["h0"] / v["R0"])
+        model.materials[mat.name] = mat
+        n_el = max(2, 2 * math.ceil(length * elements_per_cm / 2.0))  # even: a node at mid-length
+        outlet, table = "NOBOUND", "NONE"
+        if v["tn"] not in sources:
+            if "R1" not in v:
+                raise InputError(f"{path}: vessel {name}: an outlet without R1, R2, Cc; only Windkessel outlets are read")
+            table = f"rcr_{name}"
+            model.tables[table] = DataTable(table, (0.0, 0.0, 0.0),
+                                            (v["R1"] * R_SI, v["Cc"] * C_SI, v["R2"] * R_SI))
+            outlet = "RCR"
+        area = math.pi * r0 ** 2
+        model.segments.append(Segment(name=name, id=k, length_cm=length, n_elements=n_el, in_node=str(v["sn"]),
+                                      out_node=str(v["tn"]), area_in_cm2=area, area_out_cm2=area, q0_ml_s=0.0,
+                                      material=mat.name, outlet=outlet, outlet_table=table))
+    ids = {v["label"] if "label" in v else f"v{k}": k for k, v in enumerate(ordered)}
+    for node in sorted(targets & sources):
+        ins = tuple(ids[v.get("label")] for v in ordered if v["tn"] == node)
+        outs = tuple(ids[v.get("label")] for v in ordered if v["sn"] == node)
+        model.joints.append(Joint(f"J{node}", str(node), ins, outs))
+    period = float(inlet[-1, 0])
+    model.tables["inflow"] = DataTable("inflow", tuple(inlet[:, 0]), tuple(inlet[:, 1] * M ** 3))
+    save_every = max(1, round(save_dt_s / dt_s))
+    model.options = SolverOptions(dt_s=dt_s, save_every=save_every, n_steps=round(cycles * period / dt_s),
+                                  quad_points=2, inlet_table="inflow", inlet_type="FLOW", newton_tol=newton_tol,
+                                  conservative=True, stabilization=stabilization)
+    return model
