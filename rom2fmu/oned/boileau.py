@@ -59,13 +59,13 @@ def mean_pressure_estimate(model) -> float:
 
 
 def run_case(case_dir: str | Path, case: str, dt_s: float = 1e-4, elements_per_cm: float = 10.0,
-             cycles: int = 4, stabilization: bool = False) -> CaseResult:
+             cycles: int = 4, stabilization: bool = False, time_scheme: str = "bdf2") -> CaseResult:
     """Simulate one case and compare its last cycle with the 3D reference."""
     case_dir = Path(case_dir)
     yaml_rel, locations = CASES[case]
     model = read_openbf(case_dir / yaml_rel, dt_s=dt_s, cycles=cycles, elements_per_cm=elements_per_cm,
                         save_dt_s=1e-3, stabilization=stabilization)
-    result = solve(model, initial_pressure_barye=mean_pressure_estimate(model))
+    result = solve(model, initial_pressure_barye=mean_pressure_estimate(model), time_scheme=time_scheme)
     refs = [np.loadtxt(case_dir / f) for _, f, _, _ in locations]
     n = refs[0].shape[0]
     series = []

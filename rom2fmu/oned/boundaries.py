@@ -112,7 +112,7 @@ class Boundaries:
             q0 = np.array([segs[k].q0_ml_s if k == 0 else 0.0 for k in ks])
             p0 = mesh.law.pref_barye[ks].copy() if initial_pressure is None else np.full(len(ks), float(initial_pressure))
             outlet = outlet_cls.from_tables(tables, pref=p0, q0=q0, rcr_scheme=rcr_scheme,
-                                            steady=initial_pressure is not None)
+                                            steady=initial_pressure is not None, dt_s=model.options.dt_s)
             lumped.append((b, outlet))
 
         opts = model.options
@@ -139,13 +139,14 @@ class Boundaries:
     def all_fluxes(self) -> list[EndFluxes]:
         return self.fluxes + [b for b, _ in self.lumped]
 
-    def begin_step(self, t: float, dt: float) -> None:
-        """Set the lumped outlets' flow coefficients for the step ending at ``t``."""
+    def begin_step(self, t: float, dt: float, hist=(1.0, 0.0)) -> None:
+        """Set the lumped outlets' flow coefficients for the step ending at ``t`` (difference
+        formula: ``dt`` and history weights ``hist``, see :mod:`rom2fmu.oned.outlets`)."""
         for b, outlet in self.lumped:
             b.g0, b.g1 = (np.broadcast_to(np.asarray(g, float), b.nodes.shape).copy()
-                          for g in outlet.coefficients(t, dt))
+                          for g in outlet.coefficients(t, dt, hist))
 
-    def end_step(self, u: np.ndarray, t: float, dt: float) -> None:
+    def end_step(self, u: np.ndarray, t: float, dt: float, hist=(1.0, 0.0)) -> None:
         """Advance the lumped outlets' states with the converged outlet pressures."""
         for b, outlet in self.lumped:
-            outlet.advance(b.wall.pressure(u[2 * b.nodes]), t, dt)
+            outlet.advance(b.wall.pressure(u[2 * b.nodes]), t, dt, hist)

@@ -39,11 +39,11 @@ class ResistanceOutlets:
         return cls(np.array([t.values[0] for t in tables]),
                    np.array([t.values[1] if len(t.values) > 1 else 0.0 for t in tables]))
 
-    def coefficients(self, t: float, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    def coefficients(self, t: float, dt: float, hist=(1.0, 0.0)) -> tuple[np.ndarray, np.ndarray]:
         return -self.pd / self.r, 1.0 / self.r
 
-    def advance(self, p: np.ndarray, t: float, dt: float) -> None:
-        pass
+    def advance(self, p: np.ndarray, t: float, dt: float, hist=(1.0, 0.0)) -> None:
+        """No state."""
 
 
 @dataclass
@@ -67,6 +67,7 @@ class RCROutlets:
     pref: np.ndarray | None = None
     memory: np.ndarray = field(default=None)
     p_last: np.ndarray = field(default=None)
+    pc_prev: np.ndarray = field(default=None)
     step: int = 0
 
     @classmethod
@@ -78,9 +79,11 @@ class RCROutlets:
         pd = np.array([x[3] if len(x) > 3 else 0.0 for x in v])
         pc = pd + (pref - pd) * rd / (rp + rd) if steady else pref - rp * q0
         return cls(rp, c, rd, pd, pc=pc, scheme=rcr_scheme, q0=q0, pref=pref,
-                   memory=np.zeros(len(v)), p_last=pref.copy())
+                   memory=np.zeros(len(v)), p_last=pref.copy(), pc_prev=pc.copy())
 
-    def coefficients(self, t: float, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    def coefficients(self, t: float, dt: float, hist=(1.0, 0.0)) -> tuple[np.ndarray, np.ndarray]:
+        """``dt`` and ``hist`` = (a_n, a_n-1) of the step's difference formula
+        dX/dt ~ (X - a_n X_n - a_n-1 X_n-1)/dt (backward Euler (1, 0), BDF2 (4/3, -1/3) with 2/3 dt)."""
         if self.scheme == "convolution":
             alpha = (self.rp + self.rd) / (self.rp * self.rd * self.c)
             if self.step >= 1:
@@ -91,13 +94,15 @@ class RCROutlets:
                   - self.memory / (self.rp ** 2 * self.c))
             return g0, 1.0 / self.rp
         k = self.c / dt + 1.0 / self.rp + 1.0 / self.rd
+        pc_old = hist[0] * self.pc + hist[1] * self.pc_prev
         g1 = 1.0 / self.rp - 1.0 / (self.rp ** 2 * k)
-        g0 = -(self.c / dt * self.pc + self.pd / self.rd) / (self.rp * k)
+        g0 = -(self.c / dt * pc_old + self.pd / self.rd) / (self.rp * k)
         return g0, g1
 
-    def advance(self, p: np.ndarray, t: float, dt: float) -> None:
+    def advance(self, p: np.ndarray, t: float, dt: float, hist=(1.0, 0.0)) -> None:
         k = self.c / dt + 1.0 / self.rp + 1.0 / self.rd
-        self.pc = (self.c / dt * self.pc + p / self.rp + self.pd / self.rd) / k
+        pc_old = hist[0] * self.pc + hist[1] * self.pc_prev
+        self.pc_prev, self.pc = self.pc, (self.c / dt * pc_old + p / self.rp + self.pd / self.rd) / k
         self.p_last = p.copy()
         self.step += 1
 
@@ -121,39 +126,50 @@ class CoronaryOutlets:
     plv: list[tuple[np.ndarray, np.ndarray]]
     p1: np.ndarray
     p2: np.ndarray
+    p1_prev: np.ndarray | None = None
+    p2_prev: np.ndarray | None = None
 
     @classmethod
-    def from_tables(cls, tables: list[DataTable], pref: np.ndarray, **_) -> "CoronaryOutlets":
+    def from_tables(cls, tables: list[DataTable], pref: np.ndarray, dt_s: float = 0.0, **_) -> "CoronaryOutlets":
         par = np.array([t.values[:6] for t in tables])
         ra1, ra2, ca, cc, rv, pv = par.T
         plv = [(np.array(t.times[6:]), np.array(t.values[6:])) for t in tables]
         q = (pref - pv) / (ra1 + ra2 + rv)
         p1 = pref - q * ra1
-        return cls(ra1, ra2, ca, cc, rv, pv, plv, p1=p1, p2=p1 - q * ra2)
+        return cls(ra1, ra2, ca, cc, rv, pv, plv, p1=p1, p2=p1 - q * ra2, p1_prev=p1, p2_prev=p1 - q * ra2,
+                   step_s=dt_s)
 
     def _p_lv(self, t: float) -> np.ndarray:
         return np.array([periodic_interp(tt, vv, t) for tt, vv in self.plv])
 
-    def _solve(self, t: float, dt: float):
-        """P1 = e0 + e1 p, P2 = f0 + f1 p for the step ending at t."""
-        d_lv = self._p_lv(t) - self._p_lv(t - dt)
+    def _solve(self, t: float, dt: float, hist):
+        """P1 = e0 + e1 p, P2 = f0 + f1 p for the step ending at t (difference formula
+        ``dt``, ``hist`` as in :meth:`RCROutlets.coefficients`; its steps are ``step``)."""
+        a, b = hist
+        h = self.step_s
+        p1_old = a * self.p1 + b * self.p1_prev
+        # Cc d(P2 - P_LV)/dt: the old value of P2 - P_LV, plus P_LV now
+        x_old = a * (self.p2 - self._p_lv(t - h)) + b * (self.p2_prev - self._p_lv(t - 2 * h)) + self._p_lv(t)
         m00 = self.ca / dt + 1.0 / self.ra1 + 1.0 / self.ra2
         m01 = -1.0 / self.ra2
         m11 = self.cc / dt + 1.0 / self.ra2 + 1.0 / self.rv
-        b0 = self.ca / dt * self.p1
-        b1 = self.cc / dt * (self.p2 + d_lv) + self.pv / self.rv
+        b0 = self.ca / dt * p1_old
+        b1 = self.cc / dt * x_old + self.pv / self.rv
         det = m00 * m11 - m01 * m01
         # inverse of [[m00, m01], [m01, m11]] applied to (b0 + p/Ra1, b1)
         e0, e1 = (m11 * b0 - m01 * b1) / det, m11 / (self.ra1 * det)
         f0, f1 = (m00 * b1 - m01 * b0) / det, -m01 / (self.ra1 * det)
         return e0, e1, f0, f1
 
-    def coefficients(self, t: float, dt: float) -> tuple[np.ndarray, np.ndarray]:
-        e0, e1, _, _ = self._solve(t, dt)
+    step_s: float = 0.0
+
+    def coefficients(self, t: float, dt: float, hist=(1.0, 0.0)) -> tuple[np.ndarray, np.ndarray]:
+        e0, e1, _, _ = self._solve(t, dt, hist)
         return -e0 / self.ra1, (1.0 - e1) / self.ra1
 
-    def advance(self, p: np.ndarray, t: float, dt: float) -> None:
-        e0, e1, f0, f1 = self._solve(t, dt)
+    def advance(self, p: np.ndarray, t: float, dt: float, hist=(1.0, 0.0)) -> None:
+        e0, e1, f0, f1 = self._solve(t, dt, hist)
+        self.p1_prev, self.p2_prev = self.p1, self.p2
         self.p1, self.p2 = e0 + e1 * p, f0 + f1 * p
 
 

@@ -134,8 +134,12 @@ class _Assembler:
 
 
 def solve(model: OneDModel, progress: Progress | None = None, rcr_scheme: str = "implicit",
-          initial_pressure_barye: float | None = None) -> OneDResult:
+          initial_pressure_barye: float | None = None, time_scheme: str = "euler") -> OneDResult:
     """Run the deck's time integration; return the saved states.
+
+    ``time_scheme``: "euler" (backward Euler, svOneDSolver's scheme, default) or "bdf2"
+    (second order, L-stable; the first step is backward Euler). With "bdf2" the outlet
+    states use BDF2 too, so ``rcr_scheme`` must be "implicit".
 
     ``initial_pressure_barye``: start every vessel and outlet state at this pressure (at
     rest) instead of the reference pressure, which shortens the start-up transient.
@@ -148,8 +152,10 @@ def solve(model: OneDModel, progress: Progress | None = None, rcr_scheme: str = 
     opts = model.options
     if opts is None:
         raise InputError(f"{model.source}: SOLVEROPTIONS: missing; add the card")
-    if rcr_scheme not in ("implicit", "convolution"):
-        raise ValueError(f"unknown rcr_scheme {rcr_scheme!r}")
+    if rcr_scheme not in ("implicit", "convolution") or time_scheme not in ("euler", "bdf2"):
+        raise ValueError(f"unknown rcr_scheme {rcr_scheme!r} or time_scheme {time_scheme!r}")
+    if time_scheme == "bdf2" and rcr_scheme == "convolution":
+        raise ValueError("the convolution RCR exists for backward Euler only")
     first, last = _end_nodes(model)
     n_nodes = int(last[-1] + 1)
     junctions = Junctions.from_model(model, first, last, 2 * n_nodes)
@@ -172,7 +178,7 @@ def solve(model: OneDModel, progress: Progress | None = None, rcr_scheme: str = 
             f[els] = val
         return f
 
-    dt, tol, stab = opts.dt_s, opts.newton_tol, opts.stabilization
+    step_dt, tol, stab = opts.dt_s, opts.newton_tol, opts.stabilization
     node_rows = np.ones(mesh.n_dof, bool)
     node_rows[2 * mesh.n_nodes:] = False
     node_rows[bcs.prescribed.dofs] = False
@@ -192,16 +198,25 @@ def solve(model: OneDModel, progress: Progress | None = None, rcr_scheme: str = 
     n_fact = n_iter = last_iters = 0
     progress.stage(f"1D solve {model.name}")
     saved = 1
+    u_old = None
     for step in range(1, opts.n_steps + 1):
-        t = step * dt
+        t = step * step_dt
         un = u.copy()
+        # difference formula dU/dt ~ (U - U*)/dt with U* = a U_n + b U_n-1:
+        # backward Euler (dt, 1, 0); BDF2 (2/3 dt, 4/3, -1/3)
+        if time_scheme == "bdf2" and step > 1:
+            dt, hist = 2.0 * step_dt / 3.0, (4.0 / 3.0, -1.0 / 3.0)
+            u_star = hist[0] * un + hist[1] * u_old
+        else:
+            dt, hist, u_star = step_dt, (1.0, 0.0), un
+        u_old = un
         # quadratic extrapolation of the last three states: a start O(dt^3) from the solution
         if step > 3:
             u += 2.0 * (u - u_prev) - (u_prev - u_prev2)
         elif step > 2:
             u += u - u_prev
         u_prev2, u_prev = (u_prev if step > 1 else un), un
-        bcs.begin_step(t, dt)
+        bcs.begin_step(t, dt, hist)
         fixed = bcs.prescribed.values(t)
         u[bcs.prescribed.dofs] = fixed
         fresh = False
@@ -210,7 +225,7 @@ def solve(model: OneDModel, progress: Progress | None = None, rcr_scheme: str = 
         prev_norm = prev_ns = prev_nq = np.inf
         for it in range(_MAX_ITER + 1):
             fr = friction(u)
-            res = asm.residual(u, un, fr, dt, stab, fixed)
+            res = asm.residual(u, u_star, fr, dt, stab, fixed)
             ns, nq = np.linalg.norm(res[s_rows]), np.linalg.norm(res[q_rows])
             if not (np.isfinite(ns) and np.isfinite(nq)):
                 raise _diverged(model, t, "the residual is not finite")
@@ -225,7 +240,7 @@ def solve(model: OneDModel, progress: Progress | None = None, rcr_scheme: str = 
                 raise _diverged(model, t, f"Newton did not converge in {_MAX_ITER} iterations "
                                 f"(residual {norm:.3g})")
             if lu is None or (not fresh and norm > _REUSE_RATE * prev_norm):
-                lu = splu(asm.jacobian(u, un, fr, dt, stab))
+                lu = splu(asm.jacobian(u, u_star, fr, dt, stab))
                 n_fact += 1
                 fresh = True
             prev_norm = norm
@@ -241,7 +256,7 @@ def solve(model: OneDModel, progress: Progress | None = None, rcr_scheme: str = 
             if done or (fresh and _negligible(du[:2 * mesh.n_nodes], u[:2 * mesh.n_nodes])):
                 break
         last_iters = it + 1
-        bcs.end_step(u, t, dt)
+        bcs.end_step(u, t, dt, hist)
         if step % opts.save_every == 0 and saved < n_save:
             times[saved] = t
             area[saved], flow[saved] = u[0:2 * mesh.n_nodes:2], u[1:2 * mesh.n_nodes:2]
