@@ -43,6 +43,27 @@ class Cap:
         return float(np.sqrt(self.area_cm2 / np.pi))
 
 
+# Plausible sizes of a vascular model [cm]: bounding-box diagonal, and equivalent radius of
+# its largest cap (a mouse aorta to a human aorta, generously).
+PLAUSIBLE_DIAGONAL_CM = (0.5, 150.0)
+PLAUSIBLE_CAP_RADIUS_CM = (0.02, 2.5)
+
+
+def size_warnings(capped: "CappedSurface", units: str) -> list[str]:
+    """Warnings when the model's size looks implausible for blood vessels in ``units``."""
+    diag = float(np.linalg.norm(np.ptp(capped.surface.points_cm, axis=0)))
+    radius = max(c.radius_cm for c in capped.caps)
+    other = "mm" if units == "cm" else "cm"
+    (d_lo, d_hi), (r_lo, r_hi) = PLAUSIBLE_DIAGONAL_CM, PLAUSIBLE_CAP_RADIUS_CM
+    if d_lo <= diag <= d_hi and r_lo <= radius <= r_hi:
+        return []
+    return [
+        f"{capped.surface.source}: with --units {units} the model measures {diag:.3g} cm across and its largest "
+        f"cap has a radius of {radius:.3g} cm, implausible for blood vessels; if the file is in {other}, "
+        f"pass --units {other}"
+    ]
+
+
 @dataclass
 class CappedSurface:
     """A closed, outward-oriented triangulated surface with face ids, and its caps."""
@@ -85,7 +106,8 @@ def _finish(surface: TriSurface, names: dict[int, str], how: str) -> CappedSurfa
     if len(caps) < 2:
         raise InputError(
             f"{surface.source}: found {len(caps)} cap(s) ({how}); a vessel model needs an inlet and at least one "
-            "outlet: give the .mdl with the cap faces (--faces), or a surface with open or flat ends"
+            "outlet: give the .mdl with the cap faces (--faces), or a surface whose vessel ends are open or cut "
+            "flat (rounded, closed ends have no caps)"
         )
     return CappedSurface(surface, caps, how)
 

@@ -275,9 +275,14 @@ def _cut_ends(poly: vtk.vtkPolyData, model: IdealizedModel) -> TriSurface:
     return surface_from_polydata(out, 1.0, "<idealized model>")
 
 
+# Grid spacing of the demo surface [cm]: about 7000 vertices, so that VMTK takes a few
+# seconds; section areas stay within 1 % of the analytic ones (tests).
+DEMO_SPACING_CM = 0.1
+
+
 def demo_surface() -> TriSurface:
     """The built-in demo geometry (``demo_model``) as a closed, named surface [cm]."""
-    return build_surface(demo_model())
+    return build_surface(demo_model(), spacing_cm=DEMO_SPACING_CM)
 
 
 def write_model_surface(surface: TriSurface, path: str | os.PathLike[str]) -> Path:

@@ -14,7 +14,7 @@ import numpy as np
 
 from rom2fmu.errors import InputError
 from rom2fmu.geometry.branches import chain_of_points, colour_surface, edge_chain, junction_mask, label_tree
-from rom2fmu.geometry.caps import CappedSurface, find_caps
+from rom2fmu.geometry.caps import CappedSurface, find_caps, size_warnings
 from rom2fmu.geometry.centerline_data import LabelledCenterline
 from rom2fmu.geometry.centerlines import CenterlineTree, compute_centerline_tree
 from rom2fmu.geometry.sections import slice_sections
@@ -158,5 +158,6 @@ def centerline_from_surface(
     report.warnings.extend(surface.warnings)
     stages.start("caps", "finding caps")
     capped = find_caps(surface)
+    report.warnings.extend(size_warnings(capped, units))
     stages.stop()
     return centerline_from_capped(capped, inlet=inlet, progress=progress, report=report)

@@ -21,8 +21,6 @@ from rom2fmu.errors import InputError
 from rom2fmu.geometry.centerline_io import read_polydata, unit_scale_to_cm
 
 FACE_ARRAY = "ModelFaceID"
-# Plausible overall size of a vascular model (bounding-box diagonal) [cm].
-PLAUSIBLE_DIAGONAL_CM = (0.3, 150.0)
 
 
 @dataclass
@@ -149,14 +147,6 @@ def read_surface(
         raise InputError(f"{path}: --faces given but the surface has no {FACE_ARRAY} cell array; "
                          "drop --faces (caps are then found from open ends or planar regions)")
     check_topology(surface)
-    diag_cm = float(np.linalg.norm(np.ptp(surface.points_cm, axis=0)))
-    lo, hi = PLAUSIBLE_DIAGONAL_CM
-    if not lo <= diag_cm <= hi:
-        other = "mm" if units == "cm" else "cm"
-        surface.warnings.append(
-            f"{path}: the model measures {diag_cm:.3g} cm across with --units {units}, implausible for "
-            f"blood vessels; if the file is in {other}, pass --units {other}"
-        )
     return surface
 
 

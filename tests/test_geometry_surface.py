@@ -1,0 +1,154 @@
+"""Surface input and caps: real surfaces of every kind, and clear errors for bad ones."""
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+import vtk
+from vtk.util.numpy_support import numpy_to_vtk
+
+from rom2fmu.errors import InputError
+from rom2fmu.geometry.caps import find_caps, size_warnings
+from rom2fmu.geometry.centerline_io import write_polydata
+from rom2fmu.geometry.idealized import build_surface, demo_model, write_model_surface
+from rom2fmu.geometry.surface import TriSurface, read_face_names, read_surface, to_polydata
+
+
+def test_demo_aorta_faces_named_by_the_mdl(shared_data):
+    s = read_surface(shared_data / "sv_demo_aorta_iliac" / "model_surface.vtp")
+    assert s.n_triangles == 18560 or s.n_triangles > 18000
+    assert s.face_names[3] == ("cap_aorta", "cap")
+    capped = find_caps(s)
+    assert capped.how == "faces"
+    assert [c.name for c in capped.caps] == ["cap_aorta", "cap_right_iliac", "cap_aorta_2"]
+    # SimVascular's own centerline file has the section area right at the inlet: 4.62 cm^2
+    assert capped.cap("cap_aorta").area_cm2 == pytest.approx(4.62, rel=0.03)
+    assert size_warnings(capped, "cm") == []
+
+
+def test_glenn_faces_from_csv_beside_the_surface_and_mm(shared_data):
+    s = read_surface(shared_data / "glenn_lpa_stenosis" / "glenn_exterior_with_ModelFaceID_mm.vtp", units="mm")
+    capped = find_caps(s)
+    names = [c.name for c in capped.caps]
+    assert len(names) == 21 and names[0] == "inlet" and "outlet_20" in names
+    # mm converted once: the whole model is about 7 cm across
+    assert np.linalg.norm(np.ptp(s.points_cm, axis=0)) == pytest.approx(7.3, rel=0.05)
+    # the same file read as cm is implausible, and the warning says what to do
+    as_cm = find_caps(read_surface(shared_data / "glenn_lpa_stenosis" / "glenn_exterior_with_ModelFaceID_mm.vtp"))
+    (warning,) = size_warnings(as_cm, "cm")
+    assert "--units mm" in warning
+
+
+def test_open_ended_stl_gets_one_cap_per_boundary_loop(shared_data):
+    capped = find_caps(read_surface(shared_data / "vmtk_aorta" / "aorta-surface-open-ends.stl", units="mm"))
+    assert capped.how == "open ends"
+    assert [c.name for c in capped.caps] == ["cap_2", "cap_3", "cap_4"]
+    # closed now: every edge shared by two triangles, and the caps are flat discs
+    from rom2fmu.geometry.surface import edge_table
+    _, _, counts = edge_table(capped.surface.triangles)
+    assert np.all(counts == 2)
+    for cap in capped.caps:
+        assert 0.3 < cap.area_cm2 < 3.0
+
+
+def test_closed_surface_without_face_ids_gets_its_flat_caps():
+    named = build_surface(demo_model())
+    bare = dataclasses.replace(named, face_id=None, face_names={})
+    capped = find_caps(bare)
+    assert capped.how == "planar caps"
+    areas = sorted(c.area_cm2 for c in capped.caps)
+    # the demo's caps: radii 0.45, 0.45 and 0.6 cm; the polygon is inscribed in the circle
+    np.testing.assert_allclose(areas, np.pi * np.array([0.45, 0.45, 0.6]) ** 2, rtol=0.01)
+
+
+def test_rounded_ends_have_no_caps_and_say_so(shared_data):
+    with pytest.raises(InputError, match="rounded, closed ends"):
+        find_caps(read_surface(shared_data / "vmtk_aorta" / "aorta-surface.vtp", units="mm"))
+
+
+def test_written_model_reads_back_with_its_face_names(tmp_path):
+    surface = build_surface(demo_model())
+    mdl = write_model_surface(surface, tmp_path / "demo.vtp")
+    assert read_face_names(mdl) == surface.face_names
+    back = read_surface(tmp_path / "demo.vtp")
+    assert [c.name for c in find_caps(back).caps] == ["inlet", "outlet_1", "outlet_2"]
+
+
+def _write(poly: vtk.vtkPolyData, path):
+    write_polydata(poly, path)
+    return path
+
+
+def test_unreadable_and_empty_files(tmp_path):
+    bad = tmp_path / "bad.vtp"
+    bad.write_text("not a vtp file")
+    with pytest.raises(InputError, match="unreadable or empty"):
+        read_surface(bad)
+    with pytest.raises(InputError, match="unknown surface format"):
+        read_surface(_touch(tmp_path / "x.obj"))
+    with pytest.raises(InputError, match="units"):
+        read_surface(bad, units="inch")
+
+
+def _touch(path):
+    path.write_text("")
+    return path
+
+
+def _sphere(centre=(0.0, 0.0, 0.0)) -> vtk.vtkPolyData:
+    src = vtk.vtkSphereSource()
+    src.SetCenter(*centre)
+    src.SetThetaResolution(16)
+    src.SetPhiResolution(16)
+    src.Update()
+    return src.GetOutput()
+
+
+def test_non_manifold_edge_is_named_with_its_place(tmp_path):
+    sphere = read_surface(_write(_sphere(), tmp_path / "s.vtp"))
+    fin = np.array([[sphere.triangles[0, 0], sphere.triangles[0, 1], len(sphere.points_cm)]])
+    pts = np.vstack([sphere.points_cm, [[2.0, 2.0, 2.0]]])
+    broken = TriSurface(pts, np.vstack([sphere.triangles, fin]), None)
+    with pytest.raises(InputError, match=r"non-manifold surface: 1 edges .* near \("):
+        read_surface(_write(to_polydata(broken), tmp_path / "fin.vtp"))
+
+
+def test_hole_in_a_surface_with_face_ids_is_not_watertight(shared_data, tmp_path):
+    s = read_surface(shared_data / "sv_demo_aorta_iliac" / "model_surface.vtp")
+    holed = TriSurface(s.points_cm, s.triangles[5:], s.face_id[5:], s.face_names)
+    with pytest.raises(InputError, match="not watertight"):
+        find_caps(holed)
+
+
+def test_two_pieces_are_rejected(tmp_path):
+    app = vtk.vtkAppendPolyData()
+    app.AddInputData(_sphere())
+    app.AddInputData(_sphere((5.0, 0.0, 0.0)))
+    app.Update()
+    with pytest.raises(InputError, match="2 disconnected pieces"):
+        read_surface(_write(app.GetOutput(), tmp_path / "two.vtp"))
+
+
+def test_vessel_loop_is_rejected_with_its_count(tmp_path):
+    # a ring-shaped vessel: the zero level set of a torus' distance function
+    h = 0.1
+    ax = np.arange(-4.0, 4.0 + h, h)
+    x, y, z = np.meshgrid(ax, ax, np.arange(-1.0, 1.0 + h, h), indexing="ij")
+    sdf = np.hypot(np.hypot(x, y) - 3.0, z) - 0.5
+    image = vtk.vtkImageData()
+    image.SetDimensions(*sdf.shape)
+    image.SetOrigin(ax[0], ax[0], -1.0)
+    image.SetSpacing(h, h, h)
+    image.GetPointData().SetScalars(numpy_to_vtk(np.ascontiguousarray(sdf.transpose(2, 1, 0).ravel()), deep=True))
+    contour = vtk.vtkFlyingEdges3D()
+    contour.SetInputData(image)
+    contour.SetValue(0, 0.0)
+    contour.Update()
+    with pytest.raises(InputError, match=r"form 1 closed loop\(s\)"):
+        read_surface(_write(contour.GetOutput(), tmp_path / "ring.vtp"))
+
+
+def test_circle_of_willis_gives_a_clear_error(shared_data):
+    with pytest.raises(InputError, match="non-manifold surface: 1 vertices join .*vessels touching"):
+        read_surface(shared_data / "vmtk_aorta" / "cow.vtp")
