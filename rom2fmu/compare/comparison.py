@@ -36,10 +36,6 @@ class Comparison:
     notes: tuple[str, ...]
     labels: dict[str, str]
 
-    def model_at_reference(self) -> CapWaveforms:
-        """The model interpolated at the reference's sample phases (the metrics' input)."""
-        return self.model.at_times(self.reference.time_s)
-
 
 def compare_waveforms(
     model: CapWaveforms,
