@@ -7,7 +7,7 @@
  * DIR: the extracted FMU; INPUT_FILE: one input value per line, one line per step (held
  * over the step); OUT_VRS: comma-separated value references. Prints "t y1 y2 ..." after
  * initialisation and after every step (%.17g), or with --bench only
- * "us_per_step <microseconds per setReal + doStep + getReal>".
+ * "us_per_step <mean> median <median>" (microseconds per setReal + doStep + getReal).
  * Exit status: 0 on success, 1 on bad usage, 2 when a call returns a status above warning.
  */
 #define _GNU_SOURCE
@@ -19,6 +19,19 @@
 #include <time.h>
 
 #include "fmi2Functions.h"
+
+static int compare_doubles(const void *a, const void *b)
+{
+    double x = *(const double *)a, y = *(const double *)b;
+    return (x > y) - (x < y);
+}
+
+static double seconds(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
 
 static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status, fmi2String category,
                    fmi2String message, ...)
@@ -105,23 +118,27 @@ int main(int argc, char **argv)
         for (size_t j = 0; j < n_out; ++j) printf(" %.17g", out[j]);
         printf("\n");
     }
-    struct timespec t0, t1;
-    clock_gettime(CLOCK_MONOTONIC, &t0);
-    double t = 0.0;
+    double *durations = (double *)malloc(sizeof(double) * (size_t)(n_steps > 0 ? n_steps : 1));
+    double t = 0.0, total = 0.0;
     for (long i = 0; i < n_steps; ++i) {
+        double start = seconds();
         CHECK(fmi2SetReal(c, &in_vr, 1, &inputs[i]));
         CHECK(fmi2DoStep(c, t, h, fmi2True));
         t = (double)(i + 1) * h;
         CHECK(fmi2GetReal(c, out_vrs, n_out, out));
+        durations[i] = seconds() - start;
+        total += durations[i];
         if (!bench) {
             printf("%.17g", t);
             for (size_t j = 0; j < n_out; ++j) printf(" %.17g", out[j]);
             printf("\n");
         }
     }
-    clock_gettime(CLOCK_MONOTONIC, &t1);
-    if (bench && n_steps > 0)
-        printf("us_per_step %.3f\n", ((t1.tv_sec - t0.tv_sec) * 1e6 + (t1.tv_nsec - t0.tv_nsec) * 1e-3) / n_steps);
+    if (bench && n_steps > 0) {
+        qsort(durations, (size_t)n_steps, sizeof(double), compare_doubles);
+        printf("us_per_step %.3f median %.3f\n", 1e6 * total / n_steps, 1e6 * durations[n_steps / 2]);
+    }
+    free(durations);
     CHECK(fmi2Terminate(c));
     fmi2FreeInstance(c);
     free(inputs);

@@ -13,6 +13,10 @@
  *     and destroy a thread state every time (pythonfmu calls PyGILState_Ensure per call);
  *   - fmi2SetRealInputDerivatives (first order) becomes fmi2SetReal on value reference
  *     vr + ROM2FMU_DERIVATIVE_VR_OFFSET, which the slave reads as the input's slope;
+ *   - fast path: after instantiation (and reset) it asks the slave for the addresses of its
+ *     value arrays (fmi2GetReal of ROM2FMU_ADDRESS_VR_OFFSET + 0..4) and then serves fmi2GetReal,
+ *     and writes of finite values (and first derivatives) to inputs, in C: entering Python
+ *     costs microseconds per call. Everything else, refusals included, goes to the slave;
  *   - the slave reports refused calls by logging with status error or discard; the loader
  *     always enables the real binary's logging, returns the worst status logged during a
  *     call as the call's status, and passes messages to the master (ok-level messages only
@@ -28,15 +32,17 @@
  */
 #define _GNU_SOURCE
 #include <dlfcn.h>
+#include <math.h>
 #include <pthread.h>
+#include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
 #include "fmi2Functions.h"
 
-#ifndef ROM2FMU_DERIVATIVE_VR_OFFSET
-#error "compile with -DROM2FMU_DERIVATIVE_VR_OFFSET=<offset written in interface.json>"
+#if !defined(ROM2FMU_DERIVATIVE_VR_OFFSET) || !defined(ROM2FMU_ADDRESS_VR_OFFSET)
+#error "compile with -DROM2FMU_DERIVATIVE_VR_OFFSET=... -DROM2FMU_ADDRESS_VR_OFFSET=... (see interface.json)"
 #endif
 
 #define MAX_PATH_LEN 4096
@@ -50,6 +56,10 @@ typedef struct Instance_ {
     fmi2Boolean host_logging;
     char name[256];
     struct Instance_ *next;  /* live instances, freed at exit if the master did not */
+    /* the slave's arrays (fast path), NULL when unavailable */
+    double *values, *slopes;
+    signed char *settable, *invalid;
+    size_t n;
 } Instance;
 
 /* The real binary's entry points. */
@@ -177,6 +187,23 @@ static fmi2Status merged(Instance *in, fmi2Status status)
         in_->logged = fmi2OK;                         \
         return merged(in_, real.call);                \
     } while (0)
+
+/* Ask the slave where its arrays are; without them every call goes through Python. */
+static void fetch_arrays(Instance *in)
+{
+    fmi2ValueReference vrs[5];
+    fmi2Real out[5];
+    in->values = NULL;
+    for (int i = 0; i < 5; ++i) vrs[i] = ROM2FMU_ADDRESS_VR_OFFSET + (fmi2ValueReference)i;
+    in->logged = fmi2OK;
+    if (real.GetReal(in->inner, vrs, 5, out) != fmi2OK || in->logged > fmi2Warning) return;
+    if (out[0] <= 0 || out[1] <= 0 || out[2] <= 0 || out[3] <= 0 || out[4] < 1) return;
+    in->slopes = (double *)(uintptr_t)out[1];
+    in->settable = (signed char *)(uintptr_t)out[2];
+    in->invalid = (signed char *)(uintptr_t)out[3];
+    in->n = (size_t)out[4];
+    in->values = (double *)(uintptr_t)out[0];
+}
 
 /* file:///a/b%20c/ -> /a/b c/ */
 static int uri_to_path(const char *uri, char *out, size_t size)
@@ -322,6 +349,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         free(in);
         return NULL;
     }
+    fetch_arrays(in);
     pthread_mutex_lock(&load_lock);
     in->next = live_instances;
     live_instances = in;
@@ -361,10 +389,29 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fm
 fmi2Status fmi2EnterInitializationMode(fmi2Component c) { FORWARD(c, EnterInitializationMode(in_->inner)); }
 fmi2Status fmi2ExitInitializationMode(fmi2Component c) { FORWARD(c, ExitInitializationMode(in_->inner)); }
 fmi2Status fmi2Terminate(fmi2Component c) { FORWARD(c, Terminate(in_->inner)); }
-fmi2Status fmi2Reset(fmi2Component c) { FORWARD(c, Reset(in_->inner)); }
+fmi2Status fmi2Reset(fmi2Component c)
+{
+    Instance *in = (Instance *)c;
+    fmi2Status status;
+    if (in == NULL) return fmi2Error;
+    keep_thread_state();
+    in->logged = fmi2OK;
+    status = merged(in, real.Reset(in->inner));  /* a new slave object: new arrays */
+    fetch_arrays(in);
+    return status;
+}
 
 fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[])
 {
+    Instance *in = (Instance *)c;
+    if (in != NULL && in->values != NULL) {
+        size_t i = 0;
+        while (i < nvr && vr[i] < in->n) {
+            value[i] = in->values[vr[i]];
+            ++i;
+        }
+        if (i == nvr) return fmi2OK;
+    }
     FORWARD(c, GetReal(in_->inner, vr, nvr, value));
 }
 fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[])
@@ -379,8 +426,25 @@ fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
 {
     FORWARD(c, GetString(in_->inner, vr, nvr, value));
 }
+/* 1 if every value goes to an input the slave lets us write and is finite. */
+static int all_plain_inputs(const Instance *in, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[])
+{
+    if (in->values == NULL) return 0;
+    for (size_t i = 0; i < nvr; ++i)
+        if (vr[i] >= in->n || !in->settable[vr[i]] || !isfinite(value[i])) return 0;
+    return 1;
+}
+
 fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[])
 {
+    Instance *in = (Instance *)c;
+    if (in != NULL && all_plain_inputs(in, vr, nvr, value)) {
+        for (size_t i = 0; i < nvr; ++i) {
+            in->values[vr[i]] = value[i];
+            in->invalid[vr[i]] = 0;
+        }
+        return fmi2OK;
+    }
     FORWARD(c, SetReal(in_->inner, vr, nvr, value));
 }
 fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer value[])
@@ -432,6 +496,15 @@ fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference
     size_t n = 0;
     fmi2Status status = fmi2OK;
     if (in == NULL) return fmi2Error;
+    if (in->values != NULL) {
+        int plain = 1;
+        for (size_t i = 0; i < nvr && plain; ++i)
+            plain = order[i] == 1 && vr[i] < in->n && in->settable[vr[i]] && isfinite(value[i]);
+        if (plain) {
+            for (size_t i = 0; i < nvr; ++i) in->slopes[vr[i]] = value[i];
+            return fmi2OK;
+        }
+    }
     if (nvr > 256) {
         host_log(&in->host, in->name, fmi2Error, "fmi2SetRealInputDerivatives: more than 256 values in one call");
         return fmi2Error;

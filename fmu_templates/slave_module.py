@@ -11,10 +11,19 @@ fmi2SetRealInputDerivatives (the FMU's loader library maps it to value reference
 ``vr + derivative_vr_offset``) makes the input ``u + du * (t - t_step_start)`` over the next
 step, otherwise the input is held over the step. Misuse is logged with status error (or
 discard) and refused; the loader turns a logged status into the status of the call.
+
+Every variable's value lives in one float64 array (``_v``, by value reference), input slopes
+in ``_slope``, and two byte arrays say which value references the loader may write directly
+(``_settable``: inputs, until terminate) and which inputs hold a refused value (``_invalid``).
+The loader reads their addresses once (fmi2GetReal of ``address_vr_offset + 0..4``) and then
+serves fmi2GetReal and valid input writes in C, without entering Python; anything else comes
+here. The arrays are only ever changed in place.
 """
 import json
 import math
 import os
+
+import numpy
 
 from pythonfmu import Fmi2Slave
 from pythonfmu.enums import Fmi2Status
@@ -44,10 +53,14 @@ class Rom2fmuNetworkSlave(Fmi2Slave):
         self._mode = _INSTANTIATED
         variables = spec["variables"]
         self._names = [v["name"] for v in variables]
-        self._v = [float(v["start"]) for v in variables]
+        n = len(variables)
+        self._v = numpy.array([float(v["start"]) for v in variables], dtype=numpy.float64)
+        self._slope = numpy.zeros(n, dtype=numpy.float64)
+        self._settable = numpy.zeros(n, dtype=numpy.int8)
+        self._invalid = numpy.zeros(n, dtype=numpy.int8)
+        self._maybe_invalid = False  # set when a value is refused, so doStep looks at _invalid
+        self._address_offset = int(spec["address_vr_offset"])
         self._setters = {}
-        self._slope = {}
-        self._invalid = set()
         self._inputs = []  # (vr, bc name)
         self._params = []  # (vr, bc name, key)
         self._initial_inputs = {}  # bc name -> vr of its initial value
@@ -58,6 +71,7 @@ class Rom2fmuNetworkSlave(Fmi2Slave):
             kind = binding[0]
             if kind == "input":
                 self._inputs.append((vr, binding[1]))
+                self._settable[vr] = 1
                 self._setters[vr] = self._input_setter(vr)
                 self._setters[vr + offset] = self._derivative_setter(vr)
             elif kind in ("output_pressure", "output_flow"):
@@ -77,7 +91,8 @@ class Rom2fmuNetworkSlave(Fmi2Slave):
         if out_vrs != list(range(out_vrs[0], out_vrs[0] + len(out_vrs))):
             raise ValueError("interface.json: output value references must be contiguous")
         self._out_lo, self._out_hi = out_vrs[0], out_vrs[-1] + 1
-        self._out_idx = out_idx
+        self._out_idx = numpy.array(out_idx, dtype=numpy.intp)
+        self._outputs = self._v[self._out_lo:self._out_hi]  # a view: outputs are written in place
 
     # ---- misuse reporting --------------------------------------------------------------
     def _refuse(self, message, status=Fmi2Status.error):
@@ -97,9 +112,10 @@ class Rom2fmuNetworkSlave(Fmi2Slave):
                 self._refuse(f"{self._names[vr]}: set after fmi2Terminate; value ignored")
             elif self._finite(vr, value, "input"):
                 self._v[vr] = value
-                self._invalid.discard(vr)
+                self._invalid[vr] = 0
             else:
-                self._invalid.add(vr)
+                self._invalid[vr] = 1
+                self._maybe_invalid = True
         return set_input
 
     def _derivative_setter(self, vr):
@@ -107,7 +123,8 @@ class Rom2fmuNetworkSlave(Fmi2Slave):
             if self._finite(vr, value, "input derivative"):
                 self._slope[vr] = value
             else:
-                self._invalid.add(vr)
+                self._invalid[vr] = 1
+                self._maybe_invalid = True
         return set_derivative
 
     def _tunable_setter(self, vr, bc, key):
@@ -161,10 +178,10 @@ class Rom2fmuNetworkSlave(Fmi2Slave):
             return
         try:
             for vr, bc, key in self._params:
-                self.sim.set_parameter(bc, key, self._v[vr])
+                self.sim.set_parameter(bc, key, float(self._v[vr]))
             for vr, bc in self._inputs:
                 init_vr = self._initial_inputs.get(bc, vr)
-                self.sim.set_input(bc, self._v[init_vr])
+                self.sim.set_input(bc, float(self._v[init_vr]))
             self.sim.initialize()
         except Exception as err:  # a diverging steady state must not take the host down
             self._refuse(f"steady initial state failed: {err}")
@@ -174,8 +191,37 @@ class Rom2fmuNetworkSlave(Fmi2Slave):
 
     def terminate(self):
         self._mode = _TERMINATED
+        self._settable[:] = 0  # from now on every write comes here, and is refused
 
     def do_step(self, current_time, step_size):
+        # The common case first, with few attribute lookups: this runs every communication step.
+        now = self._time
+        if (self._mode != _STEPPING or not 0.0 < step_size < math.inf or self._maybe_invalid
+                or abs(current_time - now) > 1e-9 * max(1.0, abs(now))):
+            return self._refuse_step(current_time, step_size)
+        sim = self.sim
+        v, slope = self._v, self._slope
+        try:
+            for vr, bc in self._inputs:
+                sim.set_input(bc, float(v[vr]), float(slope[vr]))
+            t_end = current_time + step_size - self._t0
+            dt = self._dt
+            tol = 1e-9 * dt
+            remaining = t_end - sim.t
+            while remaining > tol:
+                # a step within rounding of dt is a full step: the solver refactorises on any new dt
+                sim.step(dt if remaining > dt - tol else remaining)
+                remaining = t_end - sim.t
+        except Exception as err:  # Newton divergence and the like: the master may retry smaller steps
+            return self._refuse(f"fmi2DoStep at t={current_time!r}, h={step_size!r} failed: {err}",
+                                Fmi2Status.discard)
+        slope.fill(0.0)
+        self._time = current_time + step_size
+        sim.y.take(self._out_idx, out=self._outputs, mode="clip")  # clip: no buffered bounds check
+        return True
+
+    def _refuse_step(self, current_time, step_size):
+        """Why doStep cannot go on (or, after a refused input was replaced, go on after all)."""
         if self._mode != _STEPPING:
             return self._refuse(f"fmi2DoStep called in {_MODE_NAMES[self._mode]}; "
                                 f"call fmi2ExitInitializationMode first")
@@ -184,38 +230,29 @@ class Rom2fmuNetworkSlave(Fmi2Slave):
         if abs(current_time - self._time) > 1e-9 * max(1.0, abs(self._time)):
             return self._refuse(f"fmi2DoStep: currentCommunicationPoint {current_time!r} is not the "
                                 f"FMU's time {self._time!r}; restore a saved state to go back")
-        if self._invalid:
-            names = ", ".join(self._names[vr] for vr in sorted(self._invalid))
+        if self._invalid.any():
+            names = ", ".join(self._names[vr] for vr in numpy.flatnonzero(self._invalid))
             return self._refuse(f"fmi2DoStep refused: input {names} was set to a non-finite value",
                                 Fmi2Status.discard)
-        sim = self.sim
-        v, slope = self._v, self._slope
-        try:
-            for vr, bc in self._inputs:
-                sim.set_input(bc, v[vr], slope.get(vr, 0.0))
-            t_end = current_time + step_size - self._t0
-            dt = self._dt
-            tol = 1e-9 * dt
-            while t_end - sim.t > tol:
-                sim.step(min(dt, t_end - sim.t))
-        except Exception as err:  # Newton divergence and the like: the master may retry smaller steps
-            return self._refuse(f"fmi2DoStep at t={current_time!r}, h={step_size!r} failed: {err}",
-                                Fmi2Status.discard)
-        slope.clear()
-        self._time = current_time + step_size
-        self._update_outputs()
-        return True
+        self._maybe_invalid = False
+        return self.do_step(current_time, step_size)
 
     def _update_outputs(self):
-        self._v[self._out_lo:self._out_hi] = self.sim.y[self._out_idx].tolist()
+        self.sim.y.take(self._out_idx, out=self._outputs, mode="clip")
 
     def get_real(self, vrs):
-        v = self._v
         try:
-            return [v[vr] for vr in vrs]
+            return self._v[vrs].tolist()
         except (IndexError, TypeError):
+            if all(0 <= vr - self._address_offset < 5 for vr in vrs):
+                return [self._shared_addresses()[vr - self._address_offset] for vr in vrs]
             self._refuse(f"fmi2GetReal: unknown value reference in {list(vrs)}")
             return [math.nan] * len(vrs)
+
+    def _shared_addresses(self):
+        """Where the loader finds the arrays (addresses below 2**53 are exact as doubles)."""
+        return [float(self._v.ctypes.data), float(self._slope.ctypes.data), float(self._settable.ctypes.data),
+                float(self._invalid.ctypes.data), float(len(self._v))]
 
     def set_real(self, vrs, values):
         setters = self._setters
@@ -236,8 +273,8 @@ class Rom2fmuNetworkSlave(Fmi2Slave):
 
     # ---- full state: the solver state and every variable -----------------------------------
     def _get_fmu_state(self):
-        return (self.sim.get_state(), list(self._v), dict(self._slope), self._time, self._t0,
-                self._mode, sorted(self._invalid))
+        return (self.sim.get_state(), self._v.tolist(), self._slope.tolist(), self._time, self._t0,
+                self._mode, self._invalid.tolist())
 
     def _set_fmu_state(self, state):
         sim_state, values, slope, time, t0, mode, invalid = state
@@ -245,17 +282,21 @@ class Rom2fmuNetworkSlave(Fmi2Slave):
             if values[vr] != self._v[vr] and mode >= _STEPPING:
                 self.sim.set_parameter(bc, key, values[vr])
         self.sim.set_state(sim_state)
-        self._v = list(values)
-        self._slope = dict(slope)
+        self._v[:] = values  # in place: the loader holds the arrays' addresses
+        self._slope[:] = slope
+        self._invalid[:] = invalid
+        self._maybe_invalid = bool(self._invalid.any())
         self._time, self._t0, self._mode = time, t0, mode
-        self._invalid = set(invalid)
-        self._dt = self._v[self._dt_vr]
+        self._settable[:] = 0
+        if mode != _TERMINATED:
+            self._settable[[vr for vr, _ in self._inputs]] = 1
+        self._dt = float(self._v[self._dt_vr])
 
     @staticmethod
     def _fmu_state_to_bytes(state):
         sim_state, values, slope, time, t0, mode, invalid = state
-        header = json.dumps({"values": values, "slope": {str(k): s for k, s in slope.items()},
-                             "time": time, "t0": t0, "mode": mode, "invalid": invalid}).encode()
+        header = json.dumps({"values": values, "slope": slope, "time": time, "t0": t0, "mode": mode,
+                             "invalid": invalid}).encode()
         return _STATE_MAGIC + len(header).to_bytes(8, "little") + header + sim_state.to_bytes()
 
     @staticmethod
@@ -267,5 +308,5 @@ class Rom2fmuNetworkSlave(Fmi2Slave):
         size = int.from_bytes(data[pos:pos + 8], "little")
         header = json.loads(data[pos + 8:pos + 8 + size].decode())
         sim_state = SimulatorState.from_bytes(data[pos + 8 + size:])
-        return (sim_state, header["values"], {int(k): s for k, s in header["slope"].items()},
-                header["time"], header["t0"], header["mode"], header["invalid"])
+        return (sim_state, header["values"], header["slope"], header["time"], header["t0"], header["mode"],
+                header["invalid"])

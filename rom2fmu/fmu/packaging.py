@@ -59,6 +59,9 @@ CARRIED_ROOTS: tuple[str, ...] = ("errors.py", "network/model.py", "network/svze
 CARRIED_THIRD_PARTY = frozenset({"numpy", "scipy"})
 #: The slave reads fmi2SetRealInputDerivatives(vr) as fmi2SetReal(vr + this), mapped by the loader.
 DERIVATIVE_VR_OFFSET = 1 << 30
+#: fmi2GetReal(this + 0..4) gives the loader the addresses of the slave's value arrays.
+#: (Both offsets stay below 2**31: pythonfmu hands value references to Python as signed ints.)
+ADDRESS_VR_OFFSET = 3 << 29
 PACKAGE_PLACEHOLDER = "__ROM2FMU_PACKAGE__"
 
 
@@ -149,7 +152,8 @@ def compile_loader(target: Path) -> str | None:
     if compiler is None:
         return "no C compiler (cc or gcc, or $CC) found"
     cmd = [compiler, "-shared", "-fPIC", "-O2", "-o", str(target), str(LOADER_SOURCE), f"-I{FMI_HEADERS}",
-           f"-DROM2FMU_DERIVATIVE_VR_OFFSET={DERIVATIVE_VR_OFFSET}u", "-ldl", "-lpthread"]
+           f"-DROM2FMU_DERIVATIVE_VR_OFFSET={DERIVATIVE_VR_OFFSET}u", f"-DROM2FMU_ADDRESS_VR_OFFSET={ADDRESS_VR_OFFSET}u",
+           "-ldl", "-lpthread", "-lm"]
     try:
         proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
     except (OSError, subprocess.TimeoutExpired) as err:
@@ -234,7 +238,8 @@ def write_fmu(target: Path, iface: FmuInterface, network_dict: dict, *, model_na
     slave = f"rom2fmu_slave_{digest[:16]}"
     model_identifier = _identifier(model_name)
     spec = iface.to_json_dict()
-    spec.update(dt=dt, derivative_vr_offset=DERIVATIVE_VR_OFFSET, package=package)
+    spec.update(dt=dt, derivative_vr_offset=DERIVATIVE_VR_OFFSET, address_vr_offset=ADDRESS_VR_OFFSET,
+                package=package)
 
     with tempfile.TemporaryDirectory(prefix="rom2fmu_fmu_") as tmp:
         loader = Path(tmp) / "loader.so"
