@@ -4,19 +4,22 @@ One communication step = set the inflow + doStep(1 ms) + get every output, on th
 demo bifurcation (3 vessels) and a 255-vessel binary tree, both with a 1 ms internal step:
 
 - ``solver``: rom2fmu's Simulator called directly (set_input + step + read the outputs);
-- ``fmpy``: the FMU through fmpy's FMU2Slave (ctypes calls from Python);
+- ``fmpy``: the FMU through fmpy's FMU2Slave methods (setReal, doStep, getReal);
+- ``fmpy raw``: the same FMU functions through fmpy's ctypes bindings with preallocated arrays;
 - ``C host``: the FMU through fmu_templates/c_host.c, a master with no Python of its own;
 - ``svZeroDSolver``: the C++ peer (svzerod, its Python module) on the same network, per internal step (mean).
 
-Figures are medians over the steps (the solver and fmpy interleaved step by step, so both see
-the same load on a shared machine); FMU overhead = FMU - solver (targets: <= 15 us in fmpy,
-<= 20 us in the C host).
+Figures are medians over the steps (solver and fmpy interleaved step by step, so they see the
+same load on a shared machine), the best of ``--repeat`` runs; FMU overhead = FMU - solver
+(targets: <= 15 us in fmpy, <= 20 us in the C host). The C host runs in its own process, so its
+overhead compares medians taken at different moments: expect a few microseconds of noise.
 
     .venv/bin/python benchmarks/bench_fmu.py [--steps N] [--json results.json]
 """
 from __future__ import annotations
 
 import argparse
+import ctypes
 import json
 import shutil
 import subprocess
@@ -44,19 +47,25 @@ def _outputs(fmu: Path) -> list[str]:
     return [v.name for v in md.modelVariables if v.causality == "output"]
 
 
-def bench_solver_and_fmpy(network, fmu: Path, steps: int, caps: list[str]) -> tuple[float, float]:
-    """Median microseconds per step of the solver called directly and of the FMU through fmpy,
-    interleaved step by step so that both see the same machine load."""
+def bench_solver_and_fmpy(network, fmu: Path, steps: int, caps: list[str]) -> tuple[float, float, float]:
+    """Median microseconds per step of the solver called directly, of the FMU through fmpy's
+    FMU2Slave methods, and through fmpy's raw fmi2 functions with preallocated ctypes arrays,
+    interleaved step by step so that all three see the same machine load."""
     sim = Simulator(network)
     sim.initialize()
     idx = np.array([i for c in caps for i in sim.bc_node(c)])
-    s = open_slave(fmu)
-    s.initialize()
-    out_vrs = [s.vr[n] for n in _outputs(fmu)]
-    in_vr = [s.vr["Q_in"]]
-    f = s.fmu
+    slaves = [open_slave(fmu, instance_name=name) for name in ("wrapped", "raw")]
+    for s in slaves:
+        s.initialize()
+    out_vrs = [slaves[0].vr[n] for n in _outputs(fmu)]
+    in_vr = [slaves[0].vr["Q_in"]]
+    f, raw = slaves[0].fmu, slaves[1].fmu
+    c_in, c_out = (ctypes.c_uint * 1)(*in_vr), (ctypes.c_uint * len(out_vrs))(*out_vrs)
+    c_val, c_res = (ctypes.c_double * 1)(), (ctypes.c_double * len(out_vrs))()
+    set_real, do_step, get_real, comp = raw.fmi2SetReal, raw.fmi2DoStep, raw.fmi2GetReal, raw.component
+    n_out = len(out_vrs)
     clock = time.perf_counter
-    direct, through_fmpy = np.empty(steps), np.empty(steps)
+    times = np.empty((3, steps))
     for k in range(steps):
         q = 70.0 + (k % 100)
         t0 = clock()
@@ -67,10 +76,18 @@ def bench_solver_and_fmpy(network, fmu: Path, steps: int, caps: list[str]) -> tu
         f.setReal(in_vr, [q])
         f.doStep(k * H, H)
         f.getReal(out_vrs)
-        through_fmpy[k] = clock() - t1
-        direct[k] = t1 - t0
-    s.free()
-    return float(np.median(direct) * 1e6), float(np.median(through_fmpy) * 1e6)
+        t2 = clock()
+        c_val[0] = q
+        set_real(comp, c_in, 1, c_val)
+        do_step(comp, k * H, H, 1)
+        get_real(comp, c_out, n_out, c_res)
+        list(c_res)
+        t3 = clock()
+        times[:, k] = (t1 - t0, t2 - t1, t3 - t2)
+    for s in slaves:
+        s.free()
+    solver, wrapped, direct = np.median(times, axis=1) * 1e6
+    return float(solver), float(wrapped), float(direct)
 
 
 def bench_c_host(fmu: Path, steps: int, work: Path) -> float | None:
@@ -113,6 +130,7 @@ def bench_svzerod(network, steps: int) -> float | None:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=2000, help="communication steps on the demo (tree: a fifth)")
+    parser.add_argument("--repeat", type=int, default=3, help="repetitions; the best median of each is kept")
     parser.add_argument("--json", help="also write the figures to this JSON file")
     args = parser.parse_args()
     rows = []
@@ -124,21 +142,24 @@ def main() -> int:
             fmu = work / f"{label.split()[0]}.fmu"
             build_fmu(network, fmu)
             caps = ["INFLOW"] + [bc.name for bc in network.boundary_conditions if bc.name != "INFLOW"]
-            solver_us, fmpy_us = bench_solver_and_fmpy(network, fmu, steps, caps)
-            row = {"network": label, "steps": steps, "outputs": len(_outputs(fmu)), "solver_us": solver_us,
-                   "fmpy_us": fmpy_us, "c_host_us": bench_c_host(fmu, steps, work),
+            runs = [bench_solver_and_fmpy(network, fmu, steps, caps) + (bench_c_host(fmu, steps, work),)
+                    for _ in range(args.repeat)]
+            best = [min(r[i] for r in runs) if runs[0][i] is not None else None for i in range(4)]
+            row = {"network": label, "steps": steps, "outputs": len(_outputs(fmu)), "solver_us": best[0],
+                   "fmpy_us": best[1], "fmpy_raw_us": best[2], "c_host_us": best[3],
                    "svzerod_us": bench_svzerod(network, steps)}
             rows.append(row)
             print(f"{label}: {row['outputs']} outputs, {steps} steps", file=sys.stderr)
-    print(f"{'network':<20} {'outputs':>7} {'solver':>9} {'fmpy':>9} {'C host':>9} {'fmpy-solver':>12} "
-          f"{'C-solver':>9} {'svZeroD':>9}   (us per 1 ms communication step)")
+    nan = float("nan")
+    print(f"{'network':<20} {'outputs':>7} {'solver':>8} {'fmpy':>8} {'fmpy raw':>9} {'C host':>8} "
+          f"{'svZeroD':>8} | {'overhead: fmpy':>14} {'fmpy raw':>9} {'C host':>7}   (us per 1 ms step)")
     for r in rows:
-        c = r["c_host_us"]
-        sv = r["svzerod_us"]
-        print(f"{r['network']:<20} {r['outputs']:>7} {r['solver_us']:>9.1f} {r['fmpy_us']:>9.1f} "
-              f"{c if c is not None else float('nan'):>9.1f} {r['fmpy_us'] - r['solver_us']:>12.1f} "
-              f"{(c - r['solver_us']) if c is not None else float('nan'):>9.1f} "
-              f"{sv if sv is not None else float('nan'):>9.1f}")
+        c = r["c_host_us"] if r["c_host_us"] is not None else nan
+        sv = r["svzerod_us"] if r["svzerod_us"] is not None else nan
+        base = r["solver_us"]
+        print(f"{r['network']:<20} {r['outputs']:>7} {base:>8.1f} {r['fmpy_us']:>8.1f} {r['fmpy_raw_us']:>9.1f} "
+              f"{c:>8.1f} {sv:>8.1f} | {r['fmpy_us'] - base:>14.1f} {r['fmpy_raw_us'] - base:>9.1f} "
+              f"{c - base:>7.1f}")
     if args.json:
         Path(args.json).write_text(json.dumps(rows, indent=1))
     return 0

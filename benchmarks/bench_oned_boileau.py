@@ -55,6 +55,7 @@ def main() -> int:
     ap.add_argument("--dt", type=float, default=5e-4, help="time step [s] (default 5e-4)")
     ap.add_argument("--per-cm", type=float, default=10.0, help="elements per cm (default 10)")
     ap.add_argument("--cycles", type=int, default=10, help="cardiac cycles (default 10, as the paper)")
+    ap.add_argument("--scheme", choices=("bdf2", "euler"), default="bdf2", help="time integration (default bdf2)")
     ap.add_argument("--plots", default=str(ROOT / "docs" / "oned"), help="folder for the PNG plots")
     args = ap.parse_args()
     lines = ["| case | location | rom2fmu P % | rom2fmu Q % | svOneDSolver P % | svOneDSolver Q % | 1D FV P % | 1D FV Q % | wall [s] |",
@@ -62,7 +63,7 @@ def main() -> int:
     for case in args.cases:
         t0 = time.perf_counter()
         res = run_case(Path(args.data) / "oned_benchmark_boileau2015" / case, case, dt_s=args.dt,
-                       elements_per_cm=args.per_cm, cycles=args.cycles)
+                       elements_per_cm=args.per_cm, cycles=args.cycles, time_scheme=args.scheme)
         wall = time.perf_counter() - t0
         for loc in res.locations:
             print(f"{case} {loc.label}: P {loc.pressure_pct:.2f} %  Q {loc.flow_pct:.2f} %  (lag {res.lag_ms} ms, "
@@ -70,7 +71,8 @@ def main() -> int:
             lines.append(f"| {case} | {loc.label} | {loc.pressure_pct:.2f} | {loc.flow_pct:.2f} | {SVONED[case][0]} | "
                          f"{SVONED[case][1]} | {FV[case][0]} | {FV[case][1]} | {wall:.0f} |")
         plot(case, res, Path(args.plots) / f"boileau_{case}.png")
-    print(f"\nsettings: dt {args.dt} s, {args.per_cm} elements/cm, {args.cycles} cycles, no stabilisation\n")
+    print(f"\nsettings: {args.scheme}, dt {args.dt} s, {args.per_cm} elements/cm, {args.cycles} cycles, "
+          "no stabilisation\n")
     print("\n".join(lines))
     return 0
 

@@ -3,9 +3,9 @@
 Reference waveforms ``B3D_*.txt``: one cardiac cycle at 1 ms, columns t [s], P [kPa],
 Q [mL/s], ... Errors as in the paper: pressure relative RMS
 sqrt(mean(((P - P3D)/P3D)^2)), flow RMS(Q - Q3D) / max|Q3D|, over the last simulated
-cycle. The 3D series are not phase-locked to the inflow file (cca by about 58 ms), so the
-whole 1D cycle is shifted by the one whole-millisecond lag that best matches the first
-location's pressure, and that lag is reported.
+cycle. The cca 3D series is not phase-locked to its inflow file (by about 58 ms): for cca
+the whole 1D cycle is shifted by the one whole-millisecond lag that best matches the
+pressure, and that lag is reported; uta and ibif are compared as simulated (lag 0).
 """
 from __future__ import annotations
 
@@ -18,6 +18,7 @@ from rom2fmu.oned.openbf import read_openbf
 from rom2fmu.oned.solver import OneDResult, solve
 
 KPA = 1.0e4  # barye per kPa
+FIT_LAG = {"cca"}  # cases whose 3D series is out of phase with the inflow file
 
 #: case -> (openBF YAML relative to the case folder, [(label, 3D file, segment, where)])
 CASES = {
@@ -78,7 +79,7 @@ def run_case(case_dir: str | Path, case: str, dt_s: float = 1e-4, elements_per_c
     def p_err(p1, p3d):
         return float(np.sqrt(np.mean(((p1 - p3d) / p3d) ** 2)) * 100.0)
 
-    lag = min(range(-200, 201), key=lambda k: p_err(np.roll(series[0][0], k), p3))
+    lag = min(range(-200, 201), key=lambda k: p_err(np.roll(series[0][0], k), p3)) if case in FIT_LAG else 0
     out = []
     for (label, *_), ref, (p1, q1) in zip(locations, refs, series):
         p1, q1 = np.roll(p1, lag), np.roll(q1, lag)

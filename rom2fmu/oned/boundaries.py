@@ -21,26 +21,31 @@ from rom2fmu.oned.outlets import OUTLET_MODELS, periodic_interp
 
 @dataclass
 class EndFluxes:
-    """Flux terms of a set of end nodes: ``sign`` +1 at segment inlets, -1 at outlets;
-    ``g0``/``g1`` (None for the end's own flow) make the flow that of a lumped outlet."""
+    """Flux terms of all segment ends at once: ``sign`` +1 at segment inlets, -1 at
+    outlets; where ``own`` is False the flow in the flux is a lumped outlet's
+    Q_bc = g0 + g1 p(S) instead of the end's own Q."""
 
     nodes: np.ndarray
-    sign: float
+    sign: np.ndarray
     wall: Wall
     rho: np.ndarray
     delta: np.ndarray
-    g0: np.ndarray | None = None
-    g1: np.ndarray | None = None
+    own: np.ndarray
+    g0: np.ndarray
+    g1: np.ndarray
 
-    def _flux(self, s: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        if self.g0 is not None:
-            q = self.g0 + self.g1 * self.wall.pressure(s)
-        return q, (1.0 + self.delta) * q * q / s + self.wall.pressure_integral(s) / self.rho
+    def _flow(self, s: np.ndarray, q: np.ndarray) -> np.ndarray:
+        return np.where(self.own, q, self.g0 + self.g1 * self.wall.pressure(s))
 
     def residual(self, u: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-        f1, f2 = self._flux(u[2 * self.nodes], u[2 * self.nodes + 1])
-        return (np.concatenate([2 * self.nodes, 2 * self.nodes + 1]),
-                self.sign * dt * np.concatenate([f1, f2]))
+        s = u[2 * self.nodes]
+        q = self._flow(s, u[2 * self.nodes + 1])
+        f2 = (1.0 + self.delta) * q * q / s + self.wall.pressure_integral(s) / self.rho
+        return self.rows, (self.sign * dt) * np.concatenate([q, f2]).reshape(2, -1)
+
+    @property
+    def rows(self) -> np.ndarray:
+        return np.concatenate([2 * self.nodes, 2 * self.nodes + 1])
 
     def pattern(self) -> tuple[np.ndarray, np.ndarray]:
         s, q = 2 * self.nodes, 2 * self.nodes + 1
@@ -48,17 +53,15 @@ class EndFluxes:
 
     def jacobian(self, u: np.ndarray, dt: float) -> np.ndarray:
         """Values at :meth:`pattern` (d row/d col for mass and momentum rows)."""
-        s, q = u[2 * self.nodes], u[2 * self.nodes + 1]
+        s = u[2 * self.nodes]
+        qb = self._flow(s, u[2 * self.nodes + 1])
         dpds = self.wall.dp_ds(s)
-        if self.g0 is not None:
-            qb = self.g0 + self.g1 * self.wall.pressure(s)
-            dq_ds, dq_dq = self.g1 * dpds, np.zeros_like(s)
-        else:
-            qb, dq_ds, dq_dq = q, np.zeros_like(s), np.ones_like(s)
+        dq_ds = np.where(self.own, 0.0, self.g1 * dpds)
+        dq_dq = self.own.astype(float)
         c = 1.0 + self.delta
         dmom_ds = c * (2.0 * qb * dq_ds / s - qb * qb / (s * s)) + s * dpds / self.rho
         dmom_dq = c * 2.0 * qb * dq_dq / s
-        return self.sign * dt * np.concatenate([dq_ds, dq_dq, dmom_ds, dmom_dq])
+        return np.tile(self.sign * dt, 4) * np.concatenate([dq_ds, dq_dq, dmom_ds, dmom_dq])
 
 
 @dataclass
@@ -80,10 +83,11 @@ class Prescribed:
 
 @dataclass
 class Boundaries:
-    """All end terms of a network: fluxes, lumped outlets (by type) and prescribed rows."""
+    """All end terms of a network: one flux block, the lumped outlet models (each with its
+    slice of the block) and the prescribed rows."""
 
-    fluxes: list[EndFluxes]
-    lumped: list[tuple[EndFluxes, object]]     # (its flux block, its outlet model)
+    ends: EndFluxes
+    lumped: list[tuple[slice, object]]
     prescribed: Prescribed
 
     @classmethod
@@ -92,28 +96,30 @@ class Boundaries:
         """``initial_pressure`` (barye) starts the outlet states there instead of at pref."""
         fl, wn = mesh.fluid, mesh.wall_node
         segs = model.segments
-
-        def block(nodes, sign):
-            nodes = np.asarray(nodes, int)
-            sg = mesh.node_seg[nodes]
-            return EndFluxes(nodes, sign, wn.take(nodes), fl.rho[sg], fl.delta[sg])
-
-        fluxes = [block(mesh.first_node, 1.0)]
         natural = [k for k, s in enumerate(segs) if s.outlet in ("NOBOUND", "PRESSURE", "PRESSURE_WAVE")]
-        if natural:
-            fluxes.append(block(mesh.last_node[natural], -1.0))
-        lumped = []
+        nodes = [mesh.first_node, mesh.last_node[natural]]
+        sign = [np.ones(len(segs)), -np.ones(len(natural))]
+        lumped, start = [], len(segs) + len(natural)
         for kind, outlet_cls in OUTLET_MODELS.items():
             ks = [k for k, s in enumerate(segs) if s.outlet == kind]
             if not ks:
                 continue
-            b = block(mesh.last_node[ks], -1.0)
             tables = [model.tables[segs[k].outlet_table] for k in ks]
             q0 = np.array([segs[k].q0_ml_s if k == 0 else 0.0 for k in ks])
             p0 = mesh.law.pref_barye[ks].copy() if initial_pressure is None else np.full(len(ks), float(initial_pressure))
             outlet = outlet_cls.from_tables(tables, pref=p0, q0=q0, rcr_scheme=rcr_scheme,
                                             steady=initial_pressure is not None, dt_s=model.options.dt_s)
-            lumped.append((b, outlet))
+            lumped.append((slice(start, start + len(ks)), outlet))
+            start += len(ks)
+            nodes.append(mesh.last_node[ks])
+            sign.append(-np.ones(len(ks)))
+        nodes = np.concatenate(nodes).astype(int)
+        own = np.ones(nodes.size, bool)
+        for sl, _ in lumped:
+            own[sl] = False
+        sg = mesh.node_seg[nodes]
+        ends = EndFluxes(nodes, np.concatenate(sign), wn.take(nodes), fl.rho[sg], fl.delta[sg], own,
+                         np.zeros(nodes.size), np.zeros(nodes.size))
 
         opts = model.options
         inlet = model.tables[opts.inlet_table]
@@ -134,19 +140,16 @@ class Boundaries:
                 is_p.append(True)
                 nodes.append(int(mesh.last_node[k]))
         prescribed = Prescribed(np.array(dofs), tables, np.array(is_p), wn.take(np.array(nodes)))
-        return cls(fluxes, lumped, prescribed)
-
-    def all_fluxes(self) -> list[EndFluxes]:
-        return self.fluxes + [b for b, _ in self.lumped]
+        return cls(ends, lumped, prescribed)
 
     def begin_step(self, t: float, dt: float, hist=(1.0, 0.0)) -> None:
         """Set the lumped outlets' flow coefficients for the step ending at ``t`` (difference
         formula: ``dt`` and history weights ``hist``, see :mod:`rom2fmu.oned.outlets`)."""
-        for b, outlet in self.lumped:
-            b.g0, b.g1 = (np.broadcast_to(np.asarray(g, float), b.nodes.shape).copy()
-                          for g in outlet.coefficients(t, dt, hist))
+        for sl, outlet in self.lumped:
+            self.ends.g0[sl], self.ends.g1[sl] = outlet.coefficients(t, dt, hist)
 
     def end_step(self, u: np.ndarray, t: float, dt: float, hist=(1.0, 0.0)) -> None:
         """Advance the lumped outlets' states with the converged outlet pressures."""
-        for b, outlet in self.lumped:
-            outlet.advance(b.wall.pressure(u[2 * b.nodes]), t, dt, hist)
+        for sl, outlet in self.lumped:
+            nodes = self.ends.nodes[sl]
+            outlet.advance(self.ends.wall.take(np.arange(sl.start, sl.stop)).pressure(u[2 * nodes]), t, dt, hist)

@@ -34,8 +34,8 @@ def element_residual(mesh: Mesh, ue: tuple, une: tuple, friction_el: np.ndarray,
     n_fr = friction_el
     h = mesh.el_h
     na, nb = mesh.qp_shape[0][:, None], mesh.qp_shape[1][:, None]   # (n_qp, 1)
-    w = mesh.qp_weight[:, None]
-    wna, wnb = w * na, w * nb
+    w = mesh.qp_weight                       # quadrature sums are (n_qp,) @ (n_qp, n_el)
+    wn = np.stack([w * mesh.qp_shape[0], w * mesh.qp_shape[1]])  # (2, n_qp): w N_a
     sa, qa, sb, qb = ue
     s = na * sa + nb * sb
     q = na * qa + nb * qb
@@ -50,10 +50,10 @@ def element_residual(mesh: Mesh, ue: tuple, une: tuple, friction_el: np.ndarray,
     g_t = dt * (n_fr * u + source / rho) - dq_t
     half_h = 0.5 * h
     # mass: dt dN_a int(Q) - int(N_a dS);  momentum: dt dN_a int(F - nu Q') + int(N_a (dt G - dQ))
-    flux1 = 0.5 * dt * (w * q).sum(axis=0)
-    flux2 = 0.5 * dt * (w * f_mom).sum(axis=0)
-    m_a, m_b = half_h * (wna * ds_t).sum(axis=0), half_h * (wnb * ds_t).sum(axis=0)
-    g_a, g_b = half_h * (wna * g_t).sum(axis=0), half_h * (wnb * g_t).sum(axis=0)
+    flux1 = 0.5 * dt * (w @ q)
+    flux2 = 0.5 * dt * (w @ f_mom)
+    m_a, m_b = half_h * (wn @ ds_t)
+    g_a, g_b = half_h * (wn @ g_t)
     r1a, r1b = -flux1 - m_a, flux1 - m_b
     r2a, r2b = -flux2 + g_a, flux2 + g_b
 
@@ -79,10 +79,10 @@ def element_residual(mesh: Mesh, ue: tuple, une: tuple, friction_el: np.ndarray,
         res2 = a21 * ds + a22 * dq - (n_fr * u - s / rho * dpdz)
         x = (t11 * dq - t01 * res2) * inv_det     # tau . strong residual (res1 = dQ/dz)
         y = (t00 * res2 - t10 * dq) * inv_det
-        gy = 0.5 * dt * (w * y).sum(axis=0)
-        gm = 0.5 * dt * (w * (a21 * x + a22 * y)).sum(axis=0)
+        gy = 0.5 * dt * (w @ y)
+        gm = 0.5 * dt * (w @ (a21 * x + a22 * y))
         cxy = c21 * x + c22 * y
-        ca, cb = dt * half_h * (wna * cxy).sum(axis=0), dt * half_h * (wnb * cxy).sum(axis=0)
+        ca, cb = dt * half_h * (wn @ cxy)
         r1a, r1b = r1a - gy, r1b + gy
         r2a, r2b = r2a - gm - ca, r2b + gm - cb
     return r1a, r2a, r1b, r2b

@@ -69,10 +69,9 @@ class _Assembler:
         self.el_rows = ed.ravel()
         rows = [np.broadcast_to(ed[:, None, :], (4, 4, ed.shape[1])).ravel()]
         cols = [np.broadcast_to(ed[None, :, :], (4, 4, ed.shape[1])).ravel()]
-        for b in bcs.all_fluxes():
-            r, c = b.pattern()
-            rows.append(r)
-            cols.append(c)
+        r, c = bcs.ends.pattern()
+        rows.append(r)
+        cols.append(c)
         r, c = junctions.pattern()
         rows.append(r)
         cols.append(c)
@@ -99,10 +98,9 @@ class _Assembler:
         mesh = self.mesh
         r_el = element_residual(mesh, self._local(u), self._local(un), friction, dt, stabilize)
         rows, vals = [self.el_rows], [np.concatenate(r_el)]
-        for b in self.bcs.all_fluxes():
-            r, v = b.residual(u, dt)
-            rows.append(r)
-            vals.append(v)
+        r, v = self.bcs.ends.residual(u, dt)
+        rows.append(r)
+        vals.append(v.ravel())
         r, v = self.junctions.residual(u)
         rows.append(r)
         vals.append(v)
@@ -125,7 +123,7 @@ class _Assembler:
             for i in range(4):
                 jel[i, k] = (pert[i] - base[i]) / step
         vals = [jel.ravel()]
-        vals += [b.jacobian(u, dt) for b in self.bcs.all_fluxes()]
+        vals.append(self.bcs.ends.jacobian(u, dt))
         vals.append(self.junctions.jacobian(u))
         vals.append(np.ones(self.bcs.prescribed.dofs.size))
         vals = np.concatenate(vals) * self.keep

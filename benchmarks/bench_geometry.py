@@ -1,0 +1,76 @@
+"""Time every surface stage for the SimVascular demo aorta and the Glenn model, side by side
+with the peer for cross-sections (VMTK's ``vtkvmtkPolyDataCenterlineSections`` on VMTK's raw,
+unmerged centerlines of the same surface).
+
+    .venv/bin/python benchmarks/bench_geometry.py [--repeat N]
+
+Prints one table per model: stage, seconds (best of N), and the sections ratio ours / VMTK.
+Needs ../shared/data. Targets on 2 cores: demo <= 10 s, Glenn <= 30 s end to end.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from rom2fmu.geometry.caps import find_caps
+from rom2fmu.geometry.centerlines import vmtk_centerlines
+from rom2fmu.geometry.pipeline import centerline_from_surface, choose_inlet
+from rom2fmu.geometry.surface import read_surface, to_polydata
+
+DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
+MODELS = {
+    "demo aorta": (DATA / "sv_demo_aorta_iliac" / "model_surface.vtp", "cm", "cap_aorta"),
+    "Glenn": (DATA / "glenn_lpa_stenosis" / "glenn_exterior_with_ModelFaceID_mm.vtp", "mm", "inlet"),
+}
+
+
+def peer_sections_s(path: Path, units: str, inlet: str) -> tuple[float, int]:
+    """Seconds VMTK's own section filter takes on VMTK's raw centerlines, and their point count."""
+    from vmtk import vtkvmtkComputationalGeometryPython as vmtkcg
+
+    capped = find_caps(read_surface(path, units=units))
+    raw = vmtk_centerlines(capped, choose_inlet(capped, inlet)[0])
+    filt = vmtkcg.vtkvmtkPolyDataCenterlineSections()
+    filt.SetInputData(to_polydata(capped.surface))
+    filt.SetCenterlines(raw)
+    filt.SetCenterlineSectionAreaArrayName("CenterlineSectionArea")
+    filt.SetCenterlineSectionMinSizeArrayName("CenterlineSectionMinSize")
+    filt.SetCenterlineSectionMaxSizeArrayName("CenterlineSectionMaxSize")
+    filt.SetCenterlineSectionShapeArrayName("CenterlineSectionShape")
+    filt.SetCenterlineSectionClosedArrayName("CenterlineSectionClosed")
+    t0 = time.perf_counter()
+    filt.Update()
+    return time.perf_counter() - t0, raw.GetNumberOfPoints()
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeat", type=int, default=1, help="runs per model (best is reported)")
+    args = parser.parse_args()
+    if not DATA.is_dir():
+        print(f"bench_geometry: {DATA} is absent; it holds the real models", file=sys.stderr)
+        return 2
+    for name, (path, units, inlet) in MODELS.items():
+        best: dict[str, float] = {}
+        for _ in range(args.repeat):
+            t0 = time.perf_counter()
+            cl, report = centerline_from_surface(path, units=units, inlet=inlet)
+            total = time.perf_counter() - t0
+            for stage, sec in {**report.timings_s, "total": total}.items():
+                best[stage] = min(best.get(stage, float("inf")), sec)
+        peer, peer_points = peer_sections_s(path, units, inlet)
+        print(f"\n{name}: {path.name} ({cl.n_points} centerline points, {cl.branch_id.max() + 1} branches, "
+              f"{cl.bifurcation_id.max() + 1} junctions)")
+        print(f"  {'stage':<14}{'seconds':>10}")
+        for stage, sec in best.items():
+            print(f"  {stage:<14}{sec:>10.2f}")
+        print(f"  peer: vtkvmtkPolyDataCenterlineSections on {peer_points} raw VMTK points: {peer:.2f} s; "
+              f"ours per point / peer per point = "
+              f"{(best['sections'] / cl.n_points) / (peer / peer_points):.2f}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
