@@ -416,3 +416,34 @@ def test_coronary_outlet_runs_and_its_period_must_match():
     bcs.outlets["left"] = bf.Coronary(1.0e3, 1.6e3, 8e-6, 6e-5, 5.0e2, 0.0, (0.0, 1.0), (0.0, 0.0))
     with pytest.raises(InputError, match="cap left: Pim period 1 s differs from the inflow period 0.8 s"):
         zerod_network(tree, bcs)
+
+
+def test_builtin_stenosed_bifurcation_gives_the_analytic_stenosis_coefficient(tmp_path):
+    """The built-in demo (a bifurcation, 60 % area stenosis in outlet_1, radius 0.45 cm) built
+    through the whole pipeline: the stenosis coefficient of outlet_1's branch is the Young-Tsai
+    value of its known areas, the healthy daughter has next to none."""
+    pytest.importorskip("rom2fmu.geometry.idealized")
+    from rom2fmu.geometry.idealized import demo_model, demo_surface, write_model_surface
+
+    model = demo_model()
+    stenosed = model.vessels[1]
+    assert model.ends[1].name == "outlet_1" and stenosed.stenosis is not None
+    write_model_surface(demo_surface(), tmp_path / "demo.vtp")
+    out = tmp_path / "demo.json"
+    assert main([str(tmp_path / "demo.vtp"), "-o", str(out), "--default-outlets", "--quiet"]) == 0
+    net = json.loads(out.read_text())
+    caps = net["_rom2fmu_caps"]
+    assert net["_rom2fmu"]["inlet"] == "inlet" and set(caps) == {"inlet", "outlet_1", "outlet_2"}
+    branch_of = {c: caps[c]["vessel"].split("_seg")[0] for c in caps}
+    s_branch = {b: sum(v["zero_d_element_values"]["stenosis_coefficient"] for v in net["vessels"]
+                       if v["vessel_name"].startswith(b + "_")) for b in set(branch_of.values())}
+    a0 = math.pi * stenosed.radius_cm**2
+    a_s = (1.0 - stenosed.stenosis.area_reduction) * a0
+    analytic = KT_STENOSIS * 1.06 / 2 * (a0 / a_s - 1.0) ** 2 / a0**2
+    assert s_branch[branch_of["outlet_1"]] == pytest.approx(analytic, rel=0.05)
+    assert s_branch[branch_of["outlet_2"]] < 0.01 * analytic
+    assert s_branch[branch_of["inlet"]] < 0.01 * analytic
+    df = svzerod.simulate(net)
+    _, q1 = cap_waveforms(df, net, "outlet_1")
+    _, q2 = cap_waveforms(df, net, "outlet_2")
+    assert q1.mean() < q2.mean()  # the stenosed daughter carries less flow
