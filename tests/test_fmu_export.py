@@ -181,3 +181,21 @@ def test_cli_demo(tmp_path):
     assert main(["demo", "-o", str(tmp_path / "demo.fmu"), "--quiet"]) == 0
     assert validation_problems(tmp_path / "demo.fmu") == []
     assert not list(tmp_path.glob(".*part"))  # atomic: no temporary left behind
+
+
+def test_surface_to_fmu_names_caps_by_face(shared_data, tmp_path):
+    """`rom2fmu SURFACE ... -o net.fmu` on SimVascular's demo aorta: caps named by their faces,
+    the inlet included; the FMU validates and its outlet parameters are the rcrt.dat values."""
+    d = shared_data / "sv_demo_aorta_iliac"
+    out = tmp_path / "aorta.fmu"
+    assert main([str(d / "model_surface.vtp"), "--faces", str(d / "Models_demo.mdl"), "--inlet", "cap_aorta",
+                 "--inflow", str(d / "inflow.flow"), "--rcrt", str(d / "rcrt.dat"), "--resistance",
+                 str(d / "resistance.dat"), "-o", str(out), "--quiet"]) == 0
+    assert validation_problems(out) == []
+    md = fmpy.read_model_description(str(out))
+    by = {v.name: v for v in md.modelVariables}
+    assert {"P_cap_aorta", "P_in", "P_cap_right_iliac", "Q_cap_right_iliac", "P_cap_aorta_2",
+            "Q_cap_aorta_2"} <= set(by)
+    assert float(by["cap_right_iliac.Rp"].start) == 90.0 and float(by["cap_right_iliac.Rd"].start) == 1200.0
+    assert float(by["cap_aorta_2.R"].start) == 10.0
+    assert "model_surface.vtp" in md.description

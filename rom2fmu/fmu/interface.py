@@ -1,8 +1,8 @@
 """Which FMI variables a 0D network offers: names, value references, units, causalities.
 
-One cap per boundary condition attached to a vessel end, named by the boundary condition's
-``bc_name`` (for a network built from a surface the outlet conditions already carry the face
-names and the inflow is ``INFLOW``). The interface of a network with inflow ``INFLOW``:
+One cap per boundary condition attached to a vessel end, named by its face where the network
+records it (``_rom2fmu_caps``, written by the builders for networks made from a surface), else
+by the boundary condition's ``bc_name``. The interface of a network with inflow ``INFLOW``:
 
 - input ``Q_in`` [mL/s]: the inlet flow, positive into the model;
 - outputs ``P_<cap>`` [dyn/cm2] for every cap including the inlet, ``P_in`` (the inlet
@@ -155,10 +155,19 @@ def find_caps(network: Network, source: str = "network") -> tuple[str, list[str]
     return flow_inlets[0], list(dict.fromkeys(outlets))
 
 
+def cap_names(network: Network) -> dict[str, str]:
+    """bc_name -> cap (face) name, from the ``_rom2fmu_caps`` record of networks built from a surface."""
+    caps = network.extra.get("_rom2fmu_caps") or {}
+    return {entry["bc_name"]: cap for cap, entry in caps.items()
+            if isinstance(entry, dict) and isinstance(entry.get("bc_name"), str)}
+
+
 def build_interface(network: Network, *, inlet_pressure: bool = False, outlets_external: bool = False,
                     source: str = "network") -> FmuInterface:
     """The FMU interface of ``network`` (start values of outputs are filled in later by export)."""
     inlet, outlets = find_caps(network, source)
+    faces = cap_names(network)
+    cap = {bc: faces.get(bc, bc) for bc in [inlet] + outlets}
     net = copy.deepcopy(network)
     by_name = {bc.name: bc for bc in net.boundary_conditions}
     inlet_cond = by_name[inlet]
@@ -186,28 +195,28 @@ def build_interface(network: Network, *, inlet_pressure: bool = False, outlets_e
 
     # inputs first, then outputs, then parameters (value references in that order)
     if inlet_pressure:
-        add("P_in", "input", "continuous", "dyn/cm2", f"inlet pressure at {inlet}", ("input", inlet))
+        add("P_in", "input", "continuous", "dyn/cm2", f"inlet pressure at {cap[inlet]}", ("input", inlet))
     else:
-        add("Q_in", "input", "continuous", "mL/s", f"inlet flow at {inlet}, positive into the model",
+        add("Q_in", "input", "continuous", "mL/s", f"inlet flow at {cap[inlet]}, positive into the model",
             ("input", inlet), mean_in)
     if outlets_external:
         for name in outlets:
-            add(f"P_{name}", "input", "continuous", "dyn/cm2", f"pressure imposed at outlet {name}",
+            add(f"P_{cap[name]}", "input", "continuous", "dyn/cm2", f"pressure imposed at outlet {cap[name]}",
                 ("input", name))
 
     if inlet_pressure:
-        add("Q_in", "output", "continuous", "mL/s", f"inlet flow at {inlet}, positive into the model",
+        add("Q_in", "output", "continuous", "mL/s", f"inlet flow at {cap[inlet]}, positive into the model",
             ("output_flow", inlet))
     else:
-        add("P_in", "output", "continuous", "dyn/cm2", f"inlet pressure (same as P_{inlet})",
+        add("P_in", "output", "continuous", "dyn/cm2", f"inlet pressure (same as P_{cap[inlet]})",
             ("output_pressure", inlet))
-        add(f"P_{inlet}", "output", "continuous", "dyn/cm2", f"pressure at inlet cap {inlet}",
+        add(f"P_{cap[inlet]}", "output", "continuous", "dyn/cm2", f"pressure at inlet cap {cap[inlet]}",
             ("output_pressure", inlet))
     for name in outlets:
         if not outlets_external:
-            add(f"P_{name}", "output", "continuous", "dyn/cm2", f"pressure at outlet cap {name}",
+            add(f"P_{cap[name]}", "output", "continuous", "dyn/cm2", f"pressure at outlet cap {cap[name]}",
                 ("output_pressure", name))
-        add(f"Q_{name}", "output", "continuous", "mL/s", f"flow out of the model at outlet cap {name}",
+        add(f"Q_{cap[name]}", "output", "continuous", "mL/s", f"flow out of the model at outlet cap {cap[name]}",
             ("output_flow", name))
 
     if not outlets_external:
@@ -216,8 +225,8 @@ def build_interface(network: Network, *, inlet_pressure: bool = False, outlets_e
             for key, value in bc.values.items():
                 if isinstance(value, bool) or not isinstance(value, (int, float)) or key.startswith("_"):
                     continue  # tables and flags stay as in the network
-                add(f"{name}.{key}", "parameter", "tunable", parameter_unit(key),
-                    f"{bc.type} outlet {name}: {key}", ("parameter", name, key), float(value))
+                add(f"{cap[name]}.{key}", "parameter", "tunable", parameter_unit(key),
+                    f"{bc.type} outlet {cap[name]}: {key}", ("parameter", name, key), float(value))
     add("dt", "parameter", "tunable", "s", "internal time step of the generalized-alpha solver",
         ("time_step",))
     if inlet_pressure:
