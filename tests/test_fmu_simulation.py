@@ -352,3 +352,40 @@ def test_without_loader_inputs_are_held_and_nan_discards_the_step(tmp_path):
         sim.step()
         rows.append(sim.y.copy())
     np.testing.assert_allclose(held, _reference_columns(sim, np.array(rows)), rtol=1e-12)
+
+
+def test_reset_starts_over(demo):
+    s = open_slave(demo)
+    s.initialize()
+    first = _run_slave(s, 10, 0.005)
+    s.fmu.reset()  # a fresh slave object: the loader fetches its new arrays
+    s.initialize()
+    assert np.array_equal(_run_slave(s, 10, 0.005), first)
+    s.free()
+
+
+@pytest.mark.parametrize("case", ["0104_0001", "0140_2001", "0080_0001"])
+def test_calibrated_vmr_networks_through_the_fmu(shared_data, tmp_path, case):
+    """SimVascular's calibrated VMR networks (18, 40 and 215 vessels) as FMUs: 30 steps with
+    the inflow held at its first table value equal the solver driven the same way."""
+    net = load_network(shared_data / "vmr_calibrated_0d" / f"{case}_optimal_from_0d.json")
+    path = tmp_path / f"{case}.fmu"
+    build_fmu(net, path, source=case)
+    s = open_slave(path)
+    q0 = float(net.boundary_condition("INFLOW").values["Q"][0])
+    s.initialize()
+    s.set(Q_in=q0)
+    outlets = [v.outlet_bc for v in net.vessels if v.outlet_bc]
+    names = [f"P_{outlets[0]}", f"Q_{outlets[-1]}", "P_in"]
+    sim = Simulator(net)
+    q = net.boundary_condition("INFLOW").values["Q"]
+    sim.set_input("INFLOW", sum(q) / len(q))
+    sim.initialize()
+    sim.set_input("INFLOW", q0)
+    for k in range(30):
+        s.fmu.doStep(k * sim.dt, sim.dt)
+        sim.step()
+    got = s.get(names)
+    s.free()
+    ref = [sim.y[sim.bc_node(outlets[0])[0]], sim.y[sim.bc_node(outlets[-1])[1]], sim.y[sim.bc_node("INFLOW")[0]]]
+    np.testing.assert_allclose(got, ref, rtol=1e-9)
