@@ -4,12 +4,15 @@ unmerged centerlines of the same surface).
 
     .venv/bin/python benchmarks/bench_geometry.py [--repeat N]
 
-Prints one table per model: stage, seconds (best of N), and the sections ratio ours / VMTK.
+Prints one table per model: stage, seconds (best of N), and the sections ratio ours / VMTK
+(for the whole model: the peer slices every raw point of every per-outlet centerline; and per
+point). The load average is printed too: other work on the machine slows every stage.
 Needs ../shared/data. Targets on 2 cores: demo <= 10 s, Glenn <= 30 s end to end.
 """
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from pathlib import Path
@@ -52,6 +55,7 @@ def main() -> int:
     if not DATA.is_dir():
         print(f"bench_geometry: {DATA} is absent; it holds the real models", file=sys.stderr)
         return 2
+    print(f"load average before the run: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
     for name, (path, units, inlet) in MODELS.items():
         best: dict[str, float] = {}
         for _ in range(args.repeat):
@@ -66,9 +70,10 @@ def main() -> int:
         print(f"  {'stage':<14}{'seconds':>10}")
         for stage, sec in best.items():
             print(f"  {stage:<14}{sec:>10.2f}")
-        print(f"  peer: vtkvmtkPolyDataCenterlineSections on {peer_points} raw VMTK points: {peer:.2f} s; "
-              f"ours per point / peer per point = "
-              f"{(best['sections'] / cl.n_points) / (peer / peer_points):.2f}")
+        print(f"  peer sections: vtkvmtkPolyDataCenterlineSections on the {peer_points} raw (unmerged) VMTK "
+              f"points: {peer:.2f} s")
+        print(f"  sections ours / peer: {best['sections'] / peer:.2f} for the model, "
+              f"{(best['sections'] / cl.n_points) / (peer / peer_points):.2f} per point")
     return 0
 
 
