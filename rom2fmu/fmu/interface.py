@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import copy
 import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from typing import Any
 
 from rom2fmu.errors import InputError
@@ -67,10 +67,6 @@ class FmuVariable:
     start: float = 0.0
     initial: str | None = None  # exact for outputs and parameters, none for inputs
 
-    @property
-    def tunable(self) -> bool:
-        return self.variability == "tunable"
-
 
 @dataclass
 class FmuInterface:
@@ -89,13 +85,6 @@ class FmuInterface:
     inlet_pressure: bool = False
     outlets_external: bool = False
     mean_inflow: float = 0.0
-    extra: dict[str, Any] = field(default_factory=dict)
-
-    def variable(self, name: str) -> FmuVariable:
-        for var in self.variables:
-            if var.name == name:
-                return var
-        raise KeyError(name)
 
     def of_causality(self, causality: str) -> list[FmuVariable]:
         return [v for v in self.variables if v.causality == causality]
