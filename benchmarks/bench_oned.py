@@ -6,7 +6,8 @@ Each deck runs in a fresh subprocess so that its peak memory (max RSS) is its ow
 reference svOneDSolver cannot be installed on these machines; its wall times and peak memory
 were measured here on the same 2 cores (``../shared/docs/oned-notes.md``): 19.3 s for
 05_bifurcation_RCR, 193 s and 11.2 GB for 14_AortoFem_Pulse_RCR with its fastest linear
-solver (csparse). Target: one tenth of those times, under 2 GB.
+solver (csparse). Target: one tenth of those times, under 2 GB. CPU time is printed
+beside the wall time: on a machine shared with other jobs the wall time overstates ours.
 """
 from __future__ import annotations
 
@@ -26,12 +27,12 @@ REFERENCE = {  # deck -> (svOneDSolver wall time s, peak memory GB or None)
 _CHILD = r"""
 import json, resource, sys, time
 from rom2fmu.oned import read_deck, solve
-t0 = time.perf_counter()
+t0, c0 = time.perf_counter(), time.process_time()
 model = read_deck(sys.argv[1])
 result = solve(model)
-wall = time.perf_counter() - t0
+wall, cpu = time.perf_counter() - t0, time.process_time() - c0
 peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0 ** 2  # kB -> GB
-print(json.dumps({"wall_s": wall, "peak_gb": peak, **result.stats}))
+print(json.dumps({"wall_s": wall, "cpu_s": cpu, "peak_gb": peak, **result.stats}))
 """
 
 
@@ -53,14 +54,16 @@ def main() -> int:
         stats = run(Path(args.data) / "svoned_cases" / f"{name}.in")
         ref_t, ref_m = REFERENCE[name]
         rows.append((name, stats, ref_t, ref_m))
-        print(f"{name}: {stats['wall_s']:.1f} s, peak {stats['peak_gb']:.2f} GB, {stats['unknowns']} unknowns, "
+        print(f"{name}: {stats['wall_s']:.1f} s wall, {stats['cpu_s']:.1f} s CPU, peak {stats['peak_gb']:.2f} GB, {stats['unknowns']} unknowns, "
               f"{stats['steps']} steps, {stats['newton_iterations']} Newton iterations, "
               f"{stats['factorizations']} factorisations", flush=True)
-    print("\n| deck | unknowns | steps | rom2fmu wall [s] | svOneDSolver [s] | time ratio | rom2fmu peak [GB] | svOneDSolver peak [GB] |")
-    print("|---|---|---|---|---|---|---|---|")
+    print("\n| deck | unknowns | steps | rom2fmu wall [s] | rom2fmu CPU [s] | svOneDSolver [s] | ratio (wall) | "
+          "ratio (CPU) | rom2fmu peak [GB] | svOneDSolver peak [GB] |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for name, s, ref_t, ref_m in rows:
-        print(f"| {name} | {s['unknowns']} | {s['steps']} | {s['wall_s']:.1f} | {ref_t:.1f} | {s['wall_s'] / ref_t:.2f} | "
-              f"{s['peak_gb']:.2f} | {'-' if ref_m is None else f'{ref_m:.1f}'} |")
+        print(f"| {name} | {s['unknowns']} | {s['steps']} | {s['wall_s']:.1f} | {s['cpu_s']:.1f} | {ref_t:.1f} | "
+              f"{s['wall_s'] / ref_t:.2f} | {s['cpu_s'] / ref_t:.2f} | {s['peak_gb']:.2f} | "
+              f"{'-' if ref_m is None else f'{ref_m:.1f}'} |")
     return 0
 
 
