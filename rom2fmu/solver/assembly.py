@@ -46,8 +46,7 @@ class Group:
 class _Linear:
     """The assembled part of constant groups for one mode (steady or not)."""
 
-    E: sp.csr_matrix
-    F: sp.csr_matrix
+    EF: sp.csr_matrix  # [E | F]: r_linear = EF @ [ydot; y]
     triplets: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]  # rows, cols, dE, dF
 
 
@@ -107,7 +106,8 @@ class Assembly:
         self.exact_newton = any(getattr(g.block, "exact_newton", False) for g in self.groups)
         self.general = [g for g in self.groups if not g.constant]
         self._linear: dict[bool, _Linear] = {}
-        self._offset_cache: dict[bool, tuple[float | None, np.ndarray]] = {}
+        self._offset_cache: dict[bool, np.ndarray] = {}
+        self._varying_offset: tuple[Any, np.ndarray | None] = (None, None)
 
     def _group(self, block: Block, affine: bool, inlet_nodes, outlet_nodes, internal_index) -> Group:
         local_names = port_names(block.n_in, block.n_out) + list(block.internal)
@@ -140,6 +140,7 @@ class Assembly:
         if coefficients:
             self._linear.clear()
         self._offset_cache.clear()
+        self._varying_offset = (None, None)
 
     # -- linear part -------------------------------------------------------------------
     def _linear_part(self, steady: bool) -> _Linear:
@@ -155,24 +156,31 @@ class Assembly:
             cat = (lambda xs: np.concatenate(xs) if xs else np.zeros(0))
             rows, cols, dE, dF = cat(r_).astype(np.int64), cat(c_).astype(np.int64), cat(e_), cat(f_)
             shape = (self.size, self.size)
-            part = _Linear(sp.csr_matrix((dE, (rows, cols)), shape=shape), sp.csr_matrix((dF, (rows, cols)), shape=shape),
-                           (rows, cols, dE, dF))
+            ef = sp.csr_matrix((np.concatenate([dE, dF]), (np.concatenate([rows, rows]), np.concatenate([cols, cols + self.size]))),
+                               shape=(self.size, 2 * self.size))
+            part = _Linear(ef, (rows, cols, dE, dF))
             self._linear[steady] = part
         return part
 
     def _offsets(self, ctx: Context) -> np.ndarray:
         """c(t) of the constant groups: their residual at y = ydot = 0."""
-        cached = self._offset_cache.get(ctx.steady)
-        if cached is not None and (cached[0] is None or cached[0] == ctx.t):
-            return cached[1]
+        static = self._offset_cache.get(ctx.steady)
+        if static is None:
+            static = self._zero_residual([g for g in self.groups if g.constant and not g.block.has_time_varying()], ctx)
+            self._offset_cache[ctx.steady] = static
+        varying = [g for g in self.groups if g.constant and g.block.has_time_varying()]
+        if not varying:
+            return static
+        key = (ctx.t, ctx.steady)
+        if self._varying_offset[0] != key:
+            self._varying_offset = (key, static + self._zero_residual(varying, ctx))
+        return self._varying_offset[1]
+
+    def _zero_residual(self, groups: list[Group], ctx: Context) -> np.ndarray:
         c = np.zeros(self.size)
         zeros = np.zeros(self.size)
-        varying = False
-        for g in self.groups:
-            if g.constant:
-                varying |= g.block.has_time_varying()
-                self._scatter(c, g, g.block.residuals(g.unknowns(zeros, zeros), g.block.params(ctx.t, ctx.steady), ctx))
-        self._offset_cache[ctx.steady] = (ctx.t if varying else None, c)
+        for g in groups:
+            self._scatter(c, g, g.block.residuals(g.unknowns(zeros, zeros), g.block.params(ctx.t, ctx.steady), ctx))
         return c
 
     # -- evaluation --------------------------------------------------------------------
@@ -184,7 +192,8 @@ class Assembly:
     def residual(self, y: np.ndarray, ydot: np.ndarray, ctx: Context) -> np.ndarray:
         """r(y, ydot) at ``ctx`` (zero at the solution)."""
         lin = self._linear_part(ctx.steady)
-        r = lin.E @ ydot + lin.F @ y + self._offsets(ctx)
+        r = lin.EF @ np.concatenate((ydot, y))
+        r += self._offsets(ctx)
         for g in self.general:
             self._scatter(r, g, g.block.residuals(g.unknowns(y, ydot), g.block.params(ctx.t, ctx.steady), ctx))
         return r

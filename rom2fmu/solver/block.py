@@ -130,6 +130,7 @@ class Block:
             elif p.kind == "list":
                 self._lists[p.name] = np.array([self._list_value(s, p.name) for s in specs], dtype=float)
         self.derived: dict[str, np.ndarray] = {}
+        self._refresh()
         self.setup()
 
     def _list_value(self, spec: BlockSpec, name: str) -> list[float]:
@@ -168,25 +169,36 @@ class Block:
 
     # -- parameter access -----------------------------------------------------------------
     def params(self, t: float, steady: bool) -> Params:
-        values: dict[str, np.ndarray] = {}
-        for name, items in self._params.items():
-            if steady and name in self.steady_values:
-                values[name] = np.full(self.n, self.steady_values[name])
-                continue
-            values[name] = np.array([
-                x if isinstance(x, float) else (x.mean if steady else x.at(t)) for x in items
-            ])
-        values.update(self._lists)
+        """Parameter arrays at time ``t`` (steady: series replaced by their means)."""
+        cached = self._constant_arrays.get(steady)
+        if cached is None:
+            cached = {}
+            for name, items in self._params.items():
+                if steady and name in self.steady_values:
+                    cached[name] = np.full(self.n, self.steady_values[name])
+                elif name not in self._varying or steady:
+                    cached[name] = np.array([x if isinstance(x, float) else x.mean for x in items])
+            cached.update(self._lists)
+            self._constant_arrays[steady] = cached
+        if steady or not self._varying:
+            params = self._constant_params.get(steady)
+            if params is None:
+                params = self._constant_params[steady] = Params(cached)
+            return params
+        values = dict(cached)
+        if not steady:
+            for name in self._varying:
+                values[name] = np.array([x if isinstance(x, float) else x.at(t) for x in self._params[name]])
         return Params(values)
+
+    def _refresh(self) -> None:
+        self._varying = {name for name, items in self._params.items() if any(not isinstance(x, float) for x in items)}
+        self._constant_arrays: dict[bool, dict[str, np.ndarray]] = {}
+        self._constant_params: dict[bool, Params] = {}
 
     def has_time_varying(self, names: Sequence[str] | None = None) -> bool:
         """Whether any (of the named) parameters is a series or an input ramp."""
-        for name, items in self._params.items():
-            if names is not None and name not in names:
-                continue
-            if any(not isinstance(x, float) for x in items):
-                return True
-        return False
+        return bool(self._varying if names is None else self._varying.intersection(names))
 
     def get_parameter(self, index: int, name: str) -> float | Series | Ramp:
         return self._params[name][index]
@@ -195,6 +207,7 @@ class Block:
         if name not in self._params:
             raise KeyError(name)
         self._params[name][index] = value
+        self._refresh()
 
     def subset(self, mask: np.ndarray) -> "Block":
         """A block of the same kind holding only the instances where ``mask`` is True."""

@@ -22,7 +22,9 @@ from .assembly import Assembly
 from .block import Context
 
 #: refactorise when an iteration reduces the residual by less than this factor
-_STALL_RATIO = 0.1
+_STALL_RATIO = 0.5
+#: refactorise at the start of a step when the previous step needed more iterations than this
+_SLOW_STEP = 3
 #: below this size a dense LU is faster than a sparse one
 _DENSE_SIZE = 64
 
@@ -79,6 +81,7 @@ class GeneralizedAlpha:
         self._factor: _Factor | None = None
         self._factor_key: tuple[float, bool] | None = None
         self.factor_point: tuple | None = None
+        self._last_iterations = 0
 
     def invalidate(self) -> None:
         """Drop the factorisation (after parameters change)."""
@@ -109,8 +112,15 @@ class GeneralizedAlpha:
         asm = self.assembly
         am, af, gamma = self.alpha_m, self.alpha_f, self.gamma
         ctx = Context(t + af * dt, steady, period)
-        ydot = ydot_n * (1.0 - 1.0 / gamma)
-        y = y_n.copy()
+        if exact:
+            # the reference's predictor (constant y, consistent ydot): blocks whose state
+            # depends on the Newton path (the heart's valves) then follow it exactly
+            ydot = ydot_n * (1.0 - 1.0 / gamma)
+            y = y_n.copy()
+        else:
+            # constant rate: a closer start, hence fewer iterations, same converged step
+            ydot = ydot_n.copy()
+            y = y_n + dt * ydot_n
         key = (dt, steady)
         previous = np.inf
         self.stats.steps += 1
@@ -120,12 +130,14 @@ class GeneralizedAlpha:
             r = asm.residual(y_af, ydot_am, ctx)
             norm = float(np.max(np.abs(r))) if r.size else 0.0
             if norm < self.atol:
+                self._last_iterations = i
                 return y, ydot
             if not np.isfinite(norm) or i == self.max_iter - 1:
                 worst = int(np.nanargmax(np.abs(r))) if np.isfinite(r).any() else 0
                 raise NewtonDivergence(t, asm.block_of_row(worst), norm, i + 1)
             stale = self._factor is None or self._factor_key != key
-            if exact or stale or (asm.general and norm > _STALL_RATIO * previous):
+            slow = asm.general and (norm > _STALL_RATIO * previous or (i == 0 and self._last_iterations > _SLOW_STEP))
+            if exact or stale or slow:
                 self.factorise(y_af, ydot_am, ctx, dt)
             previous = norm
             dydot = self._factor.solve(-r)
