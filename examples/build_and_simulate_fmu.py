@@ -47,7 +47,7 @@ def main() -> None:
     step = float(md.defaultExperiment.stepSize)
     inflow = network.boundary_condition("INFLOW")
     period = inflow.values["t"][-1] - inflow.values["t"][0]
-    signal = inflow_signal(inflow.values["t"], inflow.values["Q"], args.cycles)
+    signal = inflow_signal(inflow.values["t"], inflow.values["Q"], args.cycles, step=step)
     result = simulate(fmu, signal, stop_time=args.cycles * period, step=step, output=pressures + ["Q_in"])
 
     fig, (ax_q, ax_p) = plt.subplots(2, 1, sharex=True, figsize=(8, 6))

@@ -42,11 +42,21 @@ def input_signal(times: list[float] | np.ndarray, columns: dict[str, np.ndarray 
 
 
 def inflow_signal(times: list[float] | np.ndarray, values: list[float] | np.ndarray, cycles: int,
-                  name: str = "Q_in") -> np.ndarray:
+                  name: str = "Q_in", step: float | None = None) -> np.ndarray:
     """A periodic table repeated over ``cycles`` periods as fmpy input (see ``input_signal``);
-    the sample before t = 0 is the end of the previous period."""
+    the sample before t = 0 is the end of the previous period.
+
+    fmpy ends a communication step at every repeated sample, so a table whose samples are not
+    on the communication grid would cut steps short; ``step`` resamples the table on a grid of
+    that step first (exact where the table's samples lie on that grid, as in the built-in and
+    rom2fmu-built networks, else linear between the grid points).
+    """
     times, values = np.asarray(times, dtype=float), np.asarray(values, dtype=float)
     period = times[-1] - times[0]
+    if step is not None:
+        n = max(1, int(round(period / step)))
+        grid = times[0] + period * np.arange(n + 1) / n
+        values, times = np.interp(grid, times, values), grid
     t = np.concatenate([times[:-1] + k * period for k in range(cycles)] + [times[-1:] + (cycles - 1) * period])
     v = np.concatenate([values[:-1]] * cycles + [values[-1:]])
     signal = input_signal(t, {name: v}, before={name: float(values[-2])})
