@@ -89,22 +89,29 @@ def junction_mask(tree: CenterlineTree, n_colours: np.ndarray, n_chains: np.ndar
     short = (sizes < MIN_BRANCH_POINTS) & ~with_cap
     junction |= (branch_regions >= 0) & short[np.maximum(branch_regions, 0)]
     # the points next to each cap are branch
-    for idx in tree.caps.values():
-        k, steps = idx, 0
-        walk_down = idx == tree.caps[tree.inlet]
-        kids = np.flatnonzero(tree.parent == idx) if walk_down else None
-        run = [idx]
-        while steps < CAP_BRANCH_POINTS - 1:
-            nxt = (int(kids[0]) if kids is not None and len(kids) == 1 else -1) if walk_down else int(tree.parent[k])
-            if nxt < 0:
-                break
-            run.append(nxt)
-            k, steps = nxt, steps + 1
-            if walk_down:
-                kids = np.flatnonzero(tree.parent == k)
+    for run in _cap_runs(tree, CAP_BRANCH_POINTS):
         junction[run] = False
     junction[forks] = True
     return junction
+
+
+def _cap_runs(tree: CenterlineTree, n: int) -> list[list[int]]:
+    """For each cap, its point and the next ``n - 1`` points into the tree (stopping at forks)."""
+    kids = np.bincount(tree.parent[tree.parent >= 0], minlength=tree.n_points)
+    only_child = np.full(tree.n_points, -1)
+    single = np.flatnonzero(tree.parent >= 0)
+    only_child[tree.parent[single]] = single  # valid where kids == 1
+    runs = []
+    for name, idx in tree.caps.items():
+        run = [idx]
+        while len(run) < n:
+            k = run[-1]
+            nxt = (only_child[k] if kids[k] == 1 else -1) if name == tree.inlet else tree.parent[k]
+            if nxt < 0 or kids[nxt] > 1:
+                break
+            run.append(int(nxt))
+        runs.append(run)
+    return runs
 
 
 def label_tree(tree: CenterlineTree, junction: np.ndarray) -> Labels:

@@ -88,6 +88,13 @@ def _field_caps(poly: vtk.vtkPolyData) -> tuple[dict[str, int], str] | None:
     return caps, inlet.GetValue(0)
 
 
+def silence_vtk_messages() -> None:
+    """Keep VTK's and VMTK's own warnings off the terminal: our errors say what is wrong."""
+    out = vtk.vtkFileOutputWindow()
+    out.SetFileName(os.devnull)
+    vtk.vtkOutputWindow.SetInstance(out)
+
+
 def read_polydata(path: str | os.PathLike[str]) -> vtk.vtkPolyData:
     """Read a .vtp, .vtk (legacy polydata) or .stl file, with a clear error if unreadable."""
     path = Path(path)
@@ -99,9 +106,7 @@ def read_polydata(path: str | os.PathLike[str]) -> vtk.vtkPolyData:
         raise InputError(f"{path}: unknown surface format {suffix!r}; give a .vtp, .stl or .vtk file")
     reader = readers[suffix]()
     reader.SetFileName(str(path))
-    out = vtk.vtkFileOutputWindow()  # keep VTK's own complaints off the terminal
-    out.SetFileName(os.devnull)
-    vtk.vtkOutputWindow.SetInstance(out)
+    silence_vtk_messages()
     reader.Update()
     poly = reader.GetOutput()
     if reader.GetErrorCode() != 0 or poly is None or poly.GetNumberOfPoints() == 0:

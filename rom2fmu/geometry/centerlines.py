@@ -22,7 +22,8 @@ from scipy.spatial import cKDTree
 from vtk.util.numpy_support import vtk_to_numpy
 
 from rom2fmu.errors import InputError
-from rom2fmu.geometry.caps import Cap, CappedSurface
+from rom2fmu.geometry.caps import CappedSurface
+from rom2fmu.geometry.centerline_io import silence_vtk_messages
 from rom2fmu.geometry.surface import to_polydata
 from rom2fmu.progress import Progress
 
@@ -113,6 +114,7 @@ def vmtk_centerlines(capped: CappedSurface, inlet: str) -> vtk.vtkPolyData:
     """Run ``vtkvmtkPolyDataCenterlines`` from the inlet seed to every outlet seed."""
     from vmtk import vtkvmtkComputationalGeometryPython as vmtkcg
 
+    silence_vtk_messages()
     seeds = seed_ids(capped)
     source, targets = vtk.vtkIdList(), vtk.vtkIdList()
     source.InsertNextId(seeds[inlet])

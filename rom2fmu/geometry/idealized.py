@@ -13,6 +13,7 @@ these models have analytic areas, for tests. ``demo_surface()`` is the built-in 
 from __future__ import annotations
 
 import os
+from xml.sax.saxutils import quoteattr
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -294,7 +295,7 @@ def write_model_surface(surface: TriSurface, path: str | os.PathLike[str]) -> Pa
     write_polydata(to_polydata(surface), path)
     mdl = path.with_suffix(".mdl")
     faces = "\n".join(
-        f'                <face id="{fid}" name="{name}" type="{kind}" />'
+        f'                <face id="{fid}" name={quoteattr(name)} type={quoteattr(kind)} />'
         for fid, (name, kind) in sorted(surface.face_names.items())
     )
     text = (
