@@ -11,7 +11,8 @@ from rom2fmu.geometry.segments import SegmentedTree
 def write_area_plot(tree: SegmentedTree, path: str | os.PathLike[str], title: str = "") -> None:
     """One panel per branch: sampled area against path [cm, cm^2], segment boundaries as
     vertical lines, each segment's model area (linear between its end areas) drawn over it,
-    stenosis segments shaded. Written atomically."""
+    stenosis segments shaded, samples whose slice failed (area from the MISR) marked.
+    Written atomically."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -24,6 +25,10 @@ def write_area_plot(tree: SegmentedTree, path: str | os.PathLike[str], title: st
     cap_at = {(e.branch, e.end): c for c, e in tree.caps.items()}
     for ax, b in zip(axes.flat, branches):
         ax.plot(b.path_cm, b.area_cm2, color="0.5", lw=1.0, label="sections")
+        if b.area_from_misr is not None and b.area_from_misr.any():
+            m = b.area_from_misr
+            ax.plot(b.path_cm[m], b.area_cm2[m], "x", color="tab:orange", ms=3, label="MISR fallback")
+            ax.legend(fontsize=6, loc="best")
         for s in b.segments:
             if s.stenosis:
                 ax.axvspan(s.start_cm, s.end_cm, color="tab:red", alpha=0.15)

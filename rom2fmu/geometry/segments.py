@@ -74,6 +74,7 @@ class Branch:
         area_cm2: lumen area of each sample [cm^2].
         points_cm: (k, 3) coordinates of the samples [cm].
         segments: the branch's segments, upstream to downstream.
+        area_from_misr: (k,) True where slicing failed and the area is pi * MISR^2.
     """
 
     id: int
@@ -82,6 +83,7 @@ class Branch:
     area_cm2: np.ndarray
     points_cm: np.ndarray
     segments: list[Segment] = field(default_factory=list)
+    area_from_misr: np.ndarray | None = None
 
     @property
     def length_cm(self) -> float:
@@ -342,7 +344,7 @@ def segment_centerline(cl: LabelledCenterline, n_segments: int | None = None,
                              "non-finite values; recompute the cross-sections")
         segs = (automatic_segments(b, path, area, reference_pairing) if n_segments is None
                 else fitted_segments(b, path, area, n_segments, seed))
-        branches[b] = Branch(b, pts, path, area, cl.points_cm[pts], segs)
+        branches[b] = Branch(b, pts, path, area, cl.points_cm[pts], segs, cl.area_from_misr[pts])
 
     caps: dict[str, CapEnd] = {}
     for name, p in cl.caps.items():
