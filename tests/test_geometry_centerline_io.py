@@ -60,3 +60,13 @@ def test_not_a_centerline_is_a_clear_error(shared_data):
         read_labelled_centerline(shared_data / "sv_demo_aorta_iliac" / "model_surface.vtp")
     with pytest.raises(InputError, match="not found"):
         read_labelled_centerline(shared_data / "nope.vtp")
+
+
+def test_simvascular_end_points_named_by_the_surface_caps(shared_data):
+    from rom2fmu.geometry.pipeline import cap_centroids
+
+    folder = shared_data / "sv_demo_aorta_iliac"
+    cl = read_labelled_centerline(folder / "centerlines.vtp",
+                                  cap_centroids=cap_centroids(folder / "model_surface.vtp"))
+    assert cl.caps == {"cap_aorta": 0, "cap_right_iliac": 784, "cap_aorta_2": 1273}
+    assert cl.inlet == "cap_aorta"

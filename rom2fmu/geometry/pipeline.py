@@ -161,3 +161,15 @@ def centerline_from_surface(
     report.warnings.extend(size_warnings(capped, units))
     stages.stop()
     return centerline_from_capped(capped, inlet=inlet, progress=progress, report=report)
+
+
+def cap_centroids(
+    path: str | os.PathLike[str],
+    *,
+    units: str = "cm",
+    faces_mdl: str | os.PathLike[str] | None = None,
+) -> dict[str, np.ndarray]:
+    """Cap name -> centroid [cm] of a surface's caps: names the end points of a centerline read
+    from SimVascular's file (``read_labelled_centerline(..., cap_centroids=...)``)."""
+    capped = find_caps(read_surface(path, units=units, faces=faces_mdl))
+    return {c.name: c.centroid_cm for c in capped.caps}
