@@ -84,3 +84,15 @@ def test_boileau_carotid_coarse_beats_the_reference_solver(shared_data):
     loc = res.locations[0]
     assert loc.pressure_pct < 0.38 and loc.flow_pct < 0.73, (loc.pressure_pct, loc.flow_pct)
     assert -65 <= res.lag_ms <= -50
+
+
+@pytest.mark.benchmark_heavy
+@pytest.mark.parametrize("case, p_max, q_max", [("cca", 0.38, 0.73), ("uta", 1.3, 2.0), ("ibif", 1.0, 1.2)])
+def test_boileau_benchmark_settings(shared_data, case, p_max, q_max):
+    """The benchmark's settings (BDF2, dt 0.5 ms, 10 elements/cm, 10 cycles), bounds just
+    above the errors measured with them (docs/oned.md): carotid below svOneDSolver's, the
+    thoracic aorta and the bifurcation at its level (uta Q 1.96 % against 1.73 %)."""
+    res = run_case(shared_data / "oned_benchmark_boileau2015" / case, case, dt_s=5e-4, elements_per_cm=10.0,
+                   cycles=10)
+    for loc in res.locations:
+        assert loc.pressure_pct < p_max and loc.flow_pct < q_max, (loc.label, loc.pressure_pct, loc.flow_pct)

@@ -21,33 +21,33 @@ import numpy as np
 
 from rom2fmu.oned.mesh import Mesh
 
-def element_residual(mesh: Mesh, ue: tuple, une: tuple, friction_el: np.ndarray,
+def element_residual(mesh: Mesh, ue: tuple, old_qp: tuple, friction_el: np.ndarray,
                      dt: float, stabilize: bool) -> tuple:
     """Residuals (mass_a, momentum_a, mass_b, momentum_b), each (n_el,).
 
-    ``ue``/``une``: current / previous element unknowns (S_a, Q_a, S_b, Q_b), each (n_el,);
-    ``friction_el``: friction coefficient N per element (cm^2/s). Quadrature-point arrays
-    are (n_qp, n_el) so that every operation runs over contiguous memory.
+    ``ue``: element unknowns (S_a, Q_a, S_b, Q_b), each (n_el,); ``old_qp``: the previous
+    state (S, Q) at the Gauss points (:func:`at_gauss_points`); ``friction_el``: friction
+    coefficient N per element (cm^2/s). Quadrature-point arrays are (n_qp, n_el) so that
+    every operation runs over contiguous memory.
     """
     fl = mesh.fluid
-    rho, nu, c_mom = fl.rho_el, fl.nu_el, 1.0 + fl.delta_el
+    nu, c_mom, inv_rho = fl.nu_el, fl.c_mom_el, fl.inv_rho_el
     n_fr = friction_el
-    h = mesh.el_h
+    h, inv_h = mesh.el_h, mesh.el_inv_h
     na, nb = mesh.qp_shape[0][:, None], mesh.qp_shape[1][:, None]   # (n_qp, 1)
-    w = mesh.qp_weight                       # quadrature sums are (n_qp,) @ (n_qp, n_el)
-    wn = np.stack([w * mesh.qp_shape[0], w * mesh.qp_shape[1]])  # (2, n_qp): w N_a
+    w, wn = mesh.qp_weight, mesh.qp_wn       # quadrature sums are (n_qp,) @ (n_qp, n_el)
     sa, qa, sb, qb = ue
     s = na * sa + nb * sb
     q = na * qa + nb * qb
-    ds = (sb - sa) / h
-    dq = (qb - qa) / h
-    ds_t = s - (na * une[0] + nb * une[2])
-    dq_t = q - (na * une[1] + nb * une[3])
+    ds = (sb - sa) * inv_h
+    dq = (qb - qa) * inv_h
+    ds_t = s - old_qp[0]
+    dq_t = q - old_qp[1]
     integral, source, dpds, dpdz = mesh.wall_qp.momentum_terms(s, stabilize)
 
     u = q / s
-    f_mom = c_mom * q * u + integral / rho - nu * dq
-    g_t = dt * (n_fr * u + source / rho) - dq_t
+    f_mom = c_mom * q * u + integral * inv_rho - nu * dq
+    g_t = dt * (n_fr * u + source * inv_rho) - dq_t
     half_h = 0.5 * h
     # mass: dt dN_a int(Q) - int(N_a dS);  momentum: dt dN_a int(F - nu Q') + int(N_a (dt G - dQ))
     flux1 = 0.5 * dt * (w @ q)
@@ -58,14 +58,14 @@ def element_residual(mesh: Mesh, ue: tuple, une: tuple, friction_el: np.ndarray,
     r2a, r2b = -flux2 + g_a, flux2 + g_b
 
     if stabilize:
-        a21 = -c_mom * u * u + s / rho * dpds
+        a21 = -c_mom * u * u + s * inv_rho * dpds
         a22 = 2.0 * c_mom * u
-        c21 = -dpdz / rho
+        c21 = -dpdz * inv_rho
         c22 = n_fr / s
         # |A| for A = [[0, 1], [a21, a22]] (real eigenvalues: subcritical flow)
         det = np.abs(a21)
         inv_scale = 1.0 / np.sqrt(2.0 * a21 + a22 * a22 + 2.0 * det)
-        two_h = 2.0 / h
+        two_h = 2.0 * inv_h
         # |C| for C = [[0, 0], [c21, c22]] is [[0, 0], [c21 sign(c22), |c22|]]; the reference
         # drops it where the viscosity is negligible
         k10, k11 = c21 * np.sign(c22), np.abs(c22)
@@ -74,9 +74,9 @@ def element_residual(mesh: Mesh, ue: tuple, une: tuple, friction_el: np.ndarray,
         t00 = 2.0 / dt + two_h * (a21 + det) * inv_scale
         t01 = two_h * a22 * inv_scale
         t10 = two_h * a22 * a21 * inv_scale + k10
-        t11 = 2.0 / dt + two_h * (a21 + a22 * a22 + det) * inv_scale + 12.0 / (h * h) * nu + k11
+        t11 = 2.0 / dt + two_h * (a21 + a22 * a22 + det) * inv_scale + fl.visc_tau_el + k11
         inv_det = 1.0 / (t00 * t11 - t01 * t10)
-        res2 = a21 * ds + a22 * dq - (n_fr * u - s / rho * dpdz)
+        res2 = a21 * ds + a22 * dq - (n_fr * u - s * inv_rho * dpdz)
         x = (t11 * dq - t01 * res2) * inv_det     # tau . strong residual (res1 = dQ/dz)
         y = (t00 * res2 - t10 * dq) * inv_det
         gy = 0.5 * dt * (w @ y)
@@ -86,6 +86,12 @@ def element_residual(mesh: Mesh, ue: tuple, une: tuple, friction_el: np.ndarray,
         r1a, r1b = r1a - gy, r1b + gy
         r2a, r2b = r2a - gm - ca, r2b + gm - cb
     return r1a, r2a, r1b, r2b
+
+
+def at_gauss_points(mesh: Mesh, ue: tuple) -> tuple:
+    """(S, Q) at the Gauss points, (n_qp, n_el) each, of element unknowns ``ue``."""
+    na, nb = mesh.qp_shape[0][:, None], mesh.qp_shape[1][:, None]
+    return na * ue[0] + nb * ue[2], na * ue[1] + nb * ue[3]
 
 
 def stenosis_friction(mesh: Mesh, u: np.ndarray, seg: np.ndarray, upstream: np.ndarray,

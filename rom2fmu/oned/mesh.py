@@ -29,6 +29,9 @@ class Fluid:
     nu_el: np.ndarray = None
     delta_el: np.ndarray = None
     small_nu_el: np.ndarray | None = None  # elements where the stabilisation ignores friction
+    c_mom_el: np.ndarray = None        # 1 + delta, 1/rho, 12 nu/h^2 per element
+    inv_rho_el: np.ndarray = None
+    visc_tau_el: np.ndarray = None
 
 # the stabilisation blows up with a vanishing viscosity; below this the reference drops |C|
 SMALL_NU = 1e-4
@@ -47,9 +50,11 @@ class Mesh:
     el_seg: np.ndarray           # per element, its segment
     el_node: np.ndarray          # per element, global index of its first node
     el_h: np.ndarray             # per element, length [cm]
+    el_inv_h: np.ndarray         # 1/el_h
     el_dofs: np.ndarray          # (n_el, 4): S_a, Q_a, S_b, Q_b
     qp_shape: np.ndarray         # (2, n_qp): shape functions N_a at the Gauss points
     qp_weight: np.ndarray        # (n_qp,)
+    qp_wn: np.ndarray            # (2, n_qp): weight times N_a
     wall_qp: Wall                # (n_qp, n_el)
     wall_node: Wall              # (n_nodes,)
     law: SegmentLaw
@@ -90,10 +95,11 @@ def build_mesh(model: OneDModel, n_multipliers: int) -> Mesh:
     small = nu[el_seg] < SMALL_NU
     fluid = Fluid(rho=rho, mu=mu, nu=nu, delta=delta, friction=-2.0 * np.pi * nu * (zeta + 2.0),
                   rho_el=rho[el_seg], nu_el=nu[el_seg], delta_el=delta[el_seg],
-                  small_nu_el=small if small.any() else None)
+                  small_nu_el=small if small.any() else None, c_mom_el=1.0 + delta[el_seg],
+                  inv_rho_el=1.0 / rho[el_seg], visc_tau_el=12.0 * nu[el_seg] / el_h ** 2)
     return Mesh(n_nodes=n_nodes, n_dof=2 * n_nodes + n_multipliers, first_node=first, last_node=last,
-                node_seg=node_seg, node_z=node_z, el_seg=el_seg, el_node=el_node, el_h=el_h, el_dofs=el_dofs,
-                qp_shape=shape, qp_weight=w, wall_qp=wall_at(law, seg_qp, z_qp),
+                node_seg=node_seg, node_z=node_z, el_seg=el_seg, el_node=el_node, el_h=el_h, el_inv_h=1.0 / el_h,
+                el_dofs=el_dofs, qp_shape=shape, qp_weight=w, qp_wn=shape * w, wall_qp=wall_at(law, seg_qp, z_qp),
                 wall_node=wall_at(law, node_seg, node_z), law=law, fluid=fluid)
 
 

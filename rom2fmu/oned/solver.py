@@ -18,7 +18,7 @@ from scipy.sparse.linalg import splu
 
 from rom2fmu.errors import InputError
 from rom2fmu.oned.boundaries import Boundaries
-from rom2fmu.oned.elements import element_residual, stenosis_friction
+from rom2fmu.oned.elements import at_gauss_points, element_residual, stenosis_friction
 from rom2fmu.oned.junctions import Junctions
 from rom2fmu.oned.mesh import Mesh, build_mesh, initial_state
 from rom2fmu.oned.model import OneDModel
@@ -88,15 +88,22 @@ class _Assembler:
         self.indptr = np.searchsorted(uniq // n, np.arange(n + 1)).astype(np.int32)
         self.nnz = uniq.size
         self.n = n
+        self._old_of, self._old_qp = None, None
 
     def _local(self, u: np.ndarray) -> tuple:
         """Element unknowns (S_a, Q_a, S_b, Q_b), each contiguous (n_el,)."""
         return tuple(u[i] for i in self.el_index)
 
+    def _old(self, un: np.ndarray) -> tuple:
+        """The previous state at the Gauss points, computed once per time step."""
+        if self._old_of is not un:
+            self._old_of, self._old_qp = un, at_gauss_points(self.mesh, self._local(un))
+        return self._old_qp
+
     def residual(self, u: np.ndarray, un: np.ndarray, friction: np.ndarray, dt: float,
                  stabilize: bool, fixed_values: np.ndarray) -> np.ndarray:
         mesh = self.mesh
-        r_el = element_residual(mesh, self._local(u), self._local(un), friction, dt, stabilize)
+        r_el = element_residual(mesh, self._local(u), self._old(un), friction, dt, stabilize)
         rows, vals = [self.el_rows], [np.concatenate(r_el)]
         r, v = self.bcs.ends.residual(u, dt)
         rows.append(r)
@@ -112,7 +119,7 @@ class _Assembler:
     def jacobian(self, u: np.ndarray, un: np.ndarray, friction: np.ndarray, dt: float,
                  stabilize: bool) -> sp.csc_matrix:
         mesh = self.mesh
-        ue, une = self._local(u), self._local(un)
+        ue, une = self._local(u), self._old(un)
         base = element_residual(mesh, ue, une, friction, dt, stabilize)
         jel = np.empty((4, 4, mesh.el_h.size))   # [row, col, element]
         for k in range(4):
