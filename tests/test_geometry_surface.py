@@ -152,3 +152,15 @@ def test_vessel_loop_is_rejected_with_its_count(tmp_path):
 def test_circle_of_willis_gives_a_clear_error(shared_data):
     with pytest.raises(InputError, match="non-manifold surface: 1 vertices join .*vessels touching"):
         read_surface(shared_data / "vmtk_aorta" / "cow.vtp")
+
+
+def test_inlet_by_name_face_id_or_largest_cap(shared_data):
+    from rom2fmu.geometry.pipeline import choose_inlet
+
+    capped = find_caps(read_surface(shared_data / "sv_demo_aorta_iliac" / "model_surface.vtp"))
+    assert choose_inlet(capped, "cap_aorta_2") == ("cap_aorta_2", "named by --inlet")
+    assert choose_inlet(capped, 4)[0] == "cap_right_iliac"
+    name, why = choose_inlet(capped, None)
+    assert name == "cap_aorta" and why.startswith("largest cap (4.6")
+    with pytest.raises(InputError, match="--inlet '7' is not a cap"):
+        choose_inlet(capped, "7")
