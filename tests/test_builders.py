@@ -207,6 +207,18 @@ def test_demo_aorta_with_given_conditions(shared_data, demo_centerline):
     # R = 10 dyn s/cm^5 drains almost all the flow: the given conditions cannot give
     # physiological pressures (mean well below 1 mmHg); the default outlets below do
     assert p_in.mean() / bf.MMHG < 1.0
+    # the RCR used elsewhere for cap_aorta_2: mean inlet pressure = mean inflow x the network's
+    # mean resistance (vessels and outlets, linear part) -- about 4 mmHg with this inflow
+    bcs.outlets["cap_aorta_2"] = bf.RCR(100.0, 4e-4, 1100.0)
+    net = zerod_network(tree, bcs, cycles=15, steps_per_cycle=500)
+    df = svzerod.simulate(net)
+    p_in, _ = cap_waveforms(df, net, "cap_aorta")
+    r_branch = {b: sum(v["zero_d_element_values"]["R_poiseuille"] for v in net["vessels"]
+                       if v["vessel_name"].startswith(f"branch{b}_")) for b in tree.branches}
+    right, left = tree.caps["cap_right_iliac"].branch, tree.caps["cap_aorta_2"].branch
+    r_total = r_branch[0] + 1.0 / (1.0 / (r_branch[right] + 1290.0) + 1.0 / (r_branch[left] + 1200.0))
+    assert p_in.mean() == pytest.approx(bcs.inflow.mean_ml_s * r_total, rel=0.01)
+    assert p_in.mean() / bf.MMHG < 5.0
 
 
 def test_demo_aorta_with_default_outlets_is_physiological(shared_data, demo_centerline):
