@@ -142,6 +142,7 @@ def test_oned_deck_segments_joints_tables():
     assert {s[5] for s in segs.values()} | {s[6] for s in segs.values()} == nodes
     joints = {c[1]: c[2:] for c in cards if c[0] in ("JOINTINLET", "JOINTOUTLET")}
     assert joints["J0_IN"] == ["1", "2"] and joints["J0_OUT"] == ["2", "3", "4"]
+    assert "# cap left: outlet of branch2_seg0\n" in deck and "# cap in: inlet of branch0_seg0\n" in deck
     assert "DATATABLE left_BC LIST\n0.0 100\n0.0 0.0001\n0.0 900\n0.0 0\nENDDATATABLE" in deck
     solver = next(c for c in cards if c[0] == "SOLVEROPTIONS")
     assert solver[1:4] == ["0.001", "10", "3200"] and solver[5:7] == ["INFLOW", "FLOW"]

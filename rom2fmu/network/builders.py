@@ -199,7 +199,8 @@ def oned_deck(tree: SegmentedTree, bcs: BoundaryConditions, *, blood: Blood = Bl
     an automatically cut branch gets loss type STENOSIS with its proximal segment upstream.
     The time step is ``dt_s`` adjusted to divide the inflow period; ``cycles`` periods are run.
     The material's reference pressure is ``pressure_ref`` [dyn/cm^2]; LINEAR's k1 is 4/3 Eh/r,
-    which gives the same compliance as the 0D model.
+    which gives the same compliance as the 0D model. Comment lines ``# cap <name>: <end> of
+    <segment>`` record where each cap is; outlet tables are named ``<cap>_BC``.
     """
     inflow = _check_bcs(tree, bcs)
     period = inflow.period_s if inflow.period_s > 0 else 1.0
@@ -237,7 +238,9 @@ def oned_deck(tree: SegmentedTree, bcs: BoundaryConditions, *, blood: Blood = Bl
 
     outlet_of = {tree.cap_segment(c).name: c for c in tree.outlets}
     lines = [f"# svOneDSolver deck written by rom2fmu from {source or 'a segmented centerline'} "
-             f"(CGS units; segments: {tree.mode})", f"MODEL {_token(model_name)}_", ""]
+             f"(CGS units; segments: {tree.mode})"]
+    lines += [f"# cap {c}: {e.end} of {tree.cap_segment(c).name}" for c, e in tree.caps.items()]
+    lines += [f"MODEL {_token(model_name)}_", ""]
     lines += [f"NODE {n} " + " ".join(_fmt(x) for x in node_xyz[n]) for n in used]
     lines.append("")
     for name, node, ins, outs in joints:
