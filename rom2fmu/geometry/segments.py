@@ -182,7 +182,8 @@ def detect_stenoses(area_cm2: np.ndarray, reference_pairing: bool = False) -> tu
     does, so a taper with small wiggles gives small f, while a narrowing between wider parts
     gives the full Young-Tsai factor. With ``reference_pairing`` the pairing is the reference's:
     minima and relative maxima paired in order, after dropping the last minimum when there
-    are more minima, or the first maximum when there are more maxima. That rule gives an
+    are more minima, or the first maximum when there are more maxima (where plateaus break the
+    alternation and the counts differ by more, the extra ones; the reference crashes). That rule gives an
     isolated narrowing in an otherwise smooth branch (one minimum, no interior maximum)
     f = 0, which is why it is not the default.
     """
