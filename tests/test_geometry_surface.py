@@ -150,7 +150,8 @@ def test_vessel_loop_is_rejected_with_its_count(tmp_path):
 
 
 def test_circle_of_willis_gives_a_clear_error(shared_data):
-    with pytest.raises(InputError, match="non-manifold surface: 1 vertices join .*vessels touching"):
+    # the circle of Willis closes its loop where two vessels touch at one vertex
+    with pytest.raises(InputError, match=r"single vertex at \(-3.51, 1.7, 0\) cm, which closes a vessel loop"):
         read_surface(shared_data / "vmtk_aorta" / "cow.vtp")
 
 

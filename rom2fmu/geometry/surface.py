@@ -200,10 +200,15 @@ def check_topology(surface: TriSurface) -> None:
             )
     pinched = pinched_vertices(surface.triangles, edges, counts)
     if len(pinched):
+        where = _where(surface.points_cm[pinched[:1]])
+        if triangle_pieces(surface.triangles) == 1:
+            what = (f"vessels touch at a single vertex at {where}, which closes a vessel loop there "
+                    "(as in a circle of Willis); 0D/1D networks from this pipeline must be trees")
+        else:
+            what = f"separate pieces of the surface touch at a single vertex at {where}"
         raise InputError(
-            f"{src}: non-manifold surface: {len(pinched)} vertices join otherwise separate sheets of triangles "
-            f"(vessels touching at a point), the first at {_where(surface.points_cm[pinched[:1]])}; "
-            "repair the mesh so that touching vessels either merge or separate"
+            f"{src}: non-manifold surface: {len(pinched)} vertex/vertices join otherwise separate sheets of "
+            f"triangles: {what}; separate the touching vessels (or merge them into a proper junction) and try again"
         )
     n_loops = boundary_loop_count(boundary, n)
     euler = n - len(edges) + surface.n_triangles
@@ -241,6 +246,20 @@ def pinched_vertices(triangles: np.ndarray, edges: np.ndarray, counts: np.ndarra
     vertex = triangles.ravel()
     fans = np.unique(np.column_stack([vertex, fan]), axis=0)[:, 0]
     return np.flatnonzero(np.bincount(fans) > 1)
+
+
+def triangle_pieces(triangles: np.ndarray) -> int:
+    """Number of pieces of the surface when triangles only connect through shared edges."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    _, tri_edges, _ = edge_table(triangles)
+    flat = tri_edges.ravel()
+    order = np.argsort(flat, kind="stable")
+    same = flat[order][1:] == flat[order][:-1]
+    a, b = order[:-1][same] // 3, order[1:][same] // 3
+    t = len(triangles)
+    return int(connected_components(coo_matrix((np.ones(len(a)), (a, b)), shape=(t, t)), directed=False)[0])
 
 
 def boundary_loop_count(boundary_edges: np.ndarray, n_points: int) -> int:
