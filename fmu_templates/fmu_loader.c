@@ -21,6 +21,10 @@
  *     always enables the real binary's logging, returns the worst status logged during a
  *     call as the call's status, and passes messages to the master (ok-level messages only
  *     when the master enabled logging);
+ *   - fmi2GetBooleanStatus(fmi2Terminated) is true after a discarded doStep and
+ *     fmi2GetRealStatus(fmi2LastSuccessfulTime) is the time the FMU stayed at: a master such
+ *     as fmpy then stops instead of retrying the same step for ever (a later doStep is still
+ *     accepted);
  *   - when the loader is unloaded or the process exits, it frees instances the master left
  *     alive (while the interpreter still runs) and calls the real binary's
  *     finalizePythonInterpreter itself. The real binary cannot be unloaded (it has GNU unique
@@ -60,6 +64,8 @@ typedef struct Instance_ {
     double *values, *slopes;
     signed char *settable, *invalid;
     size_t n;
+    fmi2Real last_successful_time;
+    fmi2Boolean discarded;  /* the last doStep was discarded */
 } Instance;
 
 /* The real binary's entry points. */
@@ -542,8 +548,17 @@ fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReferenc
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2Real communicationStepSize,
                       fmi2Boolean noSetFMUStatePriorToCurrentPoint)
 {
-    FORWARD(c, DoStep(in_->inner, currentCommunicationPoint, communicationStepSize,
-                      noSetFMUStatePriorToCurrentPoint));
+    Instance *in = (Instance *)c;
+    fmi2Status status;
+    if (in == NULL) return fmi2Error;
+    keep_thread_state();
+    in->logged = fmi2OK;
+    status = merged(in, real.DoStep(in->inner, currentCommunicationPoint, communicationStepSize,
+                                    noSetFMUStatePriorToCurrentPoint));
+    in->discarded = status == fmi2Discard;
+    if (status <= fmi2Warning) in->last_successful_time = currentCommunicationPoint + communicationStepSize;
+    else if (status == fmi2Discard) in->last_successful_time = currentCommunicationPoint;
+    return status;
 }
 
 fmi2Status fmi2CancelStep(fmi2Component c) { FORWARD(c, CancelStep(in_->inner)); }
@@ -553,6 +568,11 @@ fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *va
 }
 fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value)
 {
+    Instance *in = (Instance *)c;
+    if (in != NULL && s == fmi2LastSuccessfulTime && value != NULL) {
+        *value = in->last_successful_time;
+        return fmi2OK;
+    }
     FORWARD(c, GetRealStatus(in_->inner, s, value));
 }
 fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value)
@@ -561,6 +581,11 @@ fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Int
 }
 fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value)
 {
+    Instance *in = (Instance *)c;
+    if (in != NULL && s == fmi2Terminated && value != NULL) {
+        *value = in->discarded;
+        return fmi2OK;
+    }
     FORWARD(c, GetBooleanStatus(in_->inner, s, value));
 }
 fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value)

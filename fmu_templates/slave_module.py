@@ -201,20 +201,24 @@ class Rom2fmuNetworkSlave(Fmi2Slave):
             return self._refuse_step(current_time, step_size)
         sim = self.sim
         v, slope = self._v, self._slope
+        t_end = current_time + step_size - self._t0
+        dt = self._dt
+        tol = 1e-9 * dt
+        remaining = t_end - sim.t
+        # a failed sub-step leaves the state as it was; earlier sub-steps are undone from this
+        before = sim.get_state() if remaining > dt + tol else None
         try:
             for vr, bc in self._inputs:
                 sim.set_input(bc, float(v[vr]), float(slope[vr]))
-            t_end = current_time + step_size - self._t0
-            dt = self._dt
-            tol = 1e-9 * dt
-            remaining = t_end - sim.t
             while remaining > tol:
                 # a step within rounding of dt is a full step: the solver refactorises on any new dt
                 sim.step(dt if remaining > dt - tol else remaining)
                 remaining = t_end - sim.t
         except Exception as err:  # Newton divergence and the like: the master may retry smaller steps
-            return self._refuse(f"fmi2DoStep at t={current_time!r}, h={step_size!r} failed: {err}",
-                                Fmi2Status.discard)
+            if before is not None:
+                sim.set_state(before)
+            return self._refuse(f"fmi2DoStep at t={current_time!r}, h={step_size!r} failed: {err}; "
+                                f"the FMU stays at t={current_time!r}", Fmi2Status.discard)
         slope.fill(0.0)
         self._time = current_time + step_size
         sim.y.take(self._out_idx, out=self._outputs, mode="clip")  # clip: no buffered bounds check

@@ -9,6 +9,7 @@ import numpy as np
 import pandas as pd
 import pytest
 from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import fmi2LastSuccessfulTime, fmi2Terminated
 
 from rom2fmu.fmu.demo import demo_network
 from rom2fmu.fmu.export import build_fmu
@@ -321,8 +322,11 @@ def test_misuse_is_refused_with_a_logged_message(demo):
     assert np.array_equal(s.get(OUTPUTS), before)  # nothing happened
     assert _status(lambda: s.set(Q_in=math.nan)) == 3
     assert _status(lambda: s.fmu.doStep(0.0, 0.005)) == 2  # refused until the input is valid again
+    # after a discarded step the FMU asks to stop (so fmpy does not retry it for ever), at t = 0
+    assert s.fmu.getBooleanStatus(fmi2Terminated) and s.fmu.getRealStatus(fmi2LastSuccessfulTime) == 0.0
     s.set(Q_in=75.0)
     assert _status(lambda: s.fmu.doStep(0.0, 0.005)) == 0  # and then it goes on normally
+    assert not s.fmu.getBooleanStatus(fmi2Terminated) and s.fmu.getRealStatus(fmi2LastSuccessfulTime) == 0.005
     texts = [m for st, m in s.messages if st >= 2]
     for expected in ("call fmi2ExitInitializationMode first", "communication step 0.0 must be > 0",
                      "is not the FMU's time", "Q_init: fixed parameter", "P_in is an output",
