@@ -27,6 +27,10 @@ from .blocks.coronary import ClosedLoopCoronary
 from .dual import Dual
 
 
+#: up to this many unknowns the Jacobian is dense (a dense LU is then faster than a sparse one)
+DENSE_SIZE = 64
+
+
 @dataclass
 class Group:
     """Same-kind blocks evaluated together: where their unknowns and equations live globally."""
@@ -39,7 +43,10 @@ class Group:
     post_solve: dict[str, np.ndarray] = field(default_factory=dict)
 
     def unknowns(self, y: np.ndarray, ydot: np.ndarray) -> Unknowns:
-        return Unknowns(self.local, y[self.cols], ydot[self.cols], self.block.n_in, self.block.n_out)
+        Y, YD = y[self.cols], ydot[self.cols]
+        if self.block.n == 1:  # plain floats: much cheaper than 1-element arrays
+            Y, YD = Y[:, 0].tolist(), YD[:, 0].tolist()
+        return Unknowns(self.local, Y, YD, self.block.n_in, self.block.n_out)
 
 
 @dataclass
@@ -198,13 +205,20 @@ class Assembly:
             self._scatter(r, g, g.block.residuals(g.unknowns(y, ydot), g.block.params(ctx.t, ctx.steady), ctx))
         return r
 
-    def _derivatives(self, g: Group, y: np.ndarray, ydot: np.ndarray, ctx: Context):
-        """Per equation: (rows, cols, dr/dydot, dr/dy) triplets of one group, from dual numbers."""
+    def _dual_residuals(self, g: Group, y: np.ndarray, ydot: np.ndarray, ctx: Context) -> tuple[list[Any], int]:
+        """A group's residuals on dual numbers seeded with its local unknowns (keys j: y_j,
+        n_local + j: ydot_j)."""
         Y, YD = y[g.cols], ydot[g.cols]
+        if g.block.n == 1:
+            Y, YD = Y[:, 0].tolist(), YD[:, 0].tolist()
         n_local = len(g.local)
         u = Unknowns(g.local, [Dual(Y[j], {j: 1.0}) for j in range(n_local)],
                      [Dual(YD[j], {n_local + j: 1.0}) for j in range(n_local)], g.block.n_in, g.block.n_out)
-        values = g.block.residuals(u, g.block.params(ctx.t, ctx.steady), ctx)
+        return g.block.residuals(u, g.block.params(ctx.t, ctx.steady), ctx), n_local
+
+    def _derivatives(self, g: Group, y: np.ndarray, ydot: np.ndarray, ctx: Context):
+        """Per equation and unknown: (rows, cols, dr/dydot, dr/dy) of one group."""
+        values, n_local = self._dual_residuals(g, y, ydot, ctx)
         n = g.block.n
         for k, v in enumerate(values):
             if not isinstance(v, Dual):
@@ -215,14 +229,41 @@ class Assembly:
                 zero = np.zeros(n)
                 yield g.rows[k], g.cols[j], (coef if rate else zero), (zero if rate else coef)
 
-    def jacobian(self, y: np.ndarray, ydot: np.ndarray, ctx: Context, c_rate: float, c_value: float) -> sp.csc_matrix:
-        """c_rate * dr/dydot + c_value * dr/dy at (y, ydot)."""
+    def jacobian(self, y: np.ndarray, ydot: np.ndarray, ctx: Context, c_rate: float, c_value: float):
+        """c_rate * dr/dydot + c_value * dr/dy at (y, ydot): a dense array for small systems
+        (up to ``DENSE_SIZE`` unknowns), else a CSC matrix."""
         rows, cols, dE, dF = self._linear_part(ctx.steady).triplets
         r_, c_, v_ = [rows], [cols], [c_rate * dE + c_value * dF]
+        sr: list[int] = []
+        sc: list[int] = []
+        sv: list[float] = []
         for g in self.general:
-            for rr, cc, e, f in self._derivatives(g, y, ydot, ctx):
-                r_.append(rr), c_.append(cc), v_.append(c_rate * e + c_value * f)
-        return sp.csc_matrix((np.concatenate(v_), (np.concatenate(r_), np.concatenate(c_))), shape=(self.size, self.size))
+            values, n_local = self._dual_residuals(g, y, ydot, ctx)
+            n = g.block.n
+            for k, v in enumerate(values):
+                if not isinstance(v, Dual):
+                    continue
+                row = g.rows[k]
+                for key, coef in v.grad.items():
+                    j, factor = (key - n_local, c_rate) if key >= n_local else (key, c_value)
+                    if n == 1:
+                        sr.append(row[0])
+                        sc.append(g.cols[j, 0])
+                        sv.append(factor * float(coef))
+                    else:
+                        r_.append(row)
+                        c_.append(g.cols[j])
+                        v_.append(factor * coef if isinstance(coef, np.ndarray) and coef.shape == (n,)
+                                  else np.full(n, factor * coef))
+        r_.append(np.array(sr, dtype=np.int64))
+        c_.append(np.array(sc, dtype=np.int64))
+        v_.append(np.array(sv, dtype=float))
+        r, c, v = np.concatenate(r_), np.concatenate(c_), np.concatenate(v_)
+        if self.size <= DENSE_SIZE:
+            dense = np.zeros((self.size, self.size))
+            np.add.at(dense, (r, c), v)
+            return dense
+        return sp.csc_matrix((v, (r, c)), shape=(self.size, self.size))
 
     def post_solve(self, y: np.ndarray) -> None:
         """Let blocks overwrite unknowns after a linear solve (the heart's closed-valve flows)."""
@@ -231,7 +272,7 @@ class Assembly:
             if hook is None:
                 continue
             for name, mask in hook().items():
-                idx = g.cols[g.local[name]][mask]
+                idx = g.cols[g.local[name]][np.atleast_1d(mask)]
                 y[idx] = 0.0
 
     def initial_state(self, y: np.ndarray, ydot: np.ndarray) -> None:

@@ -91,10 +91,14 @@ class Unknowns:
 
 
 class Params:
-    """Parameter values of a group at one time: ``p.NAME`` is an array over instances."""
+    """Parameter values of a group at one time: ``p.NAME`` is an array over instances
+    (a plain float for a group of one, which is much cheaper to compute with)."""
 
     def __init__(self, values: dict[str, np.ndarray]) -> None:
         self.__dict__.update(values)
+        for name, v in values.items():
+            if v.ndim == 1 and v.size == 1:
+                self.__dict__[name] = float(v[0])
 
 
 class Block:

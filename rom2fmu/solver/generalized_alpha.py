@@ -25,8 +25,6 @@ from .block import Context
 _STALL_RATIO = 0.5
 #: refactorise at the start of a step when the previous step needed more iterations than this
 _SLOW_STEP = 3
-#: below this size a dense LU is faster than a sparse one
-_DENSE_SIZE = 64
 
 
 class NewtonDivergence(RuntimeError):
@@ -42,11 +40,11 @@ class NewtonDivergence(RuntimeError):
 
 
 class _Factor:
-    """An LU factorisation, dense or sparse by size."""
+    """An LU factorisation of a dense array or a sparse matrix."""
 
     def __init__(self, matrix) -> None:
-        if matrix.shape[0] <= _DENSE_SIZE:
-            self._dense = sla.lu_factor(matrix.toarray(), check_finite=False)
+        if isinstance(matrix, np.ndarray):
+            self._dense = sla.lu_factor(matrix, check_finite=False)
             self._sparse = None
         else:
             self._dense = None

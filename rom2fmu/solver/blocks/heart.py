@@ -17,7 +17,7 @@ _FLOWS = ("Q_RA", "Q_RV", "Q_LA", "Q_LV")
 
 
 class ClosedLoopHeart(Block):
-    types = ("ClosedLoopHeartAndPulmonary",)
+    types = ("ClosedLoopHeartAndPulmonary",)  # at most one per network (named CLH)
     internal = {name: name for name in (
         "V_RA", "Q_RA", "P_RV", "V_RV", "Q_RV", "P_pul", "P_LA", "V_LA", "Q_LA", "P_LV", "V_LV", "Q_LV")}
     time_dependent = True
@@ -34,7 +34,7 @@ class ClosedLoopHeart(Block):
     def residuals(self, u: Unknowns, p: Params, ctx: Context) -> list:
         T = ctx.period
         tc = np.fmod(ctx.t, T)
-        AA = np.array([atrial_cosine(tc, T, tsa, tpw) for tsa, tpw in zip(p.Tsa, p.tpwave)])
+        AA = atrial_cosine(tc, T, p.Tsa, p.tpwave)  # a network has at most one heart
         Elv_i = fourier_elastance(tc, T)
         Elv, Erv = Elv_i * p.Elv_s, Elv_i * p.Erv_s
         psi_ra = p.Kxp_ra * (np.exp((u.V_RA - p.Vaso_ra) * p.Kxv_ra) - 1.0)
