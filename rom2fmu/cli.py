@@ -28,8 +28,13 @@ def _run_simulate(args: argparse.Namespace) -> int:
     from rom2fmu.solver.simulate import simulate_network
     from rom2fmu.progress import Progress
 
+    from rom2fmu.solver.generalized_alpha import NewtonDivergence
+
     network = load_network(args.input)
-    table = simulate_network(network, progress=Progress(enabled=False if args.quiet else None))
+    try:
+        table = simulate_network(network, progress=Progress(enabled=False if args.quiet else None))
+    except NewtonDivergence as err:
+        raise InputError(f"{args.input}: {err}") from None
     table.write_csv(args.output)
     return 0
 

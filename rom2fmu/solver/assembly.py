@@ -275,10 +275,14 @@ class Assembly:
                 idx = g.cols[g.local[name]][np.atleast_1d(mask)]
                 y[idx] = 0.0
 
-    def initial_state(self, y: np.ndarray, ydot: np.ndarray) -> None:
-        """Give blocks the initial state (the reference's initial-state-dependent parameters)."""
+    def initial_state(self, y: np.ndarray, ydot: np.ndarray, steady: bool) -> None:
+        """Give blocks the initial state (the reference's initial-state-dependent parameters).
+
+        After a steady start the reference still holds the steady (mean) parameter values at
+        this point, so blocks see those; otherwise the values at t = 0.
+        """
         for g in self.groups:
-            g.block.initial_state(g.unknowns(y, ydot), g.block.params(0.0, False))
+            g.block.initial_state(g.unknowns(y, ydot), g.block.params(0.0, steady))
         self.changed(coefficients=False)
 
     def block_of_row(self, row: int) -> str:

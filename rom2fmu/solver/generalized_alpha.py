@@ -18,6 +18,7 @@ import numpy as np
 import scipy.linalg as sla
 import scipy.sparse.linalg as spla
 
+from ..errors import InputError
 from .assembly import Assembly
 from .block import Context
 
@@ -27,7 +28,7 @@ _STALL_RATIO = 0.5
 _SLOW_STEP = 3
 
 
-class NewtonDivergence(RuntimeError):
+class NewtonDivergence(InputError):
     """Newton's method did not converge; says when and in which block the residual is largest."""
 
     def __init__(self, t: float, block: str, residual: float, iterations: int) -> None:

@@ -110,6 +110,8 @@ def run(network: Network, progress=None) -> tuple[Simulator, np.ndarray, np.ndar
     sim = Simulator(network)
     pts, cycles = _cycle_settings(network, sim)
     num_steps = (pts - 1) * cycles + 1 if not sp.coupled_simulation else pts
+    if progress is not None:
+        progress.stage(f"simulating {num_steps - 1} time steps")
     sim.initialize()
     times: list[float] = []
     ys: list[np.ndarray] = []
@@ -158,6 +160,8 @@ def run(network: Network, progress=None) -> tuple[Simulator, np.ndarray, np.ndar
                     if all_cycles or i >= start_last:
                         keep(time)
                     counter = 0
+    if progress is not None:
+        progress.done()
     t = np.array(times)
     if not all_cycles and t.size:
         t = t - t[0]

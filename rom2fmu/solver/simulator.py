@@ -152,7 +152,7 @@ class Simulator:
             for i in range(STEADY_STEPS):
                 self.y, self.ydot = self.integrator.step(self.y, self.ydot, dt * i, dt, steady=True, period=self.period)
             self.integrator.invalidate()
-        self.assembly.initial_state(self.y, self.ydot)
+        self.assembly.initial_state(self.y, self.ydot, steady)
 
     # -- inputs and parameters ------------------------------------------------------------
     def set_input(self, bc_name: str, value: float, slope: float = 0.0) -> None:
