@@ -10,6 +10,7 @@ quickly (a contraction of at least ``_REUSE_RATE`` per iteration) and rebuilt ot
 """
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -26,7 +27,7 @@ from rom2fmu.progress import Progress
 
 _MAX_ITER = 30
 _REUSE_RATE = 0.25      # keep a factorisation while each iteration shrinks the residual this much
-_REFRESH_AFTER = 3      # rebuild the factorisation after a step that needed more iterations
+_MIN_ITERS = 2          # Newton iterations a step needs with a fresh factorisation
 _FD_STEP = 1e-7         # relative finite-difference step of the element Jacobian
 
 
@@ -200,7 +201,10 @@ def solve(model: OneDModel, progress: Progress | None = None, rcr_scheme: str = 
     flow = np.zeros((n_save, mesh.n_nodes))
     area[0], flow[0] = u[0:2 * mesh.n_nodes:2], u[1:2 * mesh.n_nodes:2]
     lu = None
-    n_fact = n_iter = last_iters = 0
+    n_fact = n_iter = 0
+    # rebuild the factorisation when the iterations it has cost beyond _MIN_ITERS per step
+    # add up to the time of a rebuild (the ski-rental rule: never more than twice the best)
+    wasted = t_iter = t_rebuild = 0.0
     progress.stage(f"1D solve {model.name}")
     saved = 1
     u_old = None
@@ -225,8 +229,9 @@ def solve(model: OneDModel, progress: Progress | None = None, rcr_scheme: str = 
         fixed = bcs.prescribed.values(t)
         u[bcs.prescribed.dofs] = fixed
         fresh = False
-        if last_iters > _REFRESH_AFTER:
-            lu = None  # the factorisation has aged: rebuild it at this step's first iteration
+        c_step = time.process_time()
+        if lu is not None and wasted * t_iter > t_rebuild:
+            lu, wasted = None, 0.0  # the factorisation has aged: rebuild it now
         prev_norm = prev_ns = prev_nq = np.inf
         for it in range(_MAX_ITER + 1):
             fr = friction(u)
@@ -245,9 +250,11 @@ def solve(model: OneDModel, progress: Progress | None = None, rcr_scheme: str = 
                 raise _diverged(model, t, f"Newton did not converge in {_MAX_ITER} iterations "
                                 f"(residual {norm:.3g})")
             if lu is None or (not fresh and norm > _REUSE_RATE * prev_norm):
+                c0 = time.process_time()
                 lu = splu(asm.jacobian(u, u_star, fr, dt, stab))
+                t_rebuild = time.process_time() - c0
                 n_fact += 1
-                fresh = True
+                fresh, wasted = True, 0.0
             prev_norm = norm
             # the increment of the last residual is applied even when it already passes:
             # a back-substitution is cheap and takes the state to rounding level
@@ -260,7 +267,8 @@ def solve(model: OneDModel, progress: Progress | None = None, rcr_scheme: str = 
             # Newton step no longer moves the state
             if done or (fresh and _negligible(du[:2 * mesh.n_nodes], u[:2 * mesh.n_nodes])):
                 break
-        last_iters = it + 1
+        wasted += max(0, it + 1 - _MIN_ITERS)
+        t_iter = (time.process_time() - c_step) / (it + 1) if not fresh else t_iter or 1e-3
         bcs.end_step(u, t, dt, hist)
         if step % opts.save_every == 0 and saved < n_save:
             times[saved] = t
