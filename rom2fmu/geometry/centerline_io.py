@@ -93,6 +93,7 @@ def silence_vtk_messages() -> None:
     out = vtk.vtkFileOutputWindow()
     out.SetFileName(os.devnull)
     vtk.vtkOutputWindow.SetInstance(out)
+    vtk.vtkLogger.SetStderrVerbosity(vtk.vtkLogger.VERBOSITY_OFF)  # VTK >= 9 logs warnings here too
 
 
 def read_polydata(path: str | os.PathLike[str]) -> vtk.vtkPolyData:

@@ -161,6 +161,14 @@ def merge_centerlines(poly: vtk.vtkPolyData, capped: CappedSurface, inlet: str) 
     if len(set(assign.tolist())) != len(outlets):
         raise InputError(f"{capped.surface.source}: centerline ends do not match the outlet caps one to one; "
                          "check that caps do not touch each other")
+    for j, name in enumerate(outlets):
+        gap = np.linalg.norm(ends[assign[j]] - cap_of[name].centroid_cm)
+        if gap > 1.5 * cap_of[name].radius_cm:
+            where = ", ".join(f"{x:.3g}" for x in ends[assign[j]])
+            raise InputError(
+                f"{capped.surface.source}: VMTK's centerline towards {name} stopped {gap:.3g} cm short of the cap, "
+                f"at ({where}) cm; the surface is probably too coarse or degenerate there: remesh it and try again"
+            )
     points: list[np.ndarray] = []
     radii: list[float] = []
     parent: list[int] = []
