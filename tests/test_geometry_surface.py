@@ -165,3 +165,16 @@ def test_inlet_by_name_face_id_or_largest_cap(shared_data):
     assert name == "cap_aorta" and why.startswith("largest cap (4.6")
     with pytest.raises(InputError, match="--inlet '7' is not a cap"):
         choose_inlet(capped, "7")
+
+
+@pytest.mark.parametrize("model, units", [
+    ("sv_demo_aorta_iliac/model_surface.vtp", "cm"),
+    ("glenn_lpa_stenosis/glenn_exterior_with_ModelFaceID_mm.vtp", "mm"),
+])
+def test_planar_caps_of_real_models_are_their_cap_faces(shared_data, model, units):
+    with_faces = read_surface(shared_data / model, units=units)
+    bare = dataclasses.replace(with_faces, face_id=None, face_names={})
+    by_faces, found = find_caps(with_faces), find_caps(bare)
+    assert found.how == "planar caps"
+    np.testing.assert_allclose(sorted(c.area_cm2 for c in found.caps), sorted(c.area_cm2 for c in by_faces.caps),
+                               rtol=1e-9)

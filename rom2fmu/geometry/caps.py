@@ -211,8 +211,9 @@ def _caps_from_planar_regions(surface: TriSurface, edges: np.ndarray, tri_edges:
     smooth_rim = np.zeros(n_regions, dtype=bool)
     smooth_rim[region[pairs[crossing & ~sharp].ravel()]] = True
     sizes = np.bincount(region, minlength=n_regions)
-    wall = np.argmax(sizes)
-    cap_regions = [r for r in range(n_regions) if r != wall and not smooth_rim[r] and sizes[r] >= 2]
+    # the wall breaks into many flat pieces at this tolerance, but each meets its neighbours
+    # smoothly somewhere; a cap is a flat piece with a sharp edge all around
+    cap_regions = [r for r in range(n_regions) if not smooth_rim[r] and sizes[r] >= 2]
     face_id = np.full(t, WALL_FACE_ID)
     names = {}
     for k, r in enumerate(cap_regions):
