@@ -60,14 +60,20 @@ class Slicer:
         corners = self.points[self.triangles]
         self.centroids = corners.mean(axis=1)
         self.tri_reach = float(np.linalg.norm(corners - self.centroids[:, None], axis=2).max())
+        self.anchors = anchors_cm
         self.anchor_tree = cKDTree(anchors_cm)
         _, owner = self.anchor_tree.query(self.centroids)
         self.order = np.argsort(owner, kind="stable")
         self.indptr = np.searchsorted(owner[self.order], np.arange(len(anchors_cm) + 1))
 
-    def near(self, centre: np.ndarray, rho: float) -> np.ndarray:
-        """Triangles whose nearest anchor lies within 2 rho of ``centre`` (a superset of those within rho)."""
+    def near(self, centre: np.ndarray, normal: np.ndarray, rho: float) -> np.ndarray:
+        """Triangles within rho of ``centre`` that the plane may meet, and some more.
+
+        A triangle within rho of the centre has its nearest anchor within 2 rho of the centre
+        and within rho of the plane (plus the triangle size), so only those anchors are used.
+        """
         js = np.asarray(self.anchor_tree.query_ball_point(centre, 2.0 * rho + self.tri_reach), dtype=np.int64)
+        js = js[np.abs((self.anchors[js] - centre) @ normal) <= rho + 2.0 * self.tri_reach]
         starts, ends = self.indptr[js], self.indptr[js + 1]
         lens = ends - starts
         total = int(lens.sum())
@@ -134,7 +140,7 @@ class Slicer:
     def section(self, centre: np.ndarray, normal: np.ndarray, misr: float):
         """The smallest closed contour around ``centre``: (area, crossed edge ids) or None."""
         for factor in SEARCH_RADII:
-            tris = self.near(centre, factor * misr)
+            tris = self.near(centre, normal, factor * misr)
             # keep the slab of triangles the plane can meet
             tris = tris[np.abs((self.centroids[tris] - centre) @ normal) <= self.tri_reach]
             if not len(tris):
@@ -227,9 +233,7 @@ def _chains_inside(slicer: Slicer, edges: np.ndarray, seg_edges: np.ndarray, pts
         pa, pb = slicer.points[ab[:, 0]], slicer.points[ab[:, 1]]
         sa, sb = (pa - centre) @ normal, (pb - centre) @ normal
         seg.append(pa + (sa / (sa - sb))[:, None] * (pb - pa))
-    inside = np.zeros(len(q), dtype=bool)
-    for m, qm in enumerate(q):
-        a, b = seg[0] - qm, seg[1] - qm
-        ang = np.arctan2(np.cross(a, b) @ normal, np.einsum("ij,ij->i", a, b))
-        inside[m] = abs(ang.sum()) > np.pi
+    a, b = seg[0][None] - q[:, None], seg[1][None] - q[:, None]  # (crossings, segments, 3)
+    ang = np.arctan2(np.cross(a, b) @ normal, np.einsum("ijk,ijk->ij", a, b))
+    inside = np.abs(ang.sum(axis=1)) > np.pi  # winding number of the contour around each crossing
     return len(np.unique(cl_chain[near[cross][inside]]))
