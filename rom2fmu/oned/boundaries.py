@@ -37,14 +37,14 @@ class EndFluxes:
     def _flow(self, s: np.ndarray, q: np.ndarray) -> np.ndarray:
         return np.where(self.own, q, self.g0 + self.g1 * self.wall.pressure(s))
 
-    def residual(self, u: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    def residual(self, u: np.ndarray, dt: float) -> np.ndarray:
+        """Values added to the residual at :meth:`residual_rows`."""
         s = u[2 * self.nodes]
         q = self._flow(s, u[2 * self.nodes + 1])
         f2 = (1.0 + self.delta) * q * q / s + self.wall.pressure_integral(s) / self.rho
-        return self.rows, (self.sign * dt) * np.concatenate([q, f2]).reshape(2, -1)
+        return ((self.sign * dt) * np.stack([q, f2])).ravel()
 
-    @property
-    def rows(self) -> np.ndarray:
+    def residual_rows(self) -> np.ndarray:
         return np.concatenate([2 * self.nodes, 2 * self.nodes + 1])
 
     def pattern(self) -> tuple[np.ndarray, np.ndarray]:

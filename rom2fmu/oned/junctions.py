@@ -67,20 +67,21 @@ class Junctions:
                          self.link_dof, self.n_multipliers, mesh.wall_node.take(self.link_node),
                          mesh.wall_node.take(self.link_origin))
 
-    def residual(self, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(rows, values) added to the residual."""
+    def residual_rows(self) -> np.ndarray:
+        """Rows of the values :meth:`residual` returns."""
+        return np.concatenate([2 * self.mass_node + 1, self.mass_dof, 2 * self.link_node,
+                               2 * self.link_origin, self.link_dof])
+
+    def residual(self, u: np.ndarray) -> np.ndarray:
+        """Values added to the residual at :meth:`residual_rows`."""
         mu = u[self.mass_dof]
         q = u[2 * self.mass_node + 1]
         lam = u[self.link_dof]
         s_k, s_o = u[2 * self.link_node], u[2 * self.link_origin]
-        nk, no = self.link_node, self.link_origin
         p_k, p_o = self.wall_k.pressure(s_k), self.wall_o.pressure(s_o)
         dp_k, dp_o = self.wall_k.dp_ds(s_k), self.wall_o.dp_ds(s_o)
-        rows = np.concatenate([2 * self.mass_node + 1, self.mass_dof,
-                               2 * nk, 2 * no, self.link_dof])
-        vals = np.concatenate([self.mass_sign * mu, self.mass_sign * q,
+        return np.concatenate([self.mass_sign * mu, self.mass_sign * q,
                                -dp_k * lam, dp_o * lam, -(p_k - p_o)])
-        return rows, vals
 
     def pattern(self) -> tuple[np.ndarray, np.ndarray]:
         """(rows, cols) of the Jacobian entries, in the order of :meth:`jacobian`."""

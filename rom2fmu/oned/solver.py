@@ -90,6 +90,7 @@ class _Assembler:
         self.nnz = uniq.size
         self.n = n
         self._old_of, self._old_qp = None, None
+        self.res_rows = np.concatenate([self.el_rows, bcs.ends.residual_rows(), junctions.residual_rows()])
 
     def _local(self, u: np.ndarray) -> tuple:
         """Element unknowns (S_a, Q_a, S_b, Q_b), each contiguous (n_el,)."""
@@ -105,14 +106,8 @@ class _Assembler:
                  stabilize: bool, fixed_values: np.ndarray) -> np.ndarray:
         mesh = self.mesh
         r_el = element_residual(mesh, self._local(u), self._old(un), friction, dt, stabilize)
-        rows, vals = [self.el_rows], [np.concatenate(r_el)]
-        r, v = self.bcs.ends.residual(u, dt)
-        rows.append(r)
-        vals.append(v.ravel())
-        r, v = self.junctions.residual(u)
-        rows.append(r)
-        vals.append(v)
-        res = np.bincount(np.concatenate(rows), np.concatenate(vals), minlength=self.n)
+        vals = np.concatenate(r_el + (self.bcs.ends.residual(u, dt), self.junctions.residual(u)))
+        res = np.bincount(self.res_rows, vals, minlength=self.n)
         fixed = self.bcs.prescribed.dofs
         res[fixed] = u[fixed] - fixed_values
         return res
