@@ -178,3 +178,11 @@ def test_planar_caps_of_real_models_are_their_cap_faces(shared_data, model, unit
     assert found.how == "planar caps"
     np.testing.assert_allclose(sorted(c.area_cm2 for c in found.caps), sorted(c.area_cm2 for c in by_faces.caps),
                                rtol=1e-9)
+
+
+def test_face_ids_without_names_or_types_use_the_planar_faces(shared_data):
+    s = read_surface(shared_data / "sv_demo_aorta_iliac" / "model_surface.vtp")
+    unnamed = find_caps(dataclasses.replace(s, face_names={}))
+    assert [c.name for c in unnamed.caps] == ["cap_3", "cap_4", "cap_5"]
+    untyped = find_caps(dataclasses.replace(s, face_names={k: (n, "") for k, (n, _) in s.face_names.items()}))
+    assert [c.name for c in untyped.caps] == ["cap_aorta", "cap_right_iliac", "cap_aorta_2"]

@@ -121,18 +121,27 @@ def _caps_from_faces(surface: TriSurface) -> CappedSurface:
                 f"{surface.source}: ModelFaceID {unknown} not named in the face file; give the .mdl that belongs "
                 "to this surface (--faces)"
             )
-        names = {int(f): surface.face_names[int(f)][0] for f in ids if surface.face_names[int(f)][1] == "cap"}
-        return _finish(surface, names, "faces")
+        typed = {int(f): surface.face_names[int(f)] for f in ids}
+        if any(kind in ("cap", "wall") for _, kind in typed.values()):
+            return _finish(surface, {f: name for f, (name, kind) in typed.items() if kind == "cap"}, "faces")
+        planar = _planar_faces(surface, ids)  # names without types: the flat faces are the caps
+        return _finish(surface, {f: typed[f][0] for f in planar}, "faces (the planar ones; the face file gives no types)")
+    return _finish(surface, {f: f"cap_{f}" for f in _planar_faces(surface, ids)},
+                   "faces (the planar ones; no face names given)")
+
+
+def _planar_faces(surface: TriSurface, ids: np.ndarray) -> list[int]:
+    """Face ids whose triangle normals all lie within ``PLANAR_FACE_DEG`` of their mean."""
     normals = triangle_normals(surface.points_cm, surface.triangles)
     unit = normals / np.linalg.norm(normals, axis=1, keepdims=True)
-    names = {}
+    planar = []
     for f in ids:
         u = unit[surface.face_id == f]
         mean = u.sum(axis=0)
         mean /= np.linalg.norm(mean)
         if np.degrees(np.arccos(np.clip(u @ mean, -1, 1))).max() <= PLANAR_FACE_DEG:
-            names[int(f)] = f"cap_{int(f)}"
-    return _finish(surface, names, "faces (planar ones, no face names given)")
+            planar.append(int(f))
+    return planar
 
 
 def _loops(open_edges: np.ndarray) -> list[np.ndarray]:
