@@ -12,7 +12,7 @@ from rom2fmu.errors import InputError
 from rom2fmu.geometry import idealized
 from rom2fmu.geometry.caps import find_caps
 from rom2fmu.geometry.centerline_io import read_labelled_centerline, read_polydata, write_labelled_centerline
-from rom2fmu.geometry.pipeline import centerline_from_capped, centerline_from_surface
+from rom2fmu.geometry.pipeline import centerline_from_capped, centerline_from_surface, centerline_from_trisurface
 from vtk.util.numpy_support import vtk_to_numpy
 
 
@@ -157,8 +157,9 @@ def test_stenosed_tube_follows_the_analytic_area_profile():
 
 def test_demo_bifurcation_has_three_branches_one_junction_and_the_stenosis():
     model = idealized.demo_model()
-    cl, report = centerline_from_capped(find_caps(idealized.demo_surface()))
+    cl, report = centerline_from_trisurface(idealized.demo_surface())
     assert report.inlet == "inlet" and report.inlet_reason.startswith("largest cap")
+    assert report.cap_names == ["inlet", "outlet_1", "outlet_2"] and report.warnings == []
     assert cl.branch_id.max() == 2 and cl.bifurcation_id.max() == 0
     _assert_one_tree(cl)
     parent, d1, d2 = (cl.branch_id == b for b in range(3))

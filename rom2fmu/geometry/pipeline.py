@@ -155,7 +155,26 @@ def centerline_from_surface(
     stages = _Stages(report, progress)
     stages.start("read", f"reading {Path(path).name}")
     surface: TriSurface = read_surface(path, units=units, faces=faces_mdl)
+    stages.stop()
+    return centerline_from_trisurface(surface, inlet=inlet, units=units, progress=progress, report=report)
+
+
+def centerline_from_trisurface(
+    surface: TriSurface,
+    *,
+    inlet: str | int | None = None,
+    units: str = "cm",
+    progress: Progress | None = None,
+    report: PipelineReport | None = None,
+) -> tuple[LabelledCenterline, PipelineReport]:
+    """Labelled centerline of a surface already in memory (e.g. ``idealized.demo_surface()``).
+
+    ``units`` is only used to word the size warning (the surface is in cm already).
+    """
+    progress = progress or Progress.silent()
+    report = report or PipelineReport()
     report.warnings.extend(surface.warnings)
+    stages = _Stages(report, progress)
     stages.start("caps", "finding caps")
     capped = find_caps(surface)
     report.warnings.extend(size_warnings(capped, units))
