@@ -164,13 +164,16 @@ def test_demo_bifurcation_has_three_branches_one_junction_and_the_stenosis():
     _assert_one_tree(cl)
     parent, d1, d2 = (cl.branch_id == b for b in range(3))
     assert _branch_ending_at(cl, "outlet_1") == 1 and _branch_ending_at(cl, "outlet_2") == 2
-    # the junction takes a little of each vessel: parent 6 cm, daughters 5 cm
-    assert 5.0 < cl.path_cm[parent].max() < 6.0
-    for d in (d1, d2):
-        assert 4.0 < cl.path_cm[d].max() < 5.0
+    parent_v, stenosed_v, healthy_v = model.vessels
+    # the junction takes a little of each vessel (parent 6 cm, daughters 5 cm), less than a diameter
+    assert parent_v.length_cm - 2 * parent_v.radius_cm < cl.path_cm[parent].max() < parent_v.length_cm
+    for d, v in ((d1, stenosed_v), (d2, healthy_v)):
+        assert v.length_cm - 2 * parent_v.radius_cm < cl.path_cm[d].max() < v.length_cm
     # areas away from the stenosis and the junction are pi r^2
-    np.testing.assert_allclose(np.median(cl.area_cm2[parent]), np.pi * 0.36, rtol=0.01)
-    np.testing.assert_allclose(np.median(cl.area_cm2[d2]), np.pi * 0.2025, rtol=0.01)
-    # 60 % area stenosis in outlet_1's daughter, only there
-    assert cl.area_cm2[d1].min() == pytest.approx(0.4 * np.pi * 0.2025, rel=0.02)
-    assert cl.area_cm2[d2].min() > 0.95 * np.pi * 0.2025
+    np.testing.assert_allclose(np.median(cl.area_cm2[parent]), np.pi * parent_v.radius_cm**2, rtol=0.01)
+    np.testing.assert_allclose(np.median(cl.area_cm2[d2]), np.pi * healthy_v.radius_cm**2, rtol=0.01)
+    # the 60 % area stenosis of outlet_1's daughter, and only there
+    throat = stenosed_v.area_at(stenosed_v.stenosis.position * stenosed_v.length_cm)
+    assert cl.area_cm2[d1].min() == pytest.approx(throat, rel=0.02)
+    assert throat == pytest.approx(0.4 * np.pi * stenosed_v.radius_cm**2)
+    assert cl.area_cm2[d2].min() > 0.95 * np.pi * healthy_v.radius_cm**2
