@@ -186,3 +186,14 @@ def test_face_ids_without_names_or_types_use_the_planar_faces(shared_data):
     assert [c.name for c in unnamed.caps] == ["cap_3", "cap_4", "cap_5"]
     untyped = find_caps(dataclasses.replace(s, face_names={k: (n, "") for k, (n, _) in s.face_names.items()}))
     assert [c.name for c in untyped.caps] == ["cap_aorta", "cap_right_iliac", "cap_aorta_2"]
+
+
+def test_small_hole_in_an_open_ended_surface_is_not_taken_for_a_cap(shared_data):
+    s = read_surface(shared_data / "vmtk_aorta" / "aorta-surface-open-ends.stl", units="mm")
+    # remove the two triangles around one interior edge: a tiny hole in the wall
+    from rom2fmu.geometry.surface import edge_table
+    edges, tri_edges, counts = edge_table(s.triangles)
+    first = np.flatnonzero(counts == 2)[len(counts) // 2]
+    holed = TriSurface(s.points_cm, s.triangles[~(tri_edges == first).any(axis=1)], None, source="holed.stl")
+    with pytest.raises(InputError, match=r"not watertight: 1 open boundary loop\(s\) far too small"):
+        find_caps(holed)

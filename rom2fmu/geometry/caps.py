@@ -23,6 +23,10 @@ WALL_FACE_ID = 1
 COPLANAR_DEG = 2.0
 # A flat region is a cap only if every edge around it is at least this sharp [deg].
 SHARP_RIM_DEG = 30.0
+# An open end whose area is below this fraction of the largest one, or whose loop has fewer
+# edges than this, is a hole in the wall (a vessel end is resolved by many edges).
+HOLE_FRACTION = 2e-3
+HOLE_EDGES = 8
 # A face counts as planar if all its triangle normals lie within this angle of the mean [deg].
 PLANAR_FACE_DEG = 5.0
 
@@ -196,7 +200,17 @@ def close_open_ends(surface: TriSurface) -> tuple[TriSurface, dict[int, np.ndarr
 
 def _caps_from_open_ends(surface: TriSurface) -> CappedSurface:
     closed, centres = close_open_ends(surface)
-    return _finish(closed, {fid: f"cap_{fid}" for fid in centres}, "open ends")
+    capped = _finish(closed, {fid: f"cap_{fid}" for fid in centres}, "open ends")
+    largest = max(c.area_cm2 for c in capped.caps)
+    loop_edges = np.bincount(capped.surface.face_id)  # a fan has one triangle per loop edge
+    holes = [c for c in capped.caps if c.area_cm2 < HOLE_FRACTION * largest or loop_edges[c.face_id] < HOLE_EDGES]
+    if holes:
+        where = ", ".join(f"{x:.3g}" for x in holes[0].centroid_cm)
+        raise InputError(
+            f"{surface.source}: not watertight: {len(holes)} open boundary loop(s) far too small to be vessel ends "
+            f"(the first, {holes[0].area_cm2:.2g} cm^2, at ({where}) cm); close these holes in the wall and try again"
+        )
+    return capped
 
 
 def _caps_from_planar_regions(surface: TriSurface, edges: np.ndarray, tri_edges: np.ndarray,
