@@ -249,7 +249,8 @@ class Assembly:
                     if n == 1:
                         sr.append(row[0])
                         sc.append(g.cols[j, 0])
-                        sv.append(factor * float(coef))
+                        # a parameter array of one instance (a chamber's activation) gives a 1-element coef
+                        sv.append(factor * (coef.item() if isinstance(coef, np.ndarray) else float(coef)))
                     else:
                         r_.append(row)
                         c_.append(g.cols[j])
