@@ -10,7 +10,6 @@ quickly (a contraction of at least ``_REUSE_RATE`` per iteration) and rebuilt ot
 """
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -28,6 +27,7 @@ from rom2fmu.progress import Progress
 _MAX_ITER = 30
 _REUSE_RATE = 0.25      # keep a factorisation while each iteration shrinks the residual this much
 _MIN_ITERS = 2          # Newton iterations a step needs with a fresh factorisation
+_REBUILD_COST = 6       # a Jacobian and its factorisation, counted in Newton iterations
 _FD_STEP = 1e-7         # relative finite-difference step of the element Jacobian
 
 
@@ -179,92 +179,36 @@ def solve(model: OneDModel, progress: Progress | None = None, rcr_scheme: str = 
             f[els] = val
         return f
 
-    step_dt, tol, stab = opts.dt_s, opts.newton_tol, opts.stabilization
-    node_rows = np.ones(mesh.n_dof, bool)
-    node_rows[2 * mesh.n_nodes:] = False
-    node_rows[bcs.prescribed.dofs] = False
-    s_rows = np.flatnonzero(node_rows & (np.arange(mesh.n_dof) % 2 == 0))
-    q_rows = np.flatnonzero(node_rows & (np.arange(mesh.n_dof) % 2 == 1))
-    link_rows, mass_rows = junctions.link_dof, np.unique(junctions.mass_dof)
-    # pressure-continuity rows are in barye: converged when equal to ~1e-12 of the pressure
-    link_tol = max(tol, 1e-12 * float(np.max(np.abs(mesh.law.pref_barye)) + np.max(mesh.wall_node.ehr_barye)))
-
+    newton = _Newton(model, mesh, asm, bcs, junctions, friction)
     u = initial_state(model, mesh, initial_pressure_barye)
     n_save = opts.n_steps // opts.save_every + 1
     times = np.zeros(n_save)
     area = np.zeros((n_save, mesh.n_nodes))
     flow = np.zeros((n_save, mesh.n_nodes))
     area[0], flow[0] = u[0:2 * mesh.n_nodes:2], u[1:2 * mesh.n_nodes:2]
-    lu = None
-    n_fact = n_iter = 0
-    # rebuild the factorisation when the iterations it has cost beyond _MIN_ITERS per step
-    # add up to the time of a rebuild (the ski-rental rule: never more than twice the best)
-    wasted = t_iter = t_rebuild = 0.0
     progress.stage(f"1D solve {model.name}")
     saved = 1
-    u_old = None
+    past = [u.copy()]  # U_n, U_n-1, U_n-2
     for step in range(1, opts.n_steps + 1):
-        t = step * step_dt
-        un = u.copy()
+        t = step * opts.dt_s
         # difference formula dU/dt ~ (U - U*)/dt with U* = a U_n + b U_n-1:
         # backward Euler (dt, 1, 0); BDF2 (2/3 dt, 4/3, -1/3)
-        if time_scheme == "bdf2" and step > 1:
-            dt, hist = 2.0 * step_dt / 3.0, (4.0 / 3.0, -1.0 / 3.0)
-            u_star = hist[0] * un + hist[1] * u_old
+        if time_scheme == "bdf2" and len(past) > 1:
+            dt, hist = 2.0 * opts.dt_s / 3.0, (4.0 / 3.0, -1.0 / 3.0)
+            u_star = hist[0] * past[0] + hist[1] * past[1]
         else:
-            dt, hist, u_star = step_dt, (1.0, 0.0), un
-        u_old = un
-        # quadratic extrapolation of the last three states: a start O(dt^3) from the solution
-        if step > 3:
-            u += 2.0 * (u - u_prev) - (u_prev - u_prev2)
-        elif step > 2:
-            u += u - u_prev
-        u_prev2, u_prev = (u_prev if step > 1 else un), un
+            dt, hist, u_star = opts.dt_s, (1.0, 0.0), past[0]
+        # start from the quadratic extrapolation of the last three states (O(dt^3) away)
+        if len(past) == 3:
+            u = 3.0 * (past[0] - past[1]) + past[2]
+        elif len(past) == 2:
+            u = 2.0 * past[0] - past[1]
+        else:
+            u = past[0].copy()
         bcs.begin_step(t, dt, hist)
-        fixed = bcs.prescribed.values(t)
-        u[bcs.prescribed.dofs] = fixed
-        fresh = False
-        c_step = time.process_time()
-        if lu is not None and wasted * t_iter > t_rebuild:
-            lu, wasted = None, 0.0  # the factorisation has aged: rebuild it now
-        prev_norm = prev_ns = prev_nq = np.inf
-        for it in range(_MAX_ITER + 1):
-            fr = friction(u)
-            res = asm.residual(u, u_star, fr, dt, stab, fixed)
-            ns, nq = np.linalg.norm(res[s_rows]), np.linalg.norm(res[q_rows])
-            if not (np.isfinite(ns) and np.isfinite(nq)):
-                raise _diverged(model, t, "the residual is not finite")
-            norm = max(ns, nq)
-            joints_ok = np.all(np.abs(res[mass_rows]) < tol) and np.all(np.abs(res[link_rows]) < link_tol)
-            done = ns < tol and nq < tol and joints_ok
-            # or done after this increment, judging by this step's contraction rate (saves
-            # the residual evaluation that would only confirm it)
-            done = done or (it > 0 and joints_ok and ns * ns / prev_ns < 0.5 * tol and nq * nq / prev_nq < 0.5 * tol)
-            prev_ns, prev_nq = ns, nq
-            if it == _MAX_ITER and not done:
-                raise _diverged(model, t, f"Newton did not converge in {_MAX_ITER} iterations "
-                                f"(residual {norm:.3g})")
-            if lu is None or (not fresh and norm > _REUSE_RATE * prev_norm):
-                c0 = time.process_time()
-                lu = splu(asm.jacobian(u, u_star, fr, dt, stab))
-                t_rebuild = time.process_time() - c0
-                n_fact += 1
-                fresh, wasted = True, 0.0
-            prev_norm = norm
-            # the increment of the last residual is applied even when it already passes:
-            # a back-substitution is cheap and takes the state to rounding level
-            du = lu.solve(res)
-            u -= du
-            n_iter += 1
-            if np.any(u[0:2 * mesh.n_nodes:2] <= 0.0):
-                raise _diverged(model, t, "an area became negative")
-            # a residual stuck at rounding level (stiff walls) is converged once a fresh
-            # Newton step no longer moves the state
-            if done or (fresh and _negligible(du[:2 * mesh.n_nodes], u[:2 * mesh.n_nodes])):
-                break
-        wasted += max(0, it + 1 - _MIN_ITERS)
-        t_iter = (time.process_time() - c_step) / (it + 1) if not fresh else t_iter or 1e-3
+        newton.solve_step(u, u_star, t, dt)
         bcs.end_step(u, t, dt, hist)
+        past = [u.copy()] + past[:2]
         if step % opts.save_every == 0 and saved < n_save:
             times[saved] = t
             area[saved], flow[saved] = u[0:2 * mesh.n_nodes:2], u[1:2 * mesh.n_nodes:2]
@@ -272,8 +216,79 @@ def solve(model: OneDModel, progress: Progress | None = None, rcr_scheme: str = 
         progress.update(step / opts.n_steps)
     progress.done()
     return OneDResult(model, mesh, times, area, flow,
-                      stats={"factorizations": n_fact, "newton_iterations": n_iter, "steps": opts.n_steps,
-                             "unknowns": mesh.n_dof})
+                      stats={"factorizations": newton.n_fact, "newton_iterations": newton.n_iter,
+                             "steps": opts.n_steps, "unknowns": mesh.n_dof})
+
+
+class _Newton:
+    """Newton iterations of one time step, with the factorisation kept across steps.
+
+    The factorisation is rebuilt within a step when an iteration contracts the residual by
+    less than ``_REUSE_RATE``, and before a step when the iterations it has cost beyond
+    ``_MIN_ITERS`` per step add up to ``_REBUILD_COST``, the cost of a rebuild counted in
+    iterations (five element residuals for the Jacobian plus the factorisation): the
+    ski-rental rule, never more than twice the best choice made in hindsight, and
+    deterministic (no timing).
+    """
+
+    def __init__(self, model, mesh, asm, bcs, junctions, friction) -> None:
+        self.model, self.mesh, self.asm, self.bcs, self.friction = model, mesh, asm, bcs, friction
+        opts = model.options
+        self.tol, self.stab = opts.newton_tol, opts.stabilization
+        node_rows = np.ones(mesh.n_dof, bool)
+        node_rows[2 * mesh.n_nodes:] = False
+        node_rows[bcs.prescribed.dofs] = False
+        self.s_rows = np.flatnonzero(node_rows & (np.arange(mesh.n_dof) % 2 == 0))
+        self.q_rows = np.flatnonzero(node_rows & (np.arange(mesh.n_dof) % 2 == 1))
+        self.link_rows, self.mass_rows = junctions.link_dof, np.unique(junctions.mass_dof)
+        # pressure-continuity rows are in barye: converged when equal to ~1e-12 of the pressure
+        self.link_tol = max(self.tol, 1e-12 * float(np.max(np.abs(mesh.law.pref_barye))
+                                                    + np.max(mesh.wall_node.ehr_barye)))
+        self.lu = None
+        self.n_fact = self.n_iter = self.wasted = 0
+
+    def solve_step(self, u: np.ndarray, u_star: np.ndarray, t: float, dt: float) -> None:
+        """Solve R(U) = 0 of the step ending at ``t`` in place, from the start ``u``."""
+        tol, n2 = self.tol, 2 * self.mesh.n_nodes
+        fixed = self.bcs.prescribed.values(t)
+        u[self.bcs.prescribed.dofs] = fixed
+        fresh = False
+        if self.lu is not None and self.wasted >= _REBUILD_COST:
+            self.lu, self.wasted = None, 0
+        prev_norm = prev_ns = prev_nq = np.inf
+        for it in range(_MAX_ITER + 1):
+            fr = self.friction(u)
+            res = self.asm.residual(u, u_star, fr, dt, self.stab, fixed)
+            ns, nq = np.linalg.norm(res[self.s_rows]), np.linalg.norm(res[self.q_rows])
+            if not (np.isfinite(ns) and np.isfinite(nq)):
+                raise _diverged(self.model, t, "the residual is not finite")
+            norm = max(ns, nq)
+            joints_ok = (np.all(np.abs(res[self.mass_rows]) < tol)
+                         and np.all(np.abs(res[self.link_rows]) < self.link_tol))
+            # met now, or met after this increment judging by this step's contraction rate
+            # (which saves the residual evaluation that would only confirm it)
+            done = joints_ok and ((ns < tol and nq < tol) or
+                                  (it > 0 and ns * ns / prev_ns < 0.5 * tol and nq * nq / prev_nq < 0.5 * tol))
+            if it == _MAX_ITER and not done:
+                raise _diverged(self.model, t, f"Newton did not converge in {_MAX_ITER} iterations "
+                                f"(residual {norm:.3g})")
+            if self.lu is None or (not fresh and norm > _REUSE_RATE * prev_norm):
+                self.lu = splu(self.asm.jacobian(u, u_star, fr, dt, self.stab))
+                self.n_fact += 1
+                fresh, self.wasted = True, 0
+            prev_norm, prev_ns, prev_nq = norm, ns, nq
+            # the increment of the last residual is applied even when it already passes:
+            # a back-substitution is cheap and takes the state to rounding level
+            du = self.lu.solve(res)
+            u -= du
+            self.n_iter += 1
+            if np.any(u[0:n2:2] <= 0.0):
+                raise _diverged(self.model, t, "an area became negative")
+            # a residual stuck at rounding level (stiff walls) is converged once a fresh
+            # Newton step no longer moves the state
+            if done or (fresh and _negligible(du[:n2], u[:n2])):
+                break
+        self.wasted += max(0, it + 1 - _MIN_ITERS)
 
 
 def _negligible(du: np.ndarray, u: np.ndarray) -> bool:
