@@ -11,7 +11,7 @@ from vtk.util.numpy_support import numpy_to_vtk
 from rom2fmu.errors import InputError
 from rom2fmu.geometry.caps import find_caps, size_warnings
 from rom2fmu.geometry.centerline_io import write_polydata
-from rom2fmu.geometry.idealized import build_surface, demo_model, write_model_surface
+from rom2fmu.geometry.idealized import demo_surface, write_model_surface
 from rom2fmu.geometry.surface import TriSurface, read_face_names, read_surface, to_polydata
 
 
@@ -27,15 +27,19 @@ def test_demo_aorta_faces_named_by_the_mdl(shared_data):
     assert size_warnings(capped, "cm") == []
 
 
-def test_glenn_faces_from_csv_beside_the_surface_and_mm(shared_data):
-    s = read_surface(shared_data / "glenn_lpa_stenosis" / "glenn_exterior_with_ModelFaceID_mm.vtp", units="mm")
-    capped = find_caps(s)
+@pytest.fixture(scope="module")
+def glenn(shared_data):
+    return read_surface(shared_data / "glenn_lpa_stenosis" / "glenn_exterior_with_ModelFaceID_mm.vtp", units="mm")
+
+
+def test_glenn_faces_from_csv_beside_the_surface_and_mm(glenn):
+    capped = find_caps(glenn)
     names = [c.name for c in capped.caps]
     assert len(names) == 21 and names[0] == "inlet" and "outlet_20" in names
     # mm converted once: the whole model is about 7 cm across
-    assert np.linalg.norm(np.ptp(s.points_cm, axis=0)) == pytest.approx(7.3, rel=0.05)
-    # the same file read as cm is implausible, and the warning says what to do
-    as_cm = find_caps(read_surface(shared_data / "glenn_lpa_stenosis" / "glenn_exterior_with_ModelFaceID_mm.vtp"))
+    assert np.linalg.norm(np.ptp(glenn.points_cm, axis=0)) == pytest.approx(7.3, rel=0.05)
+    # the same coordinates taken as cm are implausible, and the warning says what to do
+    as_cm = find_caps(dataclasses.replace(glenn, points_cm=glenn.points_cm * 10.0))
     (warning,) = size_warnings(as_cm, "cm")
     assert "--units mm" in warning
 
@@ -52,8 +56,13 @@ def test_open_ended_stl_gets_one_cap_per_boundary_loop(shared_data):
         assert 0.3 < cap.area_cm2 < 3.0
 
 
-def test_closed_surface_without_face_ids_gets_its_flat_caps():
-    named = build_surface(demo_model())
+@pytest.fixture(scope="module")
+def demo():
+    return demo_surface()
+
+
+def test_closed_surface_without_face_ids_gets_its_flat_caps(demo):
+    named = demo
     bare = dataclasses.replace(named, face_id=None, face_names={})
     capped = find_caps(bare)
     assert capped.how == "planar caps"
@@ -67,8 +76,8 @@ def test_rounded_ends_have_no_caps_and_say_so(shared_data):
         find_caps(read_surface(shared_data / "vmtk_aorta" / "aorta-surface.vtp", units="mm"))
 
 
-def test_written_model_reads_back_with_its_face_names(tmp_path):
-    surface = build_surface(demo_model())
+def test_written_model_reads_back_with_its_face_names(demo, tmp_path):
+    surface = demo
     mdl = write_model_surface(surface, tmp_path / "demo.vtp")
     assert read_face_names(mdl) == surface.face_names
     back = read_surface(tmp_path / "demo.vtp")
@@ -167,12 +176,9 @@ def test_inlet_by_name_face_id_or_largest_cap(shared_data):
         choose_inlet(capped, "7")
 
 
-@pytest.mark.parametrize("model, units", [
-    ("sv_demo_aorta_iliac/model_surface.vtp", "cm"),
-    ("glenn_lpa_stenosis/glenn_exterior_with_ModelFaceID_mm.vtp", "mm"),
-])
-def test_planar_caps_of_real_models_are_their_cap_faces(shared_data, model, units):
-    with_faces = read_surface(shared_data / model, units=units)
+@pytest.mark.parametrize("model", ["demo aorta", "glenn"])
+def test_planar_caps_of_real_models_are_their_cap_faces(shared_data, glenn, model):
+    with_faces = glenn if model == "glenn" else read_surface(shared_data / "sv_demo_aorta_iliac" / "model_surface.vtp")
     bare = dataclasses.replace(with_faces, face_id=None, face_names={})
     by_faces, found = find_caps(with_faces), find_caps(bare)
     assert found.how == "planar caps"

@@ -153,9 +153,10 @@ def read_surface(
 def edge_table(triangles: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Unique undirected edges (e, 2), the edge index of each triangle side (t, 3), and use counts (e,)."""
     sides = np.stack([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]], axis=1)
-    keys = np.sort(sides.reshape(-1, 2), axis=1)
-    edges, inverse, counts = np.unique(keys, axis=0, return_inverse=True, return_counts=True)
-    return edges, inverse.reshape(-1, 3), counts
+    pairs = np.sort(sides.reshape(-1, 2), axis=1).astype(np.int64)
+    n = int(pairs.max()) + 1 if len(pairs) else 1
+    keys, inverse, counts = np.unique(pairs[:, 0] * n + pairs[:, 1], return_inverse=True, return_counts=True)
+    return np.column_stack([keys // n, keys % n]), inverse.reshape(-1, 3), counts
 
 
 def _where(points: np.ndarray) -> str:
@@ -244,7 +245,7 @@ def pinched_vertices(triangles: np.ndarray, edges: np.ndarray, counts: np.ndarra
     graph = coo_matrix((np.ones(len(links)), (links[:, 0], links[:, 1])), shape=(3 * t, 3 * t))
     _, fan = connected_components(graph, directed=False)
     vertex = triangles.ravel()
-    fans = np.unique(np.column_stack([vertex, fan]), axis=0)[:, 0]
+    fans = np.unique(vertex.astype(np.int64) * (3 * t) + fan) // (3 * t)  # vertex of each distinct fan
     return np.flatnonzero(np.bincount(fans) > 1)
 
 
