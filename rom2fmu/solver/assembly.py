@@ -110,7 +110,7 @@ class Assembly:
                 f"the network has {self.size} unknowns but {len(self.row_block)} equations; "
                 "check that every vessel end is connected to exactly one boundary condition or junction"
             )
-        self.exact_newton = any(getattr(g.block, "exact_newton", False) for g in self.groups)
+        self.exact_newton = any(g.block.exact_newton for g in self.groups)
         self.general = [g for g in self.groups if not g.constant]
         self._linear: dict[bool, _Linear] = {}
         self._offset_cache: dict[bool, np.ndarray] = {}
@@ -269,10 +269,7 @@ class Assembly:
     def post_solve(self, y: np.ndarray) -> None:
         """Let blocks overwrite unknowns after a linear solve (the heart's closed-valve flows)."""
         for g in self.general:
-            hook = getattr(g.block, "post_solve", None)
-            if hook is None:
-                continue
-            for name, mask in hook().items():
+            for name, mask in g.block.post_solve().items():
                 idx = g.cols[g.local[name]][np.atleast_1d(mask)]
                 y[idx] = 0.0
 

@@ -19,7 +19,6 @@ Ports: the first inlet is ``P_in``/``Q_in``, further ones ``P_in1``, ``Q_in1``..
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Any, ClassVar, Sequence
 
@@ -115,6 +114,9 @@ class Block:
     linear: ClassVar[bool] = False
     #: True when the coefficients depend on time even for constant parameters (activation)
     time_dependent: ClassVar[bool] = False
+    #: True when results depend on the Newton path (``post_solve`` edits iterates): the
+    #: integrator then iterates exactly as the reference does
+    exact_newton: ClassVar[bool] = False
 
     def __init__(self, specs: list[BlockSpec], n_in: int, n_out: int, period: float) -> None:
         self.specs = specs
@@ -168,8 +170,9 @@ class Block:
     def initial_state(self, u: Unknowns, p: Params) -> None:
         """Hook after the initial state is known (the reference's initial-state parameters)."""
 
-    def post_step(self, u: Unknowns) -> None:
-        """Hook after each converged step (optional)."""
+    def post_solve(self) -> dict[str, np.ndarray]:
+        """Local unknowns to set to zero after each linear solve: name -> instance mask."""
+        return {}
 
     # -- parameter access -----------------------------------------------------------------
     def params(self, t: float, steady: bool) -> Params:
@@ -215,10 +218,5 @@ class Block:
 
     def subset(self, mask: np.ndarray) -> "Block":
         """A block of the same kind holding only the instances where ``mask`` is True."""
-        block = type(self)([s for s, m in zip(self.specs, mask) if m], self.n_in, self.n_out, self.period)
-        return block
+        return type(self)([s for s, m in zip(self.specs, mask) if m], self.n_in, self.n_out, self.period)
 
-
-def fmod_period(t: float, period: float) -> float:
-    """t modulo the cardiac period, as the reference's C fmod."""
-    return math.fmod(t, period)

@@ -23,9 +23,9 @@ from .assembly import Assembly
 from .block import Context
 
 #: refactorise when an iteration reduces the residual by less than this factor
-_STALL_RATIO = 0.5
+_STALL_RATIO = 0.3
 #: refactorise at the start of a step when the previous step needed more iterations than this
-_SLOW_STEP = 3
+_SLOW_STEP = 4
 
 
 class NewtonDivergence(InputError):
