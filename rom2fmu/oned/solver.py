@@ -272,7 +272,9 @@ class _Newton:
             if it == _MAX_ITER and not done:
                 raise _diverged(self.model, t, f"Newton did not converge in {_MAX_ITER} iterations "
                                 f"(residual {norm:.3g})")
-            if self.lu is None or (not fresh and norm > _REUSE_RATE * prev_norm):
+            # rebuild when Newton contracts poorly: once per step near convergence (the
+            # floor of a stiff wall may stall it), every time while still far from it
+            if self.lu is None or (norm > _REUSE_RATE * prev_norm and (not fresh or norm > 1e3 * tol)):
                 self.lu = splu(self.asm.jacobian(u, u_star, fr, dt, self.stab))
                 self.n_fact += 1
                 fresh, self.wasted = True, 0
