@@ -307,22 +307,26 @@ def _run_info(args: argparse.Namespace) -> int:
 
 
 def _add_demo(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("demo", help="build the FMU of the built-in idealized aorto-iliac bifurcation")
+    p = sub.add_parser("demo", help="the FMU of the built-in geometry: an idealized bifurcation with a "
+                       "stenosis, through the whole surface pipeline with default boundary conditions")
     p.add_argument("-o", "--output", default="demo.fmu", help="FMU to write (default demo.fmu)")
+    p.add_argument("--surface", metavar="VTP", help="also keep the built-in surface here (with its .mdl)")
     _add_fmu_options(p)
     p.add_argument("--quiet", action="store_true", help="no progress display")
 
 
 def _run_demo(args: argparse.Namespace) -> int:
-    from rom2fmu.fmu.demo import demo_network
-    from rom2fmu.fmu.export import build_fmu
-    from rom2fmu.progress import Progress
+    import tempfile
+    from pathlib import Path
 
-    built = build_fmu(demo_network(), args.output, source="rom2fmu's built-in aorto-iliac bifurcation",
-                      inlet_pressure=args.inlet_pressure, outlets_external=args.outlets == "external",
-                      progress=Progress(enabled=False if args.quiet else None))
-    _report_fmu(built)
-    return 0
+    from rom2fmu.geometry.idealized import demo_surface, write_model_surface
+
+    with tempfile.TemporaryDirectory(prefix="rom2fmu_demo_") as tmp:
+        surface = Path(args.surface) if args.surface else Path(tmp) / "rom2fmu_builtin_bifurcation.vtp"
+        write_model_surface(demo_surface(), surface)
+        argv = ["build", str(surface), "-o", args.output, "--default-outlets", "--outlets", args.outlets]
+        argv += ["--inlet-pressure"] * args.inlet_pressure + ["--quiet"] * args.quiet
+        return _run_build(build_parser().parse_args(argv))
 
 
 COMMANDS: dict[str, tuple[Callable, Callable]] = {

@@ -17,6 +17,7 @@ from rom2fmu.cli import main
 from rom2fmu.errors import InputError
 from rom2fmu.fmu.demo import demo_network
 from rom2fmu.fmu.export import build_fmu
+from rom2fmu.fmu.fmpy_host import simulate
 from rom2fmu.fmu.interface import build_interface
 from rom2fmu.fmu.packaging import carried_sources
 from rom2fmu.fmu.validate import validation_problems
@@ -177,10 +178,19 @@ def test_cli_build_info_and_bad_suffix(tmp_path, capsys):
         "P_in", "P_RCR_left_iliac", "P_RCR_right_iliac"]
 
 
-def test_cli_demo(tmp_path):
-    assert main(["demo", "-o", str(tmp_path / "demo.fmu"), "--quiet"]) == 0
-    assert validation_problems(tmp_path / "demo.fmu") == []
+def test_cli_demo_builds_the_builtin_geometry(tmp_path):
+    """`rom2fmu demo`: the built-in stenosed bifurcation through the whole surface pipeline; the
+    FMU validates, names the caps by face, and its stenosed daughter carries less flow."""
+    out = tmp_path / "demo.fmu"
+    assert main(["demo", "-o", str(out), "--quiet"]) == 0
+    assert validation_problems(out) == []
     assert not list(tmp_path.glob(".*part"))  # atomic: no temporary left behind
+    md = fmpy.read_model_description(str(out))
+    names = {v.name for v in md.modelVariables}
+    assert {"Q_in", "P_inlet", "P_outlet_1", "Q_outlet_1", "P_outlet_2", "Q_outlet_2", "outlet_1.Rp"} <= names
+    result = simulate(out, None, stop_time=1.0, step=float(md.defaultExperiment.stepSize) * 10,
+                      output=["Q_outlet_1", "Q_outlet_2"])
+    assert 0.5 < result["Q_outlet_1"][-1] / result["Q_outlet_2"][-1] < 1.0
 
 
 def test_surface_to_fmu_names_caps_by_face(shared_data, tmp_path):

@@ -1,4 +1,5 @@
-"""Built-in 0D networks for ``rom2fmu demo``, the FMU example and the FMU benchmark.
+"""Built-in 0D networks for the FMU tests, example and benchmark (``rom2fmu demo`` builds its
+FMU from the built-in geometry instead, through the whole surface pipeline).
 
 ``demo_network()``: an idealized aorto-iliac bifurcation (aorta 1.0 cm radius, 10 cm; two
 iliacs 0.6 cm, 8 cm), Poiseuille R, C and L from the radii (blood 1.06 g/cm^3, 0.04 P; wall
