@@ -4,7 +4,8 @@ unmerged centerlines of the same surface).
 
     .venv/bin/python benchmarks/bench_geometry.py [--repeat N]
 
-Prints one table per model: stage, seconds (best of N), and the sections ratio ours / VMTK
+Prints one table per model: stage, wall and CPU seconds (best of N; CPU time is what a busy
+shared machine distorts least), and the sections ratio ours / VMTK
 (for the whole model: the peer slices every raw point of every per-outlet centerline; and per
 point). The load average is printed too: other work on the machine slows every stage.
 Needs ../shared/data. Targets on 2 cores: demo <= 10 s, Glenn <= 30 s end to end.
@@ -30,7 +31,7 @@ MODELS = {
 
 
 def peer_sections_s(path: Path, units: str, inlet: str) -> tuple[float, int]:
-    """Seconds VMTK's own section filter takes on VMTK's raw centerlines, and their point count."""
+    """CPU seconds VMTK's own section filter takes on VMTK's raw centerlines, and their point count."""
     from vmtk import vtkvmtkComputationalGeometryPython as vmtkcg
 
     capped = find_caps(read_surface(path, units=units))
@@ -43,9 +44,9 @@ def peer_sections_s(path: Path, units: str, inlet: str) -> tuple[float, int]:
     filt.SetCenterlineSectionMaxSizeArrayName("CenterlineSectionMaxSize")
     filt.SetCenterlineSectionShapeArrayName("CenterlineSectionShape")
     filt.SetCenterlineSectionClosedArrayName("CenterlineSectionClosed")
-    t0 = time.perf_counter()
+    c0 = time.process_time()
     filt.Update()
-    return time.perf_counter() - t0, raw.GetNumberOfPoints()
+    return time.process_time() - c0, raw.GetNumberOfPoints()
 
 
 def main() -> int:
@@ -58,22 +59,26 @@ def main() -> int:
     print(f"load average before the run: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
     for name, (path, units, inlet) in MODELS.items():
         best: dict[str, float] = {}
+        best_cpu: dict[str, float] = {}
         for _ in range(args.repeat):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             cl, report = centerline_from_surface(path, units=units, inlet=inlet)
-            total = time.perf_counter() - t0
+            total, total_cpu = time.perf_counter() - t0, time.process_time() - c0
             for stage, sec in {**report.timings_s, "total": total}.items():
                 best[stage] = min(best.get(stage, float("inf")), sec)
+            for stage, sec in {**report.cpu_s, "total": total_cpu}.items():
+                best_cpu[stage] = min(best_cpu.get(stage, float("inf")), sec)
         peer, peer_points = peer_sections_s(path, units, inlet)
         print(f"\n{name}: {path.name} ({cl.n_points} centerline points, {cl.branch_id.max() + 1} branches, "
               f"{cl.bifurcation_id.max() + 1} junctions)")
-        print(f"  {'stage':<14}{'seconds':>10}")
+        print(f"  {'stage':<14}{'wall s':>10}{'CPU s':>10}")
         for stage, sec in best.items():
-            print(f"  {stage:<14}{sec:>10.2f}")
+            print(f"  {stage:<14}{sec:>10.2f}{best_cpu[stage]:>10.2f}")
         print(f"  peer sections: vtkvmtkPolyDataCenterlineSections on the {peer_points} raw (unmerged) VMTK "
-              f"points: {peer:.2f} s")
-        print(f"  sections ours / peer: {best['sections'] / peer:.2f} for the model, "
-              f"{(best['sections'] / cl.n_points) / (peer / peer_points):.2f} per point")
+              f"points: {peer:.2f} CPU s")
+        ours = best_cpu["sections"]
+        print(f"  sections ours / peer (CPU): {ours / peer:.2f} for the model, "
+              f"{(ours / cl.n_points) / (peer / peer_points):.2f} per point")
     return 0
 
 

@@ -28,9 +28,11 @@ CAP_INSET_RADII = 0.02
 
 @dataclass
 class PipelineReport:
-    """What the surface stages did: timings [s] per stage, the inlet and why, warnings, caps."""
+    """What the surface stages did: wall and CPU (this process) seconds per stage, the inlet
+    and why, warnings, caps."""
 
     timings_s: dict[str, float] = field(default_factory=dict)
+    cpu_s: dict[str, float] = field(default_factory=dict)
     inlet: str = ""
     inlet_reason: str = ""
     warnings: list[str] = field(default_factory=list)
@@ -46,16 +48,17 @@ class _Stages:
     """Times the stages and shows them on the progress display."""
 
     def __init__(self, report: PipelineReport, progress: Progress) -> None:
-        self.report, self.progress, self._name, self._t0 = report, progress, "", 0.0
+        self.report, self.progress, self._name, self._t0, self._c0 = report, progress, "", 0.0, 0.0
 
     def start(self, name: str, label: str) -> None:
         self.stop()
-        self._name, self._t0 = name, time.perf_counter()
+        self._name, self._t0, self._c0 = name, time.perf_counter(), time.process_time()
         self.progress.stage(label)
 
     def stop(self) -> None:
         if self._name:
             self.report.timings_s[self._name] = time.perf_counter() - self._t0
+            self.report.cpu_s[self._name] = time.process_time() - self._c0
             self._name = ""
         self.progress.done()
 
