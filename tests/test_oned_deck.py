@@ -110,3 +110,30 @@ def test_cli_simulate_deck(tmp_path):
                          capture_output=True, text=True)
     assert run.returncode == 2 and "Traceback" not in run.stderr and "MAT2" in run.stderr
     assert not (tmp_path / "x").exists()
+
+
+def test_generated_deck_from_a_centerline_runs(shared_data, tmp_path):
+    """The hand-over with the geometry pipeline: ``rom2fmu build CENTERLINE -o model.in``
+    writes a deck that reads and runs (the demo aorta's SimVascular centerline, first
+    0.2 s); mass is conserved at every joint and the inflow enters unchanged."""
+    import dataclasses
+
+    deck = tmp_path / "demo.in"
+    demo = shared_data / "sv_demo_aorta_iliac"
+    run = subprocess.run([sys.executable, "-m", "rom2fmu.cli", "build", str(demo / "centerlines.vtp"), "-o", str(deck),
+                          "--inflow", str(demo / "inflow.flow"), "--default-outlets", "--quiet"],
+                         capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    model = read_deck(deck)
+    model.options = dataclasses.replace(model.options, n_steps=200, save_every=10)
+    res = solve(model)
+    index = model.segment_index()
+    for j in model.joints:
+        q_in = sum(res.segment(index[i])["flow"][-1] for i in j.inlet_segments)
+        q_out = sum(res.segment(index[o])["flow"][0] for o in j.outlet_segments)
+        assert np.allclose(q_in, q_out, rtol=1e-9, atol=1e-9)
+    table = model.tables[model.options.inlet_table]
+    t = res.times_s[1:]
+    assert np.allclose(res.segment(0)["flow"][0][1:], np.interp(t % table.times[-1], table.times, table.values),
+                       rtol=1e-12, atol=1e-9)
+    assert np.all(res.segment(0)["pressure"][0] >= 0.0)
