@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.linalg import splu
+from threadpoolctl import threadpool_limits
 
 from rom2fmu.errors import InputError
 from rom2fmu.oned.boundaries import Boundaries
@@ -180,6 +181,16 @@ def solve(model: OneDModel, progress: Progress | None = None, rcr_scheme: str = 
         return f
 
     newton = _Newton(model, mesh, asm, bcs, junctions, friction)
+    # the BLAS calls here are on vectors and thin matrices: extra BLAS threads only spin
+    # (measured: 2.7x the CPU time on 14_AortoFem with OpenBLAS's default threads)
+    with threadpool_limits(limits=1, user_api="blas"):
+        return _integrate(model, mesh, bcs, newton, progress, time_scheme, initial_pressure_barye)
+
+
+def _integrate(model: OneDModel, mesh: Mesh, bcs: Boundaries, newton: "_Newton", progress: Progress,
+               time_scheme: str, initial_pressure_barye: float | None) -> OneDResult:
+    """The time loop of :func:`solve`."""
+    opts = model.options
     u = initial_state(model, mesh, initial_pressure_barye)
     n_save = opts.n_steps // opts.save_every + 1
     times = np.zeros(n_save)
