@@ -1,0 +1,224 @@
+"""One FMU for a closed loop: ``rom2fmu couple heart.fmu net.fmu -o loop.fmu``.
+
+Built with fmpy's container FMU (``fmpy.container_fmu``): the two FMUs travel unchanged in
+``resources/``, fmpy's prebuilt container binary instantiates and steps them, and
+``resources/container.json`` lists the connections
+
+    heart.Q_ao -> network.Q_in        network.P_in -> heart.P_ao
+
+plus, for a network exported with ``--outlets external``, one outlet FMU per outlet
+(``--outlet CAP=out.fmu``): ``network.Q_<cap> -> CAP.Q_in``, ``CAP.P_in -> network.P_<cap>``.
+
+The container steps its components one after another with its fixed internal step (the
+communication step of the loop, ``step`` [s]; default 1 ms) and copies connected values
+between them, so its accuracy is that of a co-simulation at that step (docs/closed-loop.md).
+It exposes every output of every component as ``<component>.<name>`` (``network.P_<cap>``,
+``heart.P_lv``...) and every tunable parameter likewise (``heart.LV.Emax``, ``network.RCR_1.Rp``).
+"""
+from __future__ import annotations
+
+import os
+import tempfile
+import time
+import uuid
+from dataclasses import dataclass
+from pathlib import Path
+
+import attrs
+import numpy as np
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+from fmpy.container_fmu import Configuration
+from fmpy.container_fmu.cli import create_container_fmu
+from fmpy.container_fmu.config import Component, Connection
+from fmpy.model_description import CoSimulation, DefaultExperiment, ModelDescription, ModelVariable, Unknown
+
+from rom2fmu.atomic import atomic_path
+from rom2fmu.errors import InputError
+from rom2fmu.progress import Progress
+
+HEART, NETWORK = "heart", "network"
+
+
+def _component(name: str, path: Path) -> Component:
+    if not path.is_file():
+        raise InputError(f"{path}: {name} FMU: file not found; give the path of an .fmu file")
+    try:
+        md = read_model_description(str(path))
+    except Exception as err:  # not a zip, no modelDescription.xml...
+        raise InputError(f"{path}: modelDescription.xml: cannot read it ({err}); give an FMU written by rom2fmu")
+    if md.fmiMajorVersion != 2 or md.coSimulation is None:
+        raise InputError(f"{path}: fmiVersion: {name} must be an FMI 2.0 co-simulation FMU")
+    return Component(name, path, md)
+
+
+def _variable(component: Component, name: str, causality: str) -> ModelVariable:
+    for var in component.modelDescription.modelVariables:
+        if var.name == name:
+            if var.causality != causality:
+                break
+            # the container's connection table wants the FMI 3 type name, also for FMI 2 components
+            return attrs.evolve(var, type="Float64")
+    raise InputError(f"{component.filename}: {name}: the {component.name} FMU has no {causality} called "
+                     f"{name}; export it with rom2fmu (heart: input P_ao, output Q_ao; network: input Q_in, "
+                     f"output P_in; outlets: input Q_in, output P_in)")
+
+
+def couple(heart_fmu: str | os.PathLike[str], network_fmu: str | os.PathLike[str],
+           output: str | os.PathLike[str], *, outlets: dict[str, str | os.PathLike[str]] | None = None,
+           step: float = 1e-3, stop_time: float | None = None, progress: Progress | None = None) -> Path:
+    """Write the container FMU of the heart, the network and optional outlet FMUs to ``output``."""
+    progress = progress or Progress.silent()
+    output = Path(output)
+    if output.suffix.lower() != ".fmu":
+        raise InputError(f"{output}: output: an FMU file must end in .fmu; name it e.g. loop.fmu")
+    if not step > 0.0:
+        raise InputError(f"{output}: --step: {step} must be > 0; give the communication step in s, e.g. 0.001")
+    heart = _component(HEART, Path(heart_fmu))
+    network = _component(NETWORK, Path(network_fmu))
+    components = [heart, network]
+    pairs = [(heart, "Q_ao", network, "Q_in"), (network, "P_in", heart, "P_ao")]
+    for cap, path in (outlets or {}).items():
+        outlet = _component(cap, Path(path))
+        components.append(outlet)
+        pairs += [(network, f"Q_{cap}", outlet, "Q_in"), (outlet, "P_in", network, f"P_{cap}")]
+    if len({Path(c.filename).stem for c in components}) != len(components):
+        raise InputError(f"{output}: components: two of the FMUs have the same file name; the container "
+                         f"unpacks each under its file name, so give them different names")
+    connections = [Connection(a, [_variable(a, out, "output")], b, [_variable(b, inp, "input")])
+                   for a, out, b, inp in pairs]
+    connected_inputs = {(b.name, inp) for _, _, b, inp in pairs}
+    open_inputs = [f"{c.name}.{v.name}" for c in components for v in c.modelDescription.modelVariables
+                   if v.causality == "input" and (c.name, v.name) not in connected_inputs]
+    if open_inputs:
+        raise InputError(f"{network.filename}: inputs {', '.join(open_inputs)} are not connected; "
+                         f"give an outlet FMU for each external outlet (--outlet CAP=out.fmu)")
+
+    period = None
+    if heart.modelDescription.defaultExperiment is not None:
+        period = heart.modelDescription.defaultExperiment.stopTime
+    md = ModelDescription(fmiVersion="2.0", modelName=output.stem, description=(
+        f"closed loop: {', '.join(f'{c.name} ({Path(c.filename).name})' for c in components)}; "
+        f"communication step {step} s; generated by rom2fmu couple"),
+        generationTool="rom2fmu couple", instantiationToken=str(uuid.uuid4()),
+        coSimulation=CoSimulation(modelIdentifier="container_fmu", fixedInternalStepSize=step,
+                                  canHandleVariableCommunicationStepSize=True),
+        defaultExperiment=DefaultExperiment(startTime="0.0", stopTime=repr(float(stop_time or period or 10.0)),
+                                            stepSize=repr(step)))
+    md.modelVariables.append(ModelVariable(name="time", type="Real", causality="independent",
+                                           variability="continuous", valueReference=0))
+    mappings: dict[ModelVariable, list[tuple[Component, ModelVariable]]] = {}
+    for comp in components:
+        for var in comp.modelDescription.modelVariables:
+            exposed = var.causality == "output" or (var.causality == "parameter" and var.variability == "tunable")
+            if not exposed:
+                continue
+            mine = ModelVariable(name=f"{comp.name}.{var.name}", type="Real", causality=var.causality,
+                                 variability=var.variability, initial=var.initial, description=var.description,
+                                 valueReference=len(md.modelVariables))
+            mine.start = var.start
+            md.modelVariables.append(mine)
+            mappings[mine] = [(comp, var)]
+            if var.causality == "output":
+                md.outputs.append(Unknown(index=len(md.modelVariables) - 1, variable=mine, dependencies=[]))
+                md.initialUnknowns.append(Unknown(index=len(md.modelVariables) - 1, variable=mine, dependencies=[]))
+    config = Configuration(parallelDoStep=False, modelDescription=md, components=components,
+                           connections=connections, variableMappings=mappings)
+    progress.stage(f"writing {output}")
+    with atomic_path(output) as tmp, tempfile.TemporaryDirectory(prefix=".rom2fmu_couple_", dir=output.parent) as work:
+        create_container_fmu(config, Path(work), Path(tmp))
+    progress.done()
+    return output
+
+
+@dataclass
+class LoopResult:
+    """Values at every communication point (t = 0, h, 2h, ...): ``time`` [s] and
+    ``values[<component>.<output>]`` in the FMUs' units (CGS), plus the wall time [s] of the stepping."""
+
+    time: np.ndarray
+    values: dict[str, np.ndarray]
+    wall_time: float
+
+
+class _Unit:
+    """One FMU instance driven through fmpy's low-level FMI 2 API."""
+
+    def __init__(self, name: str, path: Path, step: float, parameters: dict[str, float], work: Path) -> None:
+        self.name = name
+        self.md = read_model_description(str(path))
+        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
+        unzipped = extract(str(path), unzipdir=str(work / name))
+        self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=unzipped,
+                             modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
+        self.fmu.instantiate()
+        self.fmu.setupExperiment(startTime=0.0)
+        self.fmu.enterInitializationMode()
+        for key, value in parameters.items():
+            if key not in self.vr:
+                raise InputError(f"{path}: {key}: the {name} FMU has no such parameter; see `rom2fmu inspect {path}`")
+            self.fmu.setReal([self.vr[key]], [float(value)])
+        self.fmu.exitInitializationMode()
+        self.outputs = [v.name for v in self.md.modelVariables if v.causality == "output"]
+        self._out_vrs = [self.vr[n] for n in self.outputs]
+
+    def read(self) -> list[float]:
+        return self.fmu.getReal(self._out_vrs)
+
+    def close(self) -> None:
+        self.fmu.terminate()
+        self.fmu.freeInstance()
+
+
+def gauss_seidel(heart_fmu: str | os.PathLike[str], network_fmu: str | os.PathLike[str], *, t_end: float,
+                 step: float = 1e-3, outlets: dict[str, str | os.PathLike[str]] | None = None,
+                 parameters: dict[str, dict[str, float]] | None = None,
+                 progress: Progress | None = None) -> LoopResult:
+    """Run the closed loop with fmpy's ``FMU2Slave``, Gauss-Seidel at communication step ``step`` [s].
+
+    Per step: the heart advances with the network's last ``P_in`` as ``P_ao``; the network with
+    the heart's new ``Q_ao`` as ``Q_in`` (and each external outlet's last pressure); then each
+    outlet FMU with the network's new outlet flow. Inputs are held over a step.
+    ``parameters``: component name (heart, network, or an outlet's cap) -> {FMU variable: value}.
+    """
+    progress = progress or Progress.silent()
+    parameters = parameters or {}
+    outlets = outlets or {}
+    steps = int(round(t_end / step))
+    with tempfile.TemporaryDirectory(prefix="rom2fmu_loop_") as tmp:
+        work = Path(tmp)
+        units: list[_Unit] = []
+        try:
+            for name, path in [(HEART, heart_fmu), (NETWORK, network_fmu)] + list(outlets.items()):
+                units.append(_Unit(name, Path(path), step, parameters.get(name, {}), work))
+            heart, net, outs = units[0], units[1], units[2:]
+            h_set, h_get = heart.vr["P_ao"], heart.vr["Q_ao"]
+            n_q, n_p = net.vr["Q_in"], net.vr["P_in"]
+            links = [(o, net.vr[f"Q_{o.name}"], net.vr[f"P_{o.name}"], o.vr["Q_in"], o.vr["P_in"]) for o in outs]
+            names = [f"{u.name}.{n}" for u in units for n in u.outputs]
+            rows = np.empty((steps + 1, len(names)))
+            rows[0] = [x for u in units for x in u.read()]
+            p_ao = net.fmu.getReal([n_p])[0]
+            for o, q_cap, p_cap, o_q, o_p in links:
+                net.fmu.setReal([p_cap], o.fmu.getReal([o_p]))
+            progress.stage(f"closed loop: {steps} communication steps of {step * 1e3:g} ms")
+            start = time.perf_counter()
+            for k in range(steps):
+                t = k * step
+                heart.fmu.setReal([h_set], [p_ao])
+                heart.fmu.doStep(t, step)
+                net.fmu.setReal([n_q], heart.fmu.getReal([h_get]))
+                net.fmu.doStep(t, step)
+                p_ao = net.fmu.getReal([n_p])[0]
+                for o, q_cap, p_cap, o_q, o_p in links:
+                    o.fmu.setReal([o_q], net.fmu.getReal([q_cap]))
+                    o.fmu.doStep(t, step)
+                    net.fmu.setReal([p_cap], o.fmu.getReal([o_p]))
+                rows[k + 1] = [x for u in units for x in u.read()]
+                progress.update((k + 1) / steps)
+            wall = time.perf_counter() - start
+            progress.done()
+        finally:
+            for u in units:
+                u.close()
+    return LoopResult(step * np.arange(steps + 1), {n: rows[:, i] for i, n in enumerate(names)}, wall)
