@@ -15,6 +15,12 @@ same load on a shared machine), the best of ``--repeat`` runs; FMU overhead = FM
 overhead compares medians taken at different moments: expect a few microseconds of noise.
 
     .venv/bin/python benchmarks/bench_fmu.py [--steps N] [--json results.json]
+    .venv/bin/python benchmarks/bench_fmu.py --callgrind   # instruction counts, load-independent
+
+``--callgrind`` counts instructions per communication step with valgrind (difference of a
+100- and a 300-step run, so start-up cancels) for the demo network: solver loop, fmpy loop,
+C host. Counts do not depend on what else the machine runs; the FMU's overhead is the
+difference to the solver's count, converted to time with the solver's measured rate.
 """
 from __future__ import annotations
 
@@ -127,12 +133,88 @@ def bench_svzerod(network, steps: int) -> float | None:
     return (time.perf_counter() - t0) / n * 1e6
 
 
+def _loop(mode: str, fmu: Path, steps: int) -> None:
+    """One plain loop for ``--callgrind``: the solver directly, or the FMU through fmpy."""
+    if mode == "solver":
+        network = demo_network(points_per_cycle=1001)
+        sim = Simulator(network)
+        sim.initialize()
+        caps = ["INFLOW"] + [bc.name for bc in network.boundary_conditions if bc.name != "INFLOW"]
+        idx = np.array([i for c in caps for i in sim.bc_node(c)])
+        for k in range(steps):
+            sim.set_input("INFLOW", 70.0 + (k % 100), 0.0)
+            sim.step()
+            sim.y[idx].tolist()
+        return
+    s = open_slave(fmu)
+    s.initialize()
+    out_vrs = [s.vr[n] for n in _outputs(fmu)]
+    for k in range(steps):
+        s.fmu.setReal([s.vr["Q_in"]], [70.0 + (k % 100)])
+        s.fmu.doStep(k * H, H)
+        s.fmu.getReal(out_vrs)
+    s.free()
+
+
+def _instructions(cmd: list[str], work: Path, env: dict[str, str] | None = None) -> int:
+    out = work / "callgrind.out"
+    proc = subprocess.run(["valgrind", "--tool=callgrind", f"--callgrind-out-file={out}", *cmd],
+                          capture_output=True, text=True, env=env)
+    for line in proc.stderr.splitlines():
+        if "Collected :" in line:
+            return int(line.split(":")[-1])
+    raise RuntimeError(f"valgrind failed: {proc.stderr[-500:]}")
+
+
+def callgrind_report(work: Path) -> dict[str, float]:
+    """Instructions per communication step (demo network) for the solver, fmpy and the C host."""
+    import os
+
+    fmu = work / "demo.fmu"
+    build_fmu(demo_network(points_per_cycle=1001), fmu)
+    bench_c_host(fmu, 300, work)  # compiles the host and extracts the FMU
+    md = fmpy.read_model_description(str(fmu))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    # no bytecode written: else the first run compiles what the second reuses, and the
+    # difference of the two runs is no longer the cost of 200 steps
+    env = {k: v for k, v in os.environ.items() if not k.startswith("PYTHON")}
+    env["PYTHONDONTWRITEBYTECODE"] = "1"
+    per_step = {}
+    for mode in ("solver", "fmpy", "c_host"):
+        counts = []
+        for steps in (100, 300):
+            if mode == "c_host":
+                cmd = [str(work / "c_host"), str(work / fmu.stem), md.coSimulation.modelIdentifier, md.guid,
+                       repr(H), str(steps), str(vr["Q_in"]), str(work / "inputs.txt"),
+                       ",".join(str(vr[n]) for n in _outputs(fmu)), "--bench"]
+            else:
+                cmd = [sys.executable, __file__, "--loop", mode, str(fmu), str(steps)]
+            counts.append(_instructions(cmd, work, env))
+        per_step[mode] = (counts[1] - counts[0]) / 200
+    return per_step
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=2000, help="communication steps on the demo (tree: a fifth)")
     parser.add_argument("--repeat", type=int, default=3, help="repetitions; the best median of each is kept")
     parser.add_argument("--json", help="also write the figures to this JSON file")
+    parser.add_argument("--callgrind", action="store_true", help="count instructions per step with valgrind")
+    parser.add_argument("--loop", nargs=3, metavar=("MODE", "FMU", "STEPS"), help=argparse.SUPPRESS)
     args = parser.parse_args()
+    if args.loop:
+        _loop(args.loop[0], Path(args.loop[1]), int(args.loop[2]))
+        return 0
+    if args.callgrind:
+        with tempfile.TemporaryDirectory(prefix="bench_fmu_") as tmp:
+            counts = callgrind_report(Path(tmp))
+        base = counts["solver"]
+        print(f"{'path':<8} {'instructions/step':>18} {'overhead':>10}   (demo network, 1 ms step, valgrind)")
+        for mode, n in counts.items():
+            print(f"{mode:<8} {n:>18,.0f} {n - base:>10,.0f}")
+        if args.json:
+            Path(args.json).write_text(json.dumps(counts, indent=1))
+        return 0
     rows = []
     with tempfile.TemporaryDirectory(prefix="bench_fmu_") as tmp:
         work = Path(tmp)
