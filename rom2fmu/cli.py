@@ -329,12 +329,76 @@ def _run_demo(args: argparse.Namespace) -> int:
         return _run_build(build_parser().parse_args(argv))
 
 
+def _add_heart(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("heart", help="a left-heart FMU for closed loops (input P_ao, output Q_ao)")
+    p.add_argument("-o", "--output", default="heart.fmu", help="FMU to write (default heart.fmu)")
+    p.add_argument("--period", type=float, default=0.8, help="heart period in s (default 0.8)")
+    p.add_argument("--quiet", action="store_true", help="no progress display")
+
+
+def _run_heart(args: argparse.Namespace) -> int:
+    from rom2fmu.fmu.heart import HeartParameters, build_heart_fmu
+    from rom2fmu.progress import Progress
+
+    params = HeartParameters(period=args.period, points_per_cycle=int(round(args.period / 1e-3)) + 1)
+    build_heart_fmu(args.output, params, progress=Progress(enabled=False if args.quiet else None))
+    return 0
+
+
+def _add_rcr(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("rcr", help="a three-element Windkessel outlet FMU (input Q_in, output P_in)")
+    p.add_argument("-o", "--output", default="rcr.fmu", help="FMU to write (default rcr.fmu)")
+    for key, text in (("Rp", "dyn s/cm5"), ("C", "cm5/dyn"), ("Rd", "dyn s/cm5"), ("Pd", "dyn/cm2")):
+        p.add_argument(f"--{key}", type=float, help=f"{key} [{text}] (default: a typical systemic load)")
+    p.add_argument("--pressure-input", action="store_true", help="input P_in, output Q_in instead")
+    p.add_argument("--quiet", action="store_true", help="no progress display")
+
+
+def _run_rcr(args: argparse.Namespace) -> int:
+    from rom2fmu.fmu.outlet import SYSTEMIC, build_rcr_fmu
+    from rom2fmu.progress import Progress
+
+    values = {k: SYSTEMIC[k] if getattr(args, k) is None else getattr(args, k) for k in SYSTEMIC}
+    build_rcr_fmu(args.output, **values, pressure_input=args.pressure_input, progress=Progress(enabled=False if args.quiet else None))
+    return 0
+
+
+def _add_couple(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("couple", help="one container FMU of a heart FMU and a network FMU (fmpy container)")
+    p.add_argument("heart", help="heart FMU (rom2fmu heart)")
+    p.add_argument("network", help="network FMU (input Q_in, output P_in)")
+    p.add_argument("-o", "--output", default="loop.fmu", help="FMU to write (default loop.fmu)")
+    p.add_argument("--outlet", action="append", default=[], metavar="CAP=FMU",
+                   help="outlet FMU for the external outlet CAP (network exported with --outlets external)")
+    p.add_argument("--step", type=float, default=1e-3, help="communication step in s (default 0.001)")
+    p.add_argument("--quiet", action="store_true", help="no progress display")
+
+
+def _run_couple(args: argparse.Namespace) -> int:
+    from rom2fmu.errors import InputError
+    from rom2fmu.fmu.couple import couple
+    from rom2fmu.progress import Progress
+
+    outlets = {}
+    for item in args.outlet:
+        cap, sep, path = item.partition("=")
+        if not sep or not cap or not path:
+            raise InputError(f"--outlet {item}: expected CAP=FMU; e.g. --outlet RCR_1=rcr1.fmu")
+        outlets[cap] = path
+    couple(args.heart, args.network, args.output, outlets=outlets, step=args.step,
+           progress=Progress(enabled=False if args.quiet else None))
+    return 0
+
+
 COMMANDS: dict[str, tuple[Callable, Callable]] = {
     "simulate": (_add_simulate, _run_simulate),
     "compare": (_add_compare, _run_compare),
     "build": (_add_build, _run_build),
     "info": (_add_info, _run_info),
     "demo": (_add_demo, _run_demo),
+    "heart": (_add_heart, _run_heart),
+    "rcr": (_add_rcr, _run_rcr),
+    "couple": (_add_couple, _run_couple),
 }
 
 

@@ -19,9 +19,13 @@ The heart period, the activation timing and the initial ventricular volume are f
 FMU is written (``HeartParameters``; ``rom2fmu heart --period``): the solver's activation
 functions are set up once per period, so a new period means a new FMU.
 
-Defaults give a resting adult left heart: 75 beats/min, into the built-in demo's systemic load
-(``rom2fmu demo``: 1.6 mL/mmHg, 1.2 mmHg s/mL) a cardiac output of about 5 L/min and an aortic
-pressure of about 120/80 mmHg (measured in tests/test_closed_loop.py). CGS units throughout.
+Defaults give a resting adult left heart: 75 beats/min, into a typical systemic load (the
+outlet FMU's default RCR: Rp 0.05 mmHg s/mL, C 1.6 mL/mmHg, Rd 1.05 mmHg s/mL) a cardiac output
+of about 5 L/min and an aortic pressure of about 120/70 mmHg (measured in
+tests/test_closed_loop.py). The aortic root is a BloodVesselCRL with no inertance: its
+resistance (the aorta's characteristic impedance) sits between the port and its capacitance,
+so the output Q_ao depends on the input P_ao through a resistance; a capacitance or an LC pair
+at the port makes Gauss-Seidel coupling at 1 ms unstable (seen while building this). CGS units.
 """
 from __future__ import annotations
 
@@ -59,7 +63,7 @@ class HeartParameters:
     Vrd: float = 10.0  #: mL, diastolic rest volume
     Vrs: float = 5.0  #: mL, systolic rest volume
     Impedance: float = 0.0  #: dyn s2/cm5, chamber outflow inertance (the root carries it)
-    P_venous: float = 7.5 * MMHG  #: dyn/cm2, pulmonary venous (filling) pressure
+    P_venous: float = 6.6 * MMHG  #: dyn/cm2, pulmonary venous (filling) pressure
     R_vein: float = 0.003 * MMHG  #: dyn s/cm5, venous / atrial resistance
     mitral_Rmin: float = 0.004 * MMHG  #: dyn s/cm5, open mitral valve
     aortic_Rmin: float = 0.004 * MMHG  #: dyn s/cm5, open aortic valve
