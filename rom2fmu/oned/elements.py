@@ -6,12 +6,12 @@ Unknowns U = (S, Q). Mass and momentum, with F the flux and G the source:
     dQ/dt + d/dz[(1 + delta) Q^2/S + I(S)/rho] - nu d2Q/dz2 = N Q/S + J(S)/rho
 
 (I, J: pressure integral and taper source of :mod:`rom2fmu.oned.material`; N: friction).
-Galerkin with linear shape functions, backward Euler in time, optional
-Galerkin/least-squares stabilisation (tau from |A| and |C| of the quasi-linear form, as in
-the reference solver). The element residual of node a, multiplied by -dt like the
-reference's, is
+Galerkin with linear shape functions, optional Galerkin/least-squares stabilisation (tau
+from |A| and |C| of the quasi-linear form, as in the reference solver). In time the caller
+gives dU/dt ~ (U - U*)/dt: backward Euler (U* = U_n) or BDF2 (U* = (4 U_n - U_n-1)/3 with
+2/3 of the step). The element residual of node a, multiplied by -dt like the reference's, is
 
-    r_a = sum_qp jw [dt (N_a' F - N_a' nu Q' + N_a G) - N_a (U - U_n)] + r_GLS,a
+    r_a = sum_qp jw [dt (N_a' F - N_a' nu Q' + N_a G) - N_a (U - U*)] + r_GLS,a
 
 and the boundary fluxes of the segment ends are added by :mod:`rom2fmu.oned.boundaries`.
 """
