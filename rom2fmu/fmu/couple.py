@@ -113,10 +113,13 @@ def couple(heart_fmu: str | os.PathLike[str], network_fmu: str | os.PathLike[str
             exposed = var.causality == "output" or (var.causality == "parameter" and var.variability == "tunable")
             if not exposed:
                 continue
+            is_output = var.causality == "output"
+            # the container writes every start value into its component at instantiation, which an
+            # output refuses: outputs get none (initial calculated), parameters their component's
             mine = ModelVariable(name=f"{comp.name}.{var.name}", type="Real", causality=var.causality,
-                                 variability=var.variability, initial=var.initial, description=var.description,
-                                 valueReference=len(md.modelVariables))
-            mine.start = var.start
+                                 variability=var.variability, initial="calculated" if is_output else var.initial,
+                                 description=var.description, valueReference=len(md.modelVariables))
+            mine.start = None if is_output else var.start
             md.modelVariables.append(mine)
             mappings[mine] = [(comp, var)]
             if var.causality == "output":

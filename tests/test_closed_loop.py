@@ -1,0 +1,110 @@
+"""Closed loop: heart FMU + network FMU (Gauss-Seidel through fmpy) against the same heart and
+network solved as ONE network by the project's solver, external outlet FMUs against internal
+RCRs, and the container FMU run by fmpy."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from rom2fmu.errors import InputError
+from rom2fmu.fmu.couple import couple, gauss_seidel
+from rom2fmu.fmu.demo import demo_network
+from rom2fmu.fmu.export import build_fmu
+from rom2fmu.fmu.heart import (MMHG, HeartParameters, build_heart_fmu, closed_loop_network, cosimulation_start,
+                               run_monolithic)
+from rom2fmu.fmu.outlet import build_rcr_fmu, rcr_network
+
+CAPS = ["RCR_left_iliac", "RCR_right_iliac"]
+CAP_NODES = ["pressure:branch1_seg0:RCR_left_iliac", "pressure:branch2_seg0:RCR_right_iliac"]
+CYCLES = 4
+
+
+@pytest.fixture(scope="module")
+def fmus(tmp_path_factory):
+    d = tmp_path_factory.mktemp("loop")
+    build_heart_fmu(d / "heart.fmu")
+    build_fmu(demo_network(), d / "net.fmu")
+    build_fmu(demo_network(), d / "netx.fmu", outlets_external=True)
+    bcs = {bc.name: bc.values for bc in demo_network().boundary_conditions}
+    for cap in CAPS:
+        v = bcs[cap]
+        build_rcr_fmu(d / f"{cap}.fmu", v["Rp"], v["C"], v["Rd"], v["Pd"])
+    return d
+
+
+def _last_cycle_error(result, reference_time, reference, t_end, period):
+    last = result.time >= t_end - period - 1e-9
+    return max(float(np.max(np.abs(result.values[f"network.P_{cap}"][last]
+                                   - np.interp(result.time[last], reference_time, reference[node])))) / MMHG
+               for cap, node in zip(CAPS, CAP_NODES))
+
+
+def _cosim_error(d, step):
+    p = HeartParameters()
+    t_end = CYCLES * p.period
+    dt = min(step, 1e-3)  # the FMUs' internal step; the monolithic model takes the same
+    r = gauss_seidel(d / "heart.fmu", d / "net.fmu", t_end=t_end, step=step,
+                     parameters={"heart": {"dt": dt}, "network": {"dt": dt}})
+    demo = demo_network()
+    mono = closed_loop_network(demo, p, initial_condition=cosimulation_start(demo, p))
+    tm, ys = run_monolithic(mono, t_end, dt, CAP_NODES)
+    return r, _last_cycle_error(r, tm, ys, t_end, p.period)
+
+
+def test_heart_defaults_give_a_physiological_loop():
+    p = HeartParameters()
+    net = closed_loop_network(rcr_network(), p)
+    t_end = 8 * p.period
+    node = "pressure:heart_root:J_heart_aorta"
+    tm, ys = run_monolithic(net, t_end, 1e-3, [node, node.replace("pressure", "flow")])
+    last = tm > t_end - p.period
+    P, Q = ys[node][last] / MMHG, ys[node.replace("pressure", "flow")][last]
+    assert 4.5 < Q.mean() * 60 / 1000 < 5.5  # cardiac output, L/min
+    assert 110 < P.max() < 130 and 65 < P.min() < 85  # aortic pressure, mmHg
+
+
+def test_cosimulation_matches_monolithic_and_converges(fmus):
+    r1, e1 = _cosim_error(fmus, 1e-3)
+    _, e2 = _cosim_error(fmus, 2e-3)
+    assert e1 <= 1.0, e1
+    assert e1 < e2, (e1, e2)
+    # the loop is a real heart beat, not a flat line
+    assert np.ptp(r1.values["network.P_in"][r1.time > r1.time[-1] - 0.8]) / MMHG > 40
+
+
+def test_external_outlet_fmus_reproduce_internal_rcrs(fmus):
+    p = HeartParameters()
+    t_end = CYCLES * p.period
+    internal = gauss_seidel(fmus / "heart.fmu", fmus / "net.fmu", t_end=t_end, step=1e-3)
+    # each outlet starts where the network's own RCR starts: its steady flow for the mean inflow
+    start = cosimulation_start(demo_network(), p)
+    q0 = {cap: start[f"flow:{node.split(':')[1]}:{cap}"] for cap, node in zip(CAPS, CAP_NODES)}
+    external = gauss_seidel(fmus / "heart.fmu", fmus / "netx.fmu", t_end=t_end, step=1e-3,
+                            outlets={cap: fmus / f"{cap}.fmu" for cap in CAPS},
+                            parameters={cap: {"Q_init": q0[cap]} for cap in CAPS})
+    last = internal.time >= t_end - p.period - 1e-9
+    for cap in CAPS:
+        diff = np.abs(internal.values[f"network.Q_{cap}"][last] - external.values[f"network.Q_{cap}"][last])
+        p_int = internal.values[f"network.P_{cap}"][last]
+        p_ext = external.values[f"{cap}.P_in"][last]
+        assert np.max(np.abs(p_int - p_ext)) / MMHG <= 1.0
+        assert np.max(diff) < 0.05 * np.ptp(internal.values[f"network.Q_{cap}"][last])
+
+
+def test_container_fmu_runs_in_fmpy_like_the_master(fmus, tmp_path):
+    import fmpy
+
+    loop = couple(fmus / "heart.fmu", fmus / "net.fmu", tmp_path / "loop.fmu")
+    t_end = 2 * HeartParameters().period
+    r = fmpy.simulate_fmu(str(loop), stop_time=t_end, output_interval=1e-3,
+                          output=["network.P_in", "heart.Q_ao", "network.P_RCR_left_iliac"])
+    g = gauss_seidel(fmus / "heart.fmu", fmus / "net.fmu", t_end=t_end, step=1e-3)
+    diff = np.abs(np.interp(r["time"], g.time, g.values["network.P_RCR_left_iliac"]) - r["network.P_RCR_left_iliac"])
+    assert np.max(diff) / MMHG < 1.0
+    assert np.ptp(r["network.P_in"][r["time"] > 0.8]) / MMHG > 40
+
+
+def test_couple_refuses_unconnected_external_outlets(fmus, tmp_path):
+    with pytest.raises(InputError, match="not connected"):
+        couple(fmus / "heart.fmu", fmus / "netx.fmu", tmp_path / "loop.fmu")
+    assert not (tmp_path / "loop.fmu").exists()
