@@ -102,6 +102,21 @@ def test_container_fmu_runs_in_fmpy_like_the_master(fmus, tmp_path):
     diff = np.abs(np.interp(r["time"], g.time, g.values["network.P_RCR_left_iliac"]) - r["network.P_RCR_left_iliac"])
     assert np.max(diff) / MMHG < 1.0
     assert np.ptp(r["network.P_in"][r["time"] > 0.8]) / MMHG > 40
+    # OSP's libcosim, an independent master with its own FMI loader, runs the same container
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimObserver import CosimObserver
+    from libcosimpy.CosimSlave import CosimLocalSlave
+
+    vr = {v.name: v.valueReference for v in fmpy.read_model_description(str(loop)).modelVariables}
+    execution = CosimExecution.from_step_size(step_size=1_000_000)  # ns
+    index = execution.add_local_slave(CosimLocalSlave(fmu_path=str(loop), instance_name="loop"))
+    observer = CosimObserver.create_last_value()
+    execution.add_observer(observer)
+    got = []
+    for _ in range(16):
+        assert execution.step(100)
+        got.append(observer.last_real_values(index, [vr["network.P_RCR_left_iliac"]])[0])
+    np.testing.assert_allclose(got, r["network.P_RCR_left_iliac"][100::100], rtol=1e-9)
 
 
 def test_couple_refuses_unconnected_external_outlets(fmus, tmp_path):
