@@ -282,6 +282,10 @@ class _Reader:
                 out[p.name] = self.number_list(key_where, value, allow_scalar=True)
             else:  # series
                 series = self.number_list(key_where, value, allow_scalar=True)
+                if len(series) > 1 and times is not None and len(set(series)) == 1 and len(set(times)) == 1:
+                    # a placeholder an external solver overwrites (t = [1, 1]): a constant
+                    out[p.name] = series[0]
+                    continue
                 if len(series) > 1:
                     if times is None:
                         raise self.fail(where, f"'{p.name}' varies in time but the block has no 't' list")
