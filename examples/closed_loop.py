@@ -1,0 +1,78 @@
+"""A closed loop through fmpy: a heart FMU drives a network FMU, Gauss-Seidel; PNG plots.
+
+    .venv/bin/python examples/closed_loop.py [NET.fmu] [--step 0.001] [--cycles 10] [-o OUTDIR]
+
+Without a network FMU it exports rom2fmu's built-in aorto-iliac bifurcation (input Q_in,
+output P_in: any network FMU rom2fmu writes). The heart is ``rom2fmu heart`` with its
+defaults. The master (rom2fmu.fmu.couple.gauss_seidel, fmpy's FMU2Slave) steps the heart with
+the network's last inlet pressure, then the network with the heart's new aortic flow, at the
+communication step ``--step``. Writes OUTDIR/cap_pressures.png (every cap's pressure over the
+run) and OUTDIR/pv_loop.png (the ventricle's pressure-volume loop of the last cycle; the volume
+is the initial volume plus the integral of mitral inflow minus aortic outflow).
+"""
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from rom2fmu.fmu.couple import gauss_seidel  # noqa: E402
+from rom2fmu.fmu.demo import demo_network  # noqa: E402
+from rom2fmu.fmu.export import build_fmu  # noqa: E402
+from rom2fmu.fmu.heart import MMHG, HeartParameters, build_heart_fmu  # noqa: E402
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("network", nargs="?", help="network FMU (default: the built-in bifurcation)")
+    parser.add_argument("-o", "--outdir", default="closed_loop_example", help="output folder")
+    parser.add_argument("--step", type=float, default=1e-3, help="communication step in s (default 0.001)")
+    parser.add_argument("--cycles", type=int, default=10, help="heart beats to simulate (default 10)")
+    args = parser.parse_args()
+
+    outdir = Path(args.outdir)
+    outdir.mkdir(parents=True, exist_ok=True)
+    heart_params = HeartParameters()
+    heart = outdir / "heart.fmu"
+    build_heart_fmu(heart, heart_params)
+    network = Path(args.network) if args.network else outdir / "network.fmu"
+    if not args.network:
+        build_fmu(demo_network(), network)
+
+    t_end = args.cycles * heart_params.period
+    result = gauss_seidel(heart, network, t_end=t_end, step=args.step)
+    t, v = result.time, result.values
+    print(f"{args.cycles} beats, {len(t) - 1} communication steps of {args.step * 1e3:g} ms: "
+          f"{result.wall_time:.1f} s wall time")
+
+    caps = sorted(k for k in v if k.startswith("network.P_") and k != "network.P_in")
+    fig, ax = plt.subplots(figsize=(9, 4.5))
+    for name in caps:
+        ax.plot(t, v[name] / MMHG, label=name.removeprefix("network.P_"))
+    ax.set(xlabel="time [s]", ylabel="pressure [mmHg]", title=f"cap pressures, closed loop at {args.step * 1e3:g} ms")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(outdir / "cap_pressures.png", dpi=120)
+
+    inflow = v["heart.Q_mv"] - v["heart.Q_ao"]  # mL/s into the ventricle
+    volume = heart_params.V_initial + np.concatenate([[0.0], np.cumsum(0.5 * (inflow[1:] + inflow[:-1]) * np.diff(t))])
+    last = t >= t_end - heart_params.period - 1e-9
+    fig, ax = plt.subplots(figsize=(5, 5))
+    ax.plot(volume[last], v["heart.P_lv"][last] / MMHG)
+    ax.set(xlabel="ventricular volume [mL]", ylabel="ventricular pressure [mmHg]", title="pressure-volume loop, last beat")
+    fig.tight_layout()
+    fig.savefig(outdir / "pv_loop.png", dpi=120)
+    q = v["heart.Q_ao"][last]
+    p_in = v["network.P_in"][last] / MMHG
+    print(f"last beat: cardiac output {q.mean() * 0.06:.2f} L/min, inlet pressure {p_in.max():.0f}/{p_in.min():.0f} mmHg, "
+          f"stroke volume {np.ptp(volume[last]):.0f} mL")
+    print(f"wrote {outdir / 'cap_pressures.png'} and {outdir / 'pv_loop.png'}")
+
+
+if __name__ == "__main__":
+    main()
