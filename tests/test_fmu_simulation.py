@@ -196,11 +196,11 @@ def test_two_different_fmus_in_one_process_run_their_own_networks(demo, tmp_path
     a.initialize()
     b.initialize()
     out_a, out_b = _run_slave(a, 30, 0.005), _run_slave(b, 30, 0.005)
-    for s in (a, b):
-        s.free()
     # each FMU's slave runs from its own module (pitfall: sys.modules is shared by all FMUs;
     # an FMU of identical content loaded earlier in the process shares its identical module)
     names = [open(f"{x.unzipdir}/resources/slavemodule.txt").read() for x in (a, b)]
+    for s in (a, b):
+        s.free()
     assert names[0] != names[1] and sys.modules[names[0]] is not sys.modules[names[1]]
     packages = {n for n in sys.modules if n.startswith("rom2fmu_core_") and "." not in n}
     assert len(packages) >= 2

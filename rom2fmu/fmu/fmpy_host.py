@@ -16,6 +16,7 @@ from __future__ import annotations
 import contextlib
 import ctypes
 import os
+import shutil
 from dataclasses import dataclass, field
 from typing import Any, Iterator
 
@@ -100,6 +101,7 @@ class Slave:
     unzipdir: str
     messages: list[tuple[int, str]] = field(default_factory=list)
     _callbacks: Any = None
+    _owns_unzipdir: bool = False
 
     def set(self, **values: float) -> None:
         names = list(values)
@@ -119,18 +121,22 @@ class Slave:
         self.fmu.exitInitializationMode()
 
     def free(self) -> None:
+        """Terminate, free the instance and remove the extracted FMU if ``open_slave`` made it."""
         self.fmu.terminate()
         self.fmu.freeInstance()
+        if self._owns_unzipdir:
+            shutil.rmtree(self.unzipdir, ignore_errors=True)
 
 
 def open_slave(fmu: str | os.PathLike[str], unzipdir: str | None = None, instance_name: str = "rom2fmu",
                logging: bool = False) -> Slave:
     """Instantiate an FMU (extracting it unless ``unzipdir`` is given); not yet initialised."""
     md = fmpy.read_model_description(str(fmu))
+    owns = unzipdir is None
     unzipdir = unzipdir or fmpy.extract(str(fmu))
     slave = FMU2Slave(guid=md.guid, unzipDirectory=unzipdir, modelIdentifier=md.coSimulation.modelIdentifier,
                       instanceName=instance_name)
-    result = Slave(slave, {v.name: v.valueReference for v in md.modelVariables}, unzipdir)
+    result = Slave(slave, {v.name: v.valueReference for v in md.modelVariables}, unzipdir, _owns_unzipdir=owns)
 
     def log(env: Any, name: bytes, status: int, category: bytes, message: bytes) -> None:
         result.messages.append((status, message.decode("utf-8", "replace")))
