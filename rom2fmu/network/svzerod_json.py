@@ -339,13 +339,21 @@ class _Reader:
                       inlet_bc=bcs.get("inlet"), outlet_bc=bcs.get("outlet"),
                       length=None if length is None else self.number(f"{where}.vessel_length", length))
 
+    def named_block(self, section: str, i: int, raw: dict[str, Any], label: str, keys: tuple[str, str, str],
+                    types: tuple[str, ...], values_required: bool = True, periodic: bool = True):
+        """(name, where, type, values) of a section entry whose keys are (name, type, values)."""
+        name_key, type_key, values_key = keys
+        name = self.text(f"{section}[{i}]", raw, name_key)
+        where = f"{label} '{name}'"
+        btype = self.block_type(where, raw, type_key, types)
+        if values_required and values_key not in raw:
+            raise self.fail(where, f"missing required key '{values_key}'")
+        values = self.values(where, btype, raw.get(values_key, {}), schema.BLOCK_PARAMETERS[btype], series_period=periodic)
+        return name, where, btype, values
+
     def boundary_condition(self, i: int, raw: dict[str, Any]) -> BoundaryCondition:
-        name = self.text(f"boundary_conditions[{i}]", raw, "bc_name")
-        where = f"boundary condition '{name}'"
-        bctype = self.block_type(where, raw, "bc_type", schema.BC_TYPES)
-        if "bc_values" not in raw:
-            raise self.fail(where, "missing required key 'bc_values'")
-        values = self.values(where, bctype, raw["bc_values"], schema.BLOCK_PARAMETERS[bctype])
+        name, _, bctype, values = self.named_block("boundary_conditions", i, raw, "boundary condition",
+                                                   ("bc_name", "bc_type", "bc_values"), schema.BC_TYPES)
         return BoundaryCondition(name=name, type=bctype, values=values)
 
     def junction(self, i: int, raw: dict[str, Any], id_to_name: dict[int, str]) -> Junction:
@@ -395,20 +403,14 @@ class _Reader:
         return ClosedLoopHeart(cardiac_cycle_period=period, outlet_blocks=list(raw["outlet_blocks"]), parameters=params)
 
     def valve(self, i: int, raw: dict[str, Any]) -> Valve:
-        name = self.text(f"valves[{i}]", raw, "name")
-        where = f"valve '{name}'"
-        vtype = self.block_type(where, raw, "type", schema.VALVE_TYPES)
-        if "params" not in raw:
-            raise self.fail(where, "missing required key 'params'")
-        values = self.values(where, vtype, raw["params"], schema.BLOCK_PARAMETERS[vtype])
+        name, _, vtype, values = self.named_block("valves", i, raw, "valve", ("name", "type", "params"),
+                                                  schema.VALVE_TYPES)
         up, down = values.pop("upstream_block"), values.pop("downstream_block")
         return Valve(name=name, type=vtype, values=values, upstream=up, downstream=down)
 
     def chamber(self, i: int, raw: dict[str, Any]) -> Chamber:
-        name = self.text(f"chambers[{i}]", raw, "name")
-        where = f"chamber '{name}'"
-        ctype = self.block_type(where, raw, "type", schema.CHAMBER_TYPES)
-        values = self.values(where, ctype, raw.get("values", {}), schema.BLOCK_PARAMETERS[ctype])
+        name, where, ctype, values = self.named_block("chambers", i, raw, "chamber", ("name", "type", "values"),
+                                                      schema.CHAMBER_TYPES, values_required=False)
         activation = None
         if "activation_function" in raw:
             act = raw["activation_function"]

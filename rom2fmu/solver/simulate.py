@@ -129,20 +129,25 @@ def run(network: Network, progress=None) -> tuple[Simulator, np.ndarray, np.ndar
     c2c = sp.use_cycle_to_cycle_error and not sp.coupled_simulation
     two = 2 * (pts - 1) + 1
     window: list[np.ndarray] = []
-    counter = 0
-    time = 0.0
-    for i in range(1, num_steps):
-        if c2c and i == num_steps - two + 1:
-            window.append(sim.y.copy())
+    time, counter = 0.0, 0
+
+    def advance(i: int) -> None:
+        """Step i of a cycle loop, keeping states as the reference does."""
+        nonlocal time, counter
         _step_at(sim, time)
-        if c2c and window:
-            window.append(sim.y.copy())
         counter += 1
         time = sim.dt * i
         if counter == interval or (not all_cycles and i == start_last):
             if all_cycles or i >= start_last:
                 keep(time)
             counter = 0
+
+    for i in range(1, num_steps):
+        if c2c and i == num_steps - two + 1:
+            window.append(sim.y.copy())
+        advance(i)
+        if c2c and window:
+            window.append(sim.y.copy())
         if progress is not None:
             progress.update(i / num_steps)
     has_rcr = any(bc.type == "RCR" for bc in network.boundary_conditions)
@@ -151,15 +156,9 @@ def run(network: Network, progress=None) -> tuple[Simulator, np.ndarray, np.ndar
         tol = sp.sim_cycle_to_cycle_percent_error / 100.0
         while not _converged(window, pts, caps, tol):
             window = window[pts - 1:]
-            for i in range(1, pts):
-                _step_at(sim, time)
+            for i in range(1, pts):  # the reference restarts its clock each extra cycle
+                advance(i)
                 window.append(sim.y.copy())
-                counter += 1
-                time = sim.dt * i
-                if counter == interval or (not all_cycles and i == start_last):
-                    if all_cycles or i >= start_last:
-                        keep(time)
-                    counter = 0
     if progress is not None:
         progress.done()
     t = np.array(times)
