@@ -123,3 +123,23 @@ def test_couple_refuses_unconnected_external_outlets(fmus, tmp_path):
     with pytest.raises(InputError, match="not connected"):
         couple(fmus / "heart.fmu", fmus / "netx.fmu", tmp_path / "loop.fmu")
     assert not (tmp_path / "loop.fmu").exists()
+
+
+def test_monolithic_closed_loop_matches_svzerod():
+    """The reference of the accuracy test is itself checked: svZeroDSolver on the same JSON."""
+    svzerod = pytest.importorskip("svzerod")
+    from rom2fmu.network.svzerod_json import network_to_dict
+
+    p = HeartParameters()
+    demo = demo_network()
+    mono = closed_loop_network(demo, p, initial_condition=cosimulation_start(demo, p))
+    config = network_to_dict(mono)
+    config["simulation_parameters"].update({"number_of_cardiac_cycles": 2, "output_all_cycles": True,
+                                            "output_variable_based": True})
+    frame = svzerod.simulate(config)
+    nodes = CAP_NODES + ["Vc:LV"]
+    tm, ours = run_monolithic(mono, 2 * p.period, 1e-3, nodes)
+    for node in nodes:
+        peer = frame[frame["name"] == node]["y"].to_numpy()
+        assert len(peer) == len(tm)
+        np.testing.assert_allclose(ours[node], peer, rtol=1e-7, atol=1e-6 * np.max(np.abs(peer)))

@@ -104,8 +104,11 @@ def heart_dict(p: HeartParameters, *, ids: int = 0) -> dict[str, Any]:
     return {
         "simulation_parameters": {"number_of_cardiac_cycles": 10, "number_of_time_pts_per_cardiac_cycle":
                                   int(p.points_per_cycle), "cardiac_period": p.period, "steady_initial": False},
-        "boundary_conditions": [{"bc_name": VENOUS, "bc_type": "PRESSURE", "bc_values": {"P": p.P_venous}},
-                                {"bc_name": AORTA, "bc_type": "PRESSURE", "bc_values": {"P": p.P_ao_initial}}],
+        # constant tables as svZeroDSolver wants them (two samples over the period)
+        "boundary_conditions": [{"bc_name": VENOUS, "bc_type": "PRESSURE",
+                                 "bc_values": {"P": [p.P_venous] * 2, "t": [0.0, p.period]}},
+                                {"bc_name": AORTA, "bc_type": "PRESSURE",
+                                 "bc_values": {"P": [p.P_ao_initial] * 2, "t": [0.0, p.period]}}],
         "vessels": [vessel(ids, VEIN, {"R_poiseuille": p.R_vein}, {"inlet": VENOUS}),
                     vessel(ids + 1, ROOT, {"R_poiseuille": p.R_root, "L": p.L_root, "C": p.C_root}, {"outlet": AORTA})],
         "valves": [valve(MITRAL, p.mitral_Rmin, VEIN, LV), valve(AORTIC, p.aortic_Rmin, LV, ROOT)],
