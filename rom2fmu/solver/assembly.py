@@ -23,7 +23,6 @@ from ..network.model import Network
 from ..network.topology import HEART_NAME, BlockSpec, blocks, connections
 from .block import Block, Context, Unknowns, port_names
 from .blocks import REGISTRY
-from .blocks.coronary import ClosedLoopCoronary
 from .dual import Dual
 
 
@@ -95,15 +94,20 @@ class Assembly:
             grouped.setdefault(key, []).append(s)
         self.groups: list[Group] = []
         self.row_block: list[str] = []
-        heart_params = network.closed_loop_heart.parameters if network.closed_loop_heart else None
+        by_name = {s.name: s for s in specs}
+
+        def lookup(block_name: str, key: str) -> float:
+            if block_name not in by_name or key not in by_name[block_name].values:
+                raise InputError(f"a block needs parameter '{key}' of block '{block_name}', which the network lacks")
+            return float(by_name[block_name].values[key])
+
         for (kind, n_in, n_out), members in grouped.items():
             block = kind(members, n_in, n_out, period)
             mask = block.nonlinear_mask()
             parts = [(block.subset(mask), False), (block.subset(~mask), True)] if mask.any() and not mask.all() \
                 else [(block, not mask.any())]
             for part, affine in parts:
-                if isinstance(part, ClosedLoopCoronary):
-                    part.set_heart([heart_params] * part.n)
+                part.bind(lookup)
                 self.groups.append(self._group(part, affine, inlet_nodes, outlet_nodes, internal_index))
         if len(self.row_block) != self.size:
             raise InputError(

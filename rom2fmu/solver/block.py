@@ -20,7 +20,7 @@ Ports: the first inlet is ``P_in``/``Q_in``, further ones ``P_in1``, ``Q_in1``..
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, ClassVar, Sequence
+from typing import Any, Callable, ClassVar, Sequence
 
 import numpy as np
 
@@ -159,6 +159,9 @@ class Block:
     def nonlinear_mask(self) -> np.ndarray:
         """Which instances have a residual that is not affine in the unknowns."""
         return np.full(self.n, not self.linear)
+
+    def bind(self, lookup: Callable[[str, str], float]) -> None:
+        """Read parameters of other blocks, ``lookup(block_name, key)`` (optional)."""
 
     def external(self, spec: BlockSpec) -> dict[str, str]:
         """Unknowns of other blocks this block reads: local name -> global variable name."""

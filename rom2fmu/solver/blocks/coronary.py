@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ...network.topology import HEART_NAME
 from ..block import Block, Context, Params, Unknowns
 from ..dual import value
 from .boundary import port
@@ -105,12 +106,11 @@ class ClosedLoopCoronary(Block):
         return 3
 
     def external(self, spec) -> dict[str, str]:
-        return {"P_vent": "P_LV:CLH" if spec.type == "ClosedLoopCoronaryLeft" else "P_RV:CLH"}
+        return {"P_vent": f"P_LV:{HEART_NAME}" if spec.type == "ClosedLoopCoronaryLeft" else f"P_RV:{HEART_NAME}"}
 
-    def set_heart(self, heart_params: list[dict]) -> None:
-        """Attach the heart's ``iml``/``imr`` (one dict of heart parameters per instance)."""
+    def bind(self, lookup) -> None:
         self.derived = {"im": np.array([
-            hp["iml"] if s.type == "ClosedLoopCoronaryLeft" else hp["imr"] for s, hp in zip(self.specs, heart_params)
+            lookup(HEART_NAME, "iml" if s.type == "ClosedLoopCoronaryLeft" else "imr") for s in self.specs
         ], dtype=float)}
 
     def residuals(self, u: Unknowns, p: Params, ctx: Context) -> list:
