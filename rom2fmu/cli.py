@@ -15,9 +15,11 @@ from rom2fmu.errors import InputError
 
 
 def _add_simulate(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("simulate", help="simulate an svZeroDSolver JSON network (or a 1D deck)")
-    p.add_argument("input", help="svZeroDSolver JSON network (.json)")
-    p.add_argument("-o", "--output", required=True, help="result CSV (svZeroDSolver's columns)")
+    p = sub.add_parser("simulate", help="simulate an svZeroDSolver JSON network (0D) or an svOneDSolver deck (1D)")
+    p.add_argument("input", help="svZeroDSolver JSON network (.json) or svOneDSolver deck (.in)")
+    p.add_argument("-o", "--output", required=True,
+                   help="for a network: the result CSV (svZeroDSolver's columns and rows); for a deck: a folder "
+                   "for svOneDSolver's .dat files and <MODEL>results.csv")
     p.add_argument("--quiet", action="store_true", help="no progress display")
 
 
