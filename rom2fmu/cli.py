@@ -8,6 +8,7 @@ Every ``InputError`` becomes one line on stderr and exit status 2.
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from typing import Callable
 
@@ -104,6 +105,9 @@ def _add_build(sub: argparse._SubParsersAction) -> None:
     p.add_argument("-o", "--output", help="output file: .json (0D), .in (1D), .vtp (centerline) or .fmu "
                    "(FMI 2.0 co-simulation unit; the input may also be an svZeroDSolver .json network)")
     p.add_argument("--plot", metavar="PNG", help="also write the area along each branch with its segments")
+    p.add_argument("--fidelity", choices=("0d", "1d"),
+                   help="build the model and simulate it: -o is then a folder for the model (network.json or "
+                   "model.in) and its results (0d: results.csv; 1d: svOneDSolver's .dat files and the tidy CSV)")
     g = p.add_argument_group("geometry")
     g.add_argument("--units", choices=("cm", "mm"), default="cm", help="length unit of the input (default cm)")
     g.add_argument("--inlet", help="inlet cap: face name or ModelFaceID (default: the largest cap)")
@@ -225,12 +229,50 @@ def _build_model(args: argparse.Namespace, progress, fidelity: str):
                          steps_per_cycle=args.steps_per_cycle, model_name=name, source=str(args.input)), tree
 
 
+def _build_and_simulate(args: argparse.Namespace, progress) -> int:
+    """``build SURFACE --fidelity 0d|1d -o DIR``: the model and its simulated results in DIR."""
+    from pathlib import Path
+
+    from rom2fmu.atomic import atomic_path
+
+    if not args.output:
+        raise InputError("-o: missing; with --fidelity give a folder for the model and its results")
+    if args.fidelity == "1d":
+        from rom2fmu.oned import read_deck, solve, write_results
+
+        deck, tree = _build_model(args, progress, "1d")
+        result = solve(read_deck(deck), progress=progress)
+        with atomic_path(args.output) as tmp:
+            write_results(result, tmp)
+            (Path(tmp) / "model.in").write_text(deck)
+        print(f"rom2fmu: 1D model ({len(tree.segments)} segments) and its results written to {args.output}/")
+        return 0
+    from rom2fmu.network.svzerod_json import network_from_dict, network_to_dict
+    from rom2fmu.solver.generalized_alpha import NewtonDivergence
+    from rom2fmu.solver.simulate import simulate_network
+
+    data, tree = _build_zerod_dict(args, progress)
+    network = network_from_dict(data, source=args.input)
+    try:
+        table = simulate_network(network, progress=progress)
+    except NewtonDivergence as err:
+        raise InputError(f"{args.input}: {err}") from None
+    with atomic_path(args.output) as tmp:
+        tmp.mkdir()
+        (tmp / "network.json").write_text(json.dumps(network_to_dict(network), indent=2) + "\n")
+        (tmp / "results.csv").write_text(table.to_csv())
+    print(f"rom2fmu: 0D network ({len(data['vessels'])} vessels) and its results written to {args.output}/")
+    return 0
+
+
 def _run_build(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from rom2fmu.progress import Progress
 
     progress = Progress(enabled=False if args.quiet else None)
+    if args.fidelity:
+        return _build_and_simulate(args, progress)
     suffix = Path(args.output).suffix.lower() if args.output else ""
     if not args.output and not args.plot:
         raise InputError("-o: missing; give an output file (.json, .in, .vtp or .fmu) or --plot PNG")
