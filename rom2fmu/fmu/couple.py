@@ -137,11 +137,13 @@ def couple(heart_fmu: str | os.PathLike[str], network_fmu: str | os.PathLike[str
 @dataclass
 class LoopResult:
     """Values at every communication point (t = 0, h, 2h, ...): ``time`` [s] and
-    ``values[<component>.<output>]`` in the FMUs' units (CGS), plus the wall time [s] of the stepping."""
+    ``values[<component>.<output>]`` in the FMUs' units (CGS), plus the wall time [s] of the stepping
+    and the mean number of heart + network passes per step (1 for explicit coupling)."""
 
     time: np.ndarray
     values: dict[str, np.ndarray]
     wall_time: float
+    passes_per_step: float = 1.0
 
 
 class _Unit:
@@ -175,13 +177,25 @@ class _Unit:
 
 def gauss_seidel(heart_fmu: str | os.PathLike[str], network_fmu: str | os.PathLike[str], *, t_end: float,
                  step: float = 1e-3, outlets: dict[str, str | os.PathLike[str]] | None = None,
-                 parameters: dict[str, dict[str, float]] | None = None,
+                 parameters: dict[str, dict[str, float]] | None = None, implicit: bool = False,
+                 tolerance: float = 0.1, max_iterations: int = 30,
                  progress: Progress | None = None) -> LoopResult:
     """Run the closed loop with fmpy's ``FMU2Slave``, Gauss-Seidel at communication step ``step`` [s].
 
-    Per step: the heart advances with the network's last ``P_in`` as ``P_ao``; the network with
-    the heart's new ``Q_ao`` as ``Q_in`` (and each external outlet's last pressure); then each
-    outlet FMU with the network's new outlet flow. Inputs are held over a step.
+    Explicit (default): per step the heart advances with the network's last ``P_in`` as
+    ``P_ao``, then the network with the heart's new ``Q_ao`` as ``Q_in``; inputs held over a step.
+    Stable while the network's inlet is not much stiffer than the heart's port (the step times
+    the network's inlet elastance below the heart's root resistance); the built-in bifurcation is.
+
+    ``implicit=True``: every step is repeated (the FMUs' saved state restored) until the
+    aortic pressure the heart was given at the step's end and the one the network returns
+    agree within ``tolerance`` [dyn/cm2]; the guesses follow the secant method on that scalar
+    mismatch (its last slope carried to the next step), and inputs ramp linearly from their values at the step's start (input
+    derivatives). Stable for any network; converged, it is the monolithic model's discretisation
+    (generalized-alpha evaluates inputs between the step's ends, where the ramps are exact).
+
+    External outlets (``outlets``: cap -> outlet FMU) follow the network in each step with the
+    network's new outlet flow, their pressure held for the network's next step.
     ``parameters``: component name (heart, network, or an outlet's cap) -> {FMU variable: value}.
     """
     progress = progress or Progress.silent()
@@ -202,17 +216,56 @@ def gauss_seidel(heart_fmu: str | os.PathLike[str], network_fmu: str | os.PathLi
             rows = np.empty((steps + 1, len(names)))
             rows[0] = [x for u in units for x in u.read()]
             p_ao = net.fmu.getReal([n_p])[0]
+            q_ao = heart.fmu.getReal([h_get])[0]
+            p_last = p_ao
             for o, q_cap, p_cap, o_q, o_p in links:
                 net.fmu.setReal([p_cap], o.fmu.getReal([o_p]))
             progress.stage(f"closed loop: {steps} communication steps of {step * 1e3:g} ms")
+            passes = 0
+            slope = -10.0  # d(mismatch)/d(guess) before any secant: a cautious first move
             start = time.perf_counter()
             for k in range(steps):
                 t = k * step
-                heart.fmu.setReal([h_set], [p_ao])
-                heart.fmu.doStep(t, step)
-                net.fmu.setReal([n_q], heart.fmu.getReal([h_get]))
-                net.fmu.doStep(t, step)
-                p_ao = net.fmu.getReal([n_p])[0]
+                if not implicit:
+                    heart.fmu.setReal([h_set], [p_ao])
+                    heart.fmu.doStep(t, step)
+                    net.fmu.setReal([n_q], heart.fmu.getReal([h_get]))
+                    net.fmu.doStep(t, step)
+                    p_ao = net.fmu.getReal([n_p])[0]
+                    passes += 1
+                else:
+                    guess = 2.0 * p_ao - p_last  # linear extrapolation
+                    saved = heart.fmu.getFMUstate(), net.fmu.getFMUstate()
+                    previous = None
+                    for it in range(max_iterations):
+                        heart.fmu.setReal([h_set], [p_ao])
+                        heart.fmu.setRealInputDerivatives([h_set], [1], [(guess - p_ao) / step])
+                        heart.fmu.doStep(t, step)
+                        q_new = heart.fmu.getReal([h_get])[0]
+                        net.fmu.setReal([n_q], [q_ao])
+                        net.fmu.setRealInputDerivatives([n_q], [1], [(q_new - q_ao) / step])
+                        net.fmu.doStep(t, step)
+                        p_new = net.fmu.getReal([n_p])[0]
+                        passes += 1
+                        mismatch = p_new - guess
+                        if abs(mismatch) <= tolerance or it == max_iterations - 1:
+                            break
+                        if previous is not None and previous[1] != mismatch:
+                            slope = (mismatch - previous[1]) / (guess - previous[0])
+                        # Newton on the mismatch with the slope of the last secant (it changes
+                        # slowly from step to step): most steps need one correction
+                        following = guess - mismatch / slope
+                        previous = guess, mismatch
+                        guess = following
+                        heart.fmu.setFMUstate(saved[0])
+                        net.fmu.setFMUstate(saved[1])
+                    if abs(mismatch) > tolerance:
+                        raise InputError(f"{network_fmu}: closed loop at t={t:.4f} s: the implicit coupling did not "
+                                         f"converge in {max_iterations} passes (aortic pressure mismatch "
+                                         f"{mismatch:.3g} dyn/cm2); take a smaller --step")
+                    heart.fmu.freeFMUstate(saved[0])
+                    net.fmu.freeFMUstate(saved[1])
+                    p_last, p_ao, q_ao = p_ao, p_new, q_new
                 for o, q_cap, p_cap, o_q, o_p in links:
                     o.fmu.setReal([o_q], net.fmu.getReal([q_cap]))
                     o.fmu.doStep(t, step)
@@ -224,4 +277,5 @@ def gauss_seidel(heart_fmu: str | os.PathLike[str], network_fmu: str | os.PathLi
         finally:
             for u in units:
                 u.close()
-    return LoopResult(step * np.arange(steps + 1), {n: rows[:, i] for i, n in enumerate(names)}, wall)
+    return LoopResult(step * np.arange(steps + 1), {n: rows[:, i] for i, n in enumerate(names)}, wall,
+                      passes / max(steps, 1))

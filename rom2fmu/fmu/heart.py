@@ -102,8 +102,11 @@ def heart_dict(p: HeartParameters, *, ids: int = 0) -> dict[str, Any]:
                            "upstream_block": up, "downstream_block": down}}
 
     return {
+        # residuals here are pressures of 1e5 dyn/cm2 and a closed valve's 1e5 resistance: Newton
+        # stalls near 1e-8 (the reference's default), so stop at 1e-6 dyn/cm2 (1e-9 mmHg)
         "simulation_parameters": {"number_of_cardiac_cycles": 10, "number_of_time_pts_per_cardiac_cycle":
-                                  int(p.points_per_cycle), "cardiac_period": p.period, "steady_initial": False},
+                                  int(p.points_per_cycle), "cardiac_period": p.period, "steady_initial": False,
+                                  "absolute_tolerance": 1e-6},
         # constant tables as svZeroDSolver wants them (two samples over the period)
         "boundary_conditions": [{"bc_name": VENOUS, "bc_type": "PRESSURE",
                                  "bc_values": {"P": [p.P_venous] * 2, "t": [0.0, p.period]}},
@@ -117,8 +120,20 @@ def heart_dict(p: HeartParameters, *, ids: int = 0) -> dict[str, Any]:
                                  "Impedance": p.Impedance},
                       "activation_function": {"type": "half_cosine", "t_active": p.t_active,
                                               "t_twitch": p.t_twitch}}],
-        "initial_condition": {f"Vc:{LV}": p.V_initial},
+        "initial_condition": _initial_state(p),
     }
+
+
+def _initial_state(p: HeartParameters) -> dict[str, float]:
+    """A consistent start at rest (A = 0, valves shut, no flow): the venous side at P_venous,
+    the ventricle at Emin (V_initial - Vrd), the root at P_ao_initial. A start with the root
+    empty against an aortic pressure makes the first steps a violent transient."""
+    p_lv = p.Emin * (p.V_initial - p.Vrd)
+    nodes = {(VENOUS, VEIN): p.P_venous, (VEIN, MITRAL): p.P_venous, (MITRAL, LV): p_lv, (LV, AORTIC): p_lv,
+             (AORTIC, ROOT): p.P_ao_initial, (ROOT, AORTA): p.P_ao_initial}
+    state = {f"pressure:{a}:{b}": value for (a, b), value in nodes.items()}
+    state[f"Vc:{LV}"] = p.V_initial
+    return state
 
 
 def heart_network(p: HeartParameters | None = None) -> Network:
