@@ -9,8 +9,8 @@ demo bifurcation (3 vessels) and a 255-vessel binary tree, both with a 1 ms inte
 - ``C host``: the FMU through fmu_templates/c_host.c, a master with no Python of its own;
 - ``svZeroDSolver``: the C++ peer (svzerod, its Python module) on the same network, per internal step (mean).
 
-Figures are medians over the steps (solver and fmpy interleaved step by step, so they see the
-same load on a shared machine), the best of ``--repeat`` runs; FMU overhead = FMU - solver
+Figures are medians over the steps (solver and fmpy paths in turns of 50 steps, so they see the
+same load on a shared machine with warm caches), the best of ``--repeat`` runs; FMU overhead = FMU - solver
 (targets: <= 15 us in fmpy, <= 20 us in the C host). The C host runs in its own process, so its
 overhead compares medians taken at different moments: expect a few microseconds of noise.
 
@@ -56,7 +56,7 @@ def _outputs(fmu: Path) -> list[str]:
 def bench_solver_and_fmpy(network, fmu: Path, steps: int, caps: list[str]) -> tuple[float, float, float]:
     """Median microseconds per step of the solver called directly, of the FMU through fmpy's
     FMU2Slave methods, and through fmpy's raw fmi2 functions with preallocated ctypes arrays,
-    interleaved step by step so that all three see the same machine load."""
+    in turns of 50 steps each, so that all three see the same machine load."""
     sim = Simulator(network)
     sim.initialize()
     idx = np.array([i for c in caps for i in sim.bc_node(c)])
@@ -72,24 +72,29 @@ def bench_solver_and_fmpy(network, fmu: Path, steps: int, caps: list[str]) -> tu
     n_out = len(out_vrs)
     clock = time.perf_counter
     times = np.empty((3, steps))
-    for k in range(steps):
-        q = 70.0 + (k % 100)
-        t0 = clock()
-        sim.set_input("INFLOW", q, 0.0)
-        sim.step()
-        sim.y[idx].tolist()
-        t1 = clock()
-        f.setReal(in_vr, [q])
-        f.doStep(k * H, H)
-        f.getReal(out_vrs)
-        t2 = clock()
-        c_val[0] = q
-        set_real(comp, c_in, 1, c_val)
-        do_step(comp, k * H, H, 1)
-        get_real(comp, c_out, n_out, c_res)
-        list(c_res)
-        t3 = clock()
-        times[:, k] = (t1 - t0, t2 - t1, t3 - t2)
+    block = 50  # steps per path in turn: caches stay warm within a block, load is shared
+    for start in range(0, steps, block):
+        ks = range(start, min(steps, start + block))
+        for k in ks:
+            t0 = clock()
+            sim.set_input("INFLOW", 70.0 + (k % 100), 0.0)
+            sim.step()
+            sim.y[idx].tolist()
+            times[0, k] = clock() - t0
+        for k in ks:
+            t0 = clock()
+            f.setReal(in_vr, [70.0 + (k % 100)])
+            f.doStep(k * H, H)
+            f.getReal(out_vrs)
+            times[1, k] = clock() - t0
+        for k in ks:
+            t0 = clock()
+            c_val[0] = 70.0 + (k % 100)
+            set_real(comp, c_in, 1, c_val)
+            do_step(comp, k * H, H, 1)
+            get_real(comp, c_out, n_out, c_res)
+            list(c_res)
+            times[2, k] = clock() - t0
     for s in slaves:
         s.free()
     solver, wrapped, direct = np.median(times, axis=1) * 1e6
@@ -133,10 +138,13 @@ def bench_svzerod(network, steps: int) -> float | None:
     return (time.perf_counter() - t0) / n * 1e6
 
 
+NETWORKS = {"demo": lambda: demo_network(points_per_cycle=1001), "tree": lambda: tree_network(8, points_per_cycle=1001)}
+
+
 def _loop(mode: str, fmu: Path, steps: int) -> None:
     """One plain loop for ``--callgrind``: the solver directly, or the FMU through fmpy."""
     if mode == "solver":
-        network = demo_network(points_per_cycle=1001)
+        network = NETWORKS[fmu.stem]()
         sim = Simulator(network)
         sim.initialize()
         caps = ["INFLOW"] + [bc.name for bc in network.boundary_conditions if bc.name != "INFLOW"]
@@ -166,12 +174,13 @@ def _instructions(cmd: list[str], work: Path, env: dict[str, str] | None = None)
     raise RuntimeError(f"valgrind failed: {proc.stderr[-500:]}")
 
 
-def callgrind_report(work: Path) -> dict[str, float]:
-    """Instructions per communication step (demo network) for the solver, fmpy and the C host."""
+def callgrind_report(work: Path, name: str) -> dict[str, float]:
+    """Instructions per communication step for the solver, fmpy and the C host (``name``: a network
+    of ``NETWORKS``)."""
     import os
 
-    fmu = work / "demo.fmu"
-    build_fmu(demo_network(points_per_cycle=1001), fmu)
+    fmu = work / f"{name}.fmu"
+    build_fmu(NETWORKS[name](), fmu)
     bench_c_host(fmu, 300, work)  # compiles the host and extracts the FMU
     md = fmpy.read_model_description(str(fmu))
     vr = {v.name: v.valueReference for v in md.modelVariables}
@@ -200,20 +209,23 @@ def main() -> int:
     parser.add_argument("--repeat", type=int, default=3, help="repetitions; the best median of each is kept")
     parser.add_argument("--json", help="also write the figures to this JSON file")
     parser.add_argument("--callgrind", action="store_true", help="count instructions per step with valgrind")
+    parser.add_argument("--networks", default="demo,tree", help="for --callgrind: demo, tree or both (default)")
     parser.add_argument("--loop", nargs=3, metavar=("MODE", "FMU", "STEPS"), help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.loop:
         _loop(args.loop[0], Path(args.loop[1]), int(args.loop[2]))
         return 0
     if args.callgrind:
-        with tempfile.TemporaryDirectory(prefix="bench_fmu_") as tmp:
-            counts = callgrind_report(Path(tmp))
-        base = counts["solver"]
-        print(f"{'path':<8} {'instructions/step':>18} {'overhead':>10}   (demo network, 1 ms step, valgrind)")
-        for mode, n in counts.items():
-            print(f"{mode:<8} {n:>18,.0f} {n - base:>10,.0f}")
+        report = {}
+        for name in args.networks.split(","):
+            with tempfile.TemporaryDirectory(prefix="bench_fmu_") as tmp:
+                counts = report[name] = callgrind_report(Path(tmp), name)
+            base = counts["solver"]
+            print(f"{'path':<8} {'instructions/step':>18} {'overhead':>10}   ({name} network, 1 ms step, valgrind)")
+            for mode, n in counts.items():
+                print(f"{mode:<8} {n:>18,.0f} {n - base:>10,.0f}")
         if args.json:
-            Path(args.json).write_text(json.dumps(counts, indent=1))
+            Path(args.json).write_text(json.dumps(report, indent=1))
         return 0
     rows = []
     with tempfile.TemporaryDirectory(prefix="bench_fmu_") as tmp:

@@ -64,6 +64,7 @@ class Rom2fmuNetworkSlave(Fmi2Slave):
         self._inputs = []  # (vr, bc name)
         self._params = []  # (vr, bc name, key)
         self._initial_inputs = {}  # bc name -> vr of its initial value
+        self._applied = {}  # vr -> (value, slope) the solver's condition holds now
         out_vrs, out_idx = [], []
         offset = self._offset = int(spec["derivative_vr_offset"])
         for v in variables:
@@ -182,6 +183,7 @@ class Rom2fmuNetworkSlave(Fmi2Slave):
             for vr, bc in self._inputs:
                 init_vr = self._initial_inputs.get(bc, vr)
                 self.sim.set_input(bc, float(self._v[init_vr]))
+                self._applied[vr] = (float(self._v[init_vr]), 0.0)
             self.sim.initialize()
         except Exception as err:  # a diverging steady state must not take the host down
             self._refuse(f"steady initial state failed: {err}")
@@ -207,9 +209,15 @@ class Rom2fmuNetworkSlave(Fmi2Slave):
         remaining = t_end - sim.t
         # a failed sub-step leaves the state as it was; earlier sub-steps are undone from this
         before = sim.get_state() if remaining > dt + tol else None
+        applied = self._applied
         try:
             for vr, bc in self._inputs:
-                sim.set_input(bc, float(v[vr]), float(slope[vr]))
+                now_input = (float(v[vr]), float(slope[vr]))
+                # a held input the condition already has is not set again: setting an input
+                # makes the solver recompute its offsets on the next step
+                if now_input[1] or applied.get(vr) != now_input:
+                    sim.set_input(bc, *now_input)
+                    applied[vr] = now_input
             while remaining > tol:
                 # a step within rounding of dt is a full step: the solver refactorises on any new dt
                 sim.step(dt if remaining > dt - tol else remaining)
@@ -217,6 +225,7 @@ class Rom2fmuNetworkSlave(Fmi2Slave):
         except Exception as err:  # Newton divergence and the like: the master may retry smaller steps
             if before is not None:
                 sim.set_state(before)
+            applied.clear()
             return self._refuse(f"fmi2DoStep at t={current_time!r}, h={step_size!r} failed: {err}; "
                                 f"the FMU stays at t={current_time!r}", Fmi2Status.discard)
         slope.fill(0.0)
@@ -286,6 +295,7 @@ class Rom2fmuNetworkSlave(Fmi2Slave):
             if values[vr] != self._v[vr] and mode >= _STEPPING:
                 self.sim.set_parameter(bc, key, values[vr])
         self.sim.set_state(sim_state)
+        self._applied.clear()  # the state brings its own input conditions: set them again
         self._v[:] = values  # in place: the loader holds the arrays' addresses
         self._slope[:] = slope
         self._invalid[:] = invalid
