@@ -62,7 +62,7 @@ class Rom2fmuNetworkSlave(Fmi2Slave):
         self._address_offset = int(spec["address_vr_offset"])
         self._setters = {}
         self._inputs = []  # (vr, bc name)
-        self._params = []  # (vr, bc name, key)
+        self._params = []  # (vr, bc name, key, the network's own value)
         self._initial_inputs = {}  # bc name -> vr of its initial value
         self._applied = {}  # vr -> (value, slope) the solver's condition holds now
         out_vrs, out_idx = [], []
@@ -80,7 +80,7 @@ class Rom2fmuNetworkSlave(Fmi2Slave):
                 out_vrs.append(vr)
                 out_idx.append(p_index if kind == "output_pressure" else q_index)
             elif kind == "parameter":
-                self._params.append((vr, binding[1], binding[2]))
+                self._params.append((vr, binding[1], binding[2], float(v["start"])))
                 self._setters[vr] = self._tunable_setter(vr, binding[1], binding[2])
             elif kind == "time_step":
                 self._dt_vr = vr
@@ -178,8 +178,9 @@ class Rom2fmuNetworkSlave(Fmi2Slave):
             self._refuse(f"fmi2ExitInitializationMode called in {_MODE_NAMES[self._mode]}; ignored")
             return
         try:
-            for vr, bc, key in self._params:
-                self.sim.set_parameter(bc, key, float(self._v[vr]))
+            for vr, bc, key, network_value in self._params:
+                if self._v[vr] != network_value:  # a changed parameter costs the solver more per step
+                    self.sim.set_parameter(bc, key, float(self._v[vr]))
             for vr, bc in self._inputs:
                 init_vr = self._initial_inputs.get(bc, vr)
                 self.sim.set_input(bc, float(self._v[init_vr]))
@@ -291,7 +292,7 @@ class Rom2fmuNetworkSlave(Fmi2Slave):
 
     def _set_fmu_state(self, state):
         sim_state, values, slope, time, t0, mode, invalid = state
-        for vr, bc, key in self._params:
+        for vr, bc, key, _ in self._params:
             if values[vr] != self._v[vr] and mode >= _STEPPING:
                 self.sim.set_parameter(bc, key, values[vr])
         self.sim.set_state(sim_state)
