@@ -393,3 +393,21 @@ def test_calibrated_vmr_networks_through_the_fmu(shared_data, tmp_path, case):
     s.free()
     ref = [sim.y[sim.bc_node(outlets[0])[0]], sim.y[sim.bc_node(outlets[-1])[1]], sim.y[sim.bc_node("INFLOW")[0]]]
     np.testing.assert_allclose(got, ref, rtol=1e-9)
+
+
+def test_parameter_set_before_initialisation_shapes_the_steady_start(demo):
+    s = open_slave(demo)
+    s.initialize(**{"RCR_left_iliac.Rd": 4000.0})
+    got = _run_slave(s, 5, 0.005)
+    s.free()
+    sim = Simulator(_demo())
+    q = _demo().boundary_condition("INFLOW").values["Q"]
+    sim.set_parameter("RCR_left_iliac", "Rd", 4000.0)
+    sim.set_input("INFLOW", sum(q) / len(q))
+    sim.initialize()
+    rows = [sim.y.copy()]
+    for _ in range(5):
+        sim.step()
+        rows.append(sim.y.copy())
+    np.testing.assert_allclose(got, _reference_columns(sim, np.array(rows)), rtol=1e-12)
+    assert got[0, 3] < got[0, 4]  # the higher distal resistance takes less of the steady flow
