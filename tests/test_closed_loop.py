@@ -72,6 +72,19 @@ def test_cosimulation_matches_monolithic_and_converges(fmus):
     assert np.ptp(r1.values["network.P_in"][r1.time > r1.time[-1] - 0.8]) / MMHG > 40
 
 
+def test_implicit_coupling_is_the_monolithic_model(fmus):
+    """Converged per step with input ramps, the co-simulation is the monolithic discretisation."""
+    p = HeartParameters()
+    t_end = 2 * p.period
+    r = gauss_seidel(fmus / "heart.fmu", fmus / "net.fmu", t_end=t_end, step=2e-3, implicit=True,
+                     parameters={"heart": {"dt": 2e-3}, "network": {"dt": 2e-3}})
+    demo = demo_network()
+    mono = closed_loop_network(demo, p, initial_condition=cosimulation_start(demo, p))
+    tm, ys = run_monolithic(mono, t_end, 2e-3, CAP_NODES)
+    assert _last_cycle_error(r, tm, ys, t_end, p.period) < 0.01
+    assert 1.0 < r.passes_per_step < 4.0
+
+
 def test_external_outlet_fmus_reproduce_internal_rcrs(fmus):
     p = HeartParameters()
     t_end = CYCLES * p.period

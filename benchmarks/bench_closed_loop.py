@@ -1,0 +1,155 @@
+"""Closed loop: accuracy against the communication step, and the wall time of 10 heart beats.
+
+    .venv/bin/python benchmarks/bench_closed_loop.py [--steps 4e-3,2e-3,1e-3,5e-4] [--json out.json]
+
+1. Accuracy (built-in aorto-iliac bifurcation, rom2fmu.fmu.demo): the heart FMU and the network
+   FMU through fmpy (rom2fmu.fmu.couple.gauss_seidel, explicit and implicit) at each
+   communication step h, against the same heart and network as ONE network solved by rom2fmu's solver
+   (monolithic), both started from the same state, 10 beats; the error is the largest cap
+   pressure difference over the last beat [mmHg]. Two references: the monolithic model with
+   the FMUs' internal step (min(h, 1 ms): the error is the coupling's alone) and a converged
+   monolithic model (0.125 ms: the error a user sees).
+2. Speed (the built-in bifurcation and `rom2fmu demo`, the surface pipeline's FMU): 10 beats
+   at 1 ms through fmpy with the master (explicit, implicit) and as the container FMU
+   (`rom2fmu couple`, fmpy's simulate_fmu; explicit), side by side with the monolithic model in rom2fmu's solver and in
+   svZeroDSolver (svzerod) over the same 10 beats at 1 ms, in the same run.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import tempfile
+import time
+import zipfile
+from pathlib import Path
+
+import fmpy
+import numpy as np
+
+from rom2fmu.fmu.couple import couple, gauss_seidel
+from rom2fmu.fmu.demo import demo_network
+from rom2fmu.fmu.export import build_fmu
+from rom2fmu.fmu.heart import MMHG, HeartParameters, build_heart_fmu, closed_loop_network, cosimulation_start, \
+    run_monolithic
+from rom2fmu.network.svzerod_json import network_from_dict, network_to_dict
+
+BEATS = 10
+
+
+def _cap_nodes(network) -> dict[str, str]:
+    return {v.outlet_bc: f"pressure:{v.name}:{v.outlet_bc}" for v in network.vessels if v.outlet_bc}
+
+
+def _error(result, tm, ref, nodes, t_end, period) -> float:
+    last = result.time >= t_end - period - 1e-9
+    return max(float(np.max(np.abs(result.values[f"network.P_{cap}"][last] - np.interp(result.time[last], tm, ref[n]))))
+               for cap, n in nodes.items()) / MMHG
+
+
+def accuracy(work: Path, steps: list[float]) -> list[dict]:
+    p = HeartParameters()
+    t_end = BEATS * p.period
+    network = demo_network()
+    heart, net = work / "heart.fmu", work / "net.fmu"
+    build_heart_fmu(heart, p)
+    build_fmu(network, net)
+    mono = closed_loop_network(network, p, initial_condition=cosimulation_start(network, p))
+    nodes = _cap_nodes(network)
+    fine = run_monolithic(mono, t_end, 1.25e-4, list(nodes.values()))
+    rows = []
+    for h in steps:
+        dt = min(h, 1e-3)
+        tuned = {"heart": {"dt": dt}, "network": {"dt": dt}}
+        same = run_monolithic(mono, t_end, dt, list(nodes.values()))
+        row: dict = {"step_ms": h * 1e3, "internal_dt_ms": dt * 1e3}
+        for mode in ("explicit", "implicit"):
+            try:
+                r = gauss_seidel(heart, net, t_end=t_end, step=h, parameters=tuned, implicit=mode == "implicit")
+            except Exception as err:  # an FMU that discards a step: recorded, not hidden
+                row[f"{mode}_failed"] = f"{type(err).__name__}: {err}"
+                continue
+            row[f"{mode}_vs_same_dt_mmHg"] = _error(r, *same, nodes, t_end, p.period)
+            row[f"{mode}_vs_converged_mmHg"] = _error(r, *fine, nodes, t_end, p.period)
+            row[f"{mode}_wall_s"] = r.wall_time
+            row[f"{mode}_passes_per_step"] = r.passes_per_step
+        rows.append(row)
+        print(json.dumps(rows[-1]), flush=True)
+    return rows
+
+
+def _timed_or_unstable(run) -> float | str:
+    start = time.perf_counter()
+    try:
+        run()
+    except Exception as err:  # a diverging explicit coupling: the FMU discards a step
+        return f"unstable ({type(err).__name__})"
+    return time.perf_counter() - start
+
+
+def speed(work: Path, label: str, network_fmu: Path) -> dict:
+    """10 beats at 1 ms through fmpy (explicit, implicit, container) and monolithic (ours, svzerod)."""
+    p = HeartParameters()
+    t_end = BEATS * p.period
+    heart = work / "heart.fmu"
+    if not heart.exists():
+        build_heart_fmu(heart, p)
+    network = network_from_dict(json.loads(zipfile.ZipFile(network_fmu).read("resources/network.json")))
+    out: dict = {"network": label, "vessels": len(network.vessels)}
+    implicit = gauss_seidel(heart, network_fmu, t_end=t_end, step=1e-3, implicit=True)
+    out["implicit_fmpy_s"] = implicit.wall_time
+    out["implicit_passes_per_step"] = implicit.passes_per_step
+    out["explicit_fmpy_s"] = _timed_or_unstable(lambda: gauss_seidel(heart, network_fmu, t_end=t_end, step=1e-3))
+    loop = couple(heart, network_fmu, work / f"loop_{network_fmu.stem}.fmu")
+    out["container_fmpy_s"] = _timed_or_unstable(lambda: _container(loop, t_end))
+    mono = closed_loop_network(network, p, initial_condition=cosimulation_start(network, p))
+    start = time.perf_counter()
+    run_monolithic(mono, t_end, 1e-3, list(_cap_nodes(network).values()))
+    out["monolithic_rom2fmu_s"] = time.perf_counter() - start
+    try:
+        import svzerod
+    except ImportError:
+        out["monolithic_svzerod_s"] = None
+    else:
+        config = network_to_dict(mono)
+        config["simulation_parameters"].update({"number_of_cardiac_cycles": BEATS, "output_all_cycles": True})
+        start = time.perf_counter()
+        svzerod.simulate(config)
+        out["monolithic_svzerod_s"] = time.perf_counter() - start
+    last = implicit.time >= t_end - p.period - 1e-9
+    out["cardiac_output_L_min"] = float(implicit.values["heart.Q_ao"][last].mean() * 0.06)
+    p_in = implicit.values["network.P_in"][last] / MMHG
+    out["inlet_pressure_mmHg"] = [float(p_in.max()), float(p_in.min())]
+    print(json.dumps(out), flush=True)
+    return out
+
+
+def _container(loop: Path, t_end: float) -> None:
+    result = fmpy.simulate_fmu(str(loop), stop_time=t_end, output_interval=1e-3, output=["network.P_in"])
+    if not np.all(np.abs(result["network.P_in"]) < 1e3 * MMHG):
+        raise FloatingPointError("pressures beyond 1000 mmHg")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", default="4e-3,2e-3,1e-3,5e-4", help="communication steps in s, comma-separated")
+    parser.add_argument("--json", help="write the figures here")
+    parser.add_argument("--skip-accuracy", action="store_true")
+    args = parser.parse_args()
+    with tempfile.TemporaryDirectory(prefix="rom2fmu_bench_loop_") as tmp:
+        work = Path(tmp)
+        results = {}
+        if not args.skip_accuracy:
+            results["accuracy"] = accuracy(work, [float(s) for s in args.steps.split(",")])
+        build_fmu(demo_network(), work / "builtin.fmu")
+        subprocess.run([str(Path(sys.executable).with_name("rom2fmu")), "demo", "-o", str(work / "demo.fmu"),
+                        "--quiet"], check=True, capture_output=True)
+        results["speed"] = [speed(work, "built-in bifurcation (rom2fmu.fmu.demo)", work / "builtin.fmu"),
+                            speed(work, "rom2fmu demo (surface pipeline)", work / "demo.fmu")]
+    if args.json:
+        Path(args.json).write_text(json.dumps(results, indent=1) + "\n")
+
+
+if __name__ == "__main__":
+    main()
