@@ -146,11 +146,15 @@ class Assembly:
         return Group(block, {name: k for k, name in enumerate(local_names)}, cols, rows, constant)
 
     # -- invalidation ------------------------------------------------------------------
-    def changed(self, coefficients: bool = True) -> None:
-        """Forget cached parts after parameters (or initial-state values) change."""
+    def changed(self, coefficients: bool = True, static_offsets: bool = True) -> None:
+        """Forget cached parts after parameters (or initial-state values) change.
+
+        ``coefficients=False``: only additive terms changed; ``static_offsets=False``: only a
+        parameter that already varied in time changed (an input ramp set again)."""
         if coefficients:
             self._linear.clear()
-        self._offset_cache.clear()
+        if static_offsets:
+            self._offset_cache.clear()
         self._varying_offset = (None, None)
 
     # -- linear part -------------------------------------------------------------------

@@ -162,9 +162,10 @@ class Simulator:
         if key is None:
             raise ValueError(f"'{bc_name}' is a {g.block.specs[i].type} block, not a FLOW or PRESSURE condition")
         ramp = Ramp(float(value), float(slope), self.t)
+        was_varying = g.block.has_time_varying()
         g.block.set_parameter(i, key, ramp)
         self._inputs[bc_name] = ramp
-        self.assembly.changed(coefficients=False)
+        self.assembly.changed(coefficients=False, static_offsets=not was_varying)
 
     def clear_input(self, bc_name: str) -> None:
         """Give the condition ``bc_name`` its own table back."""
