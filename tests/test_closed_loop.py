@@ -26,10 +26,16 @@ def fmus(tmp_path_factory):
     build_fmu(demo_network(), d / "net.fmu")
     build_fmu(demo_network(), d / "netx.fmu", outlets_external=True)
     bcs = {bc.name: bc.values for bc in demo_network().boundary_conditions}
-    for cap in CAPS:
+    for cap, q in _steady_outlet_flows().items():
         v = bcs[cap]
-        build_rcr_fmu(d / f"{cap}.fmu", v["Rp"], v["C"], v["Rd"], v["Pd"])
+        # each outlet starts where the network's own RCR starts: its steady flow for the mean inflow
+        build_rcr_fmu(d / f"{cap}.fmu", v["Rp"], v["C"], v["Rd"], v["Pd"], mean_flow=q)
     return d
+
+
+def _steady_outlet_flows() -> dict[str, float]:
+    start = cosimulation_start(demo_network(), HeartParameters())
+    return {cap: start[f"flow:{node.split(':')[1]}:{cap}"] for cap, node in zip(CAPS, CAP_NODES)}
 
 
 def _last_cycle_error(result, reference_time, reference, t_end, period):
@@ -89,12 +95,8 @@ def test_external_outlet_fmus_reproduce_internal_rcrs(fmus):
     p = HeartParameters()
     t_end = CYCLES * p.period
     internal = gauss_seidel(fmus / "heart.fmu", fmus / "net.fmu", t_end=t_end, step=1e-3)
-    # each outlet starts where the network's own RCR starts: its steady flow for the mean inflow
-    start = cosimulation_start(demo_network(), p)
-    q0 = {cap: start[f"flow:{node.split(':')[1]}:{cap}"] for cap, node in zip(CAPS, CAP_NODES)}
     external = gauss_seidel(fmus / "heart.fmu", fmus / "netx.fmu", t_end=t_end, step=1e-3,
-                            outlets={cap: fmus / f"{cap}.fmu" for cap in CAPS},
-                            parameters={cap: {"Q_init": q0[cap]} for cap in CAPS})
+                            outlets={cap: fmus / f"{cap}.fmu" for cap in CAPS})
     last = internal.time >= t_end - p.period - 1e-9
     for cap in CAPS:
         diff = np.abs(internal.values[f"network.Q_{cap}"][last] - external.values[f"network.Q_{cap}"][last])
@@ -156,3 +158,40 @@ def test_monolithic_closed_loop_matches_svzerod():
         peer = frame[frame["name"] == node]["y"].to_numpy()
         assert len(peer) == len(tm)
         np.testing.assert_allclose(ours[node], peer, rtol=1e-7, atol=1e-6 * np.max(np.abs(peer)))
+
+
+def test_cli_heart_rcr_couple(fmus, tmp_path, capsys):
+    from rom2fmu.cli import main
+    import fmpy
+
+    assert main(["heart", "-o", str(tmp_path / "h.fmu"), "--period", "1.0", "--quiet"]) == 0
+    assert main(["rcr", "-o", str(tmp_path / "r.fmu"), "--Rp", "100", "--quiet"]) == 0
+    md = fmpy.read_model_description(str(tmp_path / "r.fmu"))
+    start = {v.name: float(v.start) for v in md.modelVariables if v.start is not None}
+    assert start["RCR.Rp"] == 100.0 and start["RCR.Rd"] == pytest.approx(1.05 * MMHG)
+    args = ["couple", str(tmp_path / "h.fmu"), str(fmus / "netx.fmu"), "-o", str(tmp_path / "loop.fmu"), "--quiet"]
+    outlets = [f"--outlet={cap}={fmus / (cap + '.fmu')}" for cap in CAPS]
+    assert main(args + outlets) == 0
+    names = {v.name for v in fmpy.read_model_description(str(tmp_path / "loop.fmu")).modelVariables}
+    assert {"heart.Q_ao", "network.Q_RCR_left_iliac", "RCR_left_iliac.P_in", "heart.LV.Emax"} <= names
+    # one clear error, exit code 2, no file: a missing outlet, a bad --outlet, a missing FMU
+    assert main(args[:-3] + ["-o", str(tmp_path / "bad.fmu")]) == 2
+    assert main(args[:-3] + ["-o", str(tmp_path / "bad.fmu"), "--outlet", "nonsense"]) == 2
+    assert main(["couple", str(tmp_path / "nope.fmu"), str(fmus / "net.fmu"), "-o", str(tmp_path / "bad.fmu")]) == 2
+    assert "nope.fmu" in capsys.readouterr().err
+    assert not (tmp_path / "bad.fmu").exists()
+
+
+def test_container_with_outlet_fmus_matches_the_master(fmus, tmp_path):
+    import fmpy
+
+    same = fmus / "RCR_left_iliac.fmu"  # the demo's two RCRs are equal: one FMU serves both outlets
+    loop = couple(fmus / "heart.fmu", fmus / "netx.fmu", tmp_path / "loopx.fmu", outlets={c: same for c in CAPS})
+    t_end = HeartParameters().period
+    r = fmpy.simulate_fmu(str(loop), stop_time=t_end, output_interval=1e-3,
+                          output=[f"network.Q_{c}" for c in CAPS] + [f"{c}.P_in" for c in CAPS])
+    g = gauss_seidel(fmus / "heart.fmu", fmus / "netx.fmu", t_end=t_end, step=1e-3, outlets={c: same for c in CAPS})
+    for cap in CAPS:
+        got = np.interp(g.time, r["time"], r[f"{cap}.P_in"])
+        assert np.max(np.abs(got - g.values[f"{cap}.P_in"])) / MMHG < 1.0
+        assert np.ptp(got) / MMHG > 20

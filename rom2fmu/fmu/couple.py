@@ -13,11 +13,12 @@ The container steps its components one after another with its fixed internal ste
 communication step of the loop, ``step`` [s]; default 1 ms) and copies connected values
 between them, so its accuracy is that of a co-simulation at that step (docs/closed-loop.md).
 It exposes every output of every component as ``<component>.<name>`` (``network.P_<cap>``,
-``heart.P_lv``...) and every tunable parameter likewise (``heart.LV.Emax``, ``network.RCR_1.Rp``).
+``heart.P_lv``...) and every parameter likewise (``heart.LV.Emax``, ``network.RCR_1.Rp``, ``RCR_1.Q_init``).
 """
 from __future__ import annotations
 
 import os
+import shutil
 import tempfile
 import time
 import uuid
@@ -82,9 +83,6 @@ def couple(heart_fmu: str | os.PathLike[str], network_fmu: str | os.PathLike[str
         outlet = _component(cap, Path(path))
         components.append(outlet)
         pairs += [(network, f"Q_{cap}", outlet, "Q_in"), (outlet, "P_in", network, f"P_{cap}")]
-    if len({Path(c.filename).stem for c in components}) != len(components):
-        raise InputError(f"{output}: components: two of the FMUs have the same file name; the container "
-                         f"unpacks each under its file name, so give them different names")
     connections = [Connection(a, [_variable(a, out, "output")], b, [_variable(b, inp, "input")])
                    for a, out, b, inp in pairs]
     connected_inputs = {(b.name, inp) for _, _, b, inp in pairs}
@@ -110,7 +108,7 @@ def couple(heart_fmu: str | os.PathLike[str], network_fmu: str | os.PathLike[str
     mappings: dict[ModelVariable, list[tuple[Component, ModelVariable]]] = {}
     for comp in components:
         for var in comp.modelDescription.modelVariables:
-            exposed = var.causality == "output" or (var.causality == "parameter" and var.variability == "tunable")
+            exposed = var.causality in ("output", "parameter")
             if not exposed:
                 continue
             is_output = var.causality == "output"
@@ -129,7 +127,15 @@ def couple(heart_fmu: str | os.PathLike[str], network_fmu: str | os.PathLike[str
                            connections=connections, variableMappings=mappings)
     progress.stage(f"writing {output}")
     with atomic_path(output) as tmp, tempfile.TemporaryDirectory(prefix=".rom2fmu_couple_", dir=output.parent) as work:
-        create_container_fmu(config, Path(work), Path(tmp))
+        # the container unpacks each FMU under its file name: name the copies after the
+        # components, so one outlet FMU can serve several outlets
+        for comp in components:
+            copy = Path(work) / "fmus" / f"{comp.name}.fmu"
+            copy.parent.mkdir(exist_ok=True)
+            shutil.copyfile(comp.filename, copy)
+            comp.filename = copy
+        (Path(work) / "unzipped").mkdir()
+        create_container_fmu(config, Path(work) / "unzipped", Path(tmp))
     progress.done()
     return output
 
