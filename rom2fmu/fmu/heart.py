@@ -3,16 +3,17 @@
 The heart is an ordinary svZeroDSolver network built from the solver's own blocks::
 
     VENOUS (PRESSURE, P_venous) -> vein -> mitral (ValveTanh) -> LV (ChamberElastanceInductor,
-    half-cosine activation) -> aortic (ValveTanh) -> root (BloodVessel: R, L) -> ao (the port)
+    half-cosine activation) -> aortic (ValveTanh) -> root (BloodVesselCRL: C, R, L) -> ao (the port)
 
-The FMU is the network FMU of ``rom2fmu.fmu.export`` with the outlet ``ao`` external and the
-venous side held at a tunable pressure:
+The FMU is written by the network exporter's packaging (``rom2fmu.fmu.packaging.write_fmu``,
+the same slave and solver copy) with an interface of its own: the outlet ``ao`` is the port
+and the venous side is held at a tunable pressure:
 
 - input ``P_ao`` [dyn/cm2]: aortic pressure (a network FMU's ``P_in``);
 - outputs ``Q_ao`` [mL/s]: aortic flow, positive out of the heart (a network FMU's ``Q_in``),
   ``P_lv`` [dyn/cm2]: ventricular pressure, ``Q_mv`` [mL/s]: mitral (venous) inflow;
 - tunable parameters ``LV.Emax``, ``LV.Emin``, ``LV.Vrd``, ``LV.Vrs``, ``LV.Impedance``,
-  ``mitral.Rmin``/``Rmax``, ``aortic.Rmin``/``Rmax``, ``root.R_poiseuille``, ``root.L``,
+  ``mitral.Rmin``/``Rmax``, ``aortic.Rmin``/``Rmax``, ``root.R``, ``root.L``, ``root.C``,
   ``P_venous``, ``dt``.
 
 The heart period, the activation timing and the initial ventricular volume are fixed when the
