@@ -195,3 +195,17 @@ def test_container_with_outlet_fmus_matches_the_master(fmus, tmp_path):
         got = np.interp(g.time, r["time"], r[f"{cap}.P_in"])
         assert np.max(np.abs(got - g.values[f"{cap}.P_in"])) / MMHG < 1.0
         assert np.ptp(got) / MMHG > 20
+
+
+def test_heart_parameters_are_tunable(fmus):
+    """A stronger ventricle and a higher filling pressure raise the output, as in the monolithic model."""
+    p = HeartParameters()
+    base = gauss_seidel(fmus / "heart.fmu", fmus / "net.fmu", t_end=p.period, step=1e-3)
+    tuned = {"LV.Emax": 1.5 * p.Emax, "P_venous": 1.3 * p.P_venous}
+    strong = gauss_seidel(fmus / "heart.fmu", fmus / "net.fmu", t_end=p.period, step=1e-3, parameters={"heart": tuned})
+    demo = demo_network()
+    p_strong = HeartParameters(Emax=tuned["LV.Emax"], P_venous=tuned["P_venous"])
+    mono = closed_loop_network(demo, p_strong, initial_condition=cosimulation_start(demo, p))
+    tm, ys = run_monolithic(mono, p.period, 1e-3, CAP_NODES)
+    assert strong.values["heart.Q_ao"].mean() > 1.1 * base.values["heart.Q_ao"].mean()
+    assert _last_cycle_error(strong, tm, ys, p.period, p.period) <= 1.0
