@@ -17,6 +17,7 @@ It exposes every output of every component as ``<component>.<name>`` (``network.
 """
 from __future__ import annotations
 
+import copy
 import os
 import shutil
 import tempfile
@@ -25,7 +26,6 @@ import uuid
 from dataclasses import dataclass
 from pathlib import Path
 
-import attrs
 import numpy as np
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
@@ -59,7 +59,9 @@ def _variable(component: Component, name: str, causality: str) -> ModelVariable:
             if var.causality != causality:
                 break
             # the container's connection table wants the FMI 3 type name, also for FMI 2 components
-            return attrs.evolve(var, type="Float64")
+            typed = copy.copy(var)
+            typed.type = "Float64"
+            return typed
     raise InputError(f"{component.filename}: {name}: the {component.name} FMU has no {causality} called "
                      f"{name}; export it with rom2fmu (heart: input P_ao, output Q_ao; network: input Q_in, "
                      f"output P_in; outlets: input Q_in, output P_in)")
@@ -130,10 +132,10 @@ def couple(heart_fmu: str | os.PathLike[str], network_fmu: str | os.PathLike[str
         # the container unpacks each FMU under its file name: name the copies after the
         # components, so one outlet FMU can serve several outlets
         for comp in components:
-            copy = Path(work) / "fmus" / f"{comp.name}.fmu"
-            copy.parent.mkdir(exist_ok=True)
-            shutil.copyfile(comp.filename, copy)
-            comp.filename = copy
+            copied = Path(work) / "fmus" / f"{comp.name}.fmu"
+            copied.parent.mkdir(exist_ok=True)
+            shutil.copyfile(comp.filename, copied)
+            comp.filename = copied
         (Path(work) / "unzipped").mkdir()
         create_container_fmu(config, Path(work) / "unzipped", Path(tmp))
     progress.done()
