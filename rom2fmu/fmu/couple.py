@@ -157,7 +157,7 @@ class LoopResult:
 class _Unit:
     """One FMU instance driven through fmpy's low-level FMI 2 API."""
 
-    def __init__(self, name: str, path: Path, step: float, parameters: dict[str, float], work: Path) -> None:
+    def __init__(self, name: str, path: Path, parameters: dict[str, float], work: Path) -> None:
         self.name = name
         self.md = read_model_description(str(path))
         self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
@@ -215,7 +215,7 @@ def gauss_seidel(heart_fmu: str | os.PathLike[str], network_fmu: str | os.PathLi
         units: list[_Unit] = []
         try:
             for name, path in [(HEART, heart_fmu), (NETWORK, network_fmu)] + list(outlets.items()):
-                units.append(_Unit(name, Path(path), step, parameters.get(name, {}), work))
+                units.append(_Unit(name, Path(path), parameters.get(name, {}), work))
             heart, net, outs = units[0], units[1], units[2:]
             h_set, h_get = heart.vr["P_ao"], heart.vr["Q_ao"]
             n_q, n_p = net.vr["Q_in"], net.vr["P_in"]
