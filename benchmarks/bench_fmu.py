@@ -18,8 +18,9 @@ overhead compares medians taken at different moments: expect a few microseconds 
     .venv/bin/python benchmarks/bench_fmu.py --callgrind   # instruction counts, load-independent
 
 ``--callgrind`` counts instructions per communication step with valgrind (difference of a
-100- and a 300-step run, so start-up cancels) for the demo network: solver loop, fmpy loop,
-C host. Counts do not depend on what else the machine runs; the FMU's overhead is the
+100- and an 1100-step run, so start-up cancels; runs still differ by some 10 million
+instructions, i.e. about 10,000 per step) for the demo network and the tree: solver loop,
+fmpy loop, C host. Counts do not depend on what else the machine runs; the FMU's overhead is the
 difference to the solver's count, converted to time with the solver's measured rate.
 """
 from __future__ import annotations
@@ -46,6 +47,8 @@ from rom2fmu.network.svzerod_json import network_to_dict
 from rom2fmu.solver.simulator import Simulator
 
 H = 0.001
+#: --callgrind runs these many steps; the per-step count is the difference over the difference
+CALLGRIND_STEPS = (100, 1100)
 
 
 def _outputs(fmu: Path) -> list[str]:
@@ -181,17 +184,18 @@ def callgrind_report(work: Path, name: str) -> dict[str, float]:
 
     fmu = work / f"{name}.fmu"
     build_fmu(NETWORKS[name](), fmu)
-    bench_c_host(fmu, 300, work)  # compiles the host and extracts the FMU
+    bench_c_host(fmu, CALLGRIND_STEPS[1], work)  # compiles the host and extracts the FMU
     md = fmpy.read_model_description(str(fmu))
     vr = {v.name: v.valueReference for v in md.modelVariables}
     # no bytecode written: else the first run compiles what the second reuses, and the
     # difference of the two runs is no longer the cost of 200 steps
     env = {k: v for k, v in os.environ.items() if not k.startswith("PYTHON")}
     env["PYTHONDONTWRITEBYTECODE"] = "1"
+    env["PYTHONHASHSEED"] = "0"  # same dict and set orders in every run
     per_step = {}
     for mode in ("solver", "fmpy", "c_host"):
         counts = []
-        for steps in (100, 300):
+        for steps in (CALLGRIND_STEPS[0], CALLGRIND_STEPS[1]):
             if mode == "c_host":
                 cmd = [str(work / "c_host"), str(work / fmu.stem), md.coSimulation.modelIdentifier, md.guid,
                        repr(H), str(steps), str(vr["Q_in"]), str(work / "inputs.txt"),
@@ -199,7 +203,7 @@ def callgrind_report(work: Path, name: str) -> dict[str, float]:
             else:
                 cmd = [sys.executable, __file__, "--loop", mode, str(fmu), str(steps)]
             counts.append(_instructions(cmd, work, env))
-        per_step[mode] = (counts[1] - counts[0]) / 200
+        per_step[mode] = (counts[1] - counts[0]) / (CALLGRIND_STEPS[1] - CALLGRIND_STEPS[0])
     return per_step
 
 
