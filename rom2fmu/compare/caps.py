@@ -17,6 +17,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from rom2fmu.errors import InputError
+from rom2fmu.network.jsonfile import read_json
 
 
 @dataclass(frozen=True)
@@ -75,13 +76,7 @@ def read_network_caps(path: str | Path) -> NetworkCaps:
         from rom2fmu.oned import read_deck
 
         return deck_caps(read_deck(path), str(path))
-    try:
-        data = json.loads(path.read_text())
-    except OSError as err:
-        raise InputError(f"{path}: cannot read the network ({err.strerror}); give an svZeroDSolver JSON file") from None
-    except json.JSONDecodeError as err:
-        raise InputError(f"{path}: line {err.lineno} column {err.colno}: invalid JSON ({err.msg}); fix the file") from None
-    return network_caps(data, str(path))
+    return network_caps(read_json(path, "the network", "an svZeroDSolver JSON file"), str(path))
 
 
 def network_caps(config: Mapping[str, Any], source: str = "network") -> NetworkCaps:

@@ -21,7 +21,6 @@ to the downstream convention and records what it did in ``CapWaveforms.notes``.
 """
 from __future__ import annotations
 
-import json
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -31,6 +30,7 @@ import numpy as np
 
 from rom2fmu.compare.waveforms import CapWaveforms, finite_or_error
 from rom2fmu.errors import InputError
+from rom2fmu.network.jsonfile import read_json
 
 _NEGATIVE_INTO = re.compile(r"negative\s*(?:=|is|means)?\s*(?:flow\s*)?into", re.IGNORECASE)
 _POSITIVE_INTO = re.compile(r"positive\s*(?:=|is|means)?\s*(?:flow\s*)?into", re.IGNORECASE)
@@ -59,13 +59,7 @@ class Reference:
 def read_reference(path: str | Path) -> Reference:
     """Read a CAPS.json reference file (layout in the module docstring)."""
     path = Path(path)
-    try:
-        data = json.loads(path.read_text())
-    except OSError as err:
-        raise InputError(f"{path}: cannot read the reference ({err.strerror}); give a CAPS.json file") from None
-    except json.JSONDecodeError as err:
-        raise InputError(f"{path}: line {err.lineno} column {err.colno}: invalid JSON ({err.msg}); fix the file") from None
-    return reference_from_dict(data, str(path))
+    return reference_from_dict(read_json(path, "the reference", "a CAPS.json file"), str(path))
 
 
 def reference_from_dict(data: Mapping[str, Any], source: str) -> Reference:

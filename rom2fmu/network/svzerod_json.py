@@ -10,7 +10,6 @@ from __future__ import annotations
 import json
 import math
 import os
-from pathlib import Path
 from typing import Any
 
 from ..errors import InputError
@@ -26,6 +25,7 @@ from .model import (
     Valve,
     Vessel,
 )
+from .jsonfile import read_json
 from .topology import check_topology
 
 _SIM_FIELDS = {
@@ -43,17 +43,7 @@ _BOOL_SIM_KEYS = {
 
 def load_network(path: str | os.PathLike[str]) -> Network:
     """Read an svZeroDSolver JSON file into a validated ``Network``."""
-    path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as err:
-        raise InputError(f"{path}: cannot read the network file ({err.strerror}); check the path") from None
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as err:
-        raise InputError(
-            f"{path}: invalid JSON at line {err.lineno}, column {err.colno}: {err.msg}; fix the syntax there"
-        ) from None
+    data = read_json(path, "the network file", "the path of an svZeroDSolver JSON network")
     return network_from_dict(data, source=str(path))
 
 
