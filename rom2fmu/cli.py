@@ -146,25 +146,11 @@ def _add_build(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress display")
 
 
-def _is_labelled_centerline(path: str) -> bool:
-    """True for a .vtp whose point arrays include BranchId (read from its header only)."""
-    from pathlib import Path
-
-    if Path(path).suffix.lower() != ".vtp" or not Path(path).is_file():
-        return False
-    import vtk
-
-    reader = vtk.vtkXMLPolyDataReader()
-    reader.SetFileName(str(path))
-    reader.UpdateInformation()
-    return any(reader.GetPointArrayName(i) == "BranchId" for i in range(reader.GetNumberOfPointArrays()))
-
-
 def _build_centerline(args: argparse.Namespace, progress):
     """The labelled centerline of ``args.input``: read if it is one, else computed from the surface."""
-    from rom2fmu.geometry.centerline_io import read_labelled_centerline
+    from rom2fmu.geometry.centerline_io import is_labelled_centerline, read_labelled_centerline
 
-    if _is_labelled_centerline(args.input):
+    if is_labelled_centerline(args.input):
         cl = read_labelled_centerline(args.input, units=args.units)
         if args.inlet is not None and args.inlet != cl.inlet:
             raise InputError(f"{args.input}: --inlet {args.inlet}: a labelled centerline fixes its inlet "

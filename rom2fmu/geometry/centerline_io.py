@@ -12,8 +12,11 @@ point ids, or by the nearest cap of the surface when one is given.
 """
 from __future__ import annotations
 
+import contextlib
 import os
+import sys
 from pathlib import Path
+from typing import Iterator
 
 import numpy as np
 import vtk
@@ -96,6 +99,34 @@ def silence_vtk_messages() -> None:
     vtk.vtkLogger.SetStderrVerbosity(vtk.vtkLogger.VERBOSITY_OFF)  # VTK >= 9 logs warnings here too
 
 
+@contextlib.contextmanager
+def _stderr_to_devnull() -> Iterator[None]:
+    """Send the process's C-level stderr to /dev/null for the duration."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 2)
+        yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(devnull)
+        os.close(saved)
+
+
+def is_labelled_centerline(path: str | os.PathLike[str]) -> bool:
+    """True for a .vtp whose point arrays include BranchId (read from its header only)."""
+    path = Path(path)
+    if path.suffix.lower() != ".vtp" or not path.is_file():
+        return False
+    reader = vtk.vtkXMLPolyDataReader()
+    reader.SetFileName(str(path))
+    silence_vtk_messages()
+    with _stderr_to_devnull():
+        reader.UpdateInformation()
+    return any(reader.GetPointArrayName(i) == "BranchId" for i in range(reader.GetNumberOfPointArrays()))
+
+
 def read_polydata(path: str | os.PathLike[str]) -> vtk.vtkPolyData:
     """Read a .vtp, .vtk (legacy polydata) or .stl file, with a clear error if unreadable."""
     path = Path(path)
@@ -108,7 +139,8 @@ def read_polydata(path: str | os.PathLike[str]) -> vtk.vtkPolyData:
     reader = readers[suffix]()
     reader.SetFileName(str(path))
     silence_vtk_messages()
-    reader.Update()
+    with _stderr_to_devnull():  # a malformed file's parser errors bypass VTK's output window
+        reader.Update()
     poly = reader.GetOutput()
     if reader.GetErrorCode() != 0 or poly is None or poly.GetNumberOfPoints() == 0:
         raise InputError(f"{path}: unreadable or empty {suffix} file; check that it is a valid, non-empty {suffix[1:].upper()} file")
