@@ -189,8 +189,8 @@ def result_table(network: Network, sim: Simulator, t: np.ndarray, ys: np.ndarray
         series = []
         for spec in blocks(network):
             if spec.type in VESSEL_OUTPUT_TYPES:
-                g, i = sim._where[spec.name]
-                idx = [int(g.cols[g.local[n], i]) for n in ("Q_in", "Q_out", "P_in", "P_out")]
+                local = sim.block_unknowns(spec.name)
+                idx = [local[n] for n in ("Q_in", "Q_out", "P_in", "P_out")]
                 series.append((spec.name, idx))
         value_cols = list(VESSEL_COLUMNS)
     names: list[str] = []

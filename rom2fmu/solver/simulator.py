@@ -116,6 +116,11 @@ class Simulator:
         """Position of the unknown called ``name``."""
         return self.assembly.index[name]
 
+    def block_unknowns(self, block_name: str) -> dict[str, int]:
+        """A block's local unknown names (``P_in``, ``Q_out``, ``P_c``...) -> global indices."""
+        g, i = self._where[block_name]
+        return {name: int(g.cols[row, i]) for name, row in g.local.items()}
+
     def bc_node(self, bc_name: str) -> tuple[int, int]:
         """(pressure index, flow index) of the node a boundary condition sits on."""
         g, i = self._where[bc_name]
