@@ -9,7 +9,6 @@ mapping file, by equal names, or by equal RCR values (``rcr_by_cap`` in the refe
 """
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
@@ -161,19 +160,18 @@ def _branches(vessels: list[Mapping[str, Any]]) -> dict[str, list[tuple[str, flo
 def read_mapping(path: str | Path) -> dict[str, str]:
     """Read a cap mapping file: a JSON (or YAML) object ``{model cap: reference cap}``."""
     path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as err:
-        raise InputError(f"{path}: cannot read the mapping ({err.strerror}); give a JSON object model cap -> reference cap") from None
-    try:
-        if path.suffix.lower() in (".yaml", ".yml"):
-            import yaml
+    expected = "a JSON or YAML object model cap -> reference cap"
+    if path.suffix.lower() not in (".yaml", ".yml"):
+        data = read_json(path, "the mapping", expected)
+    else:
+        import yaml
 
-            data = yaml.safe_load(text)
-        else:
-            data = json.loads(text)
-    except Exception as err:  # json and yaml raise different types; both mean a malformed file
-        raise InputError(f"{path}: cannot parse the mapping ({err}); give an object model cap -> reference cap") from None
+        try:
+            data = yaml.safe_load(path.read_text())
+        except OSError as err:
+            raise InputError(f"{path}: cannot read the mapping ({err.strerror}); give {expected}") from None
+        except yaml.YAMLError as err:
+            raise InputError(f"{path}: cannot parse the mapping ({err}); give {expected}") from None
     if not isinstance(data, dict) or not all(isinstance(k, str) and isinstance(v, str) for k, v in data.items()):
         raise InputError(f"{path}: top level: must be an object mapping model cap names to reference cap names")
     return data
