@@ -17,8 +17,10 @@ from ..network.topology import blocks
 from .assembly import Assembly
 from .block import Context, Ramp
 from .generalized_alpha import GeneralizedAlpha
-from .parameters import Series
+from .parameters import Series, series_or_constant
 
+#: the parameter an input overrides, per condition type
+_INPUT_KEY = {"FLOW": "Q", "PRESSURE": "P"}
 #: steps and step size of the reference's steady start: 31 steps of a tenth of the period
 STEADY_STEPS = 31
 STEADY_FRACTION = 0.1
@@ -160,25 +162,29 @@ class Simulator:
         self.assembly.initial_state(self.y, self.ydot, steady)
 
     # -- inputs and parameters ------------------------------------------------------------
-    def set_input(self, bc_name: str, value: float, slope: float = 0.0) -> None:
-        """From now on the FLOW or PRESSURE condition ``bc_name`` is value + slope (t - now)."""
+    def _input_slot(self, bc_name: str):
+        """(group, instance, parameter name) of the value a FLOW or PRESSURE condition prescribes."""
         g, i = self._where[bc_name]
-        key = {"FLOW": "Q", "PRESSURE": "P"}.get(g.block.specs[i].type)
+        key = _INPUT_KEY.get(g.block.specs[i].type)
         if key is None:
             raise ValueError(f"'{bc_name}' is a {g.block.specs[i].type} block, not a FLOW or PRESSURE condition")
-        ramp = Ramp(float(value), float(slope), self.t)
+        return g, i, key
+
+    def _apply_input(self, bc_name: str, ramp: Ramp) -> None:
+        g, i, key = self._input_slot(bc_name)
         was_varying = g.block.has_time_varying()
         g.block.set_parameter(i, key, ramp)
         self._inputs[bc_name] = ramp
         self.assembly.changed(coefficients=False, static_offsets=not was_varying)
 
+    def set_input(self, bc_name: str, value: float, slope: float = 0.0) -> None:
+        """From now on the FLOW or PRESSURE condition ``bc_name`` is value + slope (t - now)."""
+        self._apply_input(bc_name, Ramp(float(value), float(slope), self.t))
+
     def clear_input(self, bc_name: str) -> None:
         """Give the condition ``bc_name`` its own table back."""
-        g, i = self._where[bc_name]
+        g, i, key = self._input_slot(bc_name)
         spec = g.block.specs[i]
-        key = {"FLOW": "Q", "PRESSURE": "P"}[spec.type]
-        from .parameters import series_or_constant  # noqa: PLC0415
-
         g.block.set_parameter(i, key, series_or_constant(spec.values[key], spec.values.get("t"), spec.periodic))
         self._inputs.pop(bc_name, None)
         self.assembly.changed(coefficients=False)
@@ -239,10 +245,7 @@ class Simulator:
             if bc_name not in state.inputs:
                 self.clear_input(bc_name)
         for bc_name, (value, slope, t0) in state.inputs.items():
-            g, i = self._where[bc_name]
-            ramp = Ramp(value, slope, t0)
-            g.block.set_parameter(i, {"FLOW": "Q", "PRESSURE": "P"}[g.block.specs[i].type], ramp)
-            self._inputs[bc_name] = ramp
+            self._apply_input(bc_name, Ramp(value, slope, t0))
         for key, value in state.derived.items():
             gi, name = key.split("/", 1)
             self.assembly.groups[int(gi)].block.derived[name] = np.array(value, copy=True)
