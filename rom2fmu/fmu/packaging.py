@@ -45,7 +45,20 @@ import pythonfmu
 from rom2fmu.fmu.interface import UNITS, FmuInterface
 
 PACKAGE_ROOT = Path(__file__).resolve().parents[1]  # rom2fmu/
-TEMPLATES = PACKAGE_ROOT.parent / "fmu_templates"
+
+
+def _templates_dir() -> Path:
+    """The project's ``fmu_templates/`` folder: inside the package in a normal install (setup.py
+    maps it to ``rom2fmu/fmu_templates`` in a wheel), beside the package in a source tree or an
+    editable install."""
+    candidates = (PACKAGE_ROOT / "fmu_templates", PACKAGE_ROOT.parent / "fmu_templates")
+    for candidate in candidates:
+        if (candidate / "slave_module.py").is_file():
+            return candidate
+    return candidates[0]  # missing: write_fmu says so
+
+
+TEMPLATES = _templates_dir()
 SLAVE_TEMPLATE = TEMPLATES / "slave_module.py"
 LOADER_SOURCE = TEMPLATES / "fmu_loader.c"
 PYTHONFMU_DIR = Path(pythonfmu.__file__).resolve().parent
@@ -224,6 +237,9 @@ def write_fmu(target: Path, iface: FmuInterface, network_dict: dict, *, model_na
               version: str, default_experiment: dict[str, float], dt: float,
               with_loader: bool = True) -> BuiltFmu:
     """Write the FMU archive for ``iface`` to ``target`` (the caller makes it atomic)."""
+    if not (SLAVE_TEMPLATE.is_file() and LOADER_SOURCE.is_file()):
+        raise RuntimeError(f"rom2fmu's FMU templates are missing (looked for {SLAVE_TEMPLATE}); "
+                           f"reinstall rom2fmu (pip install .) from a complete source tree")
     sources = carried_sources()
     network_json = json.dumps(network_dict, indent=1, sort_keys=True)
     template = SLAVE_TEMPLATE.read_text(encoding="utf-8")
