@@ -19,6 +19,7 @@ The loader reads their addresses once (fmi2GetReal of ``address_vr_offset + 0..4
 serves fmi2GetReal and valid input writes in C, without entering Python; anything else comes
 here. The arrays are only ever changed in place.
 """
+import copy
 import json
 import math
 import os
@@ -45,8 +46,8 @@ class Rom2fmuNetworkSlave(Fmi2Slave):
         with open(os.path.join(resources, "interface.json"), encoding="utf-8") as f:
             spec = json.load(f)
         with open(os.path.join(resources, "network.json"), encoding="utf-8") as f:
-            network = network_from_dict(json.load(f))
-        self.sim = Simulator(network)
+            self._network_data = json.load(f)
+        self.sim = Simulator(network_from_dict(self._network_data))
         self._dt = float(spec["dt"])
         self._t0 = 0.0
         self._time = 0.0
@@ -64,6 +65,7 @@ class Rom2fmuNetworkSlave(Fmi2Slave):
         self._inputs = []  # (vr, bc name)
         self._params = []  # (vr, bc name, key, the network's own value)
         self._initial_inputs = {}  # bc name -> vr of its initial value
+        self._network_values = []  # (vr, JSON paths in network.json it sets, the network's own value)
         self._applied = {}  # vr -> (value, slope) the solver's condition holds now
         out_vrs, out_idx = [], []
         offset = self._offset = int(spec["derivative_vr_offset"])
@@ -88,6 +90,9 @@ class Rom2fmuNetworkSlave(Fmi2Slave):
                 self._setters[vr] = self._time_step_setter(vr)
             elif kind == "initial_input":
                 self._initial_inputs[binding[1]] = vr
+                self._setters[vr] = self._fixed_setter(vr)
+            elif kind == "network_value":
+                self._network_values.append((vr, binding[1], float(v["start"])))
                 self._setters[vr] = self._fixed_setter(vr)
         if out_vrs != list(range(out_vrs[0], out_vrs[0] + len(out_vrs))):
             raise ValueError("interface.json: output value references must be contiguous")
@@ -178,6 +183,11 @@ class Rom2fmuNetworkSlave(Fmi2Slave):
             self._refuse(f"fmi2ExitInitializationMode called in {_MODE_NAMES[self._mode]}; ignored")
             return
         try:
+            self._rebuild_network()
+        except Exception as err:  # e.g. a period shorter than the contraction
+            self._refuse(f"fixed parameters: {err}")
+            return
+        try:
             for vr, bc, key, network_value in self._params:
                 if self._v[vr] != network_value:  # a changed parameter costs the solver more per step
                     self.sim.set_parameter(bc, key, float(self._v[vr]))
@@ -191,6 +201,23 @@ class Rom2fmuNetworkSlave(Fmi2Slave):
             return
         self._mode = _STEPPING
         self._update_outputs()
+
+    def _rebuild_network(self):
+        """Fixed parameters that are part of the network's definition (a heart's period, its
+        contraction timing) changed: solve the edited network instead. Its unknowns are the same,
+        so the output indices hold."""
+        changed = [(vr, paths) for vr, paths, start in self._network_values if self._v[vr] != start]
+        if not changed:
+            return
+        data = copy.deepcopy(self._network_data)
+        for vr, paths in changed:
+            for path in paths:
+                target = data
+                for key in path[:-1]:
+                    target = target[key]
+                target[path[-1]] = float(self._v[vr])
+        names = ", ".join(self._names[vr] for vr, _ in changed)
+        self.sim = Simulator(network_from_dict(data, source=f"the network with {names} changed"))
 
     def terminate(self):
         self._mode = _TERMINATED

@@ -173,7 +173,7 @@ def test_cli_heart_rcr_couple(fmus, tmp_path, capsys):
     outlets = [f"--outlet={cap}={fmus / (cap + '.fmu')}" for cap in CAPS]
     assert main(args + outlets) == 0
     names = {v.name for v in fmpy.read_model_description(str(tmp_path / "loop.fmu")).modelVariables}
-    assert {"heart.Q_ao", "network.Q_RCR_left_iliac", "RCR_left_iliac.P_in", "heart.LV.Emax"} <= names
+    assert {"heart.Q_ao", "network.Q_RCR_left_iliac", "RCR_left_iliac.P_in", "heart.LV.Emax", "heart.period"} <= names
     # one clear error, exit code 2, no file: a missing outlet, a bad --outlet, a missing FMU
     assert main(args[:-3] + ["-o", str(tmp_path / "bad.fmu")]) == 2
     assert main(args[:-3] + ["-o", str(tmp_path / "bad.fmu"), "--outlet", "nonsense"]) == 2
@@ -209,3 +209,24 @@ def test_heart_parameters_are_tunable(fmus):
     tm, ys = run_monolithic(mono, p.period, 1e-3, CAP_NODES)
     assert strong.values["heart.Q_ao"].mean() > 1.1 * base.values["heart.Q_ao"].mean()
     assert _last_cycle_error(strong, tm, ys, p.period, p.period) <= 1.0
+
+
+def test_heart_period_is_a_parameter(fmus):
+    """The heart FMU at period 1.0 s (set as a fixed parameter) against the monolithic model with
+    a 1.0 s heart; the default 0.8 s period is far from it, so the parameter took effect. A
+    period shorter than the contraction is refused at initialisation."""
+    t_end = 2.0
+    slow = gauss_seidel(fmus / "heart.fmu", fmus / "net.fmu", t_end=t_end, step=1e-3,
+                        parameters={"heart": {"period": 1.0}})
+    base = gauss_seidel(fmus / "heart.fmu", fmus / "net.fmu", t_end=t_end, step=1e-3)
+    demo = demo_network()
+    p_slow = HeartParameters(period=1.0, points_per_cycle=1001)
+    mono = closed_loop_network(demo, p_slow, initial_condition=cosimulation_start(demo, p_slow))
+    tm, ys = run_monolithic(mono, t_end, 1e-3, CAP_NODES)
+    assert _last_cycle_error(slow, tm, ys, t_end, 1.0) <= 1.0
+    assert _last_cycle_error(base, tm, ys, t_end, 1.0) > 10.0
+    # 60 beats/min instead of 75: the same stroke volume over a longer beat, less flow per second
+    assert slow.values["heart.Q_ao"].mean() < 0.95 * base.values["heart.Q_ao"].mean()
+    with pytest.raises(InputError, match=r"heart.fmu: period = 0.3: the heart FMU refused to initialise"):
+        gauss_seidel(fmus / "heart.fmu", fmus / "net.fmu", t_end=0.01, step=1e-3,
+                     parameters={"heart": {"period": 0.3}})

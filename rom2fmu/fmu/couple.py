@@ -28,6 +28,7 @@ from pathlib import Path
 
 import numpy as np
 from fmpy import extract, read_model_description
+from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave
 from fmpy.container_fmu import Configuration
 from fmpy.container_fmu.cli import create_container_fmu
@@ -171,7 +172,13 @@ class _Unit:
             if key not in self.vr:
                 raise InputError(f"{path}: {key}: the {name} FMU has no such parameter; see `rom2fmu inspect {path}`")
             self.fmu.setReal([self.vr[key]], [float(value)])
-        self.fmu.exitInitializationMode()
+        try:
+            self.fmu.exitInitializationMode()
+        except FMICallException as err:
+            self.fmu.freeInstance()
+            given = ", ".join(f"{k} = {v:g}" for k, v in parameters.items()) or "its defaults"
+            raise InputError(f"{path}: {given}: the {name} FMU refused to initialise ({err}); "
+                             f"its log above says why; change those values") from None
         self.outputs = [v.name for v in self.md.modelVariables if v.causality == "output"]
         self._out_vrs = [self.vr[n] for n in self.outputs]
 

@@ -14,11 +14,14 @@ and the venous side is held at a tunable pressure:
   ``P_lv`` [dyn/cm2]: ventricular pressure, ``Q_mv`` [mL/s]: mitral (venous) inflow;
 - tunable parameters ``LV.Emax``, ``LV.Emin``, ``LV.Vrd``, ``LV.Vrs``, ``LV.Impedance``,
   ``mitral.Rmin``/``Rmax``, ``aortic.Rmin``/``Rmax``, ``root.R``, ``root.L``, ``root.C``,
-  ``P_venous``, ``dt``.
+  ``P_venous``, ``dt``;
+- fixed parameters ``period``, ``LV.t_active``, ``LV.t_twitch`` [s]: the heart's timing, set
+  before fmi2ExitInitializationMode (the slave then solves the network with them; a contraction
+  longer than the period is refused). They are fixed, not tunable, because the activation
+  functions are periodic in absolute time: a new period in mid-run would jump the phase.
 
-The heart period, the activation timing and the initial ventricular volume are fixed when the
-FMU is written (``HeartParameters``; ``rom2fmu heart --period``): the solver's activation
-functions are set up once per period, so a new period means a new FMU.
+``HeartParameters`` (``rom2fmu heart --period``) gives their defaults, and the initial
+ventricular volume, which is fixed when the FMU is written.
 
 Defaults give a resting adult left heart: 75 beats/min, into a typical systemic load (the
 outlet FMU's default RCR: Rp 0.05 mmHg s/mL, C 1.6 mL/mmHg, Rd 1.05 mmHg s/mL) a cardiac output
@@ -243,6 +246,23 @@ _TUNABLE = {
 _UNIT_OF_KEY = {"Emax": None, "Emin": None, "Vrd": None, "Vrs": None, "Impedance": "dyn.s2/cm5"}
 
 
+def _timing_paths(data: dict[str, Any]) -> dict[str, tuple[list[list[Any]], str]]:
+    """The heart's timing as fixed FMU parameters: name -> (the places in the network's JSON that
+    hold it, description). The period is the cardiac period and the end of the two constant
+    tables; the ventricle's contraction is its activation function's."""
+    chamber = next(i for i, c in enumerate(data["chambers"]) if c["name"] == LV)
+    period = [["simulation_parameters", "cardiac_period"]] + [
+        ["boundary_conditions", i, "bc_values", "t", len(bc["bc_values"]["t"]) - 1]
+        for i, bc in enumerate(data["boundary_conditions"]) if "t" in bc["bc_values"]]
+    return {
+        "period": (period, "heart period [s] (60 / heart rate)"),
+        "LV.t_active": ([["chambers", chamber, "activation_function", "t_active"]],
+                        "start of the ventricle's contraction in the cycle [s]"),
+        "LV.t_twitch": ([["chambers", chamber, "activation_function", "t_twitch"]],
+                        "duration of the ventricle's contraction [s]"),
+    }
+
+
 def heart_interface(network: Network) -> FmuInterface:
     """The heart FMU's variables: input P_ao; outputs Q_ao, P_lv, Q_mv; tunable parameters; dt."""
     variables: list[FmuVariable] = []
@@ -260,6 +280,8 @@ def heart_interface(network: Network) -> FmuInterface:
     for name, (block, key, description) in _TUNABLE.items():
         unit = _UNIT_OF_KEY[key] if key in _UNIT_OF_KEY else parameter_unit(key)
         add(name, "parameter", "tunable", unit, description, ("parameter", block, key))
+    for name, (paths, description) in _timing_paths(network_to_dict(network)).items():
+        add(name, "parameter", "fixed", "s", description, ("network_value", paths))
     add("dt", "parameter", "tunable", "s", "internal time step of the generalized-alpha solver", ("time_step",))
     return FmuInterface(variables, network, AORTA, [], [AORTA])
 
@@ -267,6 +289,7 @@ def heart_interface(network: Network) -> FmuInterface:
 def _start_values(iface: FmuInterface, p: HeartParameters) -> float:
     """Start values of every variable: the parameters' values and the state after initialisation."""
     sim = Simulator(iface.network)
+    data = network_to_dict(iface.network)
     for var in iface.variables:
         kind = var.binding[0]
         if kind == "parameter":
@@ -275,6 +298,9 @@ def _start_values(iface: FmuInterface, p: HeartParameters) -> float:
             var.start = p.P_ao_initial
         elif kind == "time_step":
             var.start = sim.dt
+        elif kind == "network_value":
+            path = var.binding[1][0]
+            var.start = float(_lookup(data, path))
     sim.set_input(AORTA, p.P_ao_initial)
     sim.initialize()
     for var in iface.variables:
@@ -283,6 +309,12 @@ def _start_values(iface: FmuInterface, p: HeartParameters) -> float:
             p_index, q_index = sim.bc_node(var.binding[1])
             var.start = float(sim.y[p_index if kind == "output_pressure" else q_index])
     return float(sim.dt)
+
+
+def _lookup(data: Any, path: list[Any]) -> Any:
+    for key in path:
+        data = data[key]
+    return data
 
 
 def build_heart_fmu(output: str | os.PathLike[str], p: HeartParameters | None = None, *,

@@ -177,6 +177,7 @@ class _Reader:
             extra={k: v for k, v in data.items() if k not in _SECTIONS},
         )
         self.check_periods()
+        self.check_contractions(chambers)
         check_topology(network, self.source)
         return network
 
@@ -446,6 +447,20 @@ class _Reader:
                     f"{self.source}: inconsistent cardiac cycle period: {first_where} gives {first:g} s "
                     f"but {where} gives {period:g} s; make all time-dependent inputs share one period"
                 )
+
+    def check_contractions(self, chambers: list[Chamber]) -> None:
+        """A half-cosine contraction must end within its cycle: the activation is evaluated at
+        the time within the cycle, so a longer one would be cut off, its elastance dropping to
+        diastole in one step."""
+        if not self.periods:
+            return
+        where, period = self.periods[0]
+        for c in chambers:
+            act = c.activation or {}
+            if act.get("type") == "half_cosine" and act["t_active"] + act["t_twitch"] > period:
+                raise self.fail(f"chamber '{c.name}'.activation_function",
+                                f"contraction t_active + t_twitch = {act['t_active'] + act['t_twitch']:g} s is longer "
+                                f"than the cardiac period {period:g} s ({where}); shorten t_twitch or lengthen the period")
 
 
 _SECTIONS = {
