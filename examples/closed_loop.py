@@ -1,10 +1,10 @@
 """A closed loop through fmpy: a heart FMU drives a network FMU, Gauss-Seidel; PNG plots.
 
-    .venv/bin/python examples/closed_loop.py [NET.fmu] [--step 0.001] [--cycles 10] [--implicit] [-o OUTDIR]
+    .venv/bin/python examples/closed_loop.py [NET.fmu] [--step 0.001] [--cycles 10] [--heart-rate 75] [--implicit] [-o OUTDIR]
 
 Without a network FMU it exports rom2fmu's built-in aorto-iliac bifurcation (input Q_in,
 output P_in: any network FMU rom2fmu writes). The heart is ``rom2fmu heart`` with its
-defaults. The master (rom2fmu.fmu.couple.gauss_seidel, fmpy's FMU2Slave) steps the heart with
+defaults; ``--heart-rate`` sets its ``period`` parameter (the same FMU serves every rate). The master (rom2fmu.fmu.couple.gauss_seidel, fmpy's FMU2Slave) steps the heart with
 the network's last inlet pressure, then the network with the heart's new aortic flow, at the
 communication step ``--step``; ``--implicit`` repeats each step until heart and network agree
 (needed for networks with a stiff inlet, such as the FMU of ``rom2fmu demo``). Writes OUTDIR/cap_pressures.png (every cap's pressure over the
@@ -34,6 +34,7 @@ def main() -> None:
     parser.add_argument("-o", "--outdir", default="closed_loop_example", help="output folder")
     parser.add_argument("--step", type=float, default=1e-3, help="communication step in s (default 0.001)")
     parser.add_argument("--cycles", type=int, default=10, help="heart beats to simulate (default 10)")
+    parser.add_argument("--heart-rate", type=float, default=75.0, help="beats per minute (default 75)")
     parser.add_argument("--implicit", action="store_true", help="iterate every step to agreement (stable for any network)")
     args = parser.parse_args()
 
@@ -42,12 +43,14 @@ def main() -> None:
     heart_params = HeartParameters()
     heart = outdir / "heart.fmu"
     build_heart_fmu(heart, heart_params)
+    heart_params.period = 60.0 / args.heart_rate
     network = Path(args.network) if args.network else outdir / "network.fmu"
     if not args.network:
         build_fmu(demo_network(), network)
 
     t_end = args.cycles * heart_params.period
-    result = gauss_seidel(heart, network, t_end=t_end, step=args.step, implicit=args.implicit)
+    result = gauss_seidel(heart, network, t_end=t_end, step=args.step, implicit=args.implicit,
+                          parameters={"heart": {"period": heart_params.period}})
     t, v = result.time, result.values
     print(f"{args.cycles} beats, {len(t) - 1} communication steps of {args.step * 1e3:g} ms "
           f"({result.passes_per_step:.2f} passes each): {result.wall_time:.1f} s wall time")
