@@ -12,8 +12,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
-from rom2fmu.oned.material import Wall
+from rom2fmu.oned.material import Wall, law_integral, law_pressure
 from rom2fmu.oned.mesh import Mesh
 from rom2fmu.oned.model import OneDModel
 from rom2fmu.oned.outlets import OUTLET_MODELS, periodic_interp
@@ -37,15 +38,13 @@ class EndFluxes:
     def _flow(self, s: np.ndarray, q: np.ndarray) -> np.ndarray:
         return np.where(self.own, q, self.g0 + self.g1 * self.wall.pressure(s))
 
-    def residual(self, u: np.ndarray, dt: float) -> np.ndarray:
-        """Values added to the residual at :meth:`residual_rows`."""
-        s = u[2 * self.nodes]
-        q = self._flow(s, u[2 * self.nodes + 1])
-        f2 = (1.0 + self.delta) * q * q / s + self.wall.pressure_integral(s) / self.rho
-        return ((self.sign * dt) * np.stack([q, f2])).ravel()
+    def __post_init__(self) -> None:
+        self.wall_rows = self.wall.packed()
 
-    def residual_rows(self) -> np.ndarray:
-        return np.concatenate([2 * self.nodes, 2 * self.nodes + 1])
+    def add_residual(self, u: np.ndarray, dt: float, res: np.ndarray) -> None:
+        """Add the flux terms dt sign [Q, F_mom] to the mass and momentum rows of ``res``."""
+        _add_end_fluxes(u, self.nodes, self.sign, self.wall_rows, self.rho, self.delta, self.own, self.g0, self.g1,
+                        dt, res)
 
     def pattern(self) -> tuple[np.ndarray, np.ndarray]:
         s, q = 2 * self.nodes, 2 * self.nodes + 1
@@ -62,6 +61,17 @@ class EndFluxes:
         dmom_ds = c * (2.0 * qb * dq_ds / s - qb * qb / (s * s)) + s * dpds / self.rho
         dmom_dq = c * 2.0 * qb * dq_dq / s
         return np.tile(self.sign * dt, 4) * np.concatenate([dq_ds, dq_dq, dmom_ds, dmom_dq])
+
+
+@njit(cache=True)
+def _add_end_fluxes(u, nodes, sign, wall_rows, rho, delta, own, g0, g1, dt, res):
+    for k in range(nodes.size):
+        i = 2 * nodes[k]
+        s = u[i]
+        q = u[i + 1] if own[k] else g0[k] + g1[k] * law_pressure(s, wall_rows[k])
+        f2 = (1.0 + delta[k]) * q * q / s + law_integral(s, wall_rows[k]) / rho[k]
+        res[i] += sign[k] * dt * q
+        res[i + 1] += sign[k] * dt * f2
 
 
 @dataclass
@@ -150,6 +160,8 @@ class Boundaries:
 
     def end_step(self, u: np.ndarray, t: float, dt: float, hist=(1.0, 0.0)) -> None:
         """Advance the lumped outlets' states with the converged outlet pressures."""
-        for sl, outlet in self.lumped:
-            nodes = self.ends.nodes[sl]
-            outlet.advance(self.ends.wall.take(np.arange(sl.start, sl.stop)).pressure(u[2 * nodes]), t, dt, hist)
+        for (sl, outlet), wall in zip(self.lumped, self._outlet_walls):
+            outlet.advance(wall.pressure(u[2 * self.ends.nodes[sl]]), t, dt, hist)
+
+    def __post_init__(self) -> None:
+        self._outlet_walls = [self.ends.wall.take(np.arange(sl.start, sl.stop)) for sl, _ in self.lumped]

@@ -15,8 +15,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
-from rom2fmu.oned.material import Wall
+from rom2fmu.oned.material import Wall, law_dp_ds, law_pressure
 from rom2fmu.oned.mesh import Mesh
 from rom2fmu.oned.model import OneDModel
 
@@ -35,6 +36,7 @@ class Junctions:
     n_multipliers: int
     wall_k: Wall | None = None  # wall at link_node / link_origin (set by :meth:`on_mesh`)
     wall_o: Wall | None = None
+    wall_rows: tuple | None = None  # the two walls packed for the compiled residual
 
     @classmethod
     def from_model(cls, model: OneDModel, first_node: np.ndarray, last_node: np.ndarray,
@@ -63,25 +65,14 @@ class Junctions:
 
     def on_mesh(self, mesh: Mesh) -> "Junctions":
         """A copy that knows the wall at its linked nodes."""
+        wall_k, wall_o = mesh.wall_node.take(self.link_node), mesh.wall_node.take(self.link_origin)
         return Junctions(self.mass_node, self.mass_sign, self.mass_dof, self.link_node, self.link_origin,
-                         self.link_dof, self.n_multipliers, mesh.wall_node.take(self.link_node),
-                         mesh.wall_node.take(self.link_origin))
+                         self.link_dof, self.n_multipliers, wall_k, wall_o, (wall_k.packed(), wall_o.packed()))
 
-    def residual_rows(self) -> np.ndarray:
-        """Rows of the values :meth:`residual` returns."""
-        return np.concatenate([2 * self.mass_node + 1, self.mass_dof, 2 * self.link_node,
-                               2 * self.link_origin, self.link_dof])
-
-    def residual(self, u: np.ndarray) -> np.ndarray:
-        """Values added to the residual at :meth:`residual_rows`."""
-        mu = u[self.mass_dof]
-        q = u[2 * self.mass_node + 1]
-        lam = u[self.link_dof]
-        s_k, s_o = u[2 * self.link_node], u[2 * self.link_origin]
-        p_k, p_o = self.wall_k.pressure(s_k), self.wall_o.pressure(s_o)
-        dp_k, dp_o = self.wall_k.dp_ds(s_k), self.wall_o.dp_ds(s_o)
-        return np.concatenate([self.mass_sign * mu, self.mass_sign * q,
-                               -dp_k * lam, dp_o * lam, -(p_k - p_o)])
+    def add_residual(self, u: np.ndarray, res: np.ndarray) -> None:
+        """Add the constraints and their multiplier terms to ``res``."""
+        _add_joint_terms(u, self.mass_node, self.mass_sign, self.mass_dof, self.link_node, self.link_origin,
+                         self.link_dof, self.wall_rows[0], self.wall_rows[1], res)
 
     def pattern(self) -> tuple[np.ndarray, np.ndarray]:
         """(rows, cols) of the Jacobian entries, in the order of :meth:`jacobian`."""
@@ -99,3 +90,16 @@ class Junctions:
         d2_k, d2_o = self.wall_k.d2p_ds2(s_k), self.wall_o.d2p_ds2(s_o)
         return np.concatenate([self.mass_sign, self.mass_sign, -d2_k * lam, -dp_k, d2_o * lam, dp_o, -dp_k, dp_o])
 
+
+
+@njit(cache=True)
+def _add_joint_terms(u, mass_node, mass_sign, mass_dof, link_node, link_origin, link_dof, wall_k, wall_o, res):
+    for m in range(mass_node.size):
+        res[2 * mass_node[m] + 1] += mass_sign[m] * u[mass_dof[m]]
+        res[mass_dof[m]] += mass_sign[m] * u[2 * mass_node[m] + 1]
+    for m in range(link_node.size):
+        lam = u[link_dof[m]]
+        s_k, s_o = u[2 * link_node[m]], u[2 * link_origin[m]]
+        res[2 * link_node[m]] -= law_dp_ds(s_k, wall_k[m]) * lam
+        res[2 * link_origin[m]] += law_dp_ds(s_o, wall_o[m]) * lam
+        res[link_dof[m]] -= law_pressure(s_k, wall_k[m]) - law_pressure(s_o, wall_o[m])

@@ -1,35 +1,36 @@
-"""Backward-Euler time integration of a 1D network with one monolithic Newton system.
+"""Backward-Euler (or BDF2) time integration of a 1D network with one monolithic Newton system.
 
 Each step solves R(U) = 0 for all nodal (S, Q) and joint multipliers at once:
 elements (:mod:`elements`), segment ends and outlets (:mod:`boundaries`), joints
-(:mod:`junctions`). The Jacobian is assembled from vectorised element blocks into a fixed
-sparse pattern (finite differences of the element residuals, four evaluations for all
-elements together) and factorised with SuperLU (``scipy.sparse.linalg.splu``). The
-factorisation is kept across Newton iterations and time steps while Newton still converges
-quickly (a contraction of at least ``_REUSE_RATE`` per iteration) and rebuilt otherwise.
+(:mod:`junctions`), each a compiled loop adding into one residual vector. The Jacobian is
+assembled from element blocks into a fixed sparse pattern (forward differences of each
+element's residual) and factorised with SuperLU (:mod:`sparse_lu`). The factorisation is
+kept across Newton iterations and time steps while Newton still converges quickly (a
+contraction of at least ``_REUSE_RATE`` per iteration) and rebuilt otherwise.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.sparse.linalg import splu
+from numba import njit
 from threadpoolctl import threadpool_limits
 
 from rom2fmu.errors import InputError
 from rom2fmu.oned.boundaries import Boundaries
-from rom2fmu.oned.elements import at_gauss_points, element_residual, stenosis_friction
+from rom2fmu.oned.elements import add_element_residuals, element_arrays, element_jacobians, stenosis_friction
 from rom2fmu.oned.junctions import Junctions
 from rom2fmu.oned.mesh import Mesh, build_mesh, initial_state
 from rom2fmu.oned.model import OneDModel
+from rom2fmu.oned.sparse_lu import SparseLU
 from rom2fmu.progress import Progress
 
 _MAX_ITER = 30
 _REUSE_RATE = 0.25      # keep a factorisation while each iteration shrinks the residual this much
 _MIN_ITERS = 2          # Newton iterations a step needs with a fresh factorisation
 _REBUILD_COST = 6       # a Jacobian and its factorisation, counted in Newton iterations
-_FD_STEP = 1e-7         # relative finite-difference step of the element Jacobian
 
 
 @dataclass
@@ -67,8 +68,6 @@ class _Assembler:
         self.mesh, self.bcs, self.junctions = mesh, bcs, junctions
         n = mesh.n_dof
         ed = mesh.el_dofs.T                       # (4, n_el)
-        self.el_index = ed
-        self.el_rows = ed.ravel()
         rows = [np.broadcast_to(ed[:, None, :], (4, 4, ed.shape[1])).ravel()]
         cols = [np.broadcast_to(ed[None, :, :], (4, 4, ed.shape[1])).ravel()]
         r, c = bcs.ends.pattern()
@@ -90,42 +89,22 @@ class _Assembler:
         self.indptr = np.searchsorted(uniq // n, np.arange(n + 1)).astype(np.int32)
         self.nnz = uniq.size
         self.n = n
-        self._old_of, self._old_qp = None, None
-        self.res_rows = np.concatenate([self.el_rows, bcs.ends.residual_rows(), junctions.residual_rows()])
+        self.kernel_data = element_arrays(mesh)
 
-    def _local(self, u: np.ndarray) -> tuple:
-        """Element unknowns (S_a, Q_a, S_b, Q_b), each contiguous (n_el,)."""
-        return tuple(u[i] for i in self.el_index)
-
-    def _old(self, un: np.ndarray) -> tuple:
-        """The previous state at the Gauss points, computed once per time step."""
-        if self._old_of is not un:
-            self._old_of, self._old_qp = un, at_gauss_points(self.mesh, self._local(un))
-        return self._old_qp
-
-    def residual(self, u: np.ndarray, un: np.ndarray, friction: np.ndarray, dt: float,
+    def residual(self, u: np.ndarray, u_star: np.ndarray, friction: np.ndarray, dt: float,
                  stabilize: bool, fixed_values: np.ndarray) -> np.ndarray:
-        mesh = self.mesh
-        r_el = element_residual(mesh, self._local(u), self._old(un), friction, dt, stabilize)
-        vals = np.concatenate(r_el + (self.bcs.ends.residual(u, dt), self.junctions.residual(u)))
-        res = np.bincount(self.res_rows, vals, minlength=self.n)
+        res = np.zeros(self.n)
+        add_element_residuals(u, u_star, self.mesh.el_node, *self.kernel_data, friction, dt, stabilize, res)
+        self.bcs.ends.add_residual(u, dt, res)
+        self.junctions.add_residual(u, res)
         fixed = self.bcs.prescribed.dofs
         res[fixed] = u[fixed] - fixed_values
         return res
 
-    def jacobian(self, u: np.ndarray, un: np.ndarray, friction: np.ndarray, dt: float,
+    def jacobian(self, u: np.ndarray, u_star: np.ndarray, friction: np.ndarray, dt: float,
                  stabilize: bool) -> sp.csc_matrix:
-        mesh = self.mesh
-        ue, une = self._local(u), self._old(un)
-        base = element_residual(mesh, ue, une, friction, dt, stabilize)
-        jel = np.empty((4, 4, mesh.el_h.size))   # [row, col, element]
-        for k in range(4):
-            step = _FD_STEP * np.maximum(np.abs(ue[k]), 1e-3)
-            up = list(ue)
-            up[k] = ue[k] + step
-            pert = element_residual(mesh, tuple(up), une, friction, dt, stabilize)
-            for i in range(4):
-                jel[i, k] = (pert[i] - base[i]) / step
+        jel = np.empty((4, 4, self.mesh.el_h.size))   # [row, col, element]
+        element_jacobians(u, u_star, self.mesh.el_node, *self.kernel_data, friction, dt, stabilize, jel)
         vals = [jel.ravel()]
         vals.append(self.bcs.ends.jacobian(u, dt))
         vals.append(self.junctions.jacobian(u))
@@ -270,12 +249,11 @@ class _Newton:
         for it in range(_MAX_ITER + 1):
             fr = self.friction(u)
             res = self.asm.residual(u, u_star, fr, dt, self.stab, fixed)
-            ns, nq = np.linalg.norm(res[self.s_rows]), np.linalg.norm(res[self.q_rows])
+            ns, nq, joints_ok = _residual_norms(res, self.s_rows, self.q_rows, self.mass_rows, self.link_rows,
+                                                tol, self.link_tol)
             if not (np.isfinite(ns) and np.isfinite(nq)):
                 raise _diverged(self.model, t, "the residual is not finite")
             norm = max(ns, nq)
-            joints_ok = (np.all(np.abs(res[self.mass_rows]) < tol)
-                         and np.all(np.abs(res[self.link_rows]) < self.link_tol))
             # met now, or met after this increment judging by this step's contraction rate
             # (which saves the residual evaluation that would only confirm it)
             done = joints_ok and ((ns < tol and nq < tol) or
@@ -286,7 +264,7 @@ class _Newton:
             # rebuild when Newton contracts poorly: once per step near convergence (the
             # floor of a stiff wall may stall it), every time while still far from it
             if self.lu is None or (norm > _REUSE_RATE * prev_norm and (not fresh or norm > 1e3 * tol)):
-                self.lu = splu(self.asm.jacobian(u, u_star, fr, dt, self.stab))
+                self.lu = SparseLU(self.asm.jacobian(u, u_star, fr, dt, self.stab))
                 self.n_fact += 1
                 fresh, self.wasted = True, 0
             prev_norm, prev_ns, prev_nq = norm, ns, nq
@@ -302,6 +280,22 @@ class _Newton:
             if done or (fresh and _negligible(du[:n2], u[:n2])):
                 break
         self.wasted += max(0, it + 1 - _MIN_ITERS)
+
+
+@njit(cache=True)
+def _residual_norms(res, s_rows, q_rows, mass_rows, link_rows, tol, link_tol):
+    """Euclidean norms of the mass and momentum rows, and whether every joint row passes."""
+    ns = nq = 0.0
+    for i in s_rows:
+        ns += res[i] * res[i]
+    for i in q_rows:
+        nq += res[i] * res[i]
+    ok = True
+    for i in mass_rows:
+        ok = ok and abs(res[i]) < tol
+    for i in link_rows:
+        ok = ok and abs(res[i]) < link_tol
+    return math.sqrt(ns), math.sqrt(nq), ok
 
 
 def _negligible(du: np.ndarray, u: np.ndarray) -> bool:

@@ -1,0 +1,60 @@
+"""A sparse LU factorisation for many solves: SuperLU's factors, compiled triangular sweeps.
+
+Newton keeps one factorisation for many iterations and time steps, so the solves, not the
+factorisations, dominate. SuperLU (``scipy.sparse.linalg.splu``) factorises well, but its
+own solve walks the supernodes with one small BLAS call each: 3.8 ms on the 30k unknowns
+of 14_AortoFem (310k factor entries, about 0.6 Mflop), 40 us on 309 unknowns. The factors
+taken out once per factorisation and swept in a compiled loop cost a tenth of that.
+"""
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+from numba import njit
+from scipy.sparse.linalg import splu
+
+
+class SparseLU:
+    """LU factors of a sparse square matrix ``a`` (SuperLU, COLAMD ordering, partial pivoting);
+    :meth:`solve` returns a^-1 b."""
+
+    def __init__(self, a: sp.csc_matrix) -> None:
+        lu = splu(a)
+        # SuperLU: Pr a Pc = L U with (Pr b)[perm_r[i]] = b[i] and (Pc z)[i] = z[perm_c[i]]
+        self.perm_r = lu.perm_r.astype(np.int64)
+        self.perm_c = lu.perm_c.astype(np.int64)
+        lower, upper = lu.L, lu.U
+        self.l_diag, self.u_diag = lower.diagonal(), upper.diagonal()
+        strict_l, strict_u = sp.tril(lower, -1, format="csc"), sp.triu(upper, 1, format="csc")
+        self.l_parts = (strict_l.indptr.astype(np.int64), strict_l.indices.astype(np.int64), strict_l.data)
+        self.u_parts = (strict_u.indptr.astype(np.int64), strict_u.indices.astype(np.int64), strict_u.data)
+        self.nnz = lower.nnz + upper.nnz
+        self._work = np.empty(a.shape[0])
+
+    def solve(self, b: np.ndarray) -> np.ndarray:
+        x = np.empty_like(self._work)
+        _sweeps(self.perm_r, self.perm_c, *self.l_parts, self.l_diag, *self.u_parts, self.u_diag,
+                np.ascontiguousarray(b, dtype=float), self._work, x)
+        return x
+
+
+@njit(cache=True)
+def _sweeps(perm_r, perm_c, l_ptr, l_idx, l_val, l_diag, u_ptr, u_idx, u_val, u_diag, b, w, x):
+    """x = Pc U^-1 L^-1 Pr b, column-oriented forward and backward substitution."""
+    n = b.size
+    for i in range(n):
+        w[perm_r[i]] = b[i]
+    for j in range(n):
+        wj = w[j] / l_diag[j]
+        w[j] = wj
+        if wj != 0.0:
+            for p in range(l_ptr[j], l_ptr[j + 1]):
+                w[l_idx[p]] -= l_val[p] * wj
+    for j in range(n - 1, -1, -1):
+        wj = w[j] / u_diag[j]
+        w[j] = wj
+        if wj != 0.0:
+            for p in range(u_ptr[j], u_ptr[j + 1]):
+                w[u_idx[p]] -= u_val[p] * wj
+    for i in range(n):
+        x[i] = w[perm_c[i]]
