@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import os
 from xml.sax.saxutils import quoteattr
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -73,6 +73,25 @@ class Vessel:
     def area_at(self, s_cm: np.ndarray) -> np.ndarray:
         """Analytic lumen area [cm^2] of the section normal to the vessel at ``s_cm``."""
         return np.pi * self.radius_at(s_cm) ** 2
+
+    def poiseuille_resistance(self, viscosity: float, samples: int = 20001) -> float:
+        """Viscous resistance 8 pi mu int_0^L ds / A(s)^2 [dyn s/cm^5] of the whole vessel for
+        a viscosity ``viscosity`` [P]: Poiseuille flow in every section (the lubrication
+        limit, exact for a slowly varying lumen at low Reynolds number)."""
+        s = np.linspace(0.0, self.length_cm, samples)
+        return float(8.0 * np.pi * viscosity * np.trapezoid(1.0 / self.area_at(s) ** 2, s))
+
+    def young_tsai_coefficient(self, density: float, kt: float) -> float:
+        """The turbulent (expansion) term of Young and Tsai's stenosis loss: dP = K Q|Q| with
+        K = kt rho / 2 (A0/As - 1)^2 / A0^2 [g/cm^7], A0 the unstenosed area at the throat and
+        As the throat's area, for a density ``density`` [g/cm^3] and loss coefficient ``kt``;
+        0 for a vessel without stenosis."""
+        if self.stenosis is None:
+            return 0.0
+        throat = self.stenosis.position * self.length_cm
+        a0 = float(replace(self, stenosis=None).area_at(throat))
+        a_s = float(self.area_at(throat))
+        return 0.5 * kt * density * (a0 / a_s - 1.0) ** 2 / a0**2
 
 
 @dataclass(frozen=True)
