@@ -193,15 +193,22 @@ def markdown(fig: dict) -> str:
                     f"{s['analytic']['dp_expansion'][k] / DYN_PER_MMHG:.3f}) | {z / DYN_PER_MMHG:.3f} | "
                     f"{o / DYN_PER_MMHG:.3f} | {z / a:.3f} | {o / z:.4f} |")
     a, z = s["analytic"], s["zerod"]
+    prof = p["systole_profile"]["branch0"]
     return (
         "# 0D against 1D: stenosed tube\n\n"
         f"## Pulsatile (RCR outlet): 1D against 0D, paper's cap metrics [%]\n\n{p['table']}\n\n"
-        f"Peak systole t = {p['t_sys_s']:.3g} s; mean pressures [mmHg] 0D {p['mean_pressure_mmhg']['zerod']}, "
-        f"1D {p['mean_pressure_mmhg']['oned']}.\n\n"
+        f"Mean pressures [mmHg]: 0D {_mmhg(p['mean_pressure_mmhg']['zerod'])}; 1D {_mmhg(p['mean_pressure_mmhg']['oned'])}. "
+        f"At peak systole (t = {p['t_sys_s']:.3g} s) the drop across the stenosis segment is "
+        f"{-np.diff(prof['zerod_mmhg'])[1]:.2f} mmHg in 0D, {-np.diff(prof['oned_mmhg'])[1]:.2f} mmHg in 1D "
+        "(report/branch_pressure_systole.png).\n\n"
         "## Steady pressure drop inlet to outlet\n\n" + "\n".join(rows) + "\n\n"
         f"Viscous resistance [dyn s/cm^5]: analytic {a['R_poiseuille']:.2f}, 0D network {z['R_poiseuille']:.2f}; "
         f"expansion coefficient [g/cm^7]: Young-Tsai {a['K_young_tsai']:.3f}, 0D network {z['K_stenosis']:.3f}.\n"
     )
+
+
+def _mmhg(by_cap: dict[str, float]) -> str:
+    return ", ".join(f"{cap} {value:.2f}" for cap, value in by_cap.items())
 
 
 def main(argv: list[str] | None = None) -> int:
