@@ -7,14 +7,21 @@ unmerged centerlines of the same surface).
 Prints one table per model: stage, wall and CPU seconds (best of N; CPU time is what a busy
 shared machine distorts least), and the sections ratio ours / VMTK
 (for the whole model: the peer slices every raw point of every per-outlet centerline; and per
-point). The load average is printed too: other work on the machine slows every stage.
+point). Then the whole job as a user runs it, in a child process: ``rom2fmu SURFACE [BCs]
+-o net.json`` (start-up and imports, every stage above, segments, the 0D builder and the
+written file). The load average is printed too: other work on the machine slows every stage.
 Needs ../shared/data. Targets on 2 cores: demo <= 10 s, Glenn <= 30 s end to end.
 """
 from __future__ import annotations
 
 import argparse
+import csv
+import json
 import os
+import resource
+import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -28,6 +35,32 @@ MODELS = {
     "demo aorta": (DATA / "sv_demo_aorta_iliac" / "model_surface.vtp", "cm", "cap_aorta"),
     "Glenn": (DATA / "glenn_lpa_stenosis" / "glenn_exterior_with_ModelFaceID_mm.vtp", "mm", "inlet"),
 }
+
+
+def _glenn_bc(folder: Path, out: Path) -> list[str]:
+    """The Glenn's outlet RCRs (its CSV) and a steady 25 mL/s SVC inflow, as a rom2fmu BC file."""
+    with open(folder / "outlet_rcr_from_cplBC_parameters.csv") as f:
+        rows = list(csv.DictReader(line for line in f if not line.startswith("#")))
+    out.write_text(json.dumps({"pressure_unit": "mmHg", "inflow": 25.0, "outlets": {
+        r["face"]: {"type": "RCR", "Rp": float(r["Rp"]), "C": float(r["C"]), "Rd": float(r["Rd"])} for r in rows}}))
+    return ["--faces", str(folder / "face_ids.csv"), "--bc", str(out)]
+
+
+def cli_end_to_end(name: str, path: Path, units: str, inlet: str, work: Path) -> tuple[float, float]:
+    """Wall and CPU seconds of ``rom2fmu SURFACE ... -o net.json`` in a child process."""
+    if name == "Glenn":
+        bcs = _glenn_bc(path.parent, work / "glenn_bc.json")
+    else:
+        bcs = ["--inflow", str(path.parent / "inflow.flow"), "--rcrt", str(path.parent / "rcrt.dat"),
+               "--resistance", str(path.parent / "resistance.dat")]
+    cmd = [str(Path(sys.executable).with_name("rom2fmu")), str(path), "--units", units, "--inlet", inlet, *bcs,
+           "-o", str(work / "net.json"), "--quiet"]
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    subprocess.run(cmd, check=True)
+    wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return wall, (after.ru_utime + after.ru_stime) - (before.ru_utime + before.ru_stime)
 
 
 def peer_sections_s(path: Path, units: str, inlet: str) -> tuple[float, int]:
@@ -79,6 +112,10 @@ def main() -> int:
         ours = best_cpu["sections"]
         print(f"  sections ours / peer (CPU): {ours / peer:.2f} for the model, "
               f"{(ours / cl.n_points) / (peer / peer_points):.2f} per point")
+        with tempfile.TemporaryDirectory() as tmp:
+            runs = [cli_end_to_end(name, path, units, inlet, Path(tmp)) for _ in range(args.repeat)]
+        wall, cpu = min(runs)
+        print(f"  end to end, `rom2fmu {path.name} ... -o net.json`: {wall:.2f} s wall, {cpu:.2f} s CPU")
     return 0
 
 
