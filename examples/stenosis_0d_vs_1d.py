@@ -33,10 +33,11 @@ import numpy as np
 import pandas as pd
 import yaml
 
+from rom2fmu.atomic import write_text_atomic
 from rom2fmu.cli import main as rom2fmu
 from rom2fmu.compare import compare_files
 from rom2fmu.compare.caps import read_network_caps
-from rom2fmu.compare.report import format_table, metrics_dict, write_report
+from rom2fmu.compare.report import DYN_PER_MMHG, format_table, metrics_dict, write_report
 from rom2fmu.compare.results import read_results
 from rom2fmu.geometry import idealized
 from rom2fmu.network.builders import KT_STENOSIS, Blood
@@ -48,7 +49,6 @@ STEADY_FLOWS_ML_S = (5.0, 10.0, 20.0)
 STEADY_RESISTANCE = 6000.0  # outlet pressure 22 / 45 / 90 mmHg on the three plateaus
 PLATEAU_RAMP_S = 0.05
 PLATEAU_END_MARGIN_S = 0.02
-DYN_PER_MMHG = 1333.22
 
 
 def pulsatile_inflow(n: int = 101) -> tuple[np.ndarray, np.ndarray]:
@@ -80,7 +80,7 @@ def plateau_inflow(flows: tuple[float, ...]) -> tuple[np.ndarray, np.ndarray, np
 
 def write_bc(path: Path, t: np.ndarray, q: np.ndarray, outlet: dict) -> Path:
     bc = {"inflow": {"t": t.tolist(), "Q": q.tolist(), "sign": "positive"}, "outlets": {"outlet": outlet}}
-    path.write_text(yaml.safe_dump(bc, sort_keys=False))
+    write_text_atomic(path, yaml.safe_dump(bc, sort_keys=False))
     return path
 
 
@@ -224,8 +224,8 @@ def main(argv: list[str] | None = None) -> int:
     fig = {"settings": {"elements_per_cm": args.elements_per_cm, "cycles_1d": args.cycles, "spacing_cm": args.spacing},
            "pulsatile": pulsatile_comparison(centerline, out, args.cycles, args.elements_per_cm),
            "steady": steady_drops(vessel, centerline, out, args.elements_per_cm)}
-    (out / "figures.json").write_text(json.dumps(fig, indent=2) + "\n")
-    (out / "figures.md").write_text(markdown(fig))
+    write_text_atomic(out / "figures.json", json.dumps(fig, indent=2) + "\n")
+    write_text_atomic(out / "figures.md", markdown(fig))
     print(markdown(fig))
     print(f"report and plots in {out / 'report'}; pressure along the vessel at peak systole: "
           f"{out / 'report' / 'branch_pressure_systole.png'}")
