@@ -17,7 +17,7 @@ from numba import njit
 from rom2fmu.oned.material import Wall, law_integral, law_pressure
 from rom2fmu.oned.mesh import Mesh
 from rom2fmu.oned.model import OneDModel
-from rom2fmu.oned.outlets import OUTLET_MODELS, periodic_interp
+from rom2fmu.oned.outlets import OUTLET_MODELS, PeriodicTable
 
 
 @dataclass
@@ -63,7 +63,7 @@ class EndFluxes:
         return np.tile(self.sign * dt, 4) * np.concatenate([dq_ds, dq_dq, dmom_ds, dmom_dq])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _add_end_fluxes(u, nodes, sign, wall_rows, rho, delta, own, g0, g1, dt, res):
     for k in range(nodes.size):
         i = 2 * nodes[k]
@@ -74,18 +74,24 @@ def _add_end_fluxes(u, nodes, sign, wall_rows, rho, delta, own, g0, g1, dt, res)
         res[i + 1] += sign[k] * dt * f2
 
 
+@njit(cache=True, error_model="numpy")
+def _end_pressures(u, nodes, wall_rows, out):
+    for k in range(nodes.size):
+        out[k] = law_pressure(u[2 * nodes[k]], wall_rows[k])
+
+
 @dataclass
 class Prescribed:
-    """Rows replaced by U[dof] = value(t): ``tables`` of (t, value) per dof; ``kind`` flow
+    """Rows replaced by U[dof] = value(t): one periodic table per dof; ``is_pressure``: flow
     or pressure (a pressure is turned into the area of the wall law at that node)."""
 
     dofs: np.ndarray
-    tables: list[tuple[np.ndarray, np.ndarray]]
+    tables: list[PeriodicTable]
     is_pressure: np.ndarray
     wall: Wall
 
     def values(self, t: float) -> np.ndarray:
-        v = np.array([periodic_interp(tt, vv, t) for tt, vv in self.tables])
+        v = np.array([table(t) for table in self.tables])
         if self.is_pressure.any():
             v = np.where(self.is_pressure, self.wall.area(v), v)
         return v
@@ -136,7 +142,7 @@ class Boundaries:
         n0 = int(mesh.first_node[0])
         dofs, tables, is_p, nodes = [], [], [], []
         dofs.append(2 * n0 + (1 if opts.inlet_type == "FLOW" else 0))
-        tables.append((np.array(inlet.times), np.array(inlet.values)))
+        tables.append(PeriodicTable(inlet.times, inlet.values))
         is_p.append(opts.inlet_type == "PRESSURE_WAVE")
         nodes.append(n0)
         for k, s in enumerate(segs):
@@ -146,7 +152,7 @@ class Boundaries:
                 if len(times) == 1:
                     times, vals = np.array([0.0, 1.0]), np.array([vals[0], vals[0]])
                 dofs.append(2 * int(mesh.last_node[k]))
-                tables.append((times, vals))
+                tables.append(PeriodicTable(times, vals))
                 is_p.append(True)
                 nodes.append(int(mesh.last_node[k]))
         prescribed = Prescribed(np.array(dofs), tables, np.array(is_p), wn.take(np.array(nodes)))
@@ -160,8 +166,7 @@ class Boundaries:
 
     def end_step(self, u: np.ndarray, t: float, dt: float, hist=(1.0, 0.0)) -> None:
         """Advance the lumped outlets' states with the converged outlet pressures."""
-        for (sl, outlet), wall in zip(self.lumped, self._outlet_walls):
-            outlet.advance(wall.pressure(u[2 * self.ends.nodes[sl]]), t, dt, hist)
-
-    def __post_init__(self) -> None:
-        self._outlet_walls = [self.ends.wall.take(np.arange(sl.start, sl.stop)) for sl, _ in self.lumped]
+        p = np.empty(self.ends.nodes.size)
+        _end_pressures(u, self.ends.nodes, self.ends.wall_rows, p)
+        for sl, outlet in self.lumped:
+            outlet.advance(p[sl], t, dt, hist)

@@ -46,7 +46,7 @@ def element_arrays(mesh: Mesh) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return np.ascontiguousarray(el), wq, qp
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", inline="always")
 def _element(sa, qa, sb, qb, osa, oqa, osb, oqb, el, wq, qp, n_fr, dt, stabilize):
     """Residuals (mass_a, momentum_a, mass_b, momentum_b) of one element; ``o*``: U* at its nodes."""
     h, inv_h, nu, c_mom, inv_rho, visc_tau, small_nu = el[0], el[1], el[2], el[3], el[4], el[5], el[6]
@@ -113,7 +113,7 @@ def _element(sa, qa, sb, qb, osa, oqa, osb, oqb, el, wq, qp, n_fr, dt, stabilize
     return r1a, r2a, r1b, r2b
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def add_element_residuals(u, u_star, el_node, el, wq, qp, friction, dt, stabilize, res):
     """Add every element's residual to ``res`` (its rows: S_a, Q_a, S_b, Q_b = 2 node_a + 0..3)."""
     for e in range(el_node.size):
@@ -126,7 +126,7 @@ def add_element_residuals(u, u_star, el_node, el, wq, qp, friction, dt, stabiliz
         res[i + 3] += r[3]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def element_jacobians(u, u_star, el_node, el, wq, qp, friction, dt, stabilize, out):
     """d r_i / d U_k of every element by forward differences, into ``out`` (4, 4, n_el)
     [row i, column k, element] (the friction held fixed, as in Newton's residual)."""

@@ -92,7 +92,7 @@ class Junctions:
 
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _add_joint_terms(u, mass_node, mass_sign, mass_dof, link_node, link_origin, link_dof, wall_k, wall_o, res):
     for m in range(mass_node.size):
         res[2 * mass_node[m] + 1] += mass_sign[m] * u[mass_dof[m]]

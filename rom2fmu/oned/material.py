@@ -112,7 +112,7 @@ class Wall:
 # The same laws at one point for compiled kernels (numba), a point's wall given as one row
 # of :meth:`Wall.packed`: the per-iteration work of Newton calls these from compiled loops.
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def law_pressure(s, w):
     """p(S) [barye]."""
     if w[7] != 0.0:
@@ -120,7 +120,7 @@ def law_pressure(s, w):
     return w[0] + w[1] * (1.0 - math.sqrt(w[3] / s))
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def law_dp_ds(s, w):
     """dp/dS [barye/cm^2]."""
     if w[7] != 0.0:
@@ -128,7 +128,7 @@ def law_dp_ds(s, w):
     return 0.5 * w[1] * math.sqrt(w[3] / s) / s
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def law_integral(s, w):
     """I(S) = int_{S0}^{S} S' dp/dS' dS' [barye cm^2]."""
     root = math.sqrt(s / w[3])
@@ -137,7 +137,7 @@ def law_integral(s, w):
     return w[1] * w[3] * (root - 1.0)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def law_momentum_terms(s, w):
     """(I, J, dp/dS, dp/dz) at once, sharing one square root (formulas of :class:`Wall`)."""
     ehr, dehr, s0, ds0, r0, dr0 = w[1], w[2], w[3], w[4], w[5], w[6]

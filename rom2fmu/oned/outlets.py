@@ -9,6 +9,7 @@ unknowns, with a smaller matrix). Adding a condition is one class here and one l
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -16,15 +17,20 @@ import numpy as np
 from rom2fmu.oned.model import DataTable
 
 
-def periodic_interp(table_t: np.ndarray, table_v: np.ndarray, t: float) -> float:
-    """Linear interpolation in a table repeated with period = its last time (as svOneDSolver);
-    before the first time it interpolates from the last value."""
-    period = table_t[-1]
-    tm = t - np.floor(t / period) * period if period > 0 else 0.0
-    if table_t[0] > 0.0:
-        table_t = np.concatenate([[0.0], table_t])
-        table_v = np.concatenate([[table_v[-1]], table_v])
-    return float(np.interp(tm, table_t, table_v))
+class PeriodicTable:
+    """A (t, value) table repeated with period = its last time, interpolated linearly (as
+    svOneDSolver); before the first time it interpolates from the last value."""
+
+    def __init__(self, times, values) -> None:
+        times, values = np.asarray(times, float), np.asarray(values, float)
+        self.period = float(times[-1])
+        if times[0] > 0.0:
+            times, values = np.concatenate([[0.0], times]), np.concatenate([[values[-1]], values])
+        self.times, self.values = times, values
+
+    def __call__(self, t: float) -> float:
+        tm = t - math.floor(t / self.period) * self.period if self.period > 0 else 0.0
+        return float(np.interp(tm, self.times, self.values))
 
 
 @dataclass
@@ -69,6 +75,8 @@ class RCROutlets:
     p_last: np.ndarray = field(default=None)
     pc_prev: np.ndarray = field(default=None)
     step: int = 0
+    _cached_dt: float | None = None
+    _cached: tuple = ()
 
     @classmethod
     def from_tables(cls, tables: list[DataTable], pref: np.ndarray, q0: np.ndarray,
@@ -93,17 +101,26 @@ class RCROutlets:
             g0 = (-self.pd / rsum + (self.q0 - self.pref / self.rp + self.pd / rsum) * np.exp(-alpha * t)
                   - self.memory / (self.rp ** 2 * self.c))
             return g0, 1.0 / self.rp
-        k = self.c / dt + 1.0 / self.rp + 1.0 / self.rd
-        pc_old = hist[0] * self.pc + hist[1] * self.pc_prev
-        g1 = 1.0 / self.rp - 1.0 / (self.rp ** 2 * k)
-        g0 = -(self.c / dt * pc_old + self.pd / self.rd) / (self.rp * k)
-        return g0, g1
+        keep, const, from_p = self._implicit(dt)
+        # Q = (p - Pc)/Rp with the new Pc = keep Pc_old + const + from_p p
+        return -(keep * self._pc_old(hist) + const) / self.rp, (1.0 - from_p) / self.rp
+
+    def _pc_old(self, hist) -> np.ndarray:
+        return self.pc if hist[1] == 0.0 else hist[0] * self.pc + hist[1] * self.pc_prev
+
+    def _implicit(self, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(keep, const, from_p) with the new Pc = keep Pc_old + const + from_p p, from the
+        backward difference C (Pc - Pc_old)/dt = (p - Pc)/Rp - (Pc - Pd)/Rd; cached per ``dt``."""
+        if self._cached_dt != dt:
+            k = self.c / dt + 1.0 / self.rp + 1.0 / self.rd
+            self._cached = (self.c / dt / k, self.pd / self.rd / k, 1.0 / (self.rp * k))
+            self._cached_dt = dt
+        return self._cached
 
     def advance(self, p: np.ndarray, t: float, dt: float, hist=(1.0, 0.0)) -> None:
-        k = self.c / dt + 1.0 / self.rp + 1.0 / self.rd
-        pc_old = hist[0] * self.pc + hist[1] * self.pc_prev
-        self.pc_prev, self.pc = self.pc, (self.c / dt * pc_old + p / self.rp + self.pd / self.rd) / k
-        self.p_last = p.copy()
+        keep, const, from_p = self._implicit(dt)
+        self.pc_prev, self.pc = self.pc, keep * self._pc_old(hist) + const + from_p * p
+        self.p_last = p
         self.step += 1
 
 
@@ -123,7 +140,7 @@ class CoronaryOutlets:
     cc: np.ndarray
     rv: np.ndarray
     pv: np.ndarray
-    plv: list[tuple[np.ndarray, np.ndarray]]
+    plv: list[PeriodicTable]
     p1: np.ndarray
     p2: np.ndarray
     p1_prev: np.ndarray | None = None
@@ -133,14 +150,14 @@ class CoronaryOutlets:
     def from_tables(cls, tables: list[DataTable], pref: np.ndarray, dt_s: float = 0.0, **_) -> "CoronaryOutlets":
         par = np.array([t.values[:6] for t in tables])
         ra1, ra2, ca, cc, rv, pv = par.T
-        plv = [(np.array(t.times[6:]), np.array(t.values[6:])) for t in tables]
+        plv = [PeriodicTable(t.times[6:], t.values[6:]) for t in tables]
         q = (pref - pv) / (ra1 + ra2 + rv)
         p1 = pref - q * ra1
         return cls(ra1, ra2, ca, cc, rv, pv, plv, p1=p1, p2=p1 - q * ra2, p1_prev=p1, p2_prev=p1 - q * ra2,
                    step_s=dt_s)
 
     def _p_lv(self, t: float) -> np.ndarray:
-        return np.array([periodic_interp(tt, vv, t) for tt, vv in self.plv])
+        return np.array([table(t) for table in self.plv])
 
     def _solve(self, t: float, dt: float, hist):
         """P1 = e0 + e1 p, P2 = f0 + f1 p for the step ending at t (difference formula

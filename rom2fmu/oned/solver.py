@@ -271,18 +271,18 @@ class _Newton:
             # the increment of the last residual is applied even when it already passes:
             # a back-substitution is cheap and takes the state to rounding level
             du = self.lu.solve(res)
-            u -= du
+            positive, negligible = _apply_increment(u, du, n2)
             self.n_iter += 1
-            if np.any(u[0:n2:2] <= 0.0):
+            if not positive:
                 raise _diverged(self.model, t, "an area became negative")
             # a residual stuck at rounding level (stiff walls) is converged once a fresh
             # Newton step no longer moves the state
-            if done or (fresh and _negligible(du[:n2], u[:n2])):
+            if done or (fresh and negligible):
                 break
         self.wasted += max(0, it + 1 - _MIN_ITERS)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _residual_norms(res, s_rows, q_rows, mass_rows, link_rows, tol, link_tol):
     """Euclidean norms of the mass and momentum rows, and whether every joint row passes."""
     ns = nq = 0.0
@@ -298,10 +298,21 @@ def _residual_norms(res, s_rows, q_rows, mass_rows, link_rows, tol, link_tol):
     return math.sqrt(ns), math.sqrt(nq), ok
 
 
-def _negligible(du: np.ndarray, u: np.ndarray) -> bool:
-    """Newton increment at rounding level for areas (even entries) and flows (odd)."""
-    ds, dq = np.abs(du[0::2]).max(), np.abs(du[1::2]).max()
-    return bool(ds <= 1e-10 * np.abs(u[0::2]).max() and dq <= 1e-10 * max(np.abs(u[1::2]).max(), 1e-3))
+@njit(cache=True, error_model="numpy")
+def _apply_increment(u, du, n2):
+    """u -= du; return (every area still positive, the increment at rounding level: below
+    1e-10 of the largest area for areas (even entries < n2), of max(|Q|, 1e-3) for flows)."""
+    ds = dq = s_max = q_max = 0.0
+    positive = True
+    for i in range(0, n2, 2):
+        u[i] -= du[i]
+        u[i + 1] -= du[i + 1]
+        positive = positive and u[i] > 0.0
+        ds, dq = max(ds, abs(du[i])), max(dq, abs(du[i + 1]))
+        s_max, q_max = max(s_max, abs(u[i])), max(q_max, abs(u[i + 1]))
+    for i in range(n2, u.size):
+        u[i] -= du[i]
+    return positive, ds <= 1e-10 * s_max and dq <= 1e-10 * max(q_max, 1e-3)
 
 
 def _end_nodes(model: OneDModel) -> tuple[np.ndarray, np.ndarray]:

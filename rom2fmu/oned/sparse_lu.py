@@ -24,7 +24,9 @@ class SparseLU:
         self.perm_r = lu.perm_r.astype(np.int64)
         self.perm_c = lu.perm_c.astype(np.int64)
         lower, upper = lu.L, lu.U
-        self.l_diag, self.u_diag = lower.diagonal(), upper.diagonal()
+        if not np.all(lower.diagonal() == 1.0):
+            raise ValueError("SuperLU returned an L without unit diagonal")
+        self.u_inv_diag = 1.0 / upper.diagonal()
         strict_l, strict_u = sp.tril(lower, -1, format="csc"), sp.triu(upper, 1, format="csc")
         self.l_parts = (strict_l.indptr.astype(np.int64), strict_l.indices.astype(np.int64), strict_l.data)
         self.u_parts = (strict_u.indptr.astype(np.int64), strict_u.indices.astype(np.int64), strict_u.data)
@@ -33,28 +35,24 @@ class SparseLU:
 
     def solve(self, b: np.ndarray) -> np.ndarray:
         x = np.empty_like(self._work)
-        _sweeps(self.perm_r, self.perm_c, *self.l_parts, self.l_diag, *self.u_parts, self.u_diag,
-                np.ascontiguousarray(b, dtype=float), self._work, x)
+        _sweeps(self.perm_r, self.perm_c, *self.l_parts, *self.u_parts, self.u_inv_diag, b, self._work, x)
         return x
 
 
-@njit(cache=True)
-def _sweeps(perm_r, perm_c, l_ptr, l_idx, l_val, l_diag, u_ptr, u_idx, u_val, u_diag, b, w, x):
-    """x = Pc U^-1 L^-1 Pr b, column-oriented forward and backward substitution."""
+@njit(cache=True, error_model="numpy")
+def _sweeps(perm_r, perm_c, l_ptr, l_idx, l_val, u_ptr, u_idx, u_val, u_inv_diag, b, w, x):
+    """x = Pc U^-1 L^-1 Pr b, column-oriented forward (unit L) and backward substitution."""
     n = b.size
     for i in range(n):
         w[perm_r[i]] = b[i]
     for j in range(n):
-        wj = w[j] / l_diag[j]
-        w[j] = wj
-        if wj != 0.0:
-            for p in range(l_ptr[j], l_ptr[j + 1]):
-                w[l_idx[p]] -= l_val[p] * wj
+        wj = w[j]
+        for p in range(l_ptr[j], l_ptr[j + 1]):
+            w[l_idx[p]] -= l_val[p] * wj
     for j in range(n - 1, -1, -1):
-        wj = w[j] / u_diag[j]
+        wj = w[j] * u_inv_diag[j]
         w[j] = wj
-        if wj != 0.0:
-            for p in range(u_ptr[j], u_ptr[j + 1]):
-                w[u_idx[p]] -= u_val[p] * wj
+        for p in range(u_ptr[j], u_ptr[j + 1]):
+            w[u_idx[p]] -= u_val[p] * wj
     for i in range(n):
         x[i] = w[perm_c[i]]
