@@ -12,9 +12,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
-from rom2fmu.oned.material import Wall, law_integral, law_pressure
+from rom2fmu.oned.kernels import add_end_fluxes, end_pressures
+from rom2fmu.oned.material import Wall
 from rom2fmu.oned.mesh import Mesh
 from rom2fmu.oned.model import OneDModel
 from rom2fmu.oned.outlets import OUTLET_MODELS, PeriodicTable
@@ -43,7 +43,7 @@ class EndFluxes:
 
     def add_residual(self, u: np.ndarray, dt: float, res: np.ndarray) -> None:
         """Add the flux terms dt sign [Q, F_mom] to the mass and momentum rows of ``res``."""
-        _add_end_fluxes(u, self.nodes, self.sign, self.wall_rows, self.rho, self.delta, self.own, self.g0, self.g1,
+        add_end_fluxes(u, self.nodes, self.sign, self.wall_rows, self.rho, self.delta, self.own, self.g0, self.g1,
                         dt, res)
 
     def pattern(self) -> tuple[np.ndarray, np.ndarray]:
@@ -61,23 +61,6 @@ class EndFluxes:
         dmom_ds = c * (2.0 * qb * dq_ds / s - qb * qb / (s * s)) + s * dpds / self.rho
         dmom_dq = c * 2.0 * qb * dq_dq / s
         return np.tile(self.sign * dt, 4) * np.concatenate([dq_ds, dq_dq, dmom_ds, dmom_dq])
-
-
-@njit(cache=True, error_model="numpy")
-def _add_end_fluxes(u, nodes, sign, wall_rows, rho, delta, own, g0, g1, dt, res):
-    for k in range(nodes.size):
-        i = 2 * nodes[k]
-        s = u[i]
-        q = u[i + 1] if own[k] else g0[k] + g1[k] * law_pressure(s, wall_rows[k])
-        f2 = (1.0 + delta[k]) * q * q / s + law_integral(s, wall_rows[k]) / rho[k]
-        res[i] += sign[k] * dt * q
-        res[i + 1] += sign[k] * dt * f2
-
-
-@njit(cache=True, error_model="numpy")
-def _end_pressures(u, nodes, wall_rows, out):
-    for k in range(nodes.size):
-        out[k] = law_pressure(u[2 * nodes[k]], wall_rows[k])
 
 
 @dataclass
@@ -167,6 +150,6 @@ class Boundaries:
     def end_step(self, u: np.ndarray, t: float, dt: float, hist=(1.0, 0.0)) -> None:
         """Advance the lumped outlets' states with the converged outlet pressures."""
         p = np.empty(self.ends.nodes.size)
-        _end_pressures(u, self.ends.nodes, self.ends.wall_rows, p)
+        end_pressures(u, self.ends.nodes, self.ends.wall_rows, p)
         for sl, outlet in self.lumped:
             outlet.advance(p[sl], t, dt, hist)

@@ -15,9 +15,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
-from rom2fmu.oned.material import Wall, law_dp_ds, law_pressure
+from rom2fmu.oned.kernels import add_joint_terms
+from rom2fmu.oned.material import Wall
 from rom2fmu.oned.mesh import Mesh
 from rom2fmu.oned.model import OneDModel
 
@@ -71,7 +71,7 @@ class Junctions:
 
     def add_residual(self, u: np.ndarray, res: np.ndarray) -> None:
         """Add the constraints and their multiplier terms to ``res``."""
-        _add_joint_terms(u, self.mass_node, self.mass_sign, self.mass_dof, self.link_node, self.link_origin,
+        add_joint_terms(u, self.mass_node, self.mass_sign, self.mass_dof, self.link_node, self.link_origin,
                          self.link_dof, self.wall_rows[0], self.wall_rows[1], res)
 
     def pattern(self) -> tuple[np.ndarray, np.ndarray]:
@@ -89,17 +89,3 @@ class Junctions:
         dp_k, dp_o = self.wall_k.dp_ds(s_k), self.wall_o.dp_ds(s_o)
         d2_k, d2_o = self.wall_k.d2p_ds2(s_k), self.wall_o.d2p_ds2(s_o)
         return np.concatenate([self.mass_sign, self.mass_sign, -d2_k * lam, -dp_k, d2_o * lam, dp_o, -dp_k, dp_o])
-
-
-
-@njit(cache=True, error_model="numpy")
-def _add_joint_terms(u, mass_node, mass_sign, mass_dof, link_node, link_origin, link_dof, wall_k, wall_o, res):
-    for m in range(mass_node.size):
-        res[2 * mass_node[m] + 1] += mass_sign[m] * u[mass_dof[m]]
-        res[mass_dof[m]] += mass_sign[m] * u[2 * mass_node[m] + 1]
-    for m in range(link_node.size):
-        lam = u[link_dof[m]]
-        s_k, s_o = u[2 * link_node[m]], u[2 * link_origin[m]]
-        res[2 * link_node[m]] -= law_dp_ds(s_k, wall_k[m]) * lam
-        res[2 * link_origin[m]] += law_dp_ds(s_o, wall_o[m]) * lam
-        res[link_dof[m]] -= law_pressure(s_k, wall_k[m]) - law_pressure(s_o, wall_o[m])

@@ -17,10 +17,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, fields
 
-import math
-
 import numpy as np
-from numba import njit
 
 from rom2fmu.oned.model import Material
 
@@ -102,54 +99,11 @@ class Wall:
 
     def packed(self) -> np.ndarray:
         """The wall as rows (..., 8) of (pref, Ehr, dEhr/dz, S0, dS0/dz, r0, dr0/dz, LINEAR
-        flag) for the compiled point functions below (``law_*``)."""
+        flag) for the compiled point laws of :mod:`rom2fmu.oned.kernels`."""
         shape = self.s0_cm2.shape
         lin = np.full(shape, 1.0 if self.all_linear else 0.0) if self.linear is None else self.linear
         cols = (self.pref_barye, self.ehr_barye, self.dehr_dz, self.s0_cm2, self.ds0_dz, self.r0_cm, self.dr0_dz, lin)
         return np.ascontiguousarray(np.stack([np.broadcast_to(c, shape) for c in cols], axis=-1), dtype=float)
-
-
-# The same laws at one point for compiled kernels (numba), a point's wall given as one row
-# of :meth:`Wall.packed`: the per-iteration work of Newton calls these from compiled loops.
-
-@njit(cache=True, error_model="numpy", inline="always")
-def law_pressure(s, w):
-    """p(S) [barye]."""
-    if w[7] != 0.0:
-        return w[0] + w[1] * (math.sqrt(s / w[3]) - 1.0)
-    return w[0] + w[1] * (1.0 - math.sqrt(w[3] / s))
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def law_dp_ds(s, w):
-    """dp/dS [barye/cm^2]."""
-    if w[7] != 0.0:
-        return 0.5 * w[1] / math.sqrt(s * w[3])
-    return 0.5 * w[1] * math.sqrt(w[3] / s) / s
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def law_integral(s, w):
-    """I(S) = int_{S0}^{S} S' dp/dS' dS' [barye cm^2]."""
-    root = math.sqrt(s / w[3])
-    if w[7] != 0.0:
-        return w[1] * w[3] * (root * root * root - 1.0) / 3.0
-    return w[1] * w[3] * (root - 1.0)
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def law_momentum_terms(s, w):
-    """(I, J, dp/dS, dp/dz) at once, sharing one square root (formulas of :class:`Wall`)."""
-    ehr, dehr, s0, ds0, r0, dr0 = w[1], w[2], w[3], w[4], w[5], w[6]
-    root = math.sqrt(s / s0)
-    if w[7] != 0.0:
-        r3 = root * root * root - 1.0
-        return (ehr * s0 * r3 / 3.0, ehr / 3.0 * ds0 * r3, 0.5 * ehr / math.sqrt(s * s0),
-                -ehr * math.sqrt(s / math.pi) / (r0 * r0) * dr0)
-    rm1 = root - 1.0
-    inv_root = 1.0 / root
-    return (ehr * s0 * rm1, (ds0 * ehr - s0 * rm1 * dehr) * rm1, 0.5 * ehr * inv_root / s,
-            dehr * (1.0 - inv_root) - ehr * dr0 * inv_root / r0)
 
 
 @dataclass(frozen=True)

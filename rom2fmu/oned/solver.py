@@ -20,8 +20,9 @@ from threadpoolctl import threadpool_limits
 
 from rom2fmu.errors import InputError
 from rom2fmu.oned.boundaries import Boundaries
-from rom2fmu.oned.elements import add_element_residuals, element_arrays, element_jacobians, stenosis_friction
+from rom2fmu.oned.elements import element_arrays, stenosis_friction
 from rom2fmu.oned.junctions import Junctions
+from rom2fmu.oned.kernels import add_element_residuals, element_jacobians
 from rom2fmu.oned.mesh import Mesh, build_mesh, initial_state
 from rom2fmu.oned.model import OneDModel
 from rom2fmu.oned.sparse_lu import SparseLU
