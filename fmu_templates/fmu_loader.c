@@ -14,9 +14,13 @@
  *   - fmi2SetRealInputDerivatives (first order) becomes fmi2SetReal on value reference
  *     vr + ROM2FMU_DERIVATIVE_VR_OFFSET, which the slave reads as the input's slope;
  *   - fast path: after instantiation (and reset) it asks the slave for the addresses of its
- *     value arrays (fmi2GetReal of ROM2FMU_ADDRESS_VR_OFFSET + 0..4) and then serves fmi2GetReal,
+ *     value arrays (fmi2GetReal of ROM2FMU_ADDRESS_VR_OFFSET + 0..6) and then serves fmi2GetReal,
  *     and writes of finite values (and first derivatives) to inputs, in C: entering Python
- *     costs microseconds per call. Everything else, refusals included, goes to the slave;
+ *     costs microseconds per call. fmi2DoStep calls the slave's _plain_step(t, h) itself
+ *     (stable-ABI calls only): pythonfmu's binary would look the method up by name, build its
+ *     arguments from a format string and scan the log queue on every step, some 3 us; only
+ *     when _plain_step declines (misuse, a failing step) does the call go through pythonfmu to
+ *     the slave's do_step, which logs why. Everything else, refusals included, goes to the slave;
  *   - the slave reports refused calls by logging with status error or discard; the loader
  *     always enables the real binary's logging, returns the worst status logged during a
  *     call as the call's status, and passes messages to the master (ok-level messages only
@@ -64,6 +68,7 @@ typedef struct Instance_ {
     double *values, *slopes;
     signed char *settable, *invalid;
     size_t n;
+    void *plain_step, *slave;  /* the slave's _plain_step function and the slave (borrowed) */
     fmi2Real last_successful_time;
     fmi2Boolean discarded;  /* the last doStep was discarded */
 } Instance;
@@ -109,6 +114,13 @@ static int (*py_is_initialized)(void);
 static void *(*py_this_thread_state)(void);
 static int (*py_gil_ensure)(void);
 static void *(*py_save_thread)(void);
+/* ... and for the direct doStep call (NULL when any is missing: doStep goes through pythonfmu) */
+static void (*py_gil_release)(int);
+static void *(*py_float)(double);
+static void *(*py_call)(void *, ...);
+static void (*py_decref)(void *);
+static void (*py_err_clear)(void);
+static void *py_true;
 static __thread int thread_state_kept;
 
 static void keep_thread_state(void)
@@ -197,18 +209,42 @@ static fmi2Status merged(Instance *in, fmi2Status status)
 /* Ask the slave where its arrays are; without them every call goes through Python. */
 static void fetch_arrays(Instance *in)
 {
-    fmi2ValueReference vrs[5];
-    fmi2Real out[5];
+    fmi2ValueReference vrs[7];
+    fmi2Real out[7];
     in->values = NULL;
-    for (int i = 0; i < 5; ++i) vrs[i] = ROM2FMU_ADDRESS_VR_OFFSET + (fmi2ValueReference)i;
+    in->plain_step = in->slave = NULL;
+    for (int i = 0; i < 7; ++i) vrs[i] = ROM2FMU_ADDRESS_VR_OFFSET + (fmi2ValueReference)i;
     in->logged = fmi2OK;
-    if (real.GetReal(in->inner, vrs, 5, out) != fmi2OK || in->logged > fmi2Warning) return;
+    if (real.GetReal(in->inner, vrs, 7, out) != fmi2OK || in->logged > fmi2Warning) return;
     if (out[0] <= 0 || out[1] <= 0 || out[2] <= 0 || out[3] <= 0 || out[4] < 1) return;
     in->slopes = (double *)(uintptr_t)out[1];
     in->settable = (signed char *)(uintptr_t)out[2];
     in->invalid = (signed char *)(uintptr_t)out[3];
     in->n = (size_t)out[4];
     in->values = (double *)(uintptr_t)out[0];
+    if (py_true != NULL && out[5] > 0 && out[6] > 0) {
+        in->plain_step = (void *)(uintptr_t)out[5];
+        in->slave = (void *)(uintptr_t)out[6];
+    }
+}
+
+/* The slave's _plain_step(t, h): 1 if it took the step, 0 if do_step must see the call. */
+static int plain_step(Instance *in, fmi2Real t, fmi2Real h)
+{
+    int gil, taken;
+    void *t_obj, *h_obj, *result = NULL;
+    keep_thread_state();
+    gil = py_gil_ensure();
+    t_obj = py_float(t);
+    h_obj = py_float(h);
+    if (t_obj != NULL && h_obj != NULL) result = py_call(in->plain_step, in->slave, t_obj, h_obj, NULL);
+    taken = result == py_true;
+    if (result == NULL) py_err_clear();  /* do_step meets the same problem and reports it */
+    py_decref(result);
+    py_decref(t_obj);
+    py_decref(h_obj);
+    py_gil_release(gil);
+    return taken;
 }
 
 /* file:///a/b%20c/ -> /a/b c/ */
@@ -278,6 +314,13 @@ static int load_real(const char *resources, char *error, size_t error_size)
     py_gil_ensure = (int (*)(void))dlsym(RTLD_DEFAULT, "PyGILState_Ensure");
     py_save_thread = (void *(*)(void))dlsym(RTLD_DEFAULT, "PyEval_SaveThread");
     if (!py_this_thread_state || !py_gil_ensure || !py_save_thread) py_is_initialized = NULL;
+    py_gil_release = (void (*)(int))dlsym(RTLD_DEFAULT, "PyGILState_Release");
+    py_float = (void *(*)(double))dlsym(RTLD_DEFAULT, "PyFloat_FromDouble");
+    py_call = (void *(*)(void *, ...))dlsym(RTLD_DEFAULT, "PyObject_CallFunctionObjArgs");
+    py_decref = (void (*)(void *))dlsym(RTLD_DEFAULT, "Py_DecRef");
+    py_err_clear = (void (*)(void))dlsym(RTLD_DEFAULT, "PyErr_Clear");
+    py_true = dlsym(RTLD_DEFAULT, "_Py_TrueStruct");
+    if (!py_is_initialized || !py_gil_release || !py_float || !py_call || !py_decref || !py_err_clear) py_true = NULL;
     if (start_interpreter && py_is_initialized && !py_is_initialized()) {
         void (*initialize)(int) = (void (*)(int))dlsym(RTLD_DEFAULT, "Py_InitializeEx");
         if (initialize == NULL) {
@@ -551,6 +594,11 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2R
     Instance *in = (Instance *)c;
     fmi2Status status;
     if (in == NULL) return fmi2Error;
+    if (in->plain_step != NULL && plain_step(in, currentCommunicationPoint, communicationStepSize)) {
+        in->discarded = fmi2False;
+        in->last_successful_time = currentCommunicationPoint + communicationStepSize;
+        return fmi2OK;
+    }
     keep_thread_state();
     in->logged = fmi2OK;
     status = merged(in, real.DoStep(in->inner, currentCommunicationPoint, communicationStepSize,

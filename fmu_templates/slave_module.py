@@ -15,9 +15,10 @@ discard) and refused; the loader turns a logged status into the status of the ca
 Every variable's value lives in one float64 array (``_v``, by value reference), input slopes
 in ``_slope``, and two byte arrays say which value references the loader may write directly
 (``_settable``: inputs, until terminate) and which inputs hold a refused value (``_invalid``).
-The loader reads their addresses once (fmi2GetReal of ``address_vr_offset + 0..4``) and then
-serves fmi2GetReal and valid input writes in C, without entering Python; anything else comes
-here. The arrays are only ever changed in place.
+The loader reads their addresses once (fmi2GetReal of ``address_vr_offset + 0..6``) and then
+serves fmi2GetReal and valid input writes in C, without entering Python, and calls
+``_plain_step`` itself for doStep; anything else comes here. The arrays are only ever changed
+in place.
 """
 import copy
 import json
@@ -35,6 +36,7 @@ from __ROM2FMU_PACKAGE__.solver.simulator import Simulator, SimulatorState
 _INSTANTIATED, _INITIALIZATION, _STEPPING, _TERMINATED = 0, 1, 2, 3
 _MODE_NAMES = ("instantiated", "initialization mode", "step mode", "terminated")
 _STATE_MAGIC = b"rom2fmu-state-1\n"
+_N_ADDRESSES = 7  # fmi2GetReal(address_vr_offset + 0 .. 6): see _shared_addresses
 
 
 class Rom2fmuNetworkSlave(Fmi2Slave):
@@ -60,6 +62,7 @@ class Rom2fmuNetworkSlave(Fmi2Slave):
         self._settable = numpy.zeros(n, dtype=numpy.int8)
         self._invalid = numpy.zeros(n, dtype=numpy.int8)
         self._maybe_invalid = False  # set when a value is refused, so doStep looks at _invalid
+        self._failure = None  # (t, h, error) of a step _plain_step could not take
         self._address_offset = int(spec["address_vr_offset"])
         self._setters = {}
         self._inputs = []  # (vr, bc name)
@@ -224,11 +227,27 @@ class Rom2fmuNetworkSlave(Fmi2Slave):
         self._settable[:] = 0  # from now on every write comes here, and is refused
 
     def do_step(self, current_time, step_size):
-        # The common case first, with few attribute lookups: this runs every communication step.
+        failure = self._failure  # met by the loader's direct call of _plain_step just now
+        if failure is None or failure[:2] != (current_time, step_size):
+            if self._plain_step(current_time, step_size):
+                return True
+            failure = self._failure
+        self._failure = None
+        if failure is not None:
+            return self._refuse(f"fmi2DoStep at t={current_time!r}, h={step_size!r} failed: {failure[2]}; "
+                                f"the FMU stays at t={current_time!r}", Fmi2Status.discard)
+        return self._refuse_step(current_time, step_size)
+
+    def _plain_step(self, current_time, step_size):
+        """The common case of doStep: True when the step was taken. False, with nothing logged
+        and the state as it was, when do_step must deal with the call (misuse, a refused input,
+        a failing step: then ``_failure`` says why). The loader calls this directly, bypassing
+        pythonfmu's per-call work, and goes through do_step only when it returns False."""
+        self._failure = None
         now = self._time
         if (self._mode != _STEPPING or not 0.0 < step_size < math.inf or self._maybe_invalid
                 or abs(current_time - now) > 1e-9 * max(1.0, abs(now))):
-            return self._refuse_step(current_time, step_size)
+            return False
         sim = self.sim
         v, slope = self._v, self._slope
         t_end = current_time + step_size - self._t0
@@ -238,14 +257,18 @@ class Rom2fmuNetworkSlave(Fmi2Slave):
         # a failed sub-step leaves the state as it was; earlier sub-steps are undone from this
         before = sim.get_state() if remaining > dt + tol else None
         applied = self._applied
+        sloped = False
         try:
             for vr, bc in self._inputs:
                 now_input = (float(v[vr]), float(slope[vr]))
                 # a held input the condition already has is not set again: setting an input
                 # makes the solver recompute its offsets on the next step
-                if now_input[1] or applied.get(vr) != now_input:
-                    sim.set_input(bc, *now_input)
-                    applied[vr] = now_input
+                if now_input[1]:
+                    sloped = True
+                elif applied.get(vr) == now_input:
+                    continue
+                sim.set_input(bc, *now_input)
+                applied[vr] = now_input
             while remaining > tol:
                 # a step within rounding of dt is a full step: the solver refactorises on any new dt
                 sim.step(dt if remaining > dt - tol else remaining)
@@ -254,9 +277,10 @@ class Rom2fmuNetworkSlave(Fmi2Slave):
             if before is not None:
                 sim.set_state(before)
             applied.clear()
-            return self._refuse(f"fmi2DoStep at t={current_time!r}, h={step_size!r} failed: {err}; "
-                                f"the FMU stays at t={current_time!r}", Fmi2Status.discard)
-        slope.fill(0.0)
+            self._failure = (current_time, step_size, err)
+            return False
+        if sloped:
+            slope.fill(0.0)
         self._time = current_time + step_size
         sim.y.take(self._out_idx, out=self._outputs, mode="clip")  # clip: no buffered bounds check
         return True
@@ -285,15 +309,17 @@ class Rom2fmuNetworkSlave(Fmi2Slave):
         try:
             return self._v[vrs].tolist()
         except (IndexError, TypeError):
-            if all(0 <= vr - self._address_offset < 5 for vr in vrs):
+            if all(0 <= vr - self._address_offset < _N_ADDRESSES for vr in vrs):
                 return [self._shared_addresses()[vr - self._address_offset] for vr in vrs]
             self._refuse(f"fmi2GetReal: unknown value reference in {list(vrs)}")
             return [math.nan] * len(vrs)
 
     def _shared_addresses(self):
-        """Where the loader finds the arrays (addresses below 2**53 are exact as doubles)."""
+        """Where the loader finds the arrays, and the function and object it calls for a plain
+        doStep (CPython: id() is the address; addresses below 2**53 are exact as doubles)."""
         return [float(self._v.ctypes.data), float(self._slope.ctypes.data), float(self._settable.ctypes.data),
-                float(self._invalid.ctypes.data), float(len(self._v))]
+                float(self._invalid.ctypes.data), float(len(self._v)), float(id(Rom2fmuNetworkSlave._plain_step)),
+                float(id(self))]
 
     def set_real(self, vrs, values):
         setters = self._setters

@@ -1,6 +1,7 @@
 """The network FMU under fmpy: equals the solver, instances, state, tuning, misuse."""
 from __future__ import annotations
 
+import gc
 import json
 import math
 import sys
@@ -336,6 +337,46 @@ def test_misuse_is_refused_with_a_logged_message(demo):
     s.fmu.terminate()
     assert _status(lambda: s.fmu.doStep(0.005, 0.005)) == 3  # after terminate
     s.fmu.freeInstance()
+
+
+def test_a_failing_step_is_discarded_and_the_fmu_stays_where_it_was(demo):
+    """A sub-step that raises (as a diverging Newton iteration does) inside the loader's direct
+    doStep call: the step is discarded once (not retried through pythonfmu), logged, earlier
+    sub-steps are undone, and the same step succeeds afterwards with the same result."""
+    s = open_slave(demo)
+    s.initialize()
+    s.set(Q_in=90.0)
+    s.fmu.doStep(0.0, 0.005)
+    before = s.get(OUTPUTS)
+    module = sys.modules[open(f"{s.unzipdir}/resources/slavemodule.txt").read()]
+    (slave,) = [o for o in gc.get_objects() if isinstance(o, module.Rom2fmuNetworkSlave)
+                and o.instance_name == "rom2fmu"]
+    real_step, calls = slave.sim.step, []
+
+    def failing_second_step(dt=None):
+        calls.append(dt)
+        if len(calls) == 2:
+            raise RuntimeError("Newton did not converge (injected)")
+        real_step(dt)
+
+    slave.sim.step = failing_second_step
+    assert _status(lambda: s.fmu.doStep(0.005, 0.015)) == 2  # three internal steps; the second fails
+    assert len(calls) == 2  # the failing step ran once
+    assert s.fmu.getRealStatus(fmi2LastSuccessfulTime) == 0.005
+    assert np.array_equal(s.get(OUTPUTS), before)
+    assert any("failed: Newton did not converge (injected); the FMU stays at t=0.005" in m
+               for st, m in s.messages if st == 2)
+    del slave.sim.step
+    s.fmu.doStep(0.005, 0.015)
+    got = s.get(OUTPUTS)
+    s.free()
+    ref = open_slave(demo, instance_name="reference")
+    ref.initialize()
+    ref.set(Q_in=90.0)
+    ref.fmu.doStep(0.0, 0.005)
+    ref.fmu.doStep(0.005, 0.015)
+    assert np.array_equal(got, ref.get(OUTPUTS))
+    ref.free()
 
 
 def test_without_loader_inputs_are_held_and_nan_discards_the_step(tmp_path):

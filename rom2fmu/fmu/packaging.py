@@ -72,7 +72,8 @@ CARRIED_ROOTS: tuple[str, ...] = ("errors.py", "network/model.py", "network/svze
 CARRIED_THIRD_PARTY = frozenset({"numpy", "scipy"})
 #: The slave reads fmi2SetRealInputDerivatives(vr) as fmi2SetReal(vr + this), mapped by the loader.
 DERIVATIVE_VR_OFFSET = 1 << 30
-#: fmi2GetReal(this + 0..4) gives the loader the addresses of the slave's value arrays.
+#: fmi2GetReal(this + 0..6) gives the loader the addresses of the slave's value arrays and of what
+#: it calls for doStep.
 #: (Both offsets stay below 2**31: pythonfmu hands value references to Python as signed ints.)
 ADDRESS_VR_OFFSET = 3 << 29
 PACKAGE_PLACEHOLDER = "__ROM2FMU_PACKAGE__"
