@@ -100,6 +100,13 @@ def test_glenn_model_gives_one_tree_with_20_outlets(shared_data):
     _assert_one_tree(cl)
     assert np.all(cl.area_cm2 > 0)
     assert cl.area_from_misr.mean() < 0.01
+    # one branch leaves its parent at a shallow angle: there the slice planes also cut the
+    # parent's lumen (3.1-4.4 pi MISR^2 over its first 0.2 cm); those points fall back to MISR
+    on_branch = cl.branch_id >= 0
+    assert np.all(cl.area_cm2[on_branch] <= 3.0 * np.pi * cl.misr_cm[on_branch] ** 2 * (1 + 1e-12))
+    b17 = cl.branch_id == cl.branch_id[cl.caps["outlet_17"]]
+    assert cl.area_cm2[b17].max() < 1.6 * np.median(cl.area_cm2[b17])  # 5.1x before
+    assert cl.area_from_misr[b17].sum() == 12
     # every outlet ends a branch of its own; the branch ids are 0.. without gaps
     ends = {int(cl.branch_id[i]) for i in cl.caps.values()}
     assert len(ends) == 21 and -1 not in ends

@@ -17,7 +17,7 @@ from rom2fmu.geometry.branches import chain_of_points, colour_surface, edge_chai
 from rom2fmu.geometry.caps import CappedSurface, find_caps, size_warnings
 from rom2fmu.geometry.centerline_data import LabelledCenterline
 from rom2fmu.geometry.centerlines import CenterlineTree, compute_centerline_tree
-from rom2fmu.geometry.sections import slice_sections
+from rom2fmu.geometry.sections import merged_with_neighbour, slice_sections
 from rom2fmu.geometry.surface import TriSurface, read_surface
 from rom2fmu.progress import Progress
 
@@ -95,6 +95,8 @@ def labelled_centerline_from_tree(tree: CenterlineTree, capped: CappedSurface, s
     )
     stages.start("labelling", "labelling branches and junctions")
     labels = label_tree(tree, junction_mask(tree, sections.n_colours, sections.n_chains))
+    merged = merged_with_neighbour(sections.area_cm2, tree.misr_cm, labels.branch_id >= 0)
+    area = np.where(merged, np.pi * tree.misr_cm**2, sections.area_cm2)
     return LabelledCenterline(
         points_cm=tree.points_cm,
         edges=tree.edges,
@@ -103,9 +105,9 @@ def labelled_centerline_from_tree(tree: CenterlineTree, capped: CappedSurface, s
         path_cm=labels.path_cm,
         global_node_id=np.arange(tree.n_points),
         centerline_id=tree.centerline_id,
-        area_cm2=sections.area_cm2,
+        area_cm2=area,
         misr_cm=tree.misr_cm,
-        area_from_misr=sections.from_misr,
+        area_from_misr=sections.from_misr | merged,
         caps=dict(tree.caps),
         inlet=tree.inlet,
     )
@@ -129,8 +131,9 @@ def centerline_from_capped(capped: CappedSurface, *, inlet: str | int | None = N
     n_flagged = int(cl.area_from_misr.sum())
     if n_flagged:
         report.warnings.append(
-            f"{capped.surface.source}: slicing failed at {n_flagged} of {cl.n_points} centerline points; "
-            "their area is pi * MISR^2 (flagged in CenterlineSectionFromMISR)"
+            f"{capped.surface.source}: slicing failed at {n_flagged} of {cl.n_points} centerline points "
+            "(no closed contour, or one that also cut a neighbouring lumen); their area is pi * MISR^2 "
+            "(flagged in CenterlineSectionFromMISR)"
         )
     return cl, report
 

@@ -25,6 +25,11 @@ from rom2fmu.progress import Progress
 
 # First search radius around a point, in MISRs, and the widening factor per retry.
 SEARCH_RADII = (1.6, 4.0, 12.0)
+# A branch's own section is at most this many times its inscribed circle (an ellipse of
+# aspect 3); a larger contour is the plane also cutting a neighbouring lumen, as it does where
+# a side branch leaves its parent at a shallow angle (seen on the Glenn model: 3.1-4.4 over the
+# first 0.2 cm of one branch, while every other branch point stays below 2.5).
+MAX_AREA_TO_MISR_CIRCLE = 3.0
 
 
 @dataclass
@@ -209,6 +214,13 @@ def slice_sections(
             )
     progress.update(1.0)
     return Sections(area, failed, n_colours, n_chains)
+
+
+def merged_with_neighbour(area_cm2: np.ndarray, misr_cm: np.ndarray, on_branch: np.ndarray) -> np.ndarray:
+    """Branch points whose contour also encloses a neighbouring lumen (area above
+    ``MAX_AREA_TO_MISR_CIRCLE`` pi MISR^2). Junction points are left alone: there the merged
+    section is the junction's own."""
+    return on_branch & (area_cm2 > MAX_AREA_TO_MISR_CIRCLE * np.pi * misr_cm**2)
 
 
 def _chains_inside(slicer: Slicer, edges: np.ndarray, seg_edges: np.ndarray, pts: np.ndarray,
