@@ -10,7 +10,7 @@ import pytest
 
 from rom2fmu.cli import main
 from rom2fmu.errors import InputError
-from rom2fmu.geometry.segments import Branch, CapEnd, Junction, Segment, SegmentedTree
+from rom2fmu.geometry.segments import Branch, CapEnd, Junction, Segment, SegmentedTree, poiseuille_integral
 from rom2fmu.network import bc_files as bf
 from rom2fmu.network.builders import (
     KT_STENOSIS,
@@ -25,19 +25,31 @@ from rom2fmu.network.builders import (
 svzerod = pytest.importorskip("svzerod")
 
 
+def _seg(branch, index, start, length, a_in, a_out, f, stenosis=False) -> Segment:
+    """A hand-made segment whose area is linear between its ends: int ds / A^2 = l / (A_in A_out)."""
+    return Segment(branch, index, start, length, a_in, a_out, f, length / (a_in * a_out), stenosis)
+
+
 def test_vessel_values_are_the_analytic_formulas():
     blood = Blood(1.06, 0.04)
-    seg = Segment(0, 0, 0.0, 10.0, math.pi, math.pi, 0.3)  # r = 1 cm
+    seg = _seg(0, 0, 0.0, 10.0, math.pi, math.pi, 0.3)  # r = 1 cm
     v = vessel_values(seg, blood, Material("olufsen", 1e7, -20.0, 1e7))
     assert v["R_poiseuille"] == pytest.approx(8 * 0.04 * 10 / math.pi, rel=1e-14)
     assert v["L"] == pytest.approx(1.06 * 10 / math.pi, rel=1e-14)
     assert v["C"] == pytest.approx(3 * 10 * math.pi / (2 * (1e7 * math.exp(-20.0) + 1e7)), rel=1e-14)
     assert v["stenosis_coefficient"] == pytest.approx(1.52 * 1.06 / 2 * 0.3, rel=1e-14)
-    taper = Segment(0, 0, 0.0, 4.0, 4 * math.pi, math.pi, 0.0)  # radii 2 and 1: mean radius 1.5
+    # a cone, radius 2 -> 1 cm over 4 cm: R = 8 mu int ds / (pi r^4) = 8 mu 4 (1 - 1/8) / (3 pi) analytically
+    s = np.linspace(0.0, 4.0, 2001)
+    integral = poiseuille_integral(s, math.pi * (2.0 - s / 4.0) ** 2, 0.0, 4.0)
+    assert integral == pytest.approx(4 * (1 - 1 / 8) / (3 * math.pi**2), rel=1e-6)
+    taper = Segment(0, 0, 0.0, 4.0, 4 * math.pi, math.pi, 0.0, integral)  # mean radius 1.5 for C and L
     v = vessel_values(taper, blood, Material("linear", ehr=2e6))
-    assert v["R_poiseuille"] == pytest.approx(8 * 0.04 * 4 / (math.pi * 1.5**4), rel=1e-14)
+    assert v["R_poiseuille"] == pytest.approx(8 * 0.04 * 4 * (1 - 1 / 8) / (3 * math.pi), rel=1e-6)
     assert v["C"] == pytest.approx(3 * 4 * math.pi * 1.5**2 / (2 * 2e6), rel=1e-14)
     assert v["stenosis_coefficient"] == 0.0
+    # part of the samples, ends interpolated: the uniform half of a tube that narrows after s = 1
+    s, a = np.array([0.0, 1.0, 2.0]), np.array([2.0, 2.0, 1.0])
+    assert poiseuille_integral(s, a, 0.25, 0.75) == pytest.approx(0.5 / 4.0, rel=1e-14)
     with pytest.raises(InputError, match="--material"):
         Material("elastic")
 
@@ -46,14 +58,14 @@ def y_tree() -> SegmentedTree:
     """Branch 0 (prox / stenosis / distal), branches 1 and 2 with one segment each."""
     pts = lambda n, z0: np.column_stack([np.zeros(n), np.zeros(n), z0 - np.linspace(0, 1, n)])
     b0 = Branch(0, np.arange(3), np.array([0.0, 4.0, 10.0]), np.array([3.0, 1.0, 3.0]), pts(3, 0.0), [
-        Segment(0, 0, 0.0, 3.0, 3.0, 2.5, 0.01),
-        Segment(0, 1, 3.0, 2.0, 0.8, 0.8, 0.5, stenosis=True),
-        Segment(0, 2, 5.0, 5.0, 2.5, 2.8, 0.02),
+        _seg(0, 0, 0.0, 3.0, 3.0, 2.5, 0.01),
+        _seg(0, 1, 3.0, 2.0, 0.8, 0.8, 0.5, stenosis=True),
+        _seg(0, 2, 5.0, 5.0, 2.5, 2.8, 0.02),
     ])
     b1 = Branch(1, np.arange(2), np.array([0.0, 8.0]), np.array([1.2, 1.0]), pts(2, -1.0),
-                [Segment(1, 0, 0.0, 8.0, 1.2, 1.0, 0.0)])
+                [_seg(1, 0, 0.0, 8.0, 1.2, 1.0, 0.0)])
     b2 = Branch(2, np.arange(2), np.array([0.0, 6.0]), np.array([0.9, 0.7]), pts(2, -1.0),
-                [Segment(2, 0, 0.0, 6.0, 0.9, 0.7, 0.0)])
+                [_seg(2, 0, 0.0, 6.0, 0.9, 0.7, 0.0)])
     caps = {"in": CapEnd(0, "inlet"), "right": CapEnd(1, "outlet"), "left": CapEnd(2, "outlet")}
     return SegmentedTree({0: b0, 1: b1, 2: b2}, [Junction(0, (0,), (1, 2))], caps, "in", "automatic")
 
@@ -367,7 +379,7 @@ def test_oned_deck_and_zerod_network_describe_the_same_model():
 
     tree = y_tree()
     for b in tree.branches.values():
-        b.segments = [Segment(s.branch, s.index, s.start_cm, s.length_cm, s.area_in_cm2, s.area_in_cm2, 0.0)
+        b.segments = [_seg(s.branch, s.index, s.start_cm, s.length_cm, s.area_in_cm2, s.area_in_cm2, 0.0)
                       for s in b.segments]
     bcs = steady_bcs(20.0, 1000.0, 2000.0)
     oned = solve(read_deck(oned_deck(tree, bcs, dt_s=0.01, cycles=3, elements_per_cm=2)))
@@ -409,7 +421,7 @@ def test_element_values_match_simvascular_generated_model(shared_data):
     for v in ref["vessels"]:
         values = v["zero_d_element_values"]
         r2 = 8 * blood.viscosity * values["L"] / (blood.density * values["R_poiseuille"])
-        seg = Segment(0, 0, 0.0, v["vessel_length"], math.pi * r2, math.pi * r2, 0.0)
+        seg = _seg(0, 0, 0.0, v["vessel_length"], math.pi * r2, math.pi * r2, 0.0)
         ours = vessel_values(seg, blood, mat)
         for key in ("R_poiseuille", "C", "L"):
             assert ours[key] == pytest.approx(values[key], rel=1e-9), (v["vessel_name"], key)

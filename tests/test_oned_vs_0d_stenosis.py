@@ -71,10 +71,11 @@ def test_pulsatile_one_d_agrees_with_zero_d_at_the_caps_and_along_the_vessel(fig
     assert len(prof["path_cm"]) == 4  # proximal, stenosis and distal segments: four stations
     zero, one = np.diff(prof["zerod_mmhg"]), np.diff(prof["oned_mmhg"])
     # at peak systole (23 mL/s) nearly all of the drop is across the stenosis segment, in both;
-    # the 1D's is 5 % smaller (measured 6.21 vs 6.55 mmHg; 6.24 at 10 elements per cm): its
-    # lumen is distended at 134 mmHg, which shrinks the expansion loss (see the steady test)
-    assert zero[1] < -5.0 and abs(zero[1]) > 0.9 * abs(zero.sum())
-    assert one[1] == pytest.approx(zero[1], rel=0.08) and abs(one[1]) < abs(zero[1])
+    # the 1D's is 21 % larger (measured 6.21 vs 5.13 mmHg): its stenosis segment keeps the
+    # throat area over the whole 3.9 cm of the reference's cut, where the 0D integrates the
+    # sampled lumen (see the steady tests)
+    assert zero[1] < -4.5 and abs(zero[1]) > 0.9 * abs(zero.sum())
+    assert 1.1 < one[1] / zero[1] < 1.35
 
 
 def test_steady_drops_are_taken_at_steady_flow(figures):
@@ -88,36 +89,34 @@ def test_steady_drops_are_taken_at_steady_flow(figures):
 def test_zero_d_expansion_term_is_young_tsai(figures):
     s = figures["steady"]
     a, b = _fit(s["flow_ml_s"], s["zerod"]["dp"])
-    # the solved drops are the network's R Q + K Q|Q| exactly ...
-    assert a == pytest.approx(s["zerod"]["R_poiseuille"], rel=1e-6)
-    assert b == pytest.approx(s["zerod"]["K_stenosis"], rel=1e-6)
+    # the solved drops are the network's R Q + K Q|Q| (to the plateaus' last ringing) ...
+    assert a == pytest.approx(s["zerod"]["R_poiseuille"], rel=1e-4)
+    assert b == pytest.approx(s["zerod"]["K_stenosis"], rel=1e-4)
     # ... and K is Young-Tsai's for the known areas: measured +2.5 %, from the sliced areas
     # (throat 1.1 %, healthy lumen 0.5 % below the implicit function's at this surface spacing)
     assert b == pytest.approx(s["analytic"]["K_young_tsai"], rel=0.04)
 
 
-def test_zero_d_viscous_term_is_the_methods_throat_area_segment(figures):
-    """The reference method gives the stenosis segment the throat area along its whole length.
-    The automatic cut puts its ends at the nearest area minima on either side, which on this
-    smooth tube are rounding-level wiggles about 1 cm outside the narrowing: the segment is
-    3.9 cm long where the narrowing is 2 cm, and R is 3.7x the lubrication value."""
+def test_zero_d_viscous_term_is_the_lubrication_value_of_the_sliced_lumen(figures):
+    """The automatic cut is the reference's: its stenosis segment ends at the nearest area minima
+    on either side, which on this smooth tube are rounding-level wiggles about 1 cm outside the
+    narrowing (3.9 cm where the narrowing is 2 cm). The reference's R (throat area over the
+    whole segment) would be 3.7x the lubrication value; the builder integrates ds/A^2 over the
+    sampled areas instead, so R does not depend on where the cut falls."""
     s = figures["steady"]
     segs = s["segments"]
     assert [x["name"] for x in segs] == ["branch0_seg0", "branch0_seg1", "branch0_seg2"]
-    a0 = math.pi * 0.5**2
-    a_s = 0.25 * a0
     lengths = [x["length_cm"] for x in segs]
-    method = 8 * math.pi * MU * ((lengths[0] + lengths[2]) / a0**2 + lengths[1] / a_s**2)
-    assert s["zerod"]["R_poiseuille"] == pytest.approx(method, rel=0.03)
     assert sum(lengths) == pytest.approx(10.0, rel=0.005)
     assert lengths[1] > 2.0  # the stenosis segment is longer than the narrowing
+    # measured 31.71 against 31.19: the sliced throat is 1.1 % below the implicit function's
+    assert s["zerod"]["R_poiseuille"] == pytest.approx(s["analytic"]["R_poiseuille"], rel=0.03)
 
 
-@pytest.mark.xfail(strict=True, reason="0D viscous term 3.7x the lubrication value: the automatic cut's "
-                   "stenosis segment spans 3.9 cm at the throat area (rom2fmu/geometry/segments.py)")
 def test_zero_d_drop_matches_the_analytic_expectation(figures):
     s = figures["steady"]
-    np.testing.assert_allclose(s["zerod"]["dp"], s["analytic"]["dp"], rtol=0.10)
+    # measured 0D / analytic 1.022 / 1.024 / 1.024 at 5 / 10 / 20 mL/s
+    np.testing.assert_allclose(s["zerod"]["dp"], s["analytic"]["dp"], rtol=0.04)
 
 
 def test_one_d_drop_is_the_wan_loss_at_its_distended_areas(figures):
@@ -141,6 +140,7 @@ def test_one_d_drop_is_the_wan_loss_at_its_distended_areas(figures):
         # distended: the 1D lumen is wider than the 0D's unloaded one
         assert a0 > segs["branch0_seg0"]["area_out_cm2"] and a1 > segs["branch0_seg1"]["area_in_cm2"]
     ratio = np.array(s["oned"]["dp"]) / np.array(s["zerod"]["dp"])
-    # so 1D is above 0D where the viscous term weighs most (La > L) and below it at high flow
-    # (wider lumen, smaller expansion loss): measured 1.014 / 0.999 / 0.977
-    assert ratio[0] > 1.0 > ratio[-1] and np.all(np.abs(ratio - 1.0) < 0.03)
+    # so the 1D is above the 0D, most where the viscous term weighs most: its throat area held
+    # over the 3.9 cm segment and La > L; at high flow the distended lumen narrows the gap
+    # (measured 1.93 / 1.54 / 1.27)
+    assert ratio[0] > ratio[1] > ratio[2] > 1.1 and ratio[0] < 2.2

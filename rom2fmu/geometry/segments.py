@@ -41,6 +41,8 @@ class Segment:
         length_cm: length along the centerline [cm].
         area_in_cm2, area_out_cm2: lumen areas at its upstream and downstream ends [cm^2].
         stenosis_factor: f = (a_0/a_s - 1)^2 / a_0^2 [1/cm^4]; 0 without a stenosis.
+        poiseuille_integral_per_cm3: the integral of ds / A(s)^2 over the segment's sampled
+            areas [1/cm^3]; its Poiseuille resistance is 8 pi mu times this.
         stenosis: True for the middle segment of a branch cut around its largest stenosis.
     """
 
@@ -51,6 +53,7 @@ class Segment:
     area_in_cm2: float
     area_out_cm2: float
     stenosis_factor: float
+    poiseuille_integral_per_cm3: float
     stenosis: bool = False
 
     @property
@@ -167,10 +170,24 @@ def stenosis_factor(a_healthy: np.ndarray | float, a_stenosis: np.ndarray | floa
     return (a0 / a_s - 1.0) ** 2 / a0**2
 
 
+def poiseuille_integral(path_cm: np.ndarray, area_cm2: np.ndarray, start: float, end: float) -> float:
+    """The integral of ds / A^2 from ``start`` to ``end`` [1/cm^3], the area linear between samples.
+
+    This, not the length over the square of a mean area, is the Poiseuille resistance of a
+    lumen that changes along its length (over 8 pi mu): it does not depend on where the
+    segment's ends fall, which the end-area formula of the reference does (a stenosis segment
+    that carries its throat area over its whole length overstates the narrowing's resistance).
+    """
+    inside = (path_cm > start) & (path_cm < end)
+    s = np.concatenate([[start], path_cm[inside], [end]])
+    w = 1.0 / np.interp(s, path_cm, area_cm2) ** 2
+    return float(0.5 * np.sum((w[1:] + w[:-1]) * np.diff(s)))
+
+
 def _segment(branch: int, index: int, start: float, end: float, a_in: float, a_out: float,
-             f: float, stenosis: bool = False) -> Segment:
+             f: float, path_cm: np.ndarray, area_cm2: np.ndarray, stenosis: bool = False) -> Segment:
     return Segment(branch, index, float(start), float(end - start), float(a_in), float(a_out),
-                   float(f), stenosis)
+                   float(f), poiseuille_integral(path_cm, area_cm2, start, end), stenosis)
 
 
 def detect_stenoses(area_cm2: np.ndarray, reference_pairing: bool = False) -> tuple[np.ndarray, np.ndarray]:
@@ -214,7 +231,7 @@ def automatic_segments(branch: int, path_cm: np.ndarray, area_cm2: np.ndarray,
     """
     i_min, f = detect_stenoses(area_cm2, reference_pairing)
     length = path_cm[-1]
-    whole = [_segment(branch, 0, 0.0, length, area_cm2[0], area_cm2[-1], f.sum())]
+    whole = [_segment(branch, 0, 0.0, length, area_cm2[0], area_cm2[-1], f.sum(), path_cm, area_cm2)]
     if len(f) < 3:
         return whole
     i = int(np.argmax(f))
@@ -223,9 +240,10 @@ def automatic_segments(branch: int, path_cm: np.ndarray, area_cm2: np.ndarray,
     p_before, p_after = path_cm[i_min[i - 1]], path_cm[i_min[i + 1]]
     throat = area_cm2[i_min[i]]
     return [
-        _segment(branch, 0, 0.0, p_before, area_cm2[0], area_cm2[i_min[i - 1]], f[:i].sum()),
-        _segment(branch, 1, p_before, p_after, throat, throat, f[i], stenosis=True),
-        _segment(branch, 2, p_after, length, area_cm2[i_min[i + 1]], area_cm2[-1], f[i + 1:].sum()),
+        _segment(branch, 0, 0.0, p_before, area_cm2[0], area_cm2[i_min[i - 1]], f[:i].sum(), path_cm, area_cm2),
+        _segment(branch, 1, p_before, p_after, throat, throat, f[i], path_cm, area_cm2, stenosis=True),
+        _segment(branch, 2, p_after, length, area_cm2[i_min[i + 1]], area_cm2[-1], f[i + 1:].sum(), path_cm,
+                 area_cm2),
     ]
 
 
@@ -254,7 +272,7 @@ def fitted_segments(branch: int, path_cm: np.ndarray, area_cm2: np.ndarray, n: i
         inside = (path_cm > breaks[k]) & (path_cm < breaks[k + 1])
         a = np.concatenate([[ends[k]], area_cm2[inside], [ends[k + 1]]])
         f = float(stenosis_factor(a.max(), a.min()))
-        segments.append(_segment(branch, k, breaks[k], breaks[k + 1], ends[k], ends[k + 1], f))
+        segments.append(_segment(branch, k, breaks[k], breaks[k + 1], ends[k], ends[k + 1], f, path_cm, area_cm2))
     return segments
 
 

@@ -6,10 +6,13 @@ name) and return plain data: a JSON-ready dict (``zerod_network``) or svOneDSolv
 segment of length l with end areas A_in, A_out:
 
     r = (sqrt(A_in/pi) + sqrt(A_out/pi)) / 2
-    R_poiseuille = 8 mu l / (pi r^4)          L = rho l / (pi r^2)
+    R_poiseuille = 8 pi mu int ds / A(s)^2    L = rho l / (pi r^2)
     C = 3 l pi r^2 / (2 Eh/r)                 stenosis_coefficient = Kt rho / 2 * f, Kt = 1.52
 
-with Eh/r = k1 exp(k2 r) + k3 (Olufsen) or a constant (linear). Cap names are kept: each
+with Eh/r = k1 exp(k2 r) + k3 (Olufsen) or a constant (linear). The resistance is integrated
+along the sampled lumen; the reference's 8 mu l / (pi r^4) equals it for a uniform tube, but
+overstates a stenosis segment that carries its throat area over its whole length (3.7 times
+on the built-in stenosed tube, where the cut falls at rounding-level area minima). Cap names are kept: each
 outlet condition's ``bc_name`` is its cap's name, the inflow is ``INFLOW``, and the top-level
 key ``_rom2fmu_caps`` maps every cap to its vessel end (solvers ignore keys starting with ``_``).
 """
@@ -73,7 +76,8 @@ def vessel_values(seg: Segment, blood: Blood, material: Material) -> dict[str, f
     r = mean_radius_cm(seg)
     l = seg.length_cm
     return {
-        "R_poiseuille": 8.0 * blood.viscosity * l / (math.pi * r**4),
+        # integrated along the sampled lumen (see segments.poiseuille_integral), not 8 mu l / (pi r^4)
+        "R_poiseuille": 8.0 * math.pi * blood.viscosity * seg.poiseuille_integral_per_cm3,
         "C": 3.0 * l * math.pi * r**2 / (2.0 * material.eh_over_r(r)),
         "L": blood.density * l / (math.pi * r**2),
         "stenosis_coefficient": KT_STENOSIS * blood.density / 2.0 * seg.stenosis_factor,
