@@ -144,6 +144,12 @@ def _plot_cap(comparison: Comparison, cap: str, path: Path) -> None:
     fig.savefig(path, dpi=110)
 
 
+def _short(source: str) -> str:
+    """A result file named with its folder (``oned/results.csv``): solvers' file names repeat."""
+    path = Path(source)
+    return f"{path.parent.name}/{path.name}" if path.parent.name else path.name
+
+
 def _plot_branches(comparison: Comparison, path: Path) -> None:
     """Pressure along each branch path at peak systole (the reference's), both sides."""
     ref, t_sys = comparison.reference, comparison.reference.time_s[comparison.errors.i_sys]
@@ -151,13 +157,14 @@ def _plot_branches(comparison: Comparison, path: Path) -> None:
     names = [b for b in ref.branches if b in model.branches]
     cols = min(4, len(names)) or 1
     rows = -(-len(names) // cols) or 1
-    fig, axes = _figure(rows, cols, (3.2 * cols, 2.8 * rows))
+    fig, axes = _figure(rows, cols, (max(6.4, 3.2 * cols), 2.8 * rows))  # wide enough for the title
     fig.suptitle(f"pressure along each branch at peak systole (t = {t_sys:.4g} s)")
     for ax, name in zip(axes.flat, names):
         r, m = ref.branches[name], model.branches[name]
         ax.plot(r.path_cm, r.pressure[:, comparison.errors.i_sys] / DYN_PER_MMHG, "o-", ms=3, color="black",
-                label=f"reference: {Path(ref.source).name}")
-        ax.plot(m.path_cm, m.pressure[:, 0] / DYN_PER_MMHG, "s--", ms=3, color="tab:red", label=f"model: {Path(comparison.model.source).name}")
+                label=f"reference: {_short(ref.source)}")
+        ax.plot(m.path_cm, m.pressure[:, 0] / DYN_PER_MMHG, "s--", ms=3, color="tab:red",
+                label=f"model: {_short(comparison.model.source)}")
         ax.set_title(name, fontsize="medium")
         ax.set_xlabel("path [cm]")
         ax.set_ylabel("pressure [mmHg]")
