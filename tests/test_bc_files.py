@@ -130,12 +130,18 @@ def test_rom2fmu_format_errors(tmp_path):
         ('{"outlet": {}}', "unknown top-level key 'outlet'"),
         ('{"inflow": {"Q": [1, 2], "t": [0]}}', "different lengths"),
         ('{"outlets": {"a": {"type": "RESISTANCE", "R": "ten"}}}', "is not a number"),
-        ('{"outlets": {', "line 1 column"),
+        ('{"outlets": {', "invalid JSON at line 1, column 14"),
     ]
     for text, message in cases:
         f.write_text(text)
         with pytest.raises(InputError, match=message):
             bf.read_bc_file(f)
+    y = tmp_path / "bc.yaml"
+    y.write_text("outlets:\n  a: [1, 2\n")
+    with pytest.raises(InputError, match="bc.yaml: invalid YAML at line 3, column 1"):
+        bf.read_bc_file(y)
+    with pytest.raises(InputError, match="nope.json: cannot read the boundary-condition file"):
+        bf.read_bc_file(tmp_path / "nope.json")
     f.write_text('{"inflow": 80.0}')
     inflow = bf.read_bc_file(f).inflow
     assert inflow.mean_ml_s == 80.0

@@ -14,7 +14,6 @@ and line.
 """
 from __future__ import annotations
 
-import json
 import math
 import os
 from dataclasses import dataclass, field
@@ -24,6 +23,7 @@ from typing import Union
 import numpy as np
 
 from rom2fmu.errors import InputError
+from rom2fmu.network.jsonfile import read_json
 
 MMHG = 1333.22
 """1 mmHg in dyn/cm^2."""
@@ -393,24 +393,20 @@ def _outlet_from_dict(cap: str, d: object, where: str, pu: float) -> OutletBC:
 
 
 def _load_mapping(path: Path) -> dict:
-    if not path.is_file():
-        raise InputError(f"{path}: file not found; check the path")
-    text = path.read_text()
     suffix = path.suffix.lower()
     if suffix == ".json":
-        try:
-            data = json.loads(text)
-        except json.JSONDecodeError as err:
-            raise InputError(f"{path}: line {err.lineno} column {err.colno}: invalid JSON ({err.msg}); fix the syntax") from None
+        data = read_json(path, "the boundary-condition file", "a rom2fmu BC file (docs/boundary-conditions.md)")
     elif suffix in (".yaml", ".yml"):
         import yaml
 
+        if not path.is_file():
+            raise InputError(f"{path}: file not found; check the path")
         try:
-            data = yaml.safe_load(text)
+            data = yaml.safe_load(path.read_text())
         except yaml.YAMLError as err:
             mark = getattr(err, "problem_mark", None)
-            at = f"line {mark.line + 1} column {mark.column + 1}: " if mark else ""
-            raise InputError(f"{path}: {at}invalid YAML; fix the syntax") from None
+            at = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+            raise InputError(f"{path}: invalid YAML{at}; fix the syntax there") from None
     else:
         raise InputError(f"{path}: unknown boundary-condition format {suffix!r}; use .json, .yaml or .yml")
     if not isinstance(data, dict):
