@@ -6,7 +6,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from rom2fmu.oned import read_deck, solve
+from rom2fmu.oned import read_deck, solve, write_deck
 from rom2fmu.oned.boileau import run_case
 from rom2fmu.oned.model import DataTable
 from rom2fmu.oned.outlets import CoronaryOutlets, RCROutlets
@@ -86,12 +86,28 @@ def test_boileau_carotid_coarse_beats_the_reference_solver(shared_data):
     assert -65 <= res.lag_ms <= -50
 
 
+def test_openbf_model_has_the_benchmark_momentum_equation(shared_data):
+    """openBF (and the Boileau benchmark): convective flux Q^2/A (coefficient 1, not the
+    1.1 that svOneDSolver derives from gamma = 9) and friction -22 pi nu Q/A."""
+    from rom2fmu.oned.mesh import build_mesh
+    from rom2fmu.oned.openbf import read_openbf
+
+    model = read_openbf(shared_data / "oned_benchmark_boileau2015" / "ibif" / "openBF_params" / "ibif.yaml",
+                        dt_s=1e-3, cycles=1, elements_per_cm=2.0)
+    fluid = build_mesh(model, 0).fluid
+    nu = 4.0e-3 * 10.0 / 1.06   # mu 4 mPa s in poise over rho 1.06 g/cm^3
+    assert np.allclose(fluid.delta, 0.0) and np.allclose(fluid.c_mom_el, 1.0)
+    assert np.allclose(fluid.friction, -22.0 * np.pi * nu, rtol=1e-12)
+    with pytest.raises(ValueError, match="no deck field"):
+        write_deck(model)
+
+
 @pytest.mark.benchmark_heavy
-@pytest.mark.parametrize("case, p_max, q_max", [("cca", 0.38, 0.73), ("uta", 1.3, 2.0), ("ibif", 1.0, 1.2)])
+@pytest.mark.parametrize("case, p_max, q_max", [("cca", 0.38, 0.73), ("uta", 1.3, 1.8), ("ibif", 1.0, 1.1)])
 def test_boileau_benchmark_settings(shared_data, case, p_max, q_max):
     """The benchmark's settings (BDF2, dt 0.5 ms, 10 elements/cm, 10 cycles), bounds just
     above the errors measured with them (docs/oned.md): carotid below svOneDSolver's, the
-    thoracic aorta and the bifurcation at its level (uta Q 1.96 % against 1.73 %)."""
+    thoracic aorta and the bifurcation at its level (uta P 1.29 % against 1.19 %)."""
     res = run_case(shared_data / "oned_benchmark_boileau2015" / case, case, dt_s=5e-4, elements_per_cm=10.0,
                    cycles=10)
     for loc in res.locations:

@@ -3,7 +3,7 @@
 Reference waveforms ``B3D_*.txt``: one cardiac cycle at 1 ms, columns t [s], P [kPa],
 Q [mL/s], ... Errors as in the paper: pressure relative RMS
 sqrt(mean(((P - P3D)/P3D)^2)), flow RMS(Q - Q3D) / max|Q3D|, over the last simulated
-cycle. The cca 3D series is not phase-locked to its inflow file (by about 58 ms): for cca
+cycle sampled at the reference's phases (row k at k ms after the start of a cycle). The cca 3D series is not phase-locked to its inflow file (by about 58 ms): for cca
 the whole 1D cycle is shifted by the one whole-millisecond lag that best matches the
 pressure, and that lag is reported; uta and ibif are compared as simulated (lag 0).
 """
@@ -68,12 +68,18 @@ def run_case(case_dir: str | Path, case: str, dt_s: float = 1e-4, elements_per_c
                         save_dt_s=1e-3, stabilization=stabilization)
     result = solve(model, initial_pressure_barye=mean_pressure_estimate(model), time_scheme=time_scheme)
     refs = [np.loadtxt(case_dir / f) for _, f, _, _ in locations]
-    n = refs[0].shape[0]
+    # the last simulated cycle at the reference's phases (its rows are t = 0, 1, .. ms of a cycle)
+    inflow = model.tables[model.options.inlet_table]
+    period = inflow.times[-1]
+    want = result.times_s[-1] - period + refs[0][:, 0]
+    last = np.minimum(np.searchsorted(result.times_s, want - 1e-9), result.times_s.size - 1)
+    if not np.allclose(result.times_s[last], want, atol=1e-9):
+        raise ValueError(f"{case}: the saved times miss the reference's 1 ms samples; use a time step dividing 1 ms")
     series = []
     for (label, _, seg, where), ref in zip(locations, refs):
         f = result.segment(seg)
         node = f["pressure"].shape[0] // 2 if where == "mid" else -1
-        series.append((f["pressure"][node][-n:] / KPA, f["flow"][node][-n:]))
+        series.append((f["pressure"][node][last] / KPA, f["flow"][node][last]))
     p3 = refs[0][:, 1]
 
     def p_err(p1, p3d):

@@ -328,6 +328,8 @@ def write_deck(model: OneDModel) -> str:
         out += [f"{_num(a)} {_num(b)}" for a, b in zip(t.times, t.values)]
         out += ["ENDDATATABLE", ""]
     for m in model.materials.values():
+        if m.flux_coefficient is not None and m.flux_coefficient != 1.0 + 1.0 / (1.0 + m.zeta):
+            raise ValueError(f"material {m.name}: a flux coefficient apart from zeta has no deck field")
         vals = [m.density_g_cm3, m.viscosity_poise, m.pref_barye, m.zeta, m.k1]
         if m.kind == "OLUFSEN":
             vals += [m.k2, m.k3]

@@ -18,7 +18,8 @@ from rom2fmu.oned.model import OneDModel
 @dataclass(frozen=True)
 class Fluid:
     """Blood properties per segment: density [g/cm^3], kinematic viscosity [cm^2/s],
-    momentum-correction excess delta = 1/(1+zeta), Poiseuille-type friction N = -2 pi nu (zeta+2)."""
+    momentum-correction excess delta = 1/(1+zeta) (or the material's flux coefficient - 1),
+    Poiseuille-type friction N = -2 pi nu (zeta+2)."""
 
     rho: np.ndarray
     mu: np.ndarray
@@ -91,7 +92,8 @@ def build_mesh(model: OneDModel, n_multipliers: int) -> Mesh:
     mu = np.array([m.viscosity_poise for m in mats])
     zeta = np.array([m.zeta for m in mats])
     nu = mu / rho
-    delta = 1.0 / (1.0 + zeta)
+    delta = np.array([1.0 / (1.0 + m.zeta) if m.flux_coefficient is None else m.flux_coefficient - 1.0
+                      for m in mats])
     small = nu[el_seg] < SMALL_NU
     fluid = Fluid(rho=rho, mu=mu, nu=nu, delta=delta, friction=-2.0 * np.pi * nu * (zeta + 2.0),
                   rho_el=rho[el_seg], nu_el=nu[el_seg], delta_el=delta[el_seg],

@@ -60,6 +60,10 @@ class Material:
     ``kind`` LINEAR:  p = pref + k1 (sqrt(S/S0) - 1)  (k2, k3 unused).
     ``zeta`` is the velocity-profile exponent: momentum correction 1 + 1/(1+zeta),
     friction N = -2 pi nu (zeta + 2) (zeta = 2: Poiseuille, -8 pi nu).
+    ``flux_coefficient``, when given, replaces that momentum correction in the convective
+    flux (Q^2/S times it) and leaves the friction to ``zeta``: openBF and the Boileau et al.
+    2015 benchmark take 1 (a flat profile for the flux) with the friction of zeta = 9. The
+    deck format has no field for it (svOneDSolver derives both from zeta).
     """
 
     name: str
@@ -71,6 +75,7 @@ class Material:
     k1: float
     k2: float = 0.0
     k3: float = 0.0
+    flux_coefficient: float | None = None
 
 
 @dataclass(frozen=True)

@@ -6,7 +6,10 @@ profile exponent gamma, and three-element Windkessel outlets R1, R2 [Pa s/m^3], 
 [m^3/Pa]; the inlet file holds (t [s], Q [m^3/s]). Their tube law
 P = beta (sqrt(A) - sqrt(A0)), beta = 4/3 sqrt(pi) E h0 / A0, is the LINEAR law with
 k1 = 4/3 E h0 / R0 and pref = 0. Conversion: 1 Pa = 10 barye, 1 m = 100 cm,
-R: 1 Pa s/m^3 = 1e-5 barye s/cm^3, C: 1 m^3/Pa = 1e5 cm^3/barye.
+R: 1 Pa s/m^3 = 1e-5 barye s/cm^3, C: 1 m^3/Pa = 1e5 cm^3/barye. openBF's momentum equation
+has the convective flux Q^2/A (coefficient 1) and the friction -2 (gamma + 2) pi nu Q/A of the
+profile exponent gamma (openBF's ``solver.jl``); the materials say so through
+``flux_coefficient = 1``.
 """
 from __future__ import annotations
 
@@ -58,8 +61,11 @@ def read_openbf(path: str | os.PathLike[str], dt_s: float = 1e-4, cycles: int = 
         name = v.get("label", f"v{k}")
         length = v["L"] * M
         r0 = v["R0"] * M
+        # openBF's momentum flux is Q^2/A (flat profile) and its friction 2 (gamma + 2) pi nu Q/A,
+        # the model of the Boileau et al. 2015 benchmark
         mat = Material(name=f"mat_{name}", kind="LINEAR", density_g_cm3=rho, viscosity_poise=mu, pref_barye=0.0,
-                       zeta=float(v.get("gamma_profile", 9)), k1=4.0 / 3.0 * v["E"] * PA * v["h0"] / v["R0"])
+                       zeta=float(v.get("gamma_profile", 9)), k1=4.0 / 3.0 * v["E"] * PA * v["h0"] / v["R0"],
+                       flux_coefficient=1.0)
         model.materials[mat.name] = mat
         n_el = max(2, 2 * math.ceil(length * elements_per_cm / 2.0))  # even: a node at mid-length
         outlet, table = "NOBOUND", "NONE"
