@@ -20,6 +20,17 @@
 
 #include "fmi2Functions.h"
 
+/* Under valgrind --collect-atstart=no (benchmarks/bench_fmu.py --callgrind) only the step loop
+ * is counted; without valgrind the macro does nothing. */
+#if defined(__has_include)
+#if __has_include(<valgrind/callgrind.h>)
+#include <valgrind/callgrind.h>
+#endif
+#endif
+#ifndef CALLGRIND_TOGGLE_COLLECT
+#define CALLGRIND_TOGGLE_COLLECT
+#endif
+
 static int compare_doubles(const void *a, const void *b)
 {
     double x = *(const double *)a, y = *(const double *)b;
@@ -120,6 +131,7 @@ int main(int argc, char **argv)
     }
     double *durations = (double *)malloc(sizeof(double) * (size_t)(n_steps > 0 ? n_steps : 1));
     double t = 0.0, total = 0.0;
+    CALLGRIND_TOGGLE_COLLECT;
     for (long i = 0; i < n_steps; ++i) {
         double start = seconds();
         CHECK(fmi2SetReal(c, &in_vr, 1, &inputs[i]));
@@ -134,6 +146,7 @@ int main(int argc, char **argv)
             printf("\n");
         }
     }
+    CALLGRIND_TOGGLE_COLLECT;
     if (bench && n_steps > 0) {
         qsort(durations, (size_t)n_steps, sizeof(double), compare_doubles);
         printf("us_per_step %.3f median %.3f\n", 1e6 * total / n_steps, 1e6 * durations[n_steps / 2]);
