@@ -15,11 +15,14 @@ from scipy.sparse.linalg import splu
 
 
 class SparseLU:
-    """LU factors of a sparse square matrix ``a`` (SuperLU, COLAMD ordering, partial pivoting);
-    :meth:`solve` returns a^-1 b."""
+    """LU factors of a sparse square matrix ``a`` (SuperLU, partial pivoting); :meth:`solve`
+    returns a^-1 b. The network Jacobian's pattern is structurally symmetric (element blocks,
+    joint rows and columns in pairs), so the columns are ordered by minimum degree on
+    A^T + A: half the factor entries of SuperLU's default COLAMD on 05_bifurcation_RCR
+    (2762 against 5098), 12 % fewer on 14_AortoFem."""
 
     def __init__(self, a: sp.csc_matrix) -> None:
-        lu = splu(a)
+        lu = splu(a, permc_spec="MMD_AT_PLUS_A")
         # SuperLU: Pr a Pc = L U with (Pr b)[perm_r[i]] = b[i] and (Pc z)[i] = z[perm_c[i]]
         self.perm_r = lu.perm_r.astype(np.int64)
         self.perm_c = lu.perm_c.astype(np.int64)
