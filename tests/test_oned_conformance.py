@@ -64,14 +64,22 @@ def test_bifurcation_rcr_pulsatile(shared_data):
 
     With the reference's RCR discretisation (``rcr_scheme="convolution"``: the outlet
     pressure enters the Windkessel convolution one step late) every value agrees to
-    4.3e-7; the stated 1e-7 is met by 8 of the 13 values (pressure minima and means are
-    2e-7 high, the flow minimum 4e-7; cause not found, independent of the Newton
-    tolerance).
+    4.3e-7; the stated 1e-7 is met by 6 of the 13 values (pressure means +1.7e-7, minima
+    +2.4e-7, the outlet flow minimum +4.3e-7). Not the cause (docs/oned.md): the Newton
+    stopping rule (the reference's own iteration changes the values by < 1e-9), the output
+    sampling (a one-step shift moves the pressure mean by 1.6e-5), the inlet interpolation
+    or the convolution's time levels (each checked against the reference's source). This
+    deck is the only one with compliant walls, zeta = 9 and pref = 1e5; the steady decks
+    (near-rigid walls) agree to 1e-13. The test pins the 5e-7 agreement and the 6 values.
     """
     checks = _expected(shared_data)["bifurcation_RCR"]
     lagged = solve(read_deck(shared_data / "svoned_cases" / "bifurcation_RCR.in"), rcr_scheme="convolution")
+    within = 0
     for check in checks:
-        assert np.isclose(_value(lagged, check), check["value"], rtol=5e-7), check
+        value = _value(lagged, check)
+        assert np.isclose(value, check["value"], rtol=5e-7), check
+        within += bool(np.isclose(value, check["value"], rtol=check["rtol"]))
+    assert within >= 6
 
 
 @pytest.mark.benchmark_heavy
