@@ -2,7 +2,7 @@
 
 Public entry points: :func:`read_deck` (deck file or text -> :class:`OneDModel`),
 :func:`solve` (model -> :class:`OneDResult`), :func:`write_results` / :func:`write_dat` /
-:func:`write_csv` (results to files). Needs only numpy and scipy.
+:func:`write_csv` (results to files). Needs numpy, scipy and numba (the inner loops).
 """
 from rom2fmu.oned.deck import read_deck, write_deck
 from rom2fmu.oned.model import OneDModel
