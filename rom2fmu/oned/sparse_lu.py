@@ -27,12 +27,11 @@ class SparseLU:
         self.perm_r = lu.perm_r.astype(np.int64)
         self.perm_c = lu.perm_c.astype(np.int64)
         lower, upper = lu.L, lu.U
-        if not np.all(lower.diagonal() == 1.0):
+        *self.l_parts, l_diag = _off_diagonal(lower.indptr, lower.indices, lower.data, True)
+        *self.u_parts, u_diag = _off_diagonal(upper.indptr, upper.indices, upper.data, False)
+        if not np.all(l_diag == 1.0):
             raise ValueError("SuperLU returned an L without unit diagonal")
-        self.u_inv_diag = 1.0 / upper.diagonal()
-        strict_l, strict_u = sp.tril(lower, -1, format="csc"), sp.triu(upper, 1, format="csc")
-        self.l_parts = (strict_l.indptr.astype(np.int64), strict_l.indices.astype(np.int64), strict_l.data)
-        self.u_parts = (strict_u.indptr.astype(np.int64), strict_u.indices.astype(np.int64), strict_u.data)
+        self.u_inv_diag = 1.0 / u_diag
         self.nnz = lower.nnz + upper.nnz
         self._work = np.empty(a.shape[0])
 
@@ -59,3 +58,26 @@ def _sweeps(perm_r, perm_c, l_ptr, l_idx, l_val, u_ptr, u_idx, u_val, u_inv_diag
             w[u_idx[p]] -= u_val[p] * wj
     for i in range(n):
         x[i] = w[perm_c[i]]
+
+
+@njit(cache=True, error_model="numpy")
+def _off_diagonal(indptr, indices, data, lower):
+    """A triangular CSC factor's entries below (``lower``) or above its diagonal, as
+    (indptr, indices, data), and the diagonal (scipy's tril/triu cost 0.2 ms each here)."""
+    n = indptr.size - 1
+    ptr = np.zeros(n + 1, np.int64)
+    idx = np.empty(data.size, np.int64)
+    val = np.empty(data.size)
+    diag = np.zeros(n)
+    k = 0
+    for j in range(n):
+        for p in range(indptr[j], indptr[j + 1]):
+            i = indices[p]
+            if i == j:
+                diag[j] = data[p]
+            elif (i > j) == lower:
+                idx[k] = i
+                val[k] = data[p]
+                k += 1
+        ptr[j + 1] = k
+    return ptr, idx[:k], val[:k], diag
