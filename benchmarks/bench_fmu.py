@@ -9,7 +9,11 @@ demo bifurcation (3 vessels) and a 255-vessel binary tree, both with a 1 ms inte
 - ``fmpy raw``: the same FMU functions through fmpy's fmi2* wrappers with preallocated ctypes arrays;
 - ``C host``: the FMU through fmu_templates/c_host.c, a master with no Python of its own;
 - ``null ...``: the same three masters driving fmu_templates/null_fmu.c, a C binary that only
-  stores, copies and advances the time: what the master costs per step with any FMU;
+  stores, copies and advances the time: what the master costs per step with any FMU. In the
+  Python masters a solver step (not timed) runs between the null FMU's communication steps, as
+  the FMU's own solver step does: the master's code then runs with the caches and branch
+  predictors the solver left, as it does with a real FMU (measured: 5-9 us per step in a tight
+  loop of null steps, 11-12 us between solver steps, for fmpy's raw calls on the demo);
 - ``svZeroDSolver``: the C++ peer (svzerod, its Python module) on the same network, per internal step (mean).
 
 Every path runs in its own child process (as the C host must), so no path shares caches or
@@ -111,11 +115,14 @@ def _solver_loop(name: str, steps: int) -> dict[str, float]:
 def _fmu_loop(fmu: Path, steps: int, *, raw: bool, null_dir: Path | None) -> dict[str, float]:
     """The FMU (or, with ``null_dir``, the null FMU with the same value references) through fmpy."""
     in_vr, out_vrs, md = _variables(fmu)
+    sim = None
     if null_dir is None:
         slave = open_slave(fmu)
         slave.initialize()
         f = slave.fmu
     else:
+        sim = Simulator(NETWORKS[fmu.stem]())  # stepped between the null FMU's steps, not timed
+        sim.initialize()
         f = FMU2Slave(guid=md.guid, unzipDirectory=str(null_dir), modelIdentifier=NULL_IDENTIFIER,
                       instanceName="null")
         f.instantiate()
@@ -142,6 +149,11 @@ def _fmu_loop(fmu: Path, steps: int, *, raw: bool, null_dir: Path | None) -> dic
             f.doStep(k * H, H)
             f.getReal(out_vrs)
         times[k] = clock() - t0
+        if sim is not None:
+            toggle()
+            sim.set_input("INFLOW", _input_value(k), 0.0)
+            sim.step()
+            toggle()
     toggle()
     if null_dir is None:
         slave.free()

@@ -69,7 +69,7 @@ class Rom2fmuNetworkSlave(Fmi2Slave):
         self._params = []  # (vr, bc name, key, the network's own value)
         self._initial_inputs = {}  # bc name -> vr of its initial value
         self._network_values = []  # (vr, JSON paths in network.json it sets, the network's own value)
-        self._applied = {}  # vr -> (value, slope) the solver's condition holds now
+        self._applied = {}  # vr -> the held value the solver's condition holds now (None: a ramp)
         out_vrs, out_idx = [], []
         offset = self._offset = int(spec["derivative_vr_offset"])
         for v in variables:
@@ -102,6 +102,8 @@ class Rom2fmuNetworkSlave(Fmi2Slave):
         self._out_lo, self._out_hi = out_vrs[0], out_vrs[-1] + 1
         self._out_idx = numpy.array(out_idx, dtype=numpy.intp)
         self._outputs = self._v[self._out_lo:self._out_hi]  # a view: outputs are written in place
+        # the same memory read as Python floats (indexing a memoryview makes no numpy scalar)
+        self._values, self._slopes = memoryview(self._v), memoryview(self._slope)
 
     # ---- misuse reporting --------------------------------------------------------------
     def _refuse(self, message, status=Fmi2Status.error):
@@ -197,7 +199,7 @@ class Rom2fmuNetworkSlave(Fmi2Slave):
             for vr, bc in self._inputs:
                 init_vr = self._initial_inputs.get(bc, vr)
                 self.sim.set_input(bc, float(self._v[init_vr]))
-                self._applied[vr] = (float(self._v[init_vr]), 0.0)
+                self._applied[vr] = float(self._v[init_vr])
             self.sim.initialize()
         except Exception as err:  # a diverging steady state must not take the host down
             self._refuse(f"steady initial state failed: {err}")
@@ -249,7 +251,7 @@ class Rom2fmuNetworkSlave(Fmi2Slave):
                 or abs(current_time - now) > 1e-9 * max(1.0, abs(now))):
             return False
         sim = self.sim
-        v, slope = self._v, self._slope
+        values, slopes = self._values, self._slopes
         t_end = current_time + step_size - self._t0
         dt = self._dt
         tol = 1e-9 * dt
@@ -260,15 +262,15 @@ class Rom2fmuNetworkSlave(Fmi2Slave):
         sloped = False
         try:
             for vr, bc in self._inputs:
-                now_input = (float(v[vr]), float(slope[vr]))
+                value, slope = values[vr], slopes[vr]
                 # a held input the condition already has is not set again: setting an input
                 # makes the solver recompute its offsets on the next step
-                if now_input[1]:
+                if slope:
                     sloped = True
-                elif applied.get(vr) == now_input:
+                elif applied.get(vr) == value:
                     continue
-                sim.set_input(bc, *now_input)
-                applied[vr] = now_input
+                sim.set_input(bc, value, slope)
+                applied[vr] = None if slope else value
             while remaining > tol:
                 # a step within rounding of dt is a full step: the solver refactorises on any new dt
                 sim.step(dt if remaining > dt - tol else remaining)
@@ -280,7 +282,7 @@ class Rom2fmuNetworkSlave(Fmi2Slave):
             self._failure = (current_time, step_size, err)
             return False
         if sloped:
-            slope.fill(0.0)
+            self._slope.fill(0.0)
         self._time = current_time + step_size
         sim.y.take(self._out_idx, out=self._outputs, mode="clip")  # clip: no buffered bounds check
         return True
