@@ -343,14 +343,14 @@ def test_a_failing_step_is_discarded_and_the_fmu_stays_where_it_was(demo):
     """A sub-step that raises (as a diverging Newton iteration does) inside the loader's direct
     doStep call: the step is discarded once (not retried through pythonfmu), logged, earlier
     sub-steps are undone, and the same step succeeds afterwards with the same result."""
-    s = open_slave(demo)
+    s = open_slave(demo, instance_name="failing")  # a name no other test's (maybe uncollected) slave has
     s.initialize()
     s.set(Q_in=90.0)
     s.fmu.doStep(0.0, 0.005)
     before = s.get(OUTPUTS)
     module = sys.modules[open(f"{s.unzipdir}/resources/slavemodule.txt").read()]
     (slave,) = [o for o in gc.get_objects() if isinstance(o, module.Rom2fmuNetworkSlave)
-                and o.instance_name == "rom2fmu"]
+                and o.instance_name == "failing"]
     real_step, calls = slave.sim.step, []
 
     def failing_second_step(dt=None):
