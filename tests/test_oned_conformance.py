@@ -157,7 +157,8 @@ def _reference_residuals(model, result):
             for a, node in ((0, left), (1, left + 1)):
                 gls = dt * np.einsum("...ij,...j->...i", grad[a] * a_mat - shape[a] * c_mat, tau_strong)
                 mass = dt * grad[a] * q - shape[a] * (s - at(s_old)) + gls[..., 0]
-                mom = dt * (grad[a] * (f_mom - nu * dq) + shape[a] * fric * u) - shape[a] * (q - at(q_old)) + gls[..., 1]
+                mom = (dt * (grad[a] * (f_mom - nu * dq) + shape[a] * fric * u)
+                       - shape[a] * (q - at(q_old)) + gls[..., 1])
                 np.add.at(r_s, (slice(None), node), 0.5 * h * mass)
                 np.add.at(r_q, (slice(None), node), 0.5 * h * mom)
 
@@ -280,3 +281,65 @@ def test_bifurcation_rcr_backward_euler_outlets(shared_data):
     for check in checks:
         tol = 0.05 if check["statistic"] == "min" else 0.015
         assert np.isclose(_value(implicit, check), check["value"], rtol=tol), check
+
+
+def test_bifurcation_rcr_reference_newton_iteration(shared_data):
+    """Hypothesis: the reference's Newton truncation. Its iteration run on our equations:
+    each step starts from the previous state with the old inlet flow, forms a fresh
+    Jacobian every iteration (ours, with the RCR tangent of its ApplyBoundaryConditions,
+    which also differentiates the convolution memory that is frozen within the step: 4 %
+    too large), and stops when the L2 norms of the mass and momentum rows pass the deck's
+    tolerance *before* solving. Measured: 5.2 iterations a step, final residual median
+    2.6e-9, and the 13 values move by at most 1.3e-9 (relative) from our converged ones;
+    the reference's older frozen-coefficient element tangent gives the same 1.3e-9."""
+    import scipy.sparse.linalg as spla
+
+    import rom2fmu.oned.solver as oned_solver
+    from rom2fmu.oned.boundaries import Boundaries
+    from rom2fmu.oned.junctions import Junctions
+    from rom2fmu.oned.mesh import build_mesh, initial_state
+
+    checks = _expected(shared_data)["bifurcation_RCR"]
+    model = _bifurcation_rcr(shared_data)
+    opts, dt = model.options, model.options.dt_s
+    n_el = np.array([s.n_elements for s in model.segments])
+    first = np.concatenate([[0], np.cumsum(n_el + 1)[:-1]])
+    n_nodes = int(first[-1] + n_el[-1] + 1)
+    junctions = Junctions.from_model(model, first, first + n_el, 2 * n_nodes)
+    mesh = build_mesh(model, junctions.n_multipliers)
+    junctions = junctions.on_mesh(mesh)
+    bcs = Boundaries.build(model, mesh, rcr_scheme="convolution")
+    asm = oned_solver._Assembler(mesh, bcs, junctions)
+    friction = mesh.fluid.friction[mesh.el_seg]
+    rows = np.arange(2 * n_nodes)
+    rows = rows[~np.isin(rows, bcs.prescribed.dofs)]
+    s_rows, q_rows = rows[rows % 2 == 0], rows[rows % 2 == 1]
+    (sl, rcr), = bcs.lumped
+    alpha = (rcr.rp + rcr.rd) / (rcr.rp * rcr.rd * rcr.c)
+    g1_reference = 1.0 / rcr.rp - (1.0 - np.exp(-alpha * dt)) / alpha / (rcr.rp ** 2 * rcr.c)
+    u = initial_state(model, mesh)
+    area, flow = [u[0:2 * n_nodes:2].copy()], [u[1:2 * n_nodes:2].copy()]
+    for step in range(1, opts.n_steps + 1):
+        t, u_old = step * dt, u.copy()
+        bcs.begin_step(t, dt)
+        inlet = bcs.prescribed.values(t)
+        for it in range(31):
+            res = asm.residual(u, u_old, friction, dt, opts.stabilization, u[bcs.prescribed.dofs])
+            norm = max(np.linalg.norm(res[s_rows]), np.linalg.norm(res[q_rows]))
+            if (step > 1 or it > 0) and norm < opts.newton_tol:
+                break
+            g1 = bcs.ends.g1[sl].copy()
+            bcs.ends.g1[sl] = g1_reference
+            jac = asm.jacobian(u, u_old, friction, dt, opts.stabilization)
+            bcs.ends.g1[sl] = g1
+            u -= spla.spsolve(jac.tocsc(), res)
+            u[bcs.prescribed.dofs] = inlet
+        bcs.end_step(u, t, dt)
+        if step % opts.save_every == 0:
+            area.append(u[0:2 * n_nodes:2].copy())
+            flow.append(u[1:2 * n_nodes:2].copy())
+    iterated = oned_solver.OneDResult(model, mesh, np.zeros(len(area)), np.array(area), np.array(flow))
+    converged = solve(model, rcr_scheme="convolution")
+    ref = np.array([c["value"] for c in checks])
+    moved = (_deviations(iterated, checks) - _deviations(converged, checks)) / np.abs(ref)
+    assert np.abs(moved).max() < 5e-9
