@@ -246,10 +246,11 @@ def test_bifurcation_rcr_reference_tolerance_admits_the_difference(shared_data, 
     and a state that passes can still carry a consistently signed residual. A residual of
     1e-9 on the mass rows of the two outlet nodes at every step (L2 1.4e-9, 7 times below
     that tolerance) moves the pressure means by 1.2e-7 of their value and the outlet flow
-    mean by -5e-8: the sign and size of our deviation. The reference's own iteration, run
+    mean by -5e-8: the size of our pressure deviation and the sign of our outflow one (a
+    bound, not the cause: the flow minimum moves the other way). The reference's own iteration, run
     on our equations with its Jacobians (its finite-difference element tangent, the RCR
     tangent that also differentiates the lagged memory, or its older frozen-coefficient
-    tangent), leaves residuals that move the values by at most 1.3e-9 (docs/oned.md), so
+    tangent), leaves residuals that move the values by at most 4e-9 (the test below), so
     its truncation is not shown to be the cause; but 1e-7 is below what its tolerance
     guarantees, and the deviation is inside it."""
     import rom2fmu.oned.solver as oned_solver
@@ -290,8 +291,9 @@ def test_bifurcation_rcr_reference_newton_iteration(shared_data):
     which also differentiates the convolution memory that is frozen within the step: 4 %
     too large), and stops when the L2 norms of the mass and momentum rows pass the deck's
     tolerance *before* solving. Measured: 5.2 iterations a step, final residual median
-    2.6e-9, and the 13 values move by at most 1.3e-9 (relative) from our converged ones;
-    the reference's older frozen-coefficient element tangent gives the same 1.3e-9."""
+    2.6e-9, and the 13 values move by at most 4.0e-9 (relative; the outlet flow minimum,
+    pressures 6.3e-10) from our converged ones; with the reference's older frozen-coefficient
+    element tangent (and the exact RCR tangent) they move by 3.6e-11."""
     import scipy.sparse.linalg as spla
 
     import rom2fmu.oned.solver as oned_solver
