@@ -201,14 +201,14 @@ def test_bifurcation_rcr_states_satisfy_the_reference_equations(shared_data):
     """Our 2000 states solve svOneDSolver's discrete equations (written out from its source
     in :func:`_reference_residuals`, not from our kernels): Newton-level residuals at every
     step. The reference's norm is the L2 norm of the mass and of the momentum rows, its
-    tolerance the deck's 1e-8. Measured: mass rows <= 7.3e-11, momentum rows <= 5.5e-8
-    (31 steps above 1e-8: our Newton stops when the tolerance is predicted to be met after
-    the last increment), joint rows <= 1e-9 mL/s, pressure continuity <= 5e-10 barye."""
+    tolerance the deck's 1e-8: every step's residual met it before its last increment, which
+    takes the state further (measured: mass rows <= 7.3e-11, joint rows <= 1e-9 mL/s,
+    pressure continuity <= 5e-10 barye)."""
     model = _bifurcation_rcr(shared_data, save_every=1)
     result = solve(model, rcr_scheme="convolution")
     mass, momentum, joint, gaps = _reference_residuals(model, result)
     assert np.linalg.norm(mass, axis=1).max() < 1e-10
-    assert np.linalg.norm(momentum, axis=1).max() < 1e-7
+    assert np.linalg.norm(momentum, axis=1).max() < 1e-8
     assert np.median(np.linalg.norm(momentum, axis=1)) < 1e-9
     assert np.abs(joint).max() < 1e-8 and np.abs(gaps).max() < 1e-8
 

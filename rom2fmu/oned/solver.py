@@ -30,7 +30,7 @@ from rom2fmu.progress import Progress
 
 _MAX_ITER = 30
 _REUSE_RATE = 0.25      # keep a factorisation while each iteration shrinks the residual this much
-_MIN_ITERS = 2          # Newton iterations a step needs with a fresh factorisation
+_MIN_ITERS = 3          # residual evaluations a step needs with a fresh factorisation (the last confirms)
 _REBUILD_COST = 6       # a Jacobian and its factorisation, counted in Newton iterations
 
 
@@ -246,7 +246,7 @@ class _Newton:
         fresh = False
         if self.lu is not None and self.wasted >= _REBUILD_COST:
             self.lu, self.wasted = None, 0
-        prev_norm = prev_ns = prev_nq = np.inf
+        prev_norm = np.inf
         for it in range(_MAX_ITER + 1):
             fr = self.friction(u)
             res = self.asm.residual(u, u_star, fr, dt, self.stab, fixed)
@@ -255,10 +255,9 @@ class _Newton:
             if not (np.isfinite(ns) and np.isfinite(nq)):
                 raise _diverged(self.model, t, "the residual is not finite")
             norm = max(ns, nq)
-            # met now, or met after this increment judging by this step's contraction rate
-            # (which saves the residual evaluation that would only confirm it)
-            done = joints_ok and ((ns < tol and nq < tol) or
-                                  (it > 0 and ns * ns / prev_ns < 0.5 * tol and nq * nq / prev_nq < 0.5 * tol))
+            # met by the residual itself: a prediction from the contraction rate (which would
+            # save this evaluation) let 31 of 2000 steps of bifurcation_RCR end above the tolerance
+            done = joints_ok and ns < tol and nq < tol
             if it == _MAX_ITER and not done:
                 raise _diverged(self.model, t, f"Newton did not converge in {_MAX_ITER} iterations "
                                 f"(residual {norm:.3g})")
@@ -268,7 +267,7 @@ class _Newton:
                 self.lu = SparseLU(self.asm.jacobian(u, u_star, fr, dt, self.stab))
                 self.n_fact += 1
                 fresh, self.wasted = True, 0
-            prev_norm, prev_ns, prev_nq = norm, ns, nq
+            prev_norm = norm
             # the increment of the last residual is applied even when it already passes:
             # a back-substitution is cheap and takes the state to rounding level
             du = self.lu.solve(res)
