@@ -68,6 +68,8 @@ NETWORKS = {"demo": lambda: demo_network(points_per_cycle=1001), "tree": lambda:
 LABELS = {"demo": "demo (3 vessels)", "tree": "tree (255 vessels)"}
 PYTHON_PATHS = ("solver", "fmpy", "fmpy_raw", "null_fmpy", "null_fmpy_raw")
 PATHS = PYTHON_PATHS + ("c_host", "null_c_host")
+#: --callgrind also counts the solver without reading its outputs (the FMU's own share subtracts it)
+CALLGRIND_PATHS = PATHS + ("solver_core",)
 NULL_IDENTIFIER = "null"
 
 
@@ -91,25 +93,26 @@ def _median_us(times: np.ndarray) -> float:
     return float(np.median(times[len(times) // 10:]) * 1e6)  # the first tenth warms caches up
 
 
-def _solver_loop(name: str, steps: int) -> dict[str, float]:
+def _solver_loop(name: str, steps: int, read: bool = True) -> dict[str, float]:
     network = NETWORKS[name]()
     sim = Simulator(network)
     sim.initialize()
     caps = ["INFLOW"] + [bc.name for bc in network.boundary_conditions if bc.name != "INFLOW"]
     idx = np.array([i for c in caps for i in sim.bc_node(c)])
     clock, toggle = time.perf_counter, _collect_toggle()
-    total, read = np.empty(steps), np.empty(steps)
+    total, reads = np.empty(steps), np.empty(steps)
     toggle()
     for k in range(steps):
         t0 = clock()
         sim.set_input("INFLOW", _input_value(k), 0.0)
         sim.step()
         t1 = clock()
-        sim.y[idx].tolist()
+        if read:
+            sim.y[idx].tolist()
         t2 = clock()
-        total[k], read[k] = t2 - t0, t2 - t1
+        total[k], reads[k] = t2 - t0, t2 - t1
     toggle()
-    return {"us": _median_us(total), "read_us": _median_us(read)}
+    return {"us": _median_us(total), "read_us": _median_us(reads)}
 
 
 def _fmu_loop(fmu: Path, steps: int, *, raw: bool, null_dir: Path | None) -> dict[str, float]:
@@ -165,8 +168,8 @@ def _fmu_loop(fmu: Path, steps: int, *, raw: bool, null_dir: Path | None) -> dic
 
 def _loop(mode: str, fmu: Path, steps: int, null_dir: Path | None) -> dict[str, float]:
     """One path of PYTHON_PATHS in this process (the child process of ``run_path``)."""
-    if mode == "solver":
-        return _solver_loop(fmu.stem, steps)
+    if mode in ("solver", "solver_core"):
+        return _solver_loop(fmu.stem, steps, read=mode == "solver")
     return _fmu_loop(fmu, steps, raw=mode.endswith("_raw"), null_dir=null_dir if mode.startswith("null") else None)
 
 
@@ -197,7 +200,7 @@ def _clean_env() -> dict[str, str]:
 
 def _command(mode: str, fmu: Path, steps: int, work: Path) -> list[str]:
     exe, null_dir = work / "c_host", work / "null_fmu"
-    if mode in PYTHON_PATHS:
+    if mode in PYTHON_PATHS + ("solver_core",):
         return [sys.executable, __file__, "--loop", mode, str(fmu), str(steps), str(null_dir)]
     in_vr, out_vrs, md = _variables(fmu)
     inputs = work / f"inputs_{steps}.txt"
@@ -270,7 +273,7 @@ def callgrind_report(work: Path, name: str) -> dict[str, float]:
     fmu = work / f"{name}.fmu"
     build_fmu(NETWORKS[name](), fmu)
     return {mode: _instructions(_command(mode, fmu, CALLGRIND_STEPS, work), work) / CALLGRIND_STEPS
-            for mode in PATHS}
+            for mode in CALLGRIND_PATHS}
 
 
 def main() -> int:
@@ -294,12 +297,12 @@ def main() -> int:
         if args.callgrind:
             report = {name: callgrind_report(work, name) for name in names}
             for name, counts in report.items():
-                base = counts["solver"]
-                print(f"{'path':<14} {'instructions/step':>18} {'- solver':>10} {'- null - solver':>16}   "
-                      f"({LABELS[name]}, 1 ms step, valgrind)")
+                base, core = counts["solver"], counts["solver_core"]
+                print(f"{'path':<14} {'instructions/step':>18} {'- solver':>10} {'own share':>10}   "
+                      f"({LABELS[name]}, 1 ms step, valgrind; own share = FMU - null FMU - solver core)")
                 for mode, n in counts.items():
                     null = counts.get(f"null_{mode}")
-                    own = f"{n - null - base:>16,.0f}" if null is not None else ""
+                    own = f"{n - null - core:>10,.0f}" if null is not None else ""
                     print(f"{mode:<14} {n:>18,.0f} {n - base:>10,.0f} {own}")
             if args.json:
                 Path(args.json).write_text(json.dumps(report, indent=1))
