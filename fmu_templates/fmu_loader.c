@@ -18,9 +18,10 @@
  *     and writes of finite values (and first derivatives) to inputs, in C: entering Python
  *     costs microseconds per call. fmi2DoStep calls the slave's _plain_step(t, h) itself
  *     (stable-ABI calls only): pythonfmu's binary would look the method up by name, build its
- *     arguments from a format string and scan the log queue on every step, some 3 us; only
- *     when _plain_step declines (misuse, a failing step) does the call go through pythonfmu to
- *     the slave's do_step, which logs why. Everything else, refusals included, goes to the slave;
+ *     arguments from a format string and scan the log queue on every step (some 6,500
+ *     instructions per step under callgrind); only when _plain_step declines (misuse, a
+ *     failing step) does the call go through pythonfmu to the slave's do_step, which logs why.
+ *     Everything else, refusals included, goes to the slave;
  *   - the slave reports refused calls by logging with status error or discard; the loader
  *     always enables the real binary's logging, returns the worst status logged during a
  *     call as the call's status, and passes messages to the master (ok-level messages only
