@@ -51,11 +51,12 @@ import fmpy
 import numpy as np
 from fmpy.fmi2 import FMU2Slave
 
-from rom2fmu.fmu.demo import demo_network, tree_network
+from rom2fmu.fmu.demo import demo_network
 from rom2fmu.fmu.export import build_fmu
 from rom2fmu.fmu.fmpy_host import open_slave
 from rom2fmu.fmu.packaging import FMI_HEADERS, TEMPLATES
-from rom2fmu.network.svzerod_json import network_to_dict
+from rom2fmu.network.svzerod_json import network_from_dict, network_to_dict
+from rom2fmu.network.trees import binary_tree
 from rom2fmu.solver.simulator import Simulator
 
 H = 0.001
@@ -64,7 +65,8 @@ CALLGRIND_STEPS = 1000
 #: the helper library the Python loops call to toggle callgrind's collection (see --callgrind)
 TOGGLE_ENV = "ROM2FMU_BENCH_CALLGRIND_TOGGLE"
 TOGGLE_SOURCE = "#include <valgrind/callgrind.h>\nvoid rom2fmu_bench_toggle(void) { CALLGRIND_TOGGLE_COLLECT; }\n"
-NETWORKS = {"demo": lambda: demo_network(points_per_cycle=1001), "tree": lambda: tree_network(8, points_per_cycle=1001)}
+NETWORKS = {"demo": lambda: demo_network(points_per_cycle=1001),
+            "tree": lambda: network_from_dict(binary_tree(8, pts_per_cycle=1001, cycles=2))}
 LABELS = {"demo": "demo (3 vessels)", "tree": "tree (255 vessels)"}
 PYTHON_PATHS = ("solver", "fmpy", "fmpy_raw", "null_fmpy", "null_fmpy_raw")
 PATHS = PYTHON_PATHS + ("c_host", "null_c_host")

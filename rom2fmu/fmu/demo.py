@@ -5,9 +5,7 @@ FMU from the built-in geometry instead, through the whole surface pipeline).
 iliacs 0.6 cm, 8 cm), Poiseuille R, C and L from the radii (blood 1.06 g/cm^3, 0.04 P; wall
 Eh/r from Olufsen's law with k1 = 2e7 dyn/cm^2, k2 = -22.53 1/cm, k3 = 8.65e5 dyn/cm^2), two
 RCR outlets sized for a mean pressure of about 90 mmHg, and an inflow of 74 mL/s mean.
-``tree_network(generations)``: a symmetric binary tree (2**generations - 1 vessels; 8
-generations give 255) with radii halving in area per generation (Murray's law) and one RCR per
-leaf, for speed measurements at realistic sizes.
+Larger networks for speed measurements: ``rom2fmu.network.trees.binary_tree``.
 
 The inflow table is sampled on the solver's step grid (one point per time step), so a master
 that interpolates the same table linearly and sets input derivatives drives the FMU exactly
@@ -80,22 +78,4 @@ def demo_network(points_per_cycle: int = 1001, cycles: int = 5) -> Network:
                _vessel(2, 0.6, 8.0, {"outlet": outlets[1]})]
     junctions = [{"junction_name": "J0", "junction_type": "NORMAL_JUNCTION",
                   "inlet_vessels": [0], "outlet_vessels": [1, 2]}]
-    return _network(vessels, junctions, outlets, 90.0 * MMHG / 74.0, 1.2e-3, points_per_cycle, cycles)
-
-
-def tree_network(generations: int = 8, points_per_cycle: int = 1001, cycles: int = 2) -> Network:
-    """A symmetric binary tree of ``2**generations - 1`` vessels with an RCR at every leaf."""
-    vessels, junctions, outlets = [], [], []
-    count = 2 ** generations - 1
-    for vid in range(count):
-        generation = int(math.log2(vid + 1))
-        radius = 1.0 * 2.0 ** (-generation / 3.0)
-        bcs = {"inlet": "INFLOW"} if vid == 0 else None
-        if 2 * vid + 1 >= count:
-            outlets.append(f"RCR_{vid}")
-            bcs = {"outlet": outlets[-1]}
-        else:
-            junctions.append({"junction_name": f"J{vid}", "junction_type": "NORMAL_JUNCTION",
-                              "inlet_vessels": [vid], "outlet_vessels": [2 * vid + 1, 2 * vid + 2]})
-        vessels.append(_vessel(vid, radius, 12.0 * radius, bcs))
     return _network(vessels, junctions, outlets, 90.0 * MMHG / 74.0, 1.2e-3, points_per_cycle, cycles)
