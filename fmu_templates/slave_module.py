@@ -78,25 +78,25 @@ class Rom2fmuNetworkSlave(Fmi2Slave):
             if kind == "input":
                 self._inputs.append((vr, binding[1]))
                 self._settable[vr] = 1
-                self._setters[vr] = self._input_setter(vr)
-                self._setters[vr + offset] = self._derivative_setter(vr)
+                self._setters[vr] = (Rom2fmuNetworkSlave._set_input, (vr,))
+                self._setters[vr + offset] = (Rom2fmuNetworkSlave._set_derivative, (vr,))
             elif kind in ("output_pressure", "output_flow"):
                 p_index, q_index = self.sim.bc_node(binding[1])
                 out_vrs.append(vr)
                 out_idx.append(p_index if kind == "output_pressure" else q_index)
             elif kind == "parameter":
                 self._params.append((vr, binding[1], binding[2], float(v["start"])))
-                self._setters[vr] = self._tunable_setter(vr, binding[1], binding[2])
+                self._setters[vr] = (Rom2fmuNetworkSlave._set_tunable, (vr, binding[1], binding[2]))
             elif kind == "time_step":
                 self._dt_vr = vr
                 self._v[vr] = self._dt
-                self._setters[vr] = self._time_step_setter(vr)
+                self._setters[vr] = (Rom2fmuNetworkSlave._set_time_step, (vr,))
             elif kind == "initial_input":
                 self._initial_inputs[binding[1]] = vr
-                self._setters[vr] = self._fixed_setter(vr)
+                self._setters[vr] = (Rom2fmuNetworkSlave._set_fixed, (vr,))
             elif kind == "network_value":
                 self._network_values.append((vr, binding[1], float(v["start"])))
-                self._setters[vr] = self._fixed_setter(vr)
+                self._setters[vr] = (Rom2fmuNetworkSlave._set_fixed, (vr,))
         if out_vrs != list(range(out_vrs[0], out_vrs[0] + len(out_vrs))):
             raise ValueError("interface.json: output value references must be contiguous")
         self._out_lo, self._out_hi = out_vrs[0], out_vrs[-1] + 1
@@ -117,58 +117,51 @@ class Rom2fmuNetworkSlave(Fmi2Slave):
         return False
 
     # ---- setters, one per value reference ---------------------------------------------
-    def _input_setter(self, vr):
-        def set_input(value):
-            if self._mode == _TERMINATED:
-                self._refuse(f"{self._names[vr]}: set after fmi2Terminate; value ignored")
-            elif self._finite(vr, value, "input"):
-                self._v[vr] = value
-                self._invalid[vr] = 0
+    # The table holds (plain function, its arguments before the value), not closures or bound
+    # methods: those would refer back to the slave, and a freed instance (its numpy arrays and
+    # the solver's matrices) would then wait for the garbage collector.
+    def _set_input(self, vr, value):
+        if self._mode == _TERMINATED:
+            self._refuse(f"{self._names[vr]}: set after fmi2Terminate; value ignored")
+        elif self._finite(vr, value, "input"):
+            self._v[vr] = value
+            self._invalid[vr] = 0
+        else:
+            self._invalid[vr] = 1
+            self._maybe_invalid = True
+
+    def _set_derivative(self, vr, value):
+        if self._finite(vr, value, "input derivative"):
+            self._slope[vr] = value
+        else:
+            self._invalid[vr] = 1
+            self._maybe_invalid = True
+
+    def _set_tunable(self, vr, bc, key, value):
+        if self._mode == _TERMINATED:
+            self._refuse(f"{self._names[vr]}: set after fmi2Terminate; value ignored")
+        elif self._finite(vr, value, "parameter"):
+            if self._mode == _STEPPING:
+                try:
+                    self.sim.set_parameter(bc, key, value)
+                except Exception as err:  # e.g. a value the block cannot take
+                    self._refuse(f"{self._names[vr]}: {err}; value ignored")
+                    return
+            self._v[vr] = value
+
+    def _set_time_step(self, vr, value):
+        if self._finite(vr, value, "time step"):
+            if value <= 0.0:
+                self._refuse(f"{self._names[vr]}: time step {value!r} must be > 0; value ignored")
             else:
-                self._invalid[vr] = 1
-                self._maybe_invalid = True
-        return set_input
+                self._v[vr] = self._dt = value
 
-    def _derivative_setter(self, vr):
-        def set_derivative(value):
-            if self._finite(vr, value, "input derivative"):
-                self._slope[vr] = value
-            else:
-                self._invalid[vr] = 1
-                self._maybe_invalid = True
-        return set_derivative
-
-    def _tunable_setter(self, vr, bc, key):
-        def set_tunable(value):
-            if self._mode == _TERMINATED:
-                self._refuse(f"{self._names[vr]}: set after fmi2Terminate; value ignored")
-            elif self._finite(vr, value, "parameter"):
-                if self._mode == _STEPPING:
-                    try:
-                        self.sim.set_parameter(bc, key, value)
-                    except Exception as err:  # e.g. a value the block cannot take
-                        self._refuse(f"{self._names[vr]}: {err}; value ignored")
-                        return
-                self._v[vr] = value
-        return set_tunable
-
-    def _time_step_setter(self, vr):
-        def set_time_step(value):
-            if self._finite(vr, value, "time step"):
-                if value <= 0.0:
-                    self._refuse(f"{self._names[vr]}: time step {value!r} must be > 0; value ignored")
-                else:
-                    self._v[vr] = self._dt = value
-        return set_time_step
-
-    def _fixed_setter(self, vr):
-        def set_fixed(value):
-            if self._mode >= _STEPPING:
-                self._refuse(f"{self._names[vr]}: fixed parameter set in {_MODE_NAMES[self._mode]}; "
-                             f"set it before fmi2ExitInitializationMode")
-            elif self._finite(vr, value, "parameter"):
-                self._v[vr] = value
-        return set_fixed
+    def _set_fixed(self, vr, value):
+        if self._mode >= _STEPPING:
+            self._refuse(f"{self._names[vr]}: fixed parameter set in {_MODE_NAMES[self._mode]}; "
+                         f"set it before fmi2ExitInitializationMode")
+        elif self._finite(vr, value, "parameter"):
+            self._v[vr] = value
 
     # ---- FMI calls ------------------------------------------------------------------------
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
@@ -326,11 +319,11 @@ class Rom2fmuNetworkSlave(Fmi2Slave):
     def set_real(self, vrs, values):
         setters = self._setters
         for vr, value in zip(vrs, values):
-            setter = setters.get(vr)
-            if setter is None:
+            entry = setters.get(vr)
+            if entry is None:
                 self._refuse(self._not_settable(vr))
             else:
-                setter(value)
+                entry[0](self, *entry[1], value)
 
     def _not_settable(self, vr):
         names = self._names

@@ -452,3 +452,25 @@ def test_parameter_set_before_initialisation_shapes_the_steady_start(demo):
         rows.append(sim.y.copy())
     np.testing.assert_allclose(got, _reference_columns(sim, np.array(rows)), rtol=1e-12)
     assert got[0, 3] < got[0, 4]  # the higher distal resistance takes less of the steady flow
+
+
+def test_a_freed_instance_is_released_at_once(demo):
+    """fmi2FreeInstance drops the slave and with it the solver's arrays, without waiting for
+    the garbage collector (no reference cycles through the slave's setter table)."""
+    import weakref
+
+    s = open_slave(demo, instance_name="released")
+    s.initialize()
+    s.set(Q_in=90.0)
+    s.fmu.doStep(0.0, 0.001)
+    module = sys.modules[open(f"{s.unzipdir}/resources/slavemodule.txt").read()]
+    gc.disable()
+    try:
+        (slave,) = [o for o in gc.get_objects() if isinstance(o, module.Rom2fmuNetworkSlave)
+                    and o.instance_name == "released"]
+        alive = weakref.ref(slave)
+        del slave
+        s.free()
+        assert alive() is None
+    finally:
+        gc.enable()
