@@ -44,6 +44,23 @@ def _reference_columns(sim: Simulator, ys: np.ndarray) -> np.ndarray:
     return ys[:, cols]
 
 
+def _held_mean_inflow(net, n: int, **parameters: float) -> np.ndarray:
+    """The outputs' columns of the solver itself over n internal steps from the steady state,
+    with the inflow held at its table's mean (an FMU input left at its start value) and the
+    outlet parameters ``{"bc.key": value}`` set first."""
+    sim = Simulator(net)
+    for name, value in parameters.items():
+        sim.set_parameter(*name.split("."), value)
+    q = net.boundary_condition("INFLOW").values["Q"]
+    sim.set_input("INFLOW", sum(q) / len(q))
+    sim.initialize()
+    rows = [sim.y.copy()]
+    for _ in range(n):
+        sim.step()
+        rows.append(sim.y.copy())
+    return _reference_columns(sim, np.array(rows))
+
+
 def _run_slave(slave, n: int, h: float, q_table=None) -> np.ndarray:
     """n steps of h; the input from ``q_table`` (value, slope) per step, else held at its start."""
     rows = [slave.get(OUTPUTS)]
@@ -206,15 +223,7 @@ def test_two_different_fmus_in_one_process_run_their_own_networks(demo, tmp_path
     packages = {n for n in sys.modules if n.startswith("rom2fmu_core_") and "." not in n}
     assert len(packages) >= 2
     for net, got in ((_demo(), out_a), (_demo(Rd=1500.0), out_b)):
-        sim = Simulator(net)
-        q0 = sum(net.boundary_condition("INFLOW").values["Q"]) / len(net.boundary_condition("INFLOW").values["Q"])
-        sim.set_input("INFLOW", q0)
-        sim.initialize()
-        rows = [sim.y.copy()]
-        for _ in range(30):
-            sim.step()
-            rows.append(sim.y.copy())
-        np.testing.assert_allclose(got, _reference_columns(sim, np.array(rows)), rtol=1e-12)
+        np.testing.assert_allclose(got, _held_mean_inflow(net, 30), rtol=1e-12)
     assert out_b[-1, 1] < 0.8 * out_a[-1, 1]  # the lower Rd network has the lower pressure
 
 
@@ -388,15 +397,8 @@ def test_without_loader_inputs_are_held_and_nan_discards_the_step(tmp_path):
     s.set(Q_in=math.nan)  # pythonfmu's own binary cannot return an error here ...
     assert _status(lambda: s.fmu.doStep(0.025, 0.005)) == 2  # ... so the next step is refused
     s.free()
-    sim = Simulator(_demo())
-    q = _demo().boundary_condition("INFLOW").values["Q"]
-    sim.set_input("INFLOW", sum(q) / len(q))
-    sim.initialize()
-    rows = [sim.y.copy()]
-    for _ in range(5):  # Q_in keeps its start value (the mean) over every step
-        sim.step()
-        rows.append(sim.y.copy())
-    np.testing.assert_allclose(held, _reference_columns(sim, np.array(rows)), rtol=1e-12)
+    # Q_in keeps its start value (the mean) over every step
+    np.testing.assert_allclose(held, _held_mean_inflow(_demo(), 5), rtol=1e-12)
 
 
 def test_reset_starts_over(demo):
@@ -441,16 +443,7 @@ def test_parameter_set_before_initialisation_shapes_the_steady_start(demo):
     s.initialize(**{"RCR_left_iliac.Rd": 4000.0})
     got = _run_slave(s, 5, 0.005)
     s.free()
-    sim = Simulator(_demo())
-    q = _demo().boundary_condition("INFLOW").values["Q"]
-    sim.set_parameter("RCR_left_iliac", "Rd", 4000.0)
-    sim.set_input("INFLOW", sum(q) / len(q))
-    sim.initialize()
-    rows = [sim.y.copy()]
-    for _ in range(5):
-        sim.step()
-        rows.append(sim.y.copy())
-    np.testing.assert_allclose(got, _reference_columns(sim, np.array(rows)), rtol=1e-12)
+    np.testing.assert_allclose(got, _held_mean_inflow(_demo(), 5, **{"RCR_left_iliac.Rd": 4000.0}), rtol=1e-12)
     assert got[0, 3] < got[0, 4]  # the higher distal resistance takes less of the steady flow
 
 
