@@ -246,19 +246,21 @@ _TUNABLE = {
 _UNIT_OF_KEY = {"Emax": None, "Emin": None, "Vrd": None, "Vrs": None, "Impedance": "dyn.s2/cm5"}
 
 
-def _timing_paths(data: dict[str, Any]) -> dict[str, tuple[list[list[Any]], str]]:
+def _timing(data: dict[str, Any]) -> dict[str, tuple[list[list[Any]], float, str]]:
     """The heart's timing as fixed FMU parameters: name -> (the places in the network's JSON that
-    hold it, description). The period is the cardiac period and the end of the two constant
-    tables; the ventricle's contraction is its activation function's."""
+    hold it, its value there, description). The period is the cardiac period and the end of the
+    two constant tables; the ventricle's contraction is its activation function's."""
     chamber = next(i for i, c in enumerate(data["chambers"]) if c["name"] == LV)
+    activation = data["chambers"][chamber]["activation_function"]
     period = [["simulation_parameters", "cardiac_period"]] + [
         ["boundary_conditions", i, "bc_values", "t", len(bc["bc_values"]["t"]) - 1]
         for i, bc in enumerate(data["boundary_conditions"]) if "t" in bc["bc_values"]]
     return {
-        "period": (period, "heart period [s] (60 / heart rate)"),
-        "LV.t_active": ([["chambers", chamber, "activation_function", "t_active"]],
+        "period": (period, float(data["simulation_parameters"]["cardiac_period"]),
+                   "heart period [s] (60 / heart rate)"),
+        "LV.t_active": ([["chambers", chamber, "activation_function", "t_active"]], float(activation["t_active"]),
                         "start of the ventricle's contraction in the cycle [s]"),
-        "LV.t_twitch": ([["chambers", chamber, "activation_function", "t_twitch"]],
+        "LV.t_twitch": ([["chambers", chamber, "activation_function", "t_twitch"]], float(activation["t_twitch"]),
                         "duration of the ventricle's contraction [s]"),
     }
 
@@ -268,9 +270,9 @@ def heart_interface(network: Network) -> FmuInterface:
     variables: list[FmuVariable] = []
 
     def add(name: str, causality: str, variability: str, unit: str | None, description: str,
-            binding: tuple) -> None:
+            binding: tuple, start: float = 0.0) -> None:
         variables.append(FmuVariable(name, len(variables), causality, variability, unit, description, binding,
-                                     0.0, None if causality == "input" else "exact"))
+                                     start, None if causality == "input" else "exact"))
 
     add("P_ao", "input", "continuous", "dyn/cm2", "aortic pressure (connect a network's P_in)", ("input", AORTA))
     add("Q_ao", "output", "continuous", "mL/s", "aortic flow out of the heart (connect a network's Q_in)",
@@ -280,16 +282,16 @@ def heart_interface(network: Network) -> FmuInterface:
     for name, (block, key, description) in _TUNABLE.items():
         unit = _UNIT_OF_KEY[key] if key in _UNIT_OF_KEY else parameter_unit(key)
         add(name, "parameter", "tunable", unit, description, ("parameter", block, key))
-    for name, (paths, description) in _timing_paths(network_to_dict(network)).items():
-        add(name, "parameter", "fixed", "s", description, ("network_value", paths))
+    for name, (paths, value, description) in _timing(network_to_dict(network)).items():
+        add(name, "parameter", "fixed", "s", description, ("network_value", paths), value)
     add("dt", "parameter", "tunable", "s", "internal time step of the generalized-alpha solver", ("time_step",))
     return FmuInterface(variables, network, AORTA, [], [AORTA])
 
 
 def _start_values(iface: FmuInterface, p: HeartParameters) -> float:
-    """Start values of every variable: the parameters' values and the state after initialisation."""
+    """Start values of every variable (the timing's are set with the interface): the parameters'
+    values and the state after initialisation."""
     sim = Simulator(iface.network)
-    data = network_to_dict(iface.network)
     for var in iface.variables:
         kind = var.binding[0]
         if kind == "parameter":
@@ -298,9 +300,6 @@ def _start_values(iface: FmuInterface, p: HeartParameters) -> float:
             var.start = p.P_ao_initial
         elif kind == "time_step":
             var.start = sim.dt
-        elif kind == "network_value":
-            path = var.binding[1][0]
-            var.start = float(_lookup(data, path))
     sim.set_input(AORTA, p.P_ao_initial)
     sim.initialize()
     for var in iface.variables:
@@ -309,12 +308,6 @@ def _start_values(iface: FmuInterface, p: HeartParameters) -> float:
             p_index, q_index = sim.bc_node(var.binding[1])
             var.start = float(sim.y[p_index if kind == "output_pressure" else q_index])
     return float(sim.dt)
-
-
-def _lookup(data: Any, path: list[Any]) -> Any:
-    for key in path:
-        data = data[key]
-    return data
 
 
 def build_heart_fmu(output: str | os.PathLike[str], p: HeartParameters | None = None, *,

@@ -54,8 +54,8 @@ class FmuVariable:
     ``binding`` is one of ``("input", bc)``, ``("output_pressure", bc)``,
     ``("output_flow", bc)``, ``("parameter", bc, key)``, ``("time_step",)``,
     ``("initial_input", bc)``, ``("network_value", paths)`` (a fixed value written into the
-    network's JSON at every path before the network is solved, e.g. a heart's period); flows follow ``Simulator.bc_node``'s sign (inlet: into the
-    model, outlet: out of it).
+    network's JSON at every path before the network is solved, e.g. a heart's period); flows
+    follow ``Simulator.bc_node``'s sign (inlet: into the model, outlet: out of it).
     """
 
     name: str
