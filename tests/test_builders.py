@@ -13,8 +13,8 @@ from rom2fmu.errors import InputError
 from rom2fmu.geometry.segments import Branch, CapEnd, Junction, Segment, SegmentedTree, poiseuille_integral
 from rom2fmu.network import bc_files as bf
 from rom2fmu.oned import read_deck
+from rom2fmu.physics import KT_STENOSIS
 from rom2fmu.network.builders import (
-    KT_STENOSIS,
     MATERIAL_KINDS,
     Blood,
     Material,

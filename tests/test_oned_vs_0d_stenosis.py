@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from rom2fmu.geometry import idealized
-from rom2fmu.network.builders import KT_STENOSIS
+from rom2fmu.physics import KT_STENOSIS
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "stenosis_0d_vs_1d.py"
 MU, RHO = 0.04, 1.06

@@ -17,8 +17,8 @@ from rom2fmu.compare.comparison import Comparison
 from rom2fmu.compare.metrics import KINDS
 from rom2fmu.compare.waveforms import CapWaveforms
 from rom2fmu.errors import InputError
+from rom2fmu.physics import MMHG
 
-DYN_PER_MMHG = 1333.22  # dyn/cm^2 per mmHg, for readable plot axes
 _NAMES = {"avg": "average", "max": "maximum", "sys": "systolic", "dia": "diastolic"}
 
 
@@ -127,7 +127,7 @@ def _plot_cap(comparison: Comparison, cap: str, path: Path) -> None:
     title = cap + (f" ({comparison.labels[cap]})" if cap in comparison.labels else "") + f"  <->  model {m_cap}"
     fig.suptitle(title)
     for ax, quantity, scale, unit in (
-        (axes[0, 0], "pressure", 1.0 / DYN_PER_MMHG, "pressure [mmHg]"),
+        (axes[0, 0], "pressure", 1.0 / MMHG, "pressure [mmHg]"),
         (axes[0, 1], "flow", 1.0, "flow [mL/s], positive downstream"),
     ):
         ref_y = getattr(ref, quantity)[cap]
@@ -161,9 +161,9 @@ def _plot_branches(comparison: Comparison, path: Path) -> None:
     fig.suptitle(f"pressure along each branch at peak systole (t = {t_sys:.4g} s)")
     for ax, name in zip(axes.flat, names):
         r, m = ref.branches[name], model.branches[name]
-        ax.plot(r.path_cm, r.pressure[:, comparison.errors.i_sys] / DYN_PER_MMHG, "o-", ms=3, color="black",
+        ax.plot(r.path_cm, r.pressure[:, comparison.errors.i_sys] / MMHG, "o-", ms=3, color="black",
                 label=f"reference: {_short(ref.source)}")
-        ax.plot(m.path_cm, m.pressure[:, 0] / DYN_PER_MMHG, "s--", ms=3, color="tab:red",
+        ax.plot(m.path_cm, m.pressure[:, 0] / MMHG, "s--", ms=3, color="tab:red",
                 label=f"model: {_short(comparison.model.source)}")
         ax.set_title(name, fontsize="medium")
         ax.set_xlabel("path [cm]")

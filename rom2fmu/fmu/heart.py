@@ -41,6 +41,7 @@ from pathlib import Path
 from typing import Any
 
 from rom2fmu.atomic import atomic_path
+from rom2fmu.physics import MMHG
 from rom2fmu.errors import InputError
 from rom2fmu.fmu.export import rom2fmu_version
 from rom2fmu.fmu.interface import FmuInterface, FmuVariable, parameter_unit
@@ -50,7 +51,6 @@ from rom2fmu.network.svzerod_json import network_from_dict, network_to_dict
 from rom2fmu.progress import Progress
 from rom2fmu.solver.simulator import Simulator
 
-MMHG = 1333.22  # dyn/cm^2
 #: block names of the heart network
 VENOUS, VEIN, MITRAL, LV, AORTIC, ROOT, AORTA = "VENOUS", "heart_vein", "mitral", "LV", "aortic", "heart_root", "ao"
 

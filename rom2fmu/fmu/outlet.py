@@ -21,11 +21,11 @@ import os
 
 from rom2fmu.fmu.export import build_fmu
 from rom2fmu.fmu.packaging import BuiltFmu
+from rom2fmu.physics import MMHG
 from rom2fmu.network.model import Network
 from rom2fmu.network.svzerod_json import network_from_dict
 from rom2fmu.progress import Progress
 
-MMHG = 1333.22  # dyn/cm^2
 #: name of the Windkessel condition (its parameters are ``RCR.<key>``)
 RCR_NAME = "RCR"
 SYSTEMIC = {"Rp": 0.05 * MMHG, "C": 1.6 / MMHG, "Rd": 1.05 * MMHG, "Pd": 0.0}

@@ -22,10 +22,11 @@ from typing import Union
 
 import numpy as np
 
+from rom2fmu import physics
 from rom2fmu.errors import InputError
 from rom2fmu.network.jsonfile import read_json
 
-MMHG = 1333.22
+MMHG = physics.MMHG
 """1 mmHg in dyn/cm^2."""
 
 

@@ -24,12 +24,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from rom2fmu import physics
 from rom2fmu.errors import InputError
 from rom2fmu.geometry.segments import Segment, SegmentedTree
 from rom2fmu.network.bc_files import RCR, BoundaryConditions, Coronary, Inflow, Resistance
-
-KT_STENOSIS = 1.52
-"""Turbulent loss coefficient of the stenosis model (Young and Tsai; the reference's value)."""
 
 INFLOW_NAME = "INFLOW"
 
@@ -38,8 +36,8 @@ INFLOW_NAME = "INFLOW"
 class Blood:
     """Blood properties: density [g/cm^3] and dynamic viscosity [P = g/(cm s)]."""
 
-    density: float = 1.06
-    viscosity: float = 0.04
+    density: float = physics.BLOOD_DENSITY
+    viscosity: float = physics.BLOOD_VISCOSITY
 
 
 #: wall laws of the builders (the 1D deck's MATERIAL types in lower case)
@@ -70,7 +68,7 @@ class Material:
     def eh_over_r(self, r_cm: float) -> float:
         if self.kind != "olufsen":
             return self.ehr
-        return self.k1 * math.exp(self.k2 * r_cm) + self.k3
+        return physics.olufsen_eh_over_r(r_cm, self.k1, self.k2, self.k3)
 
 
 def mean_radius_cm(seg: Segment) -> float:
@@ -85,9 +83,9 @@ def vessel_values(seg: Segment, blood: Blood, material: Material) -> dict[str, f
     return {
         # integrated along the sampled lumen (see segments.poiseuille_integral), not 8 mu l / (pi r^4)
         "R_poiseuille": 8.0 * math.pi * blood.viscosity * seg.poiseuille_integral_per_cm3,
-        "C": 3.0 * l * math.pi * r**2 / (2.0 * material.eh_over_r(r)),
-        "L": blood.density * l / (math.pi * r**2),
-        "stenosis_coefficient": KT_STENOSIS * blood.density / 2.0 * seg.stenosis_factor,
+        "C": physics.capacitance(l, r, material.eh_over_r(r)),
+        "L": physics.inductance(blood.density, l, r),
+        "stenosis_coefficient": physics.stenosis_coefficient(blood.density, seg.stenosis_factor),
     }
 
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from rom2fmu.oned.mesh import Mesh
+from rom2fmu.physics import KT_STENOSIS
 
 
 def element_arrays(mesh: Mesh) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -26,7 +27,7 @@ def element_arrays(mesh: Mesh) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def stenosis_friction(mesh: Mesh, u: np.ndarray, seg: np.ndarray, upstream: np.ndarray,
-                      kt: float = 1.52, smooth_q: float = 1e-3) -> np.ndarray:
+                      kt: float = KT_STENOSIS, smooth_q: float = 1e-3) -> np.ndarray:
     """Friction N [cm^2/s] of stenosis segments ``seg`` with upstream segments ``upstream``.
 
     Young-Tsai loss as written for svOneDSolver (Wan et al. 2002): the pressure drop

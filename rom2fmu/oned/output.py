@@ -15,10 +15,10 @@ from pathlib import Path
 import numpy as np
 
 from rom2fmu.atomic import atomic_path
+from rom2fmu.physics import MMHG
 from rom2fmu.oned.solver import OneDResult
 
 FIELDS = ("flow", "area", "pressure", "Re", "wss")
-MMHG_BARYE = 1333.22387415
 
 
 def _matrix_text(a: np.ndarray) -> str:
@@ -49,7 +49,7 @@ def write_csv(result: OneDResult, path: str | os.PathLike[str]) -> Path:
     for k, seg in enumerate(result.model.segments):
         f = result.segment(k)
         for end, node in (("inlet", 0), ("outlet", -1)):
-            rows.append(np.column_stack([t, f["flow"][node], f["pressure"][node], f["pressure"][node] / MMHG_BARYE,
+            rows.append(np.column_stack([t, f["flow"][node], f["pressure"][node], f["pressure"][node] / MMHG,
                                          f["area"][node], f["Re"][node], f["wss"][node]]))
             rows[-1] = (seg.name, end, rows[-1])
     buf = io.StringIO()
