@@ -2,7 +2,8 @@
 
     .venv/bin/python examples/build_and_simulate_fmu.py [NETWORK.json] [-o OUTDIR]
 
-Without a network it uses rom2fmu's built-in aorto-iliac bifurcation. The FMU's input is the
+Without a network it builds one from rom2fmu's built-in geometry (an idealized bifurcation with
+a stenosis) through the whole surface pipeline, with default outlets. The FMU's input is the
 inlet flow Q_in: here the network's own inflow table, repeated over three cardiac cycles and
 given to fmpy with input derivatives, so the FMU is driven exactly as the solver drives the
 network itself. Writes OUTDIR/<name>.fmu and OUTDIR/<name>_cap_pressures.png.
@@ -18,12 +19,10 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import fmpy  # noqa: E402
 
-from rom2fmu.fmu.demo import demo_network  # noqa: E402
-from rom2fmu.fmu.export import build_fmu  # noqa: E402
+import rom2fmu  # noqa: E402
 from rom2fmu.fmu.fmpy_host import inflow_signal, simulate  # noqa: E402
-from rom2fmu.network.svzerod_json import load_network  # noqa: E402
-
-MMHG = 1333.22  # dyn/cm^2
+from rom2fmu.geometry.idealized import demo_surface  # noqa: E402
+from rom2fmu.physics import MMHG  # noqa: E402
 
 
 def main() -> None:
@@ -33,13 +32,15 @@ def main() -> None:
     parser.add_argument("--cycles", type=int, default=3, help="cardiac cycles to simulate (default 3)")
     args = parser.parse_args()
 
-    network = load_network(args.network) if args.network else demo_network()
+    if args.network:
+        network = rom2fmu.load_network(args.network)
+    else:
+        network = rom2fmu.build_network(demo_surface(), default_outlets="RCR")
     name = Path(args.network).stem if args.network else "demo"
     outdir = Path(args.outdir)
     outdir.mkdir(parents=True, exist_ok=True)
-    fmu = outdir / f"{name}.fmu"
-    built = build_fmu(network, fmu, source=args.network or "rom2fmu's built-in bifurcation")
-    print(f"built {fmu} (loader compiled: {built.loader_compiled})")
+    fmu = rom2fmu.export_fmu(network, outdir / f"{name}.fmu", source=args.network or "rom2fmu's built-in geometry")
+    print(f"built {fmu}")
 
     md = fmpy.read_model_description(str(fmu))
     pressures = [v.name for v in md.modelVariables if v.causality == "output" and v.name.startswith("P_")

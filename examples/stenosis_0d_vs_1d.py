@@ -5,8 +5,8 @@
 The geometry is the idealized stenosed tube (``rom2fmu.geometry.idealized.stenosed_tube``:
 10 cm long, radius 0.5 cm, a 2 cm cosine narrowing with 75 % area reduction in its middle).
 Its surface goes through the whole pipeline once (VMTK centerline, slicing, labelling:
-``rom2fmu build tube.vtp -o centerline.vtp``); both fidelities are then built from that
-labelled centerline and simulated by the project's solvers (``rom2fmu ... --fidelity 0d|1d``),
+``rom2fmu.build_centerline``); both fidelities are then built from that labelled centerline
+(``rom2fmu.build_network``, ``rom2fmu.build_oned``) and simulated by the project's solvers,
 with the same boundary conditions:
 
 * pulsatile: a femoral-like inflow (period 1 s, peak 23 mL/s, brief backflow, mean 5.9 mL/s)
@@ -33,16 +33,17 @@ import numpy as np
 import pandas as pd
 import yaml
 
+import rom2fmu
 from rom2fmu.atomic import write_text_atomic
-from rom2fmu.cli import main as rom2fmu
 from rom2fmu.compare import compare_files
 from rom2fmu.compare.caps import read_network_caps
-from rom2fmu.compare.report import DYN_PER_MMHG, format_table, metrics_dict, write_report
+from rom2fmu.compare.report import format_table, metrics_dict, write_report
 from rom2fmu.compare.results import read_results
 from rom2fmu.geometry import idealized
+from rom2fmu.geometry.centerline_io import write_labelled_centerline
 from rom2fmu.network.builders import Blood
-from rom2fmu.physics import KT_STENOSIS
-from rom2fmu.oned import read_deck
+from rom2fmu.oned import read_deck, solve, write_deck, write_results
+from rom2fmu.physics import KT_STENOSIS, MMHG
 
 PERIOD_S = 1.0
 RCR = {"type": "RCR", "Rp": 2000.0, "C": 3.0e-5, "Rd": 18000.0}
@@ -91,24 +92,22 @@ def build_centerline(out: Path, spacing_cm: float) -> tuple[idealized.Vessel, Pa
     surface = out / "stenosed_tube.vtp"
     idealized.write_model_surface(idealized.build_surface(model, spacing_cm=spacing_cm), surface)
     centerline = out / "centerline.vtp"
-    _run(["build", str(surface), "--inlet", model.inlet, "-o", str(centerline), "--quiet"])
+    write_labelled_centerline(rom2fmu.build_centerline(surface, inlet=model.inlet), centerline)
     return model.vessels[0], centerline
 
 
 def build_and_simulate(centerline: Path, bc: Path, out: Path, *, cycles_1d: int, elements_per_cm: float,
                        cycles_0d: int = 10) -> tuple[Path, Path]:
     """Both fidelities of the centerline with the conditions ``bc``: (0D folder, 1D folder)."""
-    common = [str(centerline), "--bc", str(bc), "--quiet"]
     zero, one = out / "zerod", out / "oned"
-    _run(["build", *common, "--fidelity", "0d", "--cycles", str(cycles_0d), "-o", str(zero)])
-    _run(["build", *common, "--fidelity", "1d", "--cycles", str(cycles_1d),
-          "--elements-per-cm", str(elements_per_cm), "-o", str(one)])
+    zero.mkdir(parents=True, exist_ok=True)
+    network = rom2fmu.build_network(centerline, bc=bc, cycles=cycles_0d)
+    network.to_json(zero / "network.json")
+    rom2fmu.simulate(network).write_csv(zero / "results.csv")
+    model = rom2fmu.build_oned(centerline, bc=bc, cycles=cycles_1d, elements_per_cm=elements_per_cm)
+    write_results(solve(model), one)
+    write_text_atomic(one / "model.in", write_deck(model))
     return zero, one
-
-
-def _run(argv: list[str]) -> None:
-    if rom2fmu(argv) != 0:
-        raise SystemExit(f"rom2fmu {' '.join(argv)} failed")
 
 
 def inlet_to_outlet_drop(results: Path, network: Path, times_s: np.ndarray) -> np.ndarray:
@@ -174,10 +173,10 @@ def pulsatile_comparison(centerline: Path, out: Path, cycles_1d: int, elements_p
     t_sys = np.array([cmp.reference.time_s[i_sys]])
     model = cmp.model.at_times(t_sys)
     profile = {name: {"path_cm": b.path_cm.tolist(),
-                      "zerod_mmhg": (b.pressure[:, i_sys] / DYN_PER_MMHG).tolist(),
-                      "oned_mmhg": (model.branches[name].pressure[:, 0] / DYN_PER_MMHG).tolist()}
+                      "zerod_mmhg": (b.pressure[:, i_sys] / MMHG).tolist(),
+                      "oned_mmhg": (model.branches[name].pressure[:, 0] / MMHG).tolist()}
                for name, b in cmp.reference.branches.items()}
-    means = {side: {cap: float(np.mean(w.pressure[cap]) / DYN_PER_MMHG) for cap in w.caps}
+    means = {side: {cap: float(np.mean(w.pressure[cap]) / MMHG) for cap in w.caps}
              for side, w in (("zerod", cmp.reference), ("oned", cmp.model))}
     return {"metrics_percent": {k: v for k, v in metrics.items() if k.startswith(("pressure_", "flow_"))},
             "caps": metrics["caps"], "table": format_table(cmp), "t_sys_s": float(t_sys[0]),
@@ -190,9 +189,9 @@ def markdown(fig: dict) -> str:
             "|---|---|---|---|---|---|"]
     for k, q in enumerate(s["flow_ml_s"]):
         a, z, o = s["analytic"]["dp"][k], s["zerod"]["dp"][k], s["oned"]["dp"][k]
-        rows.append(f"| {q:g} | {a / DYN_PER_MMHG:.3f} ({s['analytic']['dp_viscous'][k] / DYN_PER_MMHG:.3f} + "
-                    f"{s['analytic']['dp_expansion'][k] / DYN_PER_MMHG:.3f}) | {z / DYN_PER_MMHG:.3f} | "
-                    f"{o / DYN_PER_MMHG:.3f} | {z / a:.3f} | {o / z:.4f} |")
+        rows.append(f"| {q:g} | {a / MMHG:.3f} ({s['analytic']['dp_viscous'][k] / MMHG:.3f} + "
+                    f"{s['analytic']['dp_expansion'][k] / MMHG:.3f}) | {z / MMHG:.3f} | "
+                    f"{o / MMHG:.3f} | {z / a:.3f} | {o / z:.4f} |")
     a, z = s["analytic"], s["zerod"]
     prof = p["systole_profile"]["branch0"]
     return (

@@ -1,38 +1,48 @@
 """rom2fmu: 3D vascular surfaces to 0D/1D reduced-order blood-flow models, shipped as FMUs.
 
-Scripts and notebooks:
+The pipeline as library calls (``rom2fmu.pipeline``; the command line is a shell over them):
 
     import rom2fmu
-    table = rom2fmu.simulate("network.json")      # or a dict, or a Network
-    table.where("branch0_seg0")["pressure_in"]     # svZeroDSolver's columns
-    table.to_pandas()                              # if pandas is installed
+    net = rom2fmu.build_network("model.vtp", faces="model.mdl", default_outlets="RCR")
+    rom2fmu.export_fmu(net, "net.fmu")               # FMI 2.0 co-simulation unit
+    table = rom2fmu.simulate(net)                    # svZeroDSolver's result table
+    table.where("branch0_seg0")["pressure_in"]       # its columns as numpy arrays
+    net.to_json("net.json"); rom2fmu.load_network("net.json")
+    deck = rom2fmu.build_oned("model.vtp", faces="model.mdl", default_outlets="RCR")  # 1D model
+
+The names are loaded on first use, so ``import rom2fmu`` stays cheap (and vtk/vmtk load only
+for the geometry stages).
 """
 from __future__ import annotations
 
-import os
 from typing import TYPE_CHECKING, Any
 
 __version__ = "0.1.0"
 
+#: the public API: name -> module that defines it
+_API = {
+    "BuildOptions": "rom2fmu.pipeline",
+    "build_centerline": "rom2fmu.pipeline",
+    "build_tree": "rom2fmu.pipeline",
+    "build_network": "rom2fmu.pipeline",
+    "build_oned": "rom2fmu.pipeline",
+    "export_fmu": "rom2fmu.pipeline",
+    "load_network": "rom2fmu.pipeline",
+    "simulate": "rom2fmu.pipeline",
+    "InputError": "rom2fmu.errors",
+}
+
+__all__ = sorted(_API)
+
 if TYPE_CHECKING:
-    from rom2fmu.network.model import Network
-    from rom2fmu.solver.simulate import ResultTable
+    from rom2fmu.errors import InputError
+    from rom2fmu.pipeline import (BuildOptions, build_centerline, build_network, build_oned, build_tree,
+                                  export_fmu, load_network, simulate)
 
 
-def simulate(config: "str | os.PathLike[str] | dict[str, Any] | Network", progress: Any = None) -> "ResultTable":
-    """Simulate an svZeroDSolver network (a JSON path, its dict, or a ``Network``).
+def __getattr__(name: str) -> Any:
+    if name in _API:
+        import importlib  # noqa: PLC0415
 
-    Returns the table svZeroDSolver writes (vessel- or variable-based, as the network's
-    output options say). Raises ``rom2fmu.errors.InputError`` for bad input.
-    """
-    from rom2fmu.network.model import Network
-    from rom2fmu.network.svzerod_json import load_network, network_from_dict
-    from rom2fmu.solver.simulate import simulate_network
-
-    if isinstance(config, Network):
-        network = config
-    elif isinstance(config, dict):
-        network = network_from_dict(config)
-    else:
-        network = load_network(config)
-    return simulate_network(network, progress=progress)
+        return getattr(importlib.import_module(_API[name]), name)
+    raise AttributeError(f"module 'rom2fmu' has no attribute {name!r}")

@@ -1,18 +1,40 @@
-"""The ``rom2fmu`` command line: the only module that knows every stage of the pipeline.
+"""The ``rom2fmu`` command line: a shell over the library (``rom2fmu.pipeline`` and friends).
 
 Each subcommand is a pair: ``_add_<name>(subparsers)`` declares its options and
-``_run_<name>(args) -> int`` runs it; ``COMMANDS`` lists them. A first argument that is not
-a subcommand name is a model to build (``rom2fmu model.vtp -o net.fmu``).
-Every ``InputError`` becomes one line on stderr and exit status 2.
+``_run_<name>(args) -> int`` makes one library call plus the file output and messages;
+``COMMANDS`` lists them. A first argument that is not a subcommand name is a model to build
+(``rom2fmu model.vtp -o net.fmu``). Every ``InputError`` becomes one line on stderr and exit
+status 2, with the library's option keywords replaced by their flags. Only argparse and the
+standard library are imported up front, so ``--help`` answers at once.
 """
 from __future__ import annotations
 
 import argparse
-import json
+import logging
 import sys
-from typing import Callable
+from pathlib import Path
+from typing import Any, Callable
 
 from rom2fmu.errors import InputError
+
+#: BuildOptions field -> command-line flag (the argparse ``dest`` of each flag is the field)
+BUILD_FLAGS = {
+    "units": "--units", "inlet": "--inlet", "faces": "--faces", "segments": "--segments",
+    "reference_pairing": "--reference-pairing", "bc": "--bc", "inflow": "--inflow", "rcrt": "--rcrt",
+    "resistance": "--resistance", "coronary": "--coronary", "default_outlets": "--default-outlets",
+    "target_pressure_mmHg": "--target-pressure", "cardiac_output_l_min": "--cardiac-output",
+    "density": "--density", "viscosity": "--viscosity", "material": "--material", "k1": "--k1", "k2": "--k2",
+    "k3": "--k3", "ehr": "--ehr", "cycles": "--cycles", "steps_per_cycle": "--steps-per-cycle",
+    "elements_per_cm": "--elements-per-cm",
+}
+#: keywords of the other library calls the CLI makes -> their flags
+OTHER_FLAGS = {"outlets": "--outlets", "inlet_pressure": "--inlet-pressure", "output": "-o"}
+
+
+def _progress(args: argparse.Namespace):
+    from rom2fmu.progress import Progress
+
+    return Progress(enabled=False if getattr(args, "quiet", False) else None)
 
 
 def _add_simulate(sub: argparse._SubParsersAction) -> None:
@@ -26,30 +48,13 @@ def _add_simulate(sub: argparse._SubParsersAction) -> None:
 
 def _run_simulate(args: argparse.Namespace) -> int:
     if str(args.input).lower().endswith(".in"):
-        return _run_simulate_oned(args)
-    from rom2fmu.network.svzerod_json import load_network
-    from rom2fmu.solver.simulate import simulate_network
-    from rom2fmu.progress import Progress
+        from rom2fmu.oned import read_deck, solve, write_results
 
-    from rom2fmu.solver.generalized_alpha import NewtonDivergence
+        write_results(solve(read_deck(args.input), progress=_progress(args)), args.output)
+        return 0
+    import rom2fmu
 
-    network = load_network(args.input)
-    try:
-        table = simulate_network(network, progress=Progress(enabled=False if args.quiet else None))
-    except NewtonDivergence as err:
-        raise InputError(f"{args.input}: {err}") from None
-    table.write_csv(args.output)
-    return 0
-
-
-def _run_simulate_oned(args: argparse.Namespace) -> int:
-    """``simulate DECK.in -o OUTDIR``: svOneDSolver-layout .dat files and a tidy CSV in OUTDIR."""
-    from rom2fmu.oned import read_deck, solve, write_results
-    from rom2fmu.progress import Progress
-
-    model = read_deck(args.input)
-    result = solve(model, progress=Progress(enabled=False if args.quiet else None))
-    write_results(result, args.output)
+    rom2fmu.simulate(args.input, progress=_progress(args)).write_csv(args.output)
     return 0
 
 
@@ -92,26 +97,12 @@ def _run_compare(args: argparse.Namespace) -> int:
     return 0
 
 
-def _add_build(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser(
-        "build",
-        help="surface (or labelled centerline) -> 0D network, 1D deck or labelled centerline",
-        description="Build a reduced-order model from a vascular surface (.vtp/.stl) or a labelled "
-        "centerline VTP. The suffix of -o chooses the output: .json svZeroDSolver network, "
-        ".in svOneDSolver deck, .vtp labelled centerline. Boundary conditions: "
-        "docs/boundary-conditions.md.",
-    )
-    p.add_argument("input", help="surface .vtp/.stl (or a labelled centerline .vtp with BranchId)")
-    p.add_argument("-o", "--output", help="output file: .json (0D), .in (1D), .vtp (centerline) or .fmu "
-                   "(FMI 2.0 co-simulation unit; the input may also be an svZeroDSolver .json network)")
-    p.add_argument("--plot", metavar="PNG", help="also write the area along each branch with its segments")
-    p.add_argument("--fidelity", choices=("0d", "1d"),
-                   help="build the model and simulate it: -o is then a folder for the model (network.json or "
-                   "model.in) and its results (0d: results.csv; 1d: svOneDSolver's .dat files and the tidy CSV)")
+def _add_build_options(p: argparse.ArgumentParser) -> None:
+    """The flags of ``rom2fmu.BuildOptions``; each flag's dest is the option's keyword."""
     g = p.add_argument_group("geometry")
     g.add_argument("--units", choices=("cm", "mm"), default="cm", help="length unit of the input (default cm)")
     g.add_argument("--inlet", help="inlet cap: face name or ModelFaceID (default: the largest cap)")
-    g.add_argument("--faces", metavar="MDL", help="SimVascular .mdl file naming the faces")
+    g.add_argument("--faces", metavar="MDL", help="SimVascular .mdl file (or ModelFaceID,name,type CSV) naming the faces")
     g.add_argument("--segments", type=int, metavar="N",
                    help="N segments per branch from a piecewise-linear area fit (default: automatic stenosis detection)")
     g.add_argument("--reference-pairing", action="store_true",
@@ -125,9 +116,9 @@ def _add_build(sub: argparse._SubParsersAction) -> None:
     b.add_argument("--coronary", metavar="FILE", help="SimVascular cort.dat (ROM variant, with face names)")
     b.add_argument("--default-outlets", nargs="?", const="RCR", choices=("RCR", "RESISTANCE"),
                    help="fill caps without a condition (and a missing inflow) with documented defaults")
-    b.add_argument("--target-pressure", type=float, default=90.0, metavar="MMHG",
+    b.add_argument("--target-pressure", dest="target_pressure_mmHg", type=float, default=90.0, metavar="MMHG",
                    help="mean pressure the default outlets are sized for (default 90 mmHg)")
-    b.add_argument("--cardiac-output", type=float, default=5.0, metavar="L_PER_MIN",
+    b.add_argument("--cardiac-output", dest="cardiac_output_l_min", type=float, default=5.0, metavar="L_PER_MIN",
                    help="mean of the default inflow when none is given (default 5 L/min)")
     m = p.add_argument_group("blood, wall and time")
     m.add_argument("--density", type=float, default=1.06, help="blood density [g/cm^3] (default 1.06)")
@@ -144,152 +135,113 @@ def _add_build(sub: argparse._SubParsersAction) -> None:
                    help="cardiac cycles to simulate (default 10 for 0D, 5 for 1D)")
     m.add_argument("--steps-per-cycle", type=int, default=1000, help="0D time points per cycle (default 1000)")
     m.add_argument("--elements-per-cm", type=float, default=10.0, help="1D elements per cm (default 10, at least 5 per segment)")
+
+
+def _add_build(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "build",
+        help="surface (or labelled centerline) -> 0D network, 1D deck or labelled centerline",
+        description="Build a reduced-order model from a vascular surface (.vtp/.stl) or a labelled "
+        "centerline VTP. The suffix of -o chooses the output: .json svZeroDSolver network, "
+        ".in svOneDSolver deck, .vtp labelled centerline, .fmu co-simulation unit. Boundary "
+        "conditions: docs/boundary-conditions.md.",
+    )
+    p.add_argument("input", help="surface .vtp/.stl (or a labelled centerline .vtp with BranchId)")
+    p.add_argument("-o", "--output", help="output file: .json (0D), .in (1D), .vtp (centerline) or .fmu "
+                   "(FMI 2.0 co-simulation unit; the input may also be an svZeroDSolver .json network)")
+    p.add_argument("--plot", metavar="PNG", help="also write the area along each branch with its segments")
+    p.add_argument("--fidelity", choices=("0d", "1d"),
+                   help="build the model and simulate it: -o is then a folder for the model (network.json or "
+                   "model.in) and its results (0d: results.csv; 1d: svOneDSolver's .dat files and the tidy CSV)")
+    _add_build_options(p)
     _add_fmu_options(p)
     p.add_argument("--quiet", action="store_true", help="no progress display")
 
 
-def _build_centerline(args: argparse.Namespace, progress):
-    """The labelled centerline of ``args.input``: read if it is one, else computed from the surface."""
-    from rom2fmu.geometry.centerline_io import is_labelled_centerline, read_labelled_centerline
+def _build_options(args: argparse.Namespace):
+    from rom2fmu.pipeline import BuildOptions
 
-    if is_labelled_centerline(args.input):
-        cl = read_labelled_centerline(args.input, units=args.units)
-        if args.inlet is not None and args.inlet != cl.inlet:
-            raise InputError(f"{args.input}: --inlet {args.inlet}: a labelled centerline fixes its inlet "
-                             f"({cl.inlet}, the start of branch 0); drop --inlet or build from the surface")
-        print(f"rom2fmu: {args.input}: labelled centerline, caps {', '.join(cl.caps)}, inlet {cl.inlet}")
-        return cl
-    from rom2fmu.geometry.pipeline import centerline_from_surface
-
-    cl, report = centerline_from_surface(args.input, units=args.units, inlet=args.inlet,
-                                         faces_mdl=args.faces, progress=progress)
-    print(f"rom2fmu: {args.input}: caps {', '.join(report.cap_names)} ({report.caps_found_by}); "
-          f"inlet {report.inlet}: {report.inlet_reason}")
-    for warning in report.warnings:
-        print(f"rom2fmu: warning: {warning}", file=sys.stderr)
-    return cl
+    return BuildOptions(**{name: getattr(args, name) for name in BUILD_FLAGS})
 
 
-def _build_zerod_dict(args: argparse.Namespace, progress) -> tuple[dict, object]:
-    """Run the geometry and ROM stages for ``build``; return the 0D JSON dict and the tree.
-
-    Also the entry point for other outputs built from a surface (the FMU exporter).
-    """
-    return _build_model(args, progress, "0d")
+_OUTPUTS = {".json": "0D network", ".in": "1D deck", ".vtp": "labelled centerline", ".fmu": "co-simulation unit"}
 
 
-def _build_model(args: argparse.Namespace, progress, fidelity: str):
-    """Geometry and ROM stages for ``build``: ``fidelity`` "tree" returns (centerline, tree),
-    "0d" (JSON dict, tree), "1d" (deck text, tree)."""
-    from pathlib import Path
+def _run_build(args: argparse.Namespace) -> int:
+    from rom2fmu import pipeline
 
-    from rom2fmu.geometry.segments import segment_centerline
-    from rom2fmu.network import bc_files
-    from rom2fmu.network.builders import Blood, Material, oned_deck, zerod_network
+    if not args.output and not args.plot:
+        raise InputError("-o: missing; give an output file (.json, .in, .vtp or .fmu) or --plot PNG")
+    suffix = Path(args.output).suffix.lower() if args.output else ""
+    if args.output and not args.fidelity and suffix not in _OUTPUTS:
+        raise InputError(f"-o {args.output}: unknown output suffix {suffix!r}; use "
+                         + ", ".join(f"{s} ({what})" for s, what in _OUTPUTS.items()))
+    if args.fidelity and not args.output:
+        raise InputError("-o: missing; with --fidelity give a folder for the model and its results")
+    options, progress = _build_options(args), _progress(args)
+    if suffix == ".fmu" and Path(args.input).suffix.lower() == ".json" and not args.fidelity:
+        pipeline.export_fmu(args.input, args.output, inlet_pressure=args.inlet_pressure, outlets=args.outlets,
+                            progress=progress)
+        return 0
+    if suffix == ".vtp" and not args.fidelity:
+        from rom2fmu.geometry.centerline_io import write_labelled_centerline
 
-    cl = _build_centerline(args, progress)
-    progress.stage(f"segments ({f'pwlf, {args.segments} per branch' if args.segments else 'stenosis detection'})")
-    tree = segment_centerline(cl, args.segments, reference_pairing=args.reference_pairing, progress=progress)
-    progress.done()
+        cl = pipeline.build_centerline(args.input, options=options, progress=progress)
+        write_labelled_centerline(cl, args.output)
+        print(f"rom2fmu: labelled centerline written to {args.output}")
+        if not args.plot:
+            return 0
+        source: Any = cl
+    else:
+        source = args.input
+    tree = pipeline.build_tree(source, options=options, progress=progress)
     if args.plot:
         from rom2fmu.geometry.area_plot import write_area_plot
 
         write_area_plot(tree, args.plot, title=f"{args.input}: lumen area and segments ({tree.mode})")
         print(f"rom2fmu: area plot written to {args.plot}")
-    if fidelity == "tree":
-        return cl, tree
-    bcs = bc_files.gather_conditions(bc_file=args.bc, inflow=args.inflow, rcrt=args.rcrt,
-                                     resistance=args.resistance, coronary=args.coronary)
-    defaults = None
-    if args.default_outlets:
-        defaults = bc_files.OutletDefaults(kind=args.default_outlets, mean_pressure_mmHg=args.target_pressure,
-                                           cardiac_output_l_min=args.cardiac_output)
-    bc_files.complete_conditions(bcs, tree.inlet, {c: tree.cap_area_cm2(c) for c in tree.outlets}, defaults)
-    for note in bcs.notes:
-        print(f"rom2fmu: {note}")
-    blood = Blood(args.density, args.viscosity)
-    material = Material(args.material, args.k1, args.k2, args.k3, args.ehr)
-    name = Path(args.input).stem
-    if fidelity == "1d":
-        return oned_deck(tree, bcs, blood=blood, material=material, elements_per_cm=args.elements_per_cm,
-                         cycles=args.cycles or 5, model_name=name, source=str(args.input)), tree
-    return zerod_network(tree, bcs, blood=blood, material=material, cycles=args.cycles or 10,
-                         steps_per_cycle=args.steps_per_cycle, model_name=name, source=str(args.input)), tree
+    if args.fidelity:
+        return _build_and_simulate(args, tree, options, progress)
+    if suffix in (".json", ".fmu"):
+        network = pipeline.build_network(tree, options=options, progress=progress)
+        if suffix == ".fmu":
+            pipeline.export_fmu(network, args.output, inlet_pressure=args.inlet_pressure, outlets=args.outlets,
+                                source=Path(args.input).name, progress=progress)
+        else:
+            network.to_json(args.output)
+            print(f"rom2fmu: 0D network with {len(network.vessels)} vessels, {len(tree.junctions)} junctions, "
+                  f"caps {', '.join(tree.caps)} written to {args.output}")
+    elif suffix == ".in":
+        from rom2fmu.atomic import write_text_atomic
+        from rom2fmu.oned import write_deck
 
-
-def _build_and_simulate(args: argparse.Namespace, progress) -> int:
-    """``build SURFACE --fidelity 0d|1d -o DIR``: the model and its simulated results in DIR."""
-    from pathlib import Path
-
-    from rom2fmu.atomic import atomic_path
-
-    if not args.output:
-        raise InputError("-o: missing; with --fidelity give a folder for the model and its results")
-    if args.fidelity == "1d":
-        from rom2fmu.oned import read_deck, solve, write_results
-
-        deck, tree = _build_model(args, progress, "1d")
-        result = solve(read_deck(deck), progress=progress)
-        with atomic_path(args.output) as tmp:
-            write_results(result, tmp)
-            (Path(tmp) / "model.in").write_text(deck)
-        print(f"rom2fmu: 1D model ({len(tree.segments)} segments) and its results written to {args.output}/")
-        return 0
-    from rom2fmu.network.svzerod_json import network_from_dict, network_to_dict
-    from rom2fmu.solver.generalized_alpha import NewtonDivergence
-    from rom2fmu.solver.simulate import simulate_network
-
-    data, tree = _build_zerod_dict(args, progress)
-    network = network_from_dict(data, source=args.input)
-    try:
-        table = simulate_network(network, progress=progress)
-    except NewtonDivergence as err:
-        raise InputError(f"{args.input}: {err}") from None
-    with atomic_path(args.output) as tmp:
-        tmp.mkdir()
-        (tmp / "network.json").write_text(json.dumps(network_to_dict(network), indent=2) + "\n")
-        (tmp / "results.csv").write_text(table.to_csv())
-    print(f"rom2fmu: 0D network ({len(data['vessels'])} vessels) and its results written to {args.output}/")
+        write_text_atomic(args.output, write_deck(pipeline.build_oned(tree, options=options, progress=progress)))
+        print(f"rom2fmu: 1D deck with {len(tree.segments)} segments written to {args.output}")
     return 0
 
 
-def _run_build(args: argparse.Namespace) -> int:
-    from pathlib import Path
+def _build_and_simulate(args: argparse.Namespace, tree, options, progress) -> int:
+    """``build SURFACE --fidelity 0d|1d -o DIR``: the model and its simulated results in DIR."""
+    from rom2fmu import pipeline
+    from rom2fmu.atomic import atomic_path
 
-    from rom2fmu.progress import Progress
+    if args.fidelity == "1d":
+        from rom2fmu.oned import solve, write_deck, write_results
 
-    progress = Progress(enabled=False if args.quiet else None)
-    if args.fidelity:
-        return _build_and_simulate(args, progress)
-    suffix = Path(args.output).suffix.lower() if args.output else ""
-    if not args.output and not args.plot:
-        raise InputError("-o: missing; give an output file (.json, .in, .vtp or .fmu) or --plot PNG")
-    if args.output and suffix not in (".json", ".in", ".vtp", ".fmu"):
-        raise InputError(f"-o {args.output}: unknown output suffix {suffix!r}; use .json (0D network), "
-                         ".in (1D deck), .vtp (labelled centerline) or .fmu (co-simulation unit)")
-    if suffix == ".fmu":
-        return _build_fmu(args, progress)
-    if suffix == ".json":
-        from rom2fmu.network.svzerod_json import network_from_dict, save_network
-
-        data, tree = _build_zerod_dict(args, progress)
-        save_network(network_from_dict(data, source=args.output), args.output)
-        print(f"rom2fmu: 0D network with {len(data['vessels'])} vessels, {len(tree.junctions)} junctions, "
-              f"caps {', '.join(tree.caps)} written to {args.output}")
-    elif suffix == ".in":
-        from rom2fmu.atomic import write_text_atomic
-
-        deck, tree = _build_model(args, progress, "1d")
-        write_text_atomic(args.output, deck)
-        print(f"rom2fmu: 1D deck with {len(tree.segments)} segments written to {args.output}")
-    else:
-        cl, tree = _build_model(args, progress, "tree")
-        if suffix == ".vtp":
-            from rom2fmu.geometry.centerline_io import write_labelled_centerline
-
-            write_labelled_centerline(cl, args.output)
-            print(f"rom2fmu: labelled centerline ({len(tree.branches)} branches, "
-                  f"{len(tree.junctions)} junctions) written to {args.output}")
+        model = pipeline.build_oned(tree, options=options, progress=progress)
+        result = solve(model, progress=progress)
+        with atomic_path(args.output) as tmp:
+            write_results(result, tmp)
+            (Path(tmp) / "model.in").write_text(write_deck(model))
+        print(f"rom2fmu: 1D model ({len(tree.segments)} segments) and its results written to {args.output}/")
+        return 0
+    network = pipeline.build_network(tree, options=options, progress=progress)
+    table = pipeline.simulate(network, progress=progress)
+    with atomic_path(args.output) as tmp:
+        tmp.mkdir()
+        network.to_json(tmp / "network.json")
+        table.write_csv(tmp / "results.csv")
+    print(f"rom2fmu: 0D network ({len(network.vessels)} vessels) and its results written to {args.output}/")
     return 0
 
 
@@ -300,30 +252,6 @@ def _add_fmu_options(p: argparse.ArgumentParser) -> None:
     f.add_argument("--outlets", choices=("internal", "external"), default="internal",
                    help="external: every outlet becomes a port (input P_<cap>, output Q_<cap>) without "
                    "its own condition, for coupling external boundary models (default internal)")
-
-
-def _build_fmu(args: argparse.Namespace, progress) -> int:
-    """``build ... -o net.fmu``: from an svZeroDSolver network (.json) or from a surface."""
-    from pathlib import Path
-
-    from rom2fmu.fmu.export import build_fmu
-    from rom2fmu.network.svzerod_json import load_network, network_from_dict
-
-    if Path(args.input).suffix.lower() == ".json":
-        network = load_network(args.input)
-    else:
-        data, _ = _build_zerod_dict(args, progress)
-        network = network_from_dict(data, source=args.input)
-    built = build_fmu(network, args.output, source=Path(args.input).name, inlet_pressure=args.inlet_pressure,
-                      outlets_external=args.outlets == "external", progress=progress)
-    _report_fmu(built)
-    return 0
-
-
-def _report_fmu(built) -> None:
-    note = "" if built.loader_compiled else " (no C compiler: Python hosts only, inputs held over a step)"
-    print(f"rom2fmu: FMU {built.model_identifier} written to {built.path}{note}; "
-          f"`rom2fmu info {built.path}` lists its variables")
 
 
 def _add_info(sub: argparse._SubParsersAction) -> None:
@@ -348,17 +276,18 @@ def _add_demo(sub: argparse._SubParsersAction) -> None:
 
 
 def _run_demo(args: argparse.Namespace) -> int:
-    import tempfile
-    from pathlib import Path
-
+    from rom2fmu import pipeline
     from rom2fmu.geometry.idealized import demo_surface, write_model_surface
 
-    with tempfile.TemporaryDirectory(prefix="rom2fmu_demo_") as tmp:
-        surface = Path(args.surface) if args.surface else Path(tmp) / "rom2fmu_builtin_bifurcation.vtp"
-        write_model_surface(demo_surface(), surface)
-        argv = ["build", str(surface), "-o", args.output, "--default-outlets", "--outlets", args.outlets]
-        argv += ["--inlet-pressure"] * args.inlet_pressure + ["--quiet"] * args.quiet
-        return _run_build(build_parser().parse_args(argv))
+    surface = demo_surface()
+    if args.surface:
+        write_model_surface(surface, args.surface)
+        print(f"rom2fmu: built-in surface written to {args.surface} (face names in its .mdl)")
+    progress = _progress(args)
+    network = pipeline.build_network(surface, default_outlets="RCR", progress=progress)
+    pipeline.export_fmu(network, args.output, inlet_pressure=args.inlet_pressure, outlets=args.outlets,
+                        source="rom2fmu_builtin_bifurcation", progress=progress)
+    return 0
 
 
 def _add_heart(sub: argparse._SubParsersAction) -> None:
@@ -370,10 +299,9 @@ def _add_heart(sub: argparse._SubParsersAction) -> None:
 
 def _run_heart(args: argparse.Namespace) -> int:
     from rom2fmu.fmu.heart import HeartParameters, build_heart_fmu
-    from rom2fmu.progress import Progress
 
     params = HeartParameters(period=args.period, points_per_cycle=int(round(args.period / 1e-3)) + 1)
-    build_heart_fmu(args.output, params, progress=Progress(enabled=False if args.quiet else None))
+    build_heart_fmu(args.output, params, progress=_progress(args))
     return 0
 
 
@@ -388,10 +316,9 @@ def _add_rcr(sub: argparse._SubParsersAction) -> None:
 
 def _run_rcr(args: argparse.Namespace) -> int:
     from rom2fmu.fmu.outlet import SYSTEMIC, build_rcr_fmu
-    from rom2fmu.progress import Progress
 
     values = {k: SYSTEMIC[k] if getattr(args, k) is None else getattr(args, k) for k in SYSTEMIC}
-    build_rcr_fmu(args.output, **values, pressure_input=args.pressure_input, progress=Progress(enabled=False if args.quiet else None))
+    build_rcr_fmu(args.output, **values, pressure_input=args.pressure_input, progress=_progress(args))
     return 0
 
 
@@ -407,9 +334,7 @@ def _add_couple(sub: argparse._SubParsersAction) -> None:
 
 
 def _run_couple(args: argparse.Namespace) -> int:
-    from rom2fmu.errors import InputError
     from rom2fmu.fmu.couple import couple
-    from rom2fmu.progress import Progress
 
     outlets = {}
     for item in args.outlet:
@@ -417,8 +342,7 @@ def _run_couple(args: argparse.Namespace) -> int:
         if not sep or not cap or not path:
             raise InputError(f"--outlet {item}: expected CAP=FMU; e.g. --outlet RCR_1=rcr1.fmu")
         outlets[cap] = path
-    couple(args.heart, args.network, args.output, outlets=outlets, step=args.step,
-           progress=Progress(enabled=False if args.quiet else None))
+    couple(args.heart, args.network, args.output, outlets=outlets, step=args.step, progress=_progress(args))
     return 0
 
 
@@ -440,26 +364,51 @@ def build_parser() -> argparse.ArgumentParser:
         description="3D vascular surface -> 0D/1D reduced-order model -> FMI co-simulation unit",
     )
     sub = parser.add_subparsers(dest="command", required=True)
-    for add, run in COMMANDS.values():
+    for name, (add, run) in COMMANDS.items():
         add(sub)
-    for name, (_, run) in COMMANDS.items():
         sub.choices[name].set_defaults(func=run)
     return parser
 
 
+def with_flags(message: str) -> str:
+    """An error message with the library's option keywords (``option `x```) given as the CLI's flags."""
+    for flags in (BUILD_FLAGS, OTHER_FLAGS):
+        for keyword, flag in flags.items():
+            message = message.replace(f"option `{keyword}`", flag)
+    return message
+
+
+class _Messages(logging.Handler):
+    """The library's log lines as the CLI's: ``rom2fmu: ...`` on stdout, warnings on stderr."""
+
+    def emit(self, record: logging.LogRecord) -> None:
+        if record.levelno >= logging.WARNING:
+            print(f"rom2fmu: warning: {with_flags(record.getMessage())}", file=sys.stderr)
+        else:
+            print(f"rom2fmu: {record.getMessage()}")
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    if argv and argv[0] not in COMMANDS and not argv[0].startswith("-") and "build" in COMMANDS:
+    if argv and argv[0] not in COMMANDS and not argv[0].startswith("-"):
         argv.insert(0, "build")
     args = build_parser().parse_args(argv)
+    log = logging.getLogger("rom2fmu")
+    handler = _Messages()
+    log.addHandler(handler)
+    log.setLevel(logging.INFO)
+    log.propagate = False
     try:
         return args.func(args)
     except InputError as err:
-        print(f"rom2fmu: error: {err}", file=sys.stderr)
+        print(f"rom2fmu: error: {with_flags(str(err))}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("rom2fmu: interrupted", file=sys.stderr)
         return 130
+    finally:
+        log.removeHandler(handler)
+        log.propagate = True
 
 
 if __name__ == "__main__":

@@ -12,14 +12,13 @@ from rom2fmu.cli import build_parser, main
 from rom2fmu.errors import InputError
 from rom2fmu.geometry.segments import Branch, CapEnd, Junction, Segment, SegmentedTree, poiseuille_integral
 from rom2fmu.network import bc_files as bf
-from rom2fmu.oned import read_deck
+from rom2fmu.network.oned_builder import element_count, oned_model
+from rom2fmu.oned import read_deck, write_deck
 from rom2fmu.physics import KT_STENOSIS
 from rom2fmu.network.builders import (
     MATERIAL_KINDS,
     Blood,
     Material,
-    element_count,
-    oned_deck,
     vessel_values,
     zerod_network,
 )
@@ -132,7 +131,11 @@ def test_missing_and_misnamed_conditions():
     bcs = steady_bcs(1.0, 1.0, 1.0)
     bcs.inflow = None
     with pytest.raises(InputError, match="cap in \\(inlet\\): no inflow"):
-        oned_deck(tree, bcs)
+        oned_model(tree, bcs)
+
+
+def oned_deck(tree, bcs, **options) -> str:
+    return write_deck(oned_model(tree, bcs, **options))
 
 
 def test_oned_deck_segments_joints_tables():
@@ -146,7 +149,7 @@ def test_oned_deck_segments_joints_tables():
     assert list(segs) == [s.name for s in tree.segments]
     # name id length nElem inNode outNode Ain Aout Q0 mat loss angle upstream branch bc table
     s1 = segs["branch0_seg1"]
-    assert s1[2:4] == ["1", "2"] and s1[4] == "6" and s1[11] == "STENOSIS" and s1[13] == "0"
+    assert s1[2:4] == ["1", "2.0"] and s1[4] == "6" and s1[11] == "STENOSIS" and s1[13] == "0"
     assert segs["branch0_seg0"][4] == "9" and segs["branch0_seg2"][4] == "15"
     assert segs["branch2_seg0"][4] == str(max(5, math.ceil(6.0 * 3.0)))
     assert float(segs["branch1_seg0"][7]) == 1.2 and float(segs["branch1_seg0"][8]) == 1.0
@@ -161,15 +164,17 @@ def test_oned_deck_segments_joints_tables():
     joints = {c[1]: c[2:] for c in cards if c[0] in ("JOINTINLET", "JOINTOUTLET")}
     assert joints["J0_IN"] == ["1", "2"] and joints["J0_OUT"] == ["2", "3", "4"]
     assert "# cap left: outlet of branch2_seg0\n" in deck and "# cap in: inlet of branch0_seg0\n" in deck
-    assert "DATATABLE left_BC LIST\n0.0 100\n0.0 0.0001\n0.0 900\n0.0 0\nENDDATATABLE" in deck
+    assert "DATATABLE left_BC LIST\n0.0 100.0\n0.0 0.0001\n0.0 900.0\n0.0 0.0\nENDDATATABLE" in deck
     solver = next(c for c in cards if c[0] == "SOLVEROPTIONS")
     assert solver[1:4] == ["0.001", "10", "3200"] and solver[5:7] == ["INFLOW", "FLOW"]
-    assert ["MATERIAL", "MAT1", "OLUFSEN", "1.06", "0.04", "0", "2.0", "10000000", "-20", "10000000"] in cards
+    assert ["MATERIAL", "MAT1", "OLUFSEN", "1.06", "0.04", "0.0", "2.0", "10000000.0", "-20.0", "10000000.0"] in cards
+    assert read_deck(deck).segments == oned_model(tree, bcs, elements_per_cm=3.0, min_elements=5, dt_s=1e-3,
+                                                  cycles=4).segments
     lin = oned_deck(tree, bcs, material=Material("linear", ehr=1.5e6))
-    assert "MATERIAL MAT1 LINEAR 1.06 0.04 0 2.0 2000000" in lin
-    small = oned_deck(tree, bcs, material=Material("small_displacement", ehr=1.5e6))
-    assert "MATERIAL MAT1 SMALL_DISPLACEMENT 1.06 0.04 0 2.0 2000000" in small
-    assert read_deck(small).materials["MAT1"].kind == "SMALL_DISPLACEMENT"
+    assert "MATERIAL MAT1 LINEAR 1.06 0.04 0.0 2.0 2000000.0" in lin
+    small = oned_model(tree, bcs, material=Material("small_displacement", ehr=1.5e6))
+    assert small.materials["MAT1"].kind == "SMALL_DISPLACEMENT" and small.materials["MAT1"].k1 == 2.0e6
+    assert read_deck(write_deck(small)).materials == small.materials
     assert element_count(tree.segments[0], 100.0, 5) == 300
 
 
@@ -391,7 +396,7 @@ def test_oned_deck_and_zerod_network_describe_the_same_model():
         b.segments = [_seg(s.branch, s.index, s.start_cm, s.length_cm, s.area_in_cm2, s.area_in_cm2, 0.0)
                       for s in b.segments]
     bcs = steady_bcs(20.0, 1000.0, 2000.0)
-    oned = solve(read_deck(oned_deck(tree, bcs, dt_s=0.01, cycles=3, elements_per_cm=2)))
+    oned = solve(oned_model(tree, bcs, dt_s=0.01, cycles=3, elements_per_cm=2))
     df = svzerod.simulate(zerod_network(tree, bcs, cycles=2, steps_per_cycle=11))
     for k, s in enumerate(tree.segments):
         fields = oned.segment(k)

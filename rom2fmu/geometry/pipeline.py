@@ -9,6 +9,7 @@ import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -18,8 +19,11 @@ from rom2fmu.geometry.caps import CappedSurface, find_caps, size_warnings
 from rom2fmu.geometry.centerline_data import LabelledCenterline
 from rom2fmu.geometry.centerlines import CenterlineTree, compute_centerline_tree
 from rom2fmu.geometry.sections import merged_with_neighbour, slice_sections
-from rom2fmu.geometry.surface import TriSurface, read_surface
+from rom2fmu.geometry.surface import TriSurface, read_surface, surface_in_memory
 from rom2fmu.progress import Progress
+
+if TYPE_CHECKING:
+    import vtk
 
 # Cap points are moved this fraction of the cap radius into the vessel before slicing,
 # so that the plane does not coincide with the flat cap.
@@ -186,6 +190,20 @@ def centerline_from_trisurface(
     report.warnings.extend(size_warnings(capped, units))
     stages.stop()
     return centerline_from_capped(capped, inlet=inlet, progress=progress, report=report)
+
+
+def centerline_from_polydata(
+    poly: "vtk.vtkPolyData",
+    *,
+    units: str = "cm",
+    inlet: str | int | None = None,
+    faces_mdl: str | os.PathLike[str] | None = None,
+    progress: Progress | None = None,
+) -> tuple[LabelledCenterline, PipelineReport]:
+    """Labelled centerline (cm) of a surface given as a ``vtkPolyData`` in ``units`` (face names
+    from ``faces_mdl`` when it has ``ModelFaceID``); otherwise as ``centerline_from_surface``."""
+    surface = surface_in_memory(poly, units=units, faces=faces_mdl)
+    return centerline_from_trisurface(surface, inlet=inlet, units=units, progress=progress)
 
 
 def cap_centroids(

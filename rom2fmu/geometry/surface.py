@@ -137,15 +137,30 @@ def read_surface(
             beside the surface is used when the surface has ``ModelFaceID``.
     """
     path = Path(path)
-    scale = unit_scale_to_cm(units, f"{path}: --units")
-    surface = surface_from_polydata(read_polydata(path), scale, str(path))
+    face_file = Path(faces) if faces is not None else find_face_file(path)
+    return _checked_surface(read_polydata(path), units, face_file, faces is not None, str(path))
+
+
+def surface_in_memory(
+    poly: vtk.vtkPolyData,
+    *,
+    units: str = "cm",
+    faces: str | os.PathLike[str] | None = None,
+) -> TriSurface:
+    """A ``vtkPolyData`` surface in ``units`` as a checked ``TriSurface`` in cm (face names from
+    ``faces``, a .mdl or ``ModelFaceID,name,type`` CSV, when it has ``ModelFaceID``)."""
+    return _checked_surface(poly, units, None if faces is None else Path(faces), faces is not None, "<vtkPolyData>")
+
+
+def _checked_surface(poly: vtk.vtkPolyData, units: str, face_file: Path | None, faces_given: bool,
+                     source: str) -> TriSurface:
+    surface = surface_from_polydata(poly, unit_scale_to_cm(units, f"{source}: units"), source)
     if surface.face_id is not None:
-        face_file = Path(faces) if faces is not None else find_face_file(path)
         if face_file is not None:
             surface.face_names = read_face_names(face_file)
-    elif faces is not None:
-        raise InputError(f"{path}: --faces given but the surface has no {FACE_ARRAY} cell array; "
-                         "drop --faces (caps are then found from open ends or planar regions)")
+    elif faces_given:
+        raise InputError(f"{source}: a face-name file (faces) was given but the surface has no {FACE_ARRAY} "
+                         "cell array; drop it (caps are then found from open ends or planar regions)")
     check_topology(surface)
     return surface
 

@@ -1,9 +1,8 @@
-"""Build reduced-order models from a segmented tree: the 0D svZeroDSolver network and the 1D deck.
+"""Build the 0D svZeroDSolver network of a segmented tree (the 1D model: ``oned_builder.py``).
 
-Both take a ``SegmentedTree`` (geometry in cm) and ``BoundaryConditions`` (CGS, keyed by cap
-name) and return plain data: a JSON-ready dict (``zerod_network``) or svOneDSolver deck text
-(``oned_deck``). Element values follow ``../shared/docs/rom-pipeline.md`` section 6, per
-segment of length l with end areas A_in, A_out:
+``zerod_network`` takes a ``SegmentedTree`` (geometry in cm) and ``BoundaryConditions`` (CGS,
+keyed by cap name) and returns plain data, a JSON-ready dict. Element values follow
+``../shared/docs/rom-pipeline.md`` section 6, per segment of length l with end areas A_in, A_out:
 
     r = (sqrt(A_in/pi) + sqrt(A_out/pi)) / 2
     R_poiseuille = 8 pi mu int ds / A(s)^2    L = rho l / (pi r^2)
@@ -19,10 +18,7 @@ key ``_rom2fmu_caps`` maps every cap to its vessel end (solvers ignore keys star
 from __future__ import annotations
 
 import math
-import re
 from dataclasses import dataclass
-
-import numpy as np
 
 from rom2fmu import physics
 from rom2fmu.errors import InputError
@@ -89,7 +85,8 @@ def vessel_values(seg: Segment, blood: Blood, material: Material) -> dict[str, f
     }
 
 
-def _check_bcs(tree: SegmentedTree, bcs: BoundaryConditions) -> Inflow:
+def check_conditions(tree: SegmentedTree, bcs: BoundaryConditions) -> Inflow:
+    """The inflow, after checking that every cap has its condition and coronary periods match it."""
     if bcs.inflow is None:
         raise InputError(f"cap {tree.inlet} (inlet): no inflow; give --inflow FILE, an 'inflow' "
                          "in --bc, or use --default-outlets")
@@ -124,7 +121,7 @@ def zerod_network(tree: SegmentedTree, bcs: BoundaryConditions, *, blood: Blood 
     junctions (all inlet and outlet vessels), then the 1-to-1 joints between consecutive
     segments. ``_rom2fmu_caps`` maps cap name -> {"vessel", "end", "bc_name", "area_cm2"}.
     """
-    inflow = _check_bcs(tree, bcs)
+    inflow = check_conditions(tree, bcs)
     if cycles < 1 or steps_per_cycle < 2:
         raise InputError(f"--cycles {cycles} / --steps-per-cycle {steps_per_cycle}: need at least "
                          "1 cycle and 2 points per cycle")
@@ -178,128 +175,3 @@ def zerod_network(tree: SegmentedTree, bcs: BoundaryConditions, *, blood: Blood 
         "junctions": junctions,
         "boundary_conditions": conditions,
     }
-
-
-# --------------------------------------------------------------------------- 1D deck
-
-def element_count(seg: Segment, elements_per_cm: float, min_elements: int) -> int:
-    """Finite elements of a 1D segment: ``max(min_elements, ceil(length * elements_per_cm))``."""
-    return max(int(min_elements), int(math.ceil(seg.length_cm * elements_per_cm - 1e-9)))
-
-
-def _token(name: str) -> str:
-    """A deck-safe name (the deck splits on spaces and commas)."""
-    return re.sub(r"[^A-Za-z0-9_.-]", "_", name)
-
-
-def _fmt(x: float) -> str:
-    return f"{x:.12g}"
-
-
-def oned_deck(tree: SegmentedTree, bcs: BoundaryConditions, *, blood: Blood = Blood(),
-              material: Material = Material(), elements_per_cm: float = 10.0, min_elements: int = 5,
-              dt_s: float = 1e-3, cycles: int = 5, save_interval: int = 10, pressure_ref: float = 0.0,
-              model_name: str = "rom2fmu", source: str = "") -> str:
-    """The svOneDSolver deck text of the tree (format: ``../shared/docs/oned-notes.md``).
-
-    One SEGMENT per segment (linear area taper between its end areas, ``elements_per_cm``
-    elements per cm and at least ``min_elements``; the paper uses about 100 per cm), a JOINT
-    at every junction and between consecutive segments of a branch. The stenosis segment of
-    an automatically cut branch gets loss type STENOSIS with its proximal segment upstream.
-    The time step is ``dt_s`` adjusted to divide the inflow period; ``cycles`` periods are run.
-    The material's reference pressure is ``pressure_ref`` [dyn/cm^2]; LINEAR's k1 is 4/3 Eh/r,
-    which gives the same compliance as the 0D model. Comment lines ``# cap <name>: <end> of
-    <segment>`` record where each cap is; outlet tables are named ``<cap>_BC``.
-    """
-    inflow = _check_bcs(tree, bcs)
-    period = inflow.period_s if inflow.period_s > 0 else 1.0
-    steps_per_cycle = max(1, round(period / dt_s))
-    dt = period / steps_per_cycle
-    segments = tree.segments
-    ids = {s.name: k for k, s in enumerate(segments)}
-    # node k at the upstream end of segment k (shared at joints); extra nodes at outlet ends
-    node_of_start: dict[str, int] = {}
-    node_xyz: list[np.ndarray] = []
-    for s in segments:
-        node_of_start[s.name] = len(node_xyz)
-        node_xyz.append(tree.branches[s.branch].point_at(s.start_cm))
-    node_of_end: dict[str, int] = {}
-    joints: list[tuple[str, int, list[int], list[int]]] = []
-    for j in tree.junctions:
-        node = node_of_start[tree.branches[j.outlets[0]].segments[0].name]
-        ins = [ids[tree.branches[b].segments[-1].name] for b in j.inlets]
-        outs = [ids[tree.branches[b].segments[0].name] for b in j.outlets]
-        for b in j.outlets:
-            node_of_start[tree.branches[b].segments[0].name] = node
-        for b in j.inlets:
-            node_of_end[tree.branches[b].segments[-1].name] = node
-        joints.append((f"J{len(joints)}", node, ins, outs))
-    for b in tree.branches.values():
-        for up, down in zip(b.segments[:-1], b.segments[1:]):
-            node = node_of_start[down.name]
-            node_of_end[up.name] = node
-            joints.append((f"J{len(joints)}", node, [ids[up.name]], [ids[down.name]]))
-    for s in segments:
-        if s.name not in node_of_end:
-            node_of_end[s.name] = len(node_xyz)
-            node_xyz.append(tree.branches[s.branch].point_at(s.end_cm))
-    used = sorted(set(node_of_start.values()) | set(node_of_end.values()))
-
-    outlet_of = {tree.cap_segment(c).name: c for c in tree.outlets}
-    lines = [f"# svOneDSolver deck written by rom2fmu from {source or 'a segmented centerline'} "
-             f"(CGS units; segments: {tree.mode})"]
-    lines += [f"# cap {c}: {e.end} of {tree.cap_segment(c).name}" for c, e in tree.caps.items()]
-    lines += [f"MODEL {_token(model_name)}_", ""]
-    lines += [f"NODE {n} " + " ".join(_fmt(x) for x in node_xyz[n]) for n in used]
-    lines.append("")
-    for name, node, ins, outs in joints:
-        lines.append(f"JOINT {name} {node} {name}_IN {name}_OUT")
-        lines.append(f"JOINTINLET {name}_IN {len(ins)} " + " ".join(map(str, ins)))
-        lines.append(f"JOINTOUTLET {name}_OUT {len(outs)} " + " ".join(map(str, outs)))
-    lines.append("")
-    tables: list[str] = []
-    for s in segments:
-        loss, upstream = "NONE", 0
-        if s.stenosis and s.index > 0:
-            loss, upstream = "STENOSIS", ids[tree.branches[s.branch].segments[s.index - 1].name]
-        bc_kind, table = "NOBOUND", "NONE"
-        if s.name in outlet_of:
-            cap = outlet_of[s.name]
-            bc_kind, table = _oned_outlet_table(cap, bcs.outlets[cap], tables)
-        lines.append(
-            f"SEGMENT {s.name} {ids[s.name]} {_fmt(s.length_cm)} "
-            f"{element_count(s, elements_per_cm, min_elements)} {node_of_start[s.name]} "
-            f"{node_of_end[s.name]} {_fmt(s.area_in_cm2)} {_fmt(s.area_out_cm2)} 0.0 MAT1 {loss} "
-            f"0.0 {upstream} 0 {bc_kind} {table}")
-    lines.append("")
-    tables.append(f"DATATABLE {INFLOW_NAME} LIST")
-    tables += [f"{_fmt(t)} {_fmt(q)}" for t, q in zip(inflow.t_s, inflow.q_ml_s)]
-    tables += ["ENDDATATABLE", ""]
-    lines += tables
-    lines.append(f"SOLVEROPTIONS {_fmt(dt)} {int(save_interval)} {int(cycles * steps_per_cycle)} 2 "
-                 f"{INFLOW_NAME} FLOW 1.0e-8 1 1")
-    if material.kind == "olufsen":
-        lines.append(f"MATERIAL MAT1 OLUFSEN {_fmt(blood.density)} {_fmt(blood.viscosity)} "
-                     f"{_fmt(pressure_ref)} 2.0 {_fmt(material.k1)} {_fmt(material.k2)} {_fmt(material.k3)}")
-    else:
-        lines.append(f"MATERIAL MAT1 {material.kind.upper()} {_fmt(blood.density)} {_fmt(blood.viscosity)} "
-                     f"{_fmt(pressure_ref)} 2.0 {_fmt(4.0 / 3.0 * material.ehr)}")
-    lines += ["OUTPUT TEXT", ""]
-    return "\n".join(lines)
-
-
-def _oned_outlet_table(cap: str, bc: RCR | Resistance | Coronary, tables: list[str]) -> tuple[str, str]:
-    name = f"{_token(cap)}_BC"
-    tables.append(f"DATATABLE {name} LIST")
-    if isinstance(bc, RCR):
-        kind = "RCR"
-        tables += [f"0.0 {_fmt(v)}" for v in (bc.Rp, bc.C, bc.Rd, bc.Pd)]
-    elif isinstance(bc, Resistance):
-        kind = "RESISTANCE"
-        tables += [f"0.0 {_fmt(v)}" for v in (bc.R, bc.Pd)]
-    else:
-        kind = "CORONARY"
-        tables += [f"-1.0 {_fmt(v)}" for v in (bc.Ra1, bc.Ra2, bc.Ca, bc.Cc, bc.Rv1, bc.P_v)]
-        tables += [f"{_fmt(t)} {_fmt(p)}" for t, p in zip(bc.t, bc.Pim)]
-    tables += ["ENDDATATABLE", ""]
-    return kind, name

@@ -8,6 +8,7 @@ This module needs nothing but the standard library: it travels inside every FMU.
 """
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -146,6 +147,12 @@ class Network:
     initial_condition: dict[str, float] = field(default_factory=dict)
     initial_condition_d: dict[str, float] = field(default_factory=dict)
     extra: dict[str, Any] = field(default_factory=dict)
+
+    def to_json(self, path: str | os.PathLike[str]) -> None:
+        """Write the network as svZeroDSolver JSON, atomically (``rom2fmu.load_network`` reads it back)."""
+        from .svzerod_json import save_network  # noqa: PLC0415 - the reader/writer imports this module
+
+        save_network(self, path)
 
     def boundary_condition(self, name: str) -> BoundaryCondition:
         """The boundary condition called ``name`` (KeyError if there is none)."""

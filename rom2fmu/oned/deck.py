@@ -312,7 +312,7 @@ def _num(v: float) -> str:
 
 def write_deck(model: OneDModel) -> str:
     """Deck text for ``model`` that :func:`read_deck` reads back to the same model."""
-    out = [f"MODEL {model.name}", ""]
+    out = [f"# {line}" for line in model.comments] + [f"MODEL {model.name}", ""]
     out += [f"NODE {n.name} {_num(n.x_cm)} {_num(n.y_cm)} {_num(n.z_cm)}" for n in model.nodes]
     out.append("")
     for j in model.joints:

@@ -146,6 +146,8 @@ class OneDModel:
     options: SolverOptions | None = None
     output: str = "TEXT"
     source: str = "<model>"
+    #: comment lines (without ``#``) a written deck starts with: its origin, where each cap is
+    comments: tuple[str, ...] = ()
 
     def segment_index(self) -> dict[int, int]:
         """Segment id -> position in ``segments``."""

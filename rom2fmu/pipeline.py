@@ -1,0 +1,311 @@
+"""The whole pipeline as library calls: surface -> centerline -> segmented tree -> 0D network or
+1D model -> FMU. The command line is a shell over these functions; scripts and notebooks call
+them directly.
+
+Each stage accepts anything upstream of it, so a caller can stop, look and go on:
+
+    cl = build_centerline("model.vtp", faces="model.mdl")        # LabelledCenterline (cm)
+    tree = build_tree(cl)                                        # SegmentedTree (cm)
+    net = build_network(tree, rcrt="rcrt.dat", inflow="inflow.flow")   # Network (CGS)
+    export_fmu(net, "net.fmu")
+
+The options are the fields of :class:`BuildOptions`, given by keyword (or as one
+``BuildOptions`` through ``options=``). What the stages find and assume (the caps, the inlet and
+why, default boundary conditions) is logged on the ``rom2fmu`` logger at INFO, what the user
+should check at WARNING; the command line prints both. Bad input raises
+:class:`rom2fmu.errors.InputError` naming the option by its keyword.
+"""
+from __future__ import annotations
+
+import dataclasses
+import logging
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Union
+
+from rom2fmu import physics
+from rom2fmu.errors import InputError
+from rom2fmu.progress import Progress
+
+if TYPE_CHECKING:
+    import vtk
+
+    from rom2fmu.geometry.centerline_data import LabelledCenterline
+    from rom2fmu.geometry.segments import SegmentedTree
+    from rom2fmu.geometry.surface import TriSurface
+    from rom2fmu.network.model import Network
+    from rom2fmu.oned.model import OneDModel
+    from rom2fmu.solver.simulate import ResultTable
+
+log = logging.getLogger("rom2fmu")
+
+PathLike = Union[str, "os.PathLike[str]"]
+#: what the geometry stages start from: a surface file, a labelled centerline file, or a surface in memory
+SurfaceInput = Union[PathLike, "vtk.vtkPolyData", "TriSurface"]
+
+
+@dataclass(frozen=True)
+class BuildOptions:
+    """Everything the pipeline can be told, by keyword; the defaults are the paper's.
+
+    Geometry:
+        units: length unit of the input's coordinates, "cm" or "mm" (converted to cm once).
+        inlet: inlet cap, face name or ``ModelFaceID``; default the largest cap.
+        faces: SimVascular ``.mdl`` (or ``ModelFaceID,name,type`` CSV) naming the faces;
+            default one found beside the surface.
+        segments: segments per branch from a piecewise-linear area fit; default automatic
+            stenosis detection.
+        reference_pairing: pair area minima with maxima exactly as SimVascular's reference does.
+    Boundary conditions (files; docs/boundary-conditions.md):
+        bc: rom2fmu's JSON/YAML boundary-condition file.
+        inflow, rcrt, resistance, coronary: SimVascular's ``.flow``, ``rcrt.dat``,
+            ``resistance.dat``, ``cort.dat``.
+        default_outlets: "RCR" or "RESISTANCE" fills caps without a condition (and a missing
+            inflow) with documented defaults; None requires every condition.
+        target_pressure_mmHg: mean pressure the default outlets are sized for [mmHg].
+        cardiac_output_l_min: mean of the default inflow when none is given [L/min].
+    Blood, wall and time:
+        density: blood density [g/cm^3]; viscosity: blood viscosity [P].
+        material: wall law, one of ``network.builders.MATERIAL_KINDS``; k1 [dyn/cm^2],
+            k2 [1/cm], k3 [dyn/cm^2] of Olufsen's law; ehr: constant Eh/r [dyn/cm^2].
+        cycles: cardiac cycles to simulate (None: 10 for 0D, 5 for 1D).
+        steps_per_cycle: 0D time points per cycle.
+        elements_per_cm: 1D finite elements per cm (at least 5 per segment).
+    """
+
+    units: str = "cm"
+    inlet: str | int | None = None
+    faces: PathLike | None = None
+    segments: int | None = None
+    reference_pairing: bool = False
+    bc: PathLike | None = None
+    inflow: PathLike | None = None
+    rcrt: PathLike | None = None
+    resistance: PathLike | None = None
+    coronary: PathLike | None = None
+    default_outlets: str | None = None
+    target_pressure_mmHg: float = 90.0
+    cardiac_output_l_min: float = 5.0
+    density: float = physics.BLOOD_DENSITY
+    viscosity: float = physics.BLOOD_VISCOSITY
+    material: str = "olufsen"
+    k1: float = 1.0e7
+    k2: float = -20.0
+    k3: float = 1.0e7
+    ehr: float = 1.0e6
+    cycles: int | None = None
+    steps_per_cycle: int = 1000
+    elements_per_cm: float = 10.0
+
+
+def build_options(options: BuildOptions | None = None, **overrides: Any) -> BuildOptions:
+    """``options`` (default ``BuildOptions()``) with the keyword ``overrides`` replaced.
+
+    Raises ``InputError`` for a keyword that is not an option, naming the nearest one.
+    """
+    base = options or BuildOptions()
+    names = {f.name for f in dataclasses.fields(BuildOptions)}
+    unknown = sorted(set(overrides) - names)
+    if unknown:
+        import difflib  # noqa: PLC0415 - only on this error path
+
+        hints = [difflib.get_close_matches(k, names, n=1) for k in unknown]
+        said = ", ".join(f"{k}" + (f" (did you mean {h[0]}?)" if h else "") for k, h in zip(unknown, hints))
+        raise InputError(f"unknown build option {said}; the options are the fields of rom2fmu.BuildOptions")
+    return dataclasses.replace(base, **overrides) if overrides else base
+
+
+def _source_name(source: object) -> str:
+    """How messages and the built model name their input."""
+    if isinstance(source, (str, os.PathLike)):
+        return str(source)
+    return str(getattr(source, "source", "") or f"<{type(source).__name__}>")
+
+
+def build_centerline(surface: SurfaceInput | LabelledCenterline, *, options: BuildOptions | None = None,
+                     progress: Progress | None = None, **overrides: Any) -> LabelledCenterline:
+    """The labelled centerline [cm] of a surface: caps, inlet, VMTK centerlines, sections, labels.
+
+    ``surface``: a ``.vtp``/``.stl``/``.vtk`` surface file, a labelled centerline ``.vtp`` (read
+    as it is), a ``vtkPolyData`` surface in ``options.units``, a ``TriSurface`` (in cm, e.g.
+    ``geometry.idealized.demo_surface()``), or a ``LabelledCenterline`` (returned unchanged).
+    """
+    from rom2fmu.geometry.centerline_data import LabelledCenterline  # noqa: PLC0415 - vtk/vmtk load here
+
+    from rom2fmu.geometry.surface import TriSurface  # noqa: PLC0415
+
+    opts = build_options(options, **overrides)
+    progress = progress or Progress.silent()
+    if isinstance(surface, LabelledCenterline):
+        return surface
+    if isinstance(surface, TriSurface):
+        from rom2fmu.geometry.pipeline import centerline_from_trisurface  # noqa: PLC0415
+
+        cl, report = centerline_from_trisurface(surface, inlet=opts.inlet, progress=progress)
+    elif isinstance(surface, (str, os.PathLike)):
+        from rom2fmu.geometry.centerline_io import is_labelled_centerline, read_labelled_centerline  # noqa: PLC0415
+
+        if is_labelled_centerline(surface):
+            cl = read_labelled_centerline(surface, units=opts.units)
+            if opts.inlet is not None and str(opts.inlet) != cl.inlet:
+                raise InputError(f"{surface}: inlet {opts.inlet}: a labelled centerline fixes its inlet "
+                                 f"({cl.inlet}, the start of branch 0); drop the inlet option or build "
+                                 "from the surface")
+            log.info("%s: labelled centerline, caps %s, inlet %s", surface, ", ".join(cl.caps), cl.inlet)
+            return cl
+        from rom2fmu.geometry.pipeline import centerline_from_surface  # noqa: PLC0415
+
+        cl, report = centerline_from_surface(surface, units=opts.units, inlet=opts.inlet,
+                                             faces_mdl=opts.faces, progress=progress)
+    else:
+        from rom2fmu.geometry.pipeline import centerline_from_polydata  # noqa: PLC0415
+
+        cl, report = centerline_from_polydata(surface, units=opts.units, inlet=opts.inlet,
+                                              faces_mdl=opts.faces, progress=progress)
+    log.info("%s: caps %s (%s); inlet %s: %s", _source_name(surface), ", ".join(report.cap_names),
+             report.caps_found_by, report.inlet, report.inlet_reason)
+    for warning in report.warnings:
+        log.warning("%s", warning)
+    return cl
+
+
+def build_tree(source: SurfaceInput | LabelledCenterline | SegmentedTree, *,
+               options: BuildOptions | None = None, progress: Progress | None = None,
+               **overrides: Any) -> SegmentedTree:
+    """Branches cut into segments [cm]: at detected stenoses, or ``segments`` pwlf pieces each."""
+    from rom2fmu.geometry.segments import SegmentedTree, segment_centerline  # noqa: PLC0415
+
+    if isinstance(source, SegmentedTree):
+        return source
+    opts = build_options(options, **overrides)
+    progress = progress or Progress.silent()
+    cl = build_centerline(source, options=opts, progress=progress)
+    n = opts.segments
+    progress.stage(f"segments ({f'pwlf, {n} per branch' if n else 'stenosis detection'})")
+    tree = segment_centerline(cl, n, reference_pairing=opts.reference_pairing, progress=progress)
+    progress.done()
+    return tree
+
+
+def _conditions(tree: SegmentedTree, opts: BuildOptions):
+    """The boundary conditions the options name, checked against the tree's caps and completed
+    with the defaults when ``default_outlets`` is set."""
+    from rom2fmu.network import bc_files  # noqa: PLC0415
+
+    bcs = bc_files.gather_conditions(bc_file=opts.bc, inflow=opts.inflow, rcrt=opts.rcrt,
+                                     resistance=opts.resistance, coronary=opts.coronary)
+    defaults = None
+    if opts.default_outlets:
+        defaults = bc_files.OutletDefaults(kind=opts.default_outlets, mean_pressure_mmHg=opts.target_pressure_mmHg,
+                                           cardiac_output_l_min=opts.cardiac_output_l_min)
+    bc_files.complete_conditions(bcs, tree.inlet, {c: tree.cap_area_cm2(c) for c in tree.outlets}, defaults)
+    for note in bcs.notes:
+        log.info("%s", note)
+    return bcs
+
+
+def _blood_and_wall(opts: BuildOptions):
+    from rom2fmu.network.builders import Blood, Material  # noqa: PLC0415
+
+    return Blood(opts.density, opts.viscosity), Material(opts.material, opts.k1, opts.k2, opts.k3, opts.ehr)
+
+
+def _model_name(source: object) -> str:
+    return Path(source).stem if isinstance(source, (str, os.PathLike)) else "rom2fmu"
+
+
+def build_network(source: SurfaceInput | LabelledCenterline | SegmentedTree, *,
+                  options: BuildOptions | None = None, progress: Progress | None = None,
+                  **overrides: Any) -> Network:
+    """The 0D svZeroDSolver network (CGS) of a surface, centerline or segmented tree.
+
+    Vessels ``branch{B}_seg{s}``, junctions ``J{k}``, the inflow ``INFLOW`` and one outlet
+    condition per cap, named after the cap (``network/builders.py`` states the element formulas).
+    """
+    from rom2fmu.network.builders import zerod_network  # noqa: PLC0415
+    from rom2fmu.network.svzerod_json import network_from_dict  # noqa: PLC0415
+
+    opts = build_options(options, **overrides)
+    tree = build_tree(source, options=opts, progress=progress)
+    bcs = _conditions(tree, opts)
+    blood, material = _blood_and_wall(opts)
+    data = zerod_network(tree, bcs, blood=blood, material=material, cycles=opts.cycles or 10,
+                         steps_per_cycle=opts.steps_per_cycle, model_name=_model_name(source),
+                         source=_source_name(source))
+    return network_from_dict(data, source=_source_name(source))
+
+
+def build_oned(source: SurfaceInput | LabelledCenterline | SegmentedTree, *,
+               options: BuildOptions | None = None, progress: Progress | None = None,
+               **overrides: Any) -> OneDModel:
+    """The 1D model (an svOneDSolver deck as data, CGS) of a surface, centerline or segmented tree;
+    ``rom2fmu.oned.write_deck`` writes it, ``rom2fmu.oned.solve`` solves it."""
+    from rom2fmu.network.oned_builder import oned_model  # noqa: PLC0415
+
+    opts = build_options(options, **overrides)
+    tree = build_tree(source, options=opts, progress=progress)
+    bcs = _conditions(tree, opts)
+    blood, material = _blood_and_wall(opts)
+    return oned_model(tree, bcs, blood=blood, material=material, elements_per_cm=opts.elements_per_cm,
+                      cycles=opts.cycles or 5, model_name=_model_name(source), source=_source_name(source))
+
+
+def load_network(path: PathLike) -> Network:
+    """An svZeroDSolver JSON network file, validated (``InputError`` naming the key and the fix)."""
+    from rom2fmu.network.svzerod_json import load_network as load  # noqa: PLC0415
+
+    return load(path)
+
+
+def as_network(network: Network | dict[str, Any] | PathLike) -> Network:
+    """A ``Network`` from a ``Network``, an svZeroDSolver dict or a JSON path."""
+    from rom2fmu.network.model import Network  # noqa: PLC0415
+    from rom2fmu.network.svzerod_json import network_from_dict  # noqa: PLC0415
+
+    if isinstance(network, Network):
+        return network
+    if isinstance(network, dict):
+        return network_from_dict(network)
+    return load_network(network)
+
+
+def simulate(network: Network | dict[str, Any] | PathLike, progress: Progress | None = None) -> ResultTable:
+    """Simulate a 0D network as svZeroDSolver does; the table it writes (vessel- or variable-based,
+    as the network's output options say). A Newton iteration that does not converge raises
+    ``InputError`` naming the network and the block."""
+    from rom2fmu.solver.generalized_alpha import NewtonDivergence  # noqa: PLC0415
+    from rom2fmu.solver.simulate import simulate_network  # noqa: PLC0415
+
+    net = as_network(network)
+    try:
+        return simulate_network(net, progress=progress)
+    except NewtonDivergence as err:
+        where = network if isinstance(network, (str, os.PathLike)) else "network"
+        raise InputError(f"{where}: {err}") from None
+
+
+#: ``outlets`` of :func:`export_fmu`
+FMU_OUTLETS = ("internal", "external")
+
+
+def export_fmu(network: Network | dict[str, Any] | PathLike, path: PathLike, *, inlet_pressure: bool = False,
+               outlets: str = "internal", source: str | None = None, progress: Progress | None = None) -> Path:
+    """Write the FMI 2.0 co-simulation FMU of a 0D network to ``path`` (``.fmu``, atomically).
+
+    ``inlet_pressure``: the inlet is driven by pressure (input ``P_in``, output ``Q_in``) instead
+    of flow. ``outlets`` "external": every outlet becomes a port (input ``P_<cap>``, output
+    ``Q_<cap>``) without its own condition. Returns the written path.
+    """
+    from rom2fmu.fmu.export import build_fmu  # noqa: PLC0415
+
+    if outlets not in FMU_OUTLETS:
+        raise InputError(f"outlets: {outlets!r} unknown; use one of {', '.join(FMU_OUTLETS)}")
+    net = as_network(network)
+    name = source or (Path(network).name if isinstance(network, (str, os.PathLike)) else "network")
+    built = build_fmu(net, path, source=name, inlet_pressure=inlet_pressure,
+                      outlets_external=outlets == "external", progress=progress)
+    log.info("FMU %s written to %s%s; `rom2fmu info %s` lists its variables", built.model_identifier, built.path,
+             "" if built.loader_compiled else " (no C compiler: Python hosts only, inputs held over a step)",
+             built.path)
+    return Path(built.path)
