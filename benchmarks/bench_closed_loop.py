@@ -2,7 +2,7 @@
 
     .venv/bin/python benchmarks/bench_closed_loop.py [--steps 4e-3,2e-3,1e-3,5e-4] [--json out.json]
 
-1. Accuracy (built-in aorto-iliac bifurcation, rom2fmu.fmu.demo): the heart FMU and the network
+1. Accuracy (built-in aorto-iliac bifurcation, testkit.demo_network): the heart FMU and the network
    FMU through fmpy (rom2fmu.fmu.couple.gauss_seidel, explicit and implicit) at each
    communication step h, against the same heart and network as ONE network solved by rom2fmu's solver
    (monolithic), both started from the same state, 10 beats; the error is the largest cap
@@ -25,11 +25,13 @@ import time
 import zipfile
 from pathlib import Path
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # testkit/ is at the repository root
+
 import fmpy
 import numpy as np
 
+from testkit.demo_network import demo_network  # noqa: E402
 from rom2fmu.fmu.couple import couple, gauss_seidel
-from rom2fmu.fmu.demo import demo_network
 from rom2fmu.fmu.export import build_fmu
 from rom2fmu.fmu.heart import MMHG, HeartParameters, build_heart_fmu, closed_loop_network, cosimulation_start, \
     run_monolithic
@@ -145,7 +147,7 @@ def main() -> None:
         build_fmu(demo_network(), work / "builtin.fmu")
         subprocess.run([str(Path(sys.executable).with_name("rom2fmu")), "demo", "-o", str(work / "demo.fmu"),
                         "--quiet"], check=True, capture_output=True)
-        results["speed"] = [speed(work, "built-in bifurcation (rom2fmu.fmu.demo)", work / "builtin.fmu"),
+        results["speed"] = [speed(work, "built-in bifurcation (testkit.demo_network)", work / "builtin.fmu"),
                             speed(work, "rom2fmu demo (surface pipeline)", work / "demo.fmu")]
     if args.json:
         Path(args.json).write_text(json.dumps(results, indent=1) + "\n")

@@ -47,16 +47,18 @@ import time
 import zipfile
 from pathlib import Path
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # testkit/ is at the repository root
+
 import fmpy
 import numpy as np
 from fmpy.fmi2 import FMU2Slave
 
-from rom2fmu.fmu.demo import demo_network
+from testkit.demo_network import demo_network  # noqa: E402
+from testkit.trees import binary_tree  # noqa: E402
 from rom2fmu.fmu.export import build_fmu
 from rom2fmu.fmu.fmpy_host import open_slave
 from rom2fmu.fmu.packaging import FMI_HEADERS, TEMPLATES
 from rom2fmu.network.svzerod_json import network_from_dict, network_to_dict
-from rom2fmu.network.trees import binary_tree
 from rom2fmu.solver.simulator import Simulator
 
 H = 0.001

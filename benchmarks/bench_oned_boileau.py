@@ -5,7 +5,7 @@
 
 Runs the openBF cases cca, uta, ibif (converted to CGS) from the periodic lumped start,
 with the openBF files' walls, with the benchmark's own, and with the benchmark's own under
-the 3D model's small-displacement kinematics (``rom2fmu.oned.boileau``),
+the 3D model's small-displacement kinematics (``testkit.boileau``),
 compares the last cycle with the 3D FSI waveforms (pressure: relative RMS, flow: RMS /
 max|Q_3D|) and with the benchmark's 1D finite-volume solution, prints the table beside
 svOneDSolver's errors measured here and the FV solution's own, and writes one PNG per case
@@ -17,6 +17,8 @@ import argparse
 import sys
 import time
 from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # testkit/ is at the repository root
 
 ROOT = Path(__file__).resolve().parents[1]
 TITLES = {"openbf": "openBF files' walls", "benchmark": "benchmark's walls",
@@ -54,8 +56,8 @@ def plot(case, res, path: Path) -> None:
 
 
 def main() -> int:
-    from rom2fmu.oned.boileau import SVONED_ERRORS_PCT as SVONED
-    from rom2fmu.oned.boileau import WALLS, run_case
+    from testkit.boileau import SVONED_ERRORS_PCT as SVONED
+    from testkit.boileau import WALLS, run_case
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data", default=str(ROOT.parent / "shared" / "data"), help="the shared data folder")

@@ -28,7 +28,7 @@ SHARED = ROOT.parent / "shared" / "data"
 
 def case_config(name: str) -> dict:
     sys.path.insert(0, str(ROOT))
-    from rom2fmu.network.trees import binary_tree
+    from testkit.trees import binary_tree
 
     if name == "a":
         return binary_tree(8, outlets="RCR", pts_per_cycle=1000, cycles=10)

@@ -23,7 +23,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from rom2fmu.fmu.couple import gauss_seidel  # noqa: E402
-from rom2fmu.fmu.demo import demo_network  # noqa: E402
+from testkit.demo_network import demo_network  # noqa: E402
 from rom2fmu.fmu.export import build_fmu  # noqa: E402
 from rom2fmu.fmu.heart import MMHG, HeartParameters, build_heart_fmu  # noqa: E402
 

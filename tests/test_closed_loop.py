@@ -8,7 +8,7 @@ import pytest
 
 from rom2fmu.errors import InputError
 from rom2fmu.fmu.couple import couple, gauss_seidel
-from rom2fmu.fmu.demo import demo_network
+from testkit.demo_network import demo_network
 from rom2fmu.fmu.export import build_fmu
 from rom2fmu.fmu.heart import (MMHG, HeartParameters, build_heart_fmu, closed_loop_network, cosimulation_start,
                                run_monolithic)

@@ -15,12 +15,12 @@ import pytest
 
 from rom2fmu.cli import main
 from rom2fmu.errors import InputError
-from rom2fmu.fmu.demo import demo_network
+from testkit.demo_network import demo_network
 from rom2fmu.fmu.export import build_fmu
 from rom2fmu.fmu.fmpy_host import simulate
 from rom2fmu.fmu.interface import build_interface
 from rom2fmu.fmu.packaging import carried_sources
-from rom2fmu.fmu.validate import validation_problems
+from fmpy.validation import validate_fmu
 from rom2fmu.network.svzerod_json import network_from_dict, network_to_dict
 from rom2fmu.solver.simulator import Simulator
 
@@ -60,7 +60,7 @@ def test_interface_names_causalities_and_units(demo_fmu):
 
 
 def test_model_description_structure_and_flags(demo_fmu):
-    assert validation_problems(demo_fmu) == []
+    assert validate_fmu(str(demo_fmu)) == []
     root = _model_description(demo_fmu)
     cs = root.find("CoSimulation").attrib
     assert cs["canInterpolateInputs"] == "true"  # the loader was compiled (gcc is on CI)
@@ -164,7 +164,7 @@ def test_cli_build_info_and_bad_suffix(tmp_path, capsys):
     net_json = tmp_path / "net.json"
     net_json.write_text(json.dumps(network_to_dict(demo_network(points_per_cycle=101, cycles=1))))
     assert main(["build", str(net_json), "-o", str(tmp_path / "net.fmu"), "--quiet"]) == 0
-    assert validation_problems(tmp_path / "net.fmu") == []
+    assert validate_fmu(str(tmp_path / "net.fmu")) == []
     capsys.readouterr()
     assert main(["info", str(tmp_path / "net.fmu")]) == 0
     text = capsys.readouterr().out
@@ -183,7 +183,7 @@ def test_cli_demo_builds_the_builtin_geometry(tmp_path):
     FMU validates, names the caps by face, and its stenosed daughter carries less flow."""
     out = tmp_path / "demo.fmu"
     assert main(["demo", "-o", str(out), "--quiet"]) == 0
-    assert validation_problems(out) == []
+    assert validate_fmu(str(out)) == []
     assert not list(tmp_path.glob(".*part"))  # atomic: no temporary left behind
     md = fmpy.read_model_description(str(out))
     names = {v.name for v in md.modelVariables}
@@ -201,7 +201,7 @@ def test_surface_to_fmu_names_caps_by_face(shared_data, tmp_path):
     assert main([str(d / "model_surface.vtp"), "--faces", str(d / "Models_demo.mdl"), "--inlet", "cap_aorta",
                  "--inflow", str(d / "inflow.flow"), "--rcrt", str(d / "rcrt.dat"), "--resistance",
                  str(d / "resistance.dat"), "-o", str(out), "--quiet"]) == 0
-    assert validation_problems(out) == []
+    assert validate_fmu(str(out)) == []
     md = fmpy.read_model_description(str(out))
     by = {v.name: v for v in md.modelVariables}
     assert {"P_cap_aorta", "P_in", "P_cap_right_iliac", "Q_cap_right_iliac", "P_cap_aorta_2",

@@ -11,7 +11,7 @@ import fmpy
 import numpy as np
 import pytest
 
-from rom2fmu.fmu.demo import demo_network
+from testkit.demo_network import demo_network
 from rom2fmu.fmu.export import build_fmu
 from rom2fmu.fmu.fmpy_host import open_slave
 from rom2fmu.fmu.packaging import FMI_HEADERS, TEMPLATES

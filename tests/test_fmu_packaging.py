@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rom2fmu.fmu.demo import demo_network
+from testkit.demo_network import demo_network
 from rom2fmu.fmu.fmpy_host import inflow_signal, simulate
 from rom2fmu.fmu.packaging import carried_sources
 from rom2fmu.solver.simulate import run
@@ -59,12 +59,13 @@ def test_installed_package_builds_a_working_fmu(wheel, tmp_path):
     with zipfile.ZipFile(wheel) as zf:
         zf.extractall(site)
     fmu = tmp_path / "demo.fmu"
+    network = tmp_path / "demo.json"
+    demo_network(points_per_cycle=201, cycles=1).to_json(network)
     code = (
         "import json, sys, rom2fmu\n"
-        "from rom2fmu.fmu.demo import demo_network\n"
         "from rom2fmu.fmu.export import build_fmu\n"
         "from rom2fmu.fmu.packaging import TEMPLATES\n"
-        f"built = build_fmu(demo_network(points_per_cycle=201, cycles=1), {str(fmu)!r})\n"
+        f"built = build_fmu(rom2fmu.load_network({str(network)!r}), {str(fmu)!r})\n"
         "print(json.dumps({'package': rom2fmu.__file__, 'templates': str(TEMPLATES),"
         " 'loader': built.loader_compiled}))\n")
     # the unpacked wheel comes first on sys.path, ahead of the editable install's finder

@@ -12,7 +12,7 @@ import pytest
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import fmi2LastSuccessfulTime, fmi2Terminated
 
-from rom2fmu.fmu.demo import demo_network
+from testkit.demo_network import demo_network
 from rom2fmu.fmu.export import build_fmu
 from rom2fmu.fmu.fmpy_host import inflow_signal, input_signal, open_slave, simulate
 from rom2fmu.network.svzerod_json import load_network, network_from_dict, network_to_dict

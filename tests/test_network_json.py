@@ -9,7 +9,7 @@ import pytest
 
 from rom2fmu.errors import InputError
 from rom2fmu.network.svzerod_json import network_from_dict, network_to_dict
-from rom2fmu.network.trees import binary_tree
+from testkit.trees import binary_tree
 
 
 def small() -> dict:

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from rom2fmu.oned import read_deck, solve, write_deck
-from rom2fmu.oned.boileau import (BENCHMARK_WALLS, CASES, REFERENCE_DIR, SVONED_ERRORS_PCT, periodic_start_pressure,
+from testkit.boileau import (BENCHMARK_WALLS, CASES, REFERENCE_DIR, SVONED_ERRORS_PCT, periodic_start_pressure,
                                   run_case, vessel_compliance_cm3_per_barye)
 from rom2fmu.oned.model import DataTable
 from rom2fmu.oned.outlets import CoronaryOutlets, RCROutlets

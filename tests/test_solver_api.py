@@ -6,7 +6,7 @@ import pytest
 
 import rom2fmu
 from rom2fmu.network.svzerod_json import network_from_dict
-from rom2fmu.network.trees import binary_tree
+from testkit.trees import binary_tree
 from rom2fmu.solver.simulate import simulate_network
 from rom2fmu.solver.simulator import Simulator, SimulatorState
 

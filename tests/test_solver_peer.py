@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import rom2fmu
-from rom2fmu.network.trees import binary_tree
+from testkit.trees import binary_tree
 
 svzerod = pytest.importorskip("svzerod")
 

@@ -1,11 +1,11 @@
-"""Built-in 0D networks for the FMU tests, example and benchmark (``rom2fmu demo`` builds its
-FMU from the built-in geometry instead, through the whole surface pipeline).
+"""A hand-sized 0D network for the FMU tests and benchmarks (``rom2fmu demo`` builds its FMU
+from the built-in geometry instead, through the whole surface pipeline).
 
 ``demo_network()``: an idealized aorto-iliac bifurcation (aorta 1.0 cm radius, 10 cm; two
 iliacs 0.6 cm, 8 cm), Poiseuille R, C and L from the radii (blood 1.06 g/cm^3, 0.04 P; wall
 Eh/r from Olufsen's law with k1 = 2e7 dyn/cm^2, k2 = -22.53 1/cm, k3 = 8.65e5 dyn/cm^2), two
 RCR outlets sized for a mean pressure of about 90 mmHg, and an inflow of 74 mL/s mean.
-Larger networks for speed measurements: ``rom2fmu.network.trees.binary_tree``.
+Larger networks for speed measurements: ``testkit.trees.binary_tree``.
 
 The inflow table is sampled on the solver's step grid (one point per time step), so a master
 that interpolates the same table linearly and sets input derivatives drives the FMU exactly
@@ -16,25 +16,20 @@ from __future__ import annotations
 import math
 from typing import Any
 
+from rom2fmu import physics
 from rom2fmu.network.model import Network
 from rom2fmu.network.svzerod_json import network_from_dict
 
-DENSITY = 1.06  # g/cm^3
-VISCOSITY = 0.04  # P
 PERIOD = 1.0  # s
-MMHG = 1333.22  # dyn/cm^2
-
-
-def _olufsen_eh_over_r(radius_cm: float) -> float:
-    return 2.0e7 * math.exp(-22.53 * radius_cm) + 8.65e5
+#: Olufsen's wall law with the demo's constants: k1 [dyn/cm^2], k2 [1/cm], k3 [dyn/cm^2]
+WALL = (2.0e7, -22.53, 8.65e5)
 
 
 def _vessel(vessel_id: int, radius_cm: float, length_cm: float, bcs: dict[str, str] | None = None) -> dict[str, Any]:
-    area = math.pi * radius_cm ** 2
     values = {
-        "R_poiseuille": 8.0 * VISCOSITY * length_cm / (math.pi * radius_cm ** 4),
-        "C": 3.0 * length_cm * math.pi * radius_cm ** 2 / (2.0 * _olufsen_eh_over_r(radius_cm)),
-        "L": DENSITY * length_cm / area,
+        "R_poiseuille": physics.poiseuille_resistance(physics.BLOOD_VISCOSITY, length_cm, radius_cm),
+        "C": physics.capacitance(length_cm, radius_cm, physics.olufsen_eh_over_r(radius_cm, *WALL)),
+        "L": physics.inductance(physics.BLOOD_DENSITY, length_cm, radius_cm),
         "stenosis_coefficient": 0.0,
     }
     vessel = {"vessel_id": vessel_id, "vessel_name": f"branch{vessel_id}_seg0", "vessel_length": length_cm,
@@ -78,4 +73,4 @@ def demo_network(points_per_cycle: int = 1001, cycles: int = 5) -> Network:
                _vessel(2, 0.6, 8.0, {"outlet": outlets[1]})]
     junctions = [{"junction_name": "J0", "junction_type": "NORMAL_JUNCTION",
                   "inlet_vessels": [0], "outlet_vessels": [1, 2]}]
-    return _network(vessels, junctions, outlets, 90.0 * MMHG / 74.0, 1.2e-3, points_per_cycle, cycles)
+    return _network(vessels, junctions, outlets, 90.0 * physics.MMHG / 74.0, 1.2e-3, points_per_cycle, cycles)

@@ -10,8 +10,8 @@ from typing import Any
 
 import numpy as np
 
-VISCOSITY = 0.04  # P
-DENSITY = 1.06  # g/cm^3
+from rom2fmu import physics
+
 EHR = 1e6  # dyn/cm^2, linear wall stiffness Eh/r
 
 
@@ -40,7 +40,7 @@ def binary_tree(levels: int, outlets: str | list[str] = "RCR", stenosis: float |
     vessels, junctions, bcs = [], [], [{"bc_name": "INFLOW", "bc_type": "FLOW",
                                         "bc_values": pulsatile_inflow(mean_flow)}]
     n_leaves = 2 ** (levels - 1)
-    r_total = 100.0 * 1333.22 / mean_flow * n_leaves  # per outlet, so that leaves in parallel give ~100 mmHg
+    r_total = 100.0 * physics.MMHG / mean_flow * n_leaves  # per outlet, so that leaves in parallel give ~100 mmHg
     leaf = 0
     for i in range(n_vessels):
         depth = int(math.log2(i + 1))
@@ -48,12 +48,12 @@ def binary_tree(levels: int, outlets: str | list[str] = "RCR", stenosis: float |
         length = 10.0 * radius
         area = math.pi * radius ** 2
         values: dict[str, float] = {
-            "R_poiseuille": 8.0 * VISCOSITY * length / (math.pi * radius ** 4),
-            "C": 3.0 * length * area / (2.0 * EHR),
-            "L": DENSITY * length / area,
+            "R_poiseuille": physics.poiseuille_resistance(physics.BLOOD_VISCOSITY, length, radius),
+            "C": physics.capacitance(length, radius, EHR),
+            "L": physics.inductance(physics.BLOOD_DENSITY, length, radius),
         }
         if stenosis is True:
-            values["stenosis_coefficient"] = float(rng.uniform(0.0, 2.0) * DENSITY / area ** 2)
+            values["stenosis_coefficient"] = float(rng.uniform(0.0, 2.0) * physics.BLOOD_DENSITY / area ** 2)
         elif stenosis:
             values["stenosis_coefficient"] = float(stenosis)
         vessel: dict[str, Any] = {"vessel_id": i, "vessel_name": f"branch{i}_seg0", "vessel_length": length,
