@@ -358,8 +358,15 @@ COMMANDS: dict[str, tuple[Callable, Callable]] = {
 }
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors: the problem and where the help is (not the 13-line usage)."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.exit(2, f"{self.prog}: error: {message}; see `{self.prog} --help`\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="rom2fmu",
         description="3D vascular surface -> 0D/1D reduced-order model -> FMI co-simulation unit",
     )
