@@ -32,7 +32,8 @@ _API = {
     "InputError": "rom2fmu.errors",
 }
 
-__all__ = sorted(_API)
+__all__ = ["BuildOptions", "InputError", "build_centerline", "build_network", "build_oned", "build_tree",
+           "export_fmu", "load_network", "simulate"]
 
 if TYPE_CHECKING:
     from rom2fmu.errors import InputError

@@ -373,6 +373,8 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
     for name, (add, run) in COMMANDS.items():
         add(sub)
+        sub.choices[name].add_argument("--verbose", action="store_true",
+                                       help="when the command fails, also show the warnings before the error")
         sub.choices[name].set_defaults(func=run)
     return parser
 
@@ -386,13 +388,23 @@ def with_flags(message: str) -> str:
 
 
 class _Messages(logging.Handler):
-    """The library's log lines as the CLI's: ``rom2fmu: ...`` on stdout, warnings on stderr."""
+    """The library's log lines as the CLI's: ``rom2fmu: ...`` on stdout at once; warnings are
+    kept and shown once on stderr, after the work (before the error line only with --verbose)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.warnings: list[str] = []
 
     def emit(self, record: logging.LogRecord) -> None:
         if record.levelno >= logging.WARNING:
-            print(f"rom2fmu: warning: {with_flags(record.getMessage())}", file=sys.stderr)
+            self.warnings.append(f"rom2fmu: warning: {with_flags(record.getMessage())}")
         else:
             print(f"rom2fmu: {record.getMessage()}")
+
+    def show_warnings(self) -> None:
+        for line in dict.fromkeys(self.warnings):
+            print(line, file=sys.stderr)
+        self.warnings.clear()
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -406,8 +418,12 @@ def main(argv: list[str] | None = None) -> int:
     log.setLevel(logging.INFO)
     log.propagate = False
     try:
-        return args.func(args)
+        status = args.func(args)
+        handler.show_warnings()
+        return status
     except InputError as err:
+        if args.verbose:
+            handler.show_warnings()
         print(f"rom2fmu: error: {with_flags(str(err))}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -84,3 +84,7 @@ def test_unknown_options_and_bad_values_are_input_errors(demo_tree):
         rom2fmu.build_network(demo_tree, default_outlet="RCR")
     with pytest.raises(rom2fmu.InputError, match="outlets: 'sideways' unknown"):
         rom2fmu.export_fmu({"simulation_parameters": {}}, "x.fmu", outlets="sideways")
+
+
+def test_all_lists_exactly_the_lazy_names():
+    assert sorted(rom2fmu.__all__) == sorted(rom2fmu._API)
