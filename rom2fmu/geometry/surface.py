@@ -137,6 +137,7 @@ def read_surface(
             beside the surface is used when the surface has ``ModelFaceID``.
     """
     path = Path(path)
+    unit_scale_to_cm(units, f"{path}: units")  # a bad unit is reported before the file is read
     face_file = Path(faces) if faces is not None else find_face_file(path)
     return _checked_surface(read_polydata(path), units, face_file, faces is not None, str(path))
 

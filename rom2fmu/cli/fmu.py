@@ -1,0 +1,100 @@
+"""The FMU commands: ``info``, ``demo``, ``heart``, ``rcr``, ``couple``."""
+from __future__ import annotations
+
+import argparse
+
+from rom2fmu.cli.build import add_fmu_options
+from rom2fmu.cli.options import progress_display
+from rom2fmu.errors import InputError
+
+
+def add_info(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("info", help="print the interface of an FMU (inputs, outputs, parameters, units)")
+    p.add_argument("fmu", help="an .fmu file")
+
+
+def run_info(args: argparse.Namespace) -> int:
+    from rom2fmu.fmu.inspect import describe_fmu
+
+    print(describe_fmu(args.fmu))
+    return 0
+
+
+def add_demo(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("demo", help="the FMU of the built-in geometry: an idealized bifurcation with a "
+                       "stenosis, through the whole surface pipeline with default boundary conditions")
+    p.add_argument("-o", "--output", default="demo.fmu", help="FMU to write (default demo.fmu)")
+    p.add_argument("--surface", metavar="VTP", help="also keep the built-in surface here (with its .mdl)")
+    add_fmu_options(p)
+    p.add_argument("--quiet", action="store_true", help="no progress display")
+
+
+def run_demo(args: argparse.Namespace) -> int:
+    from rom2fmu import pipeline
+    from rom2fmu.geometry.idealized import demo_surface, write_model_surface
+
+    surface = demo_surface()
+    if args.surface:
+        write_model_surface(surface, args.surface)
+        print(f"rom2fmu: built-in surface written to {args.surface} (face names in its .mdl)")
+    progress = progress_display(args)
+    network = pipeline.build_network(surface, default_outlets="RCR", progress=progress)
+    pipeline.export_fmu(network, args.output, inlet_pressure=args.inlet_pressure, outlets=args.outlets,
+                        source="rom2fmu_builtin_bifurcation", progress=progress)
+    return 0
+
+
+def add_heart(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("heart", help="a left-heart FMU for closed loops (input P_ao, output Q_ao)")
+    p.add_argument("-o", "--output", default="heart.fmu", help="FMU to write (default heart.fmu)")
+    p.add_argument("--period", type=float, default=0.8, help="heart period in s (default 0.8)")
+    p.add_argument("--quiet", action="store_true", help="no progress display")
+
+
+def run_heart(args: argparse.Namespace) -> int:
+    from rom2fmu.fmu.heart import HeartParameters, build_heart_fmu
+
+    params = HeartParameters(period=args.period, points_per_cycle=int(round(args.period / 1e-3)) + 1)
+    build_heart_fmu(args.output, params, progress=progress_display(args))
+    return 0
+
+
+def add_rcr(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("rcr", help="a three-element Windkessel outlet FMU (input Q_in, output P_in)")
+    p.add_argument("-o", "--output", default="rcr.fmu", help="FMU to write (default rcr.fmu)")
+    for key, text in (("Rp", "dyn s/cm5"), ("C", "cm5/dyn"), ("Rd", "dyn s/cm5"), ("Pd", "dyn/cm2")):
+        p.add_argument(f"--{key}", type=float, help=f"{key} [{text}] (default: a typical systemic load)")
+    p.add_argument("--pressure-input", action="store_true", help="input P_in, output Q_in instead")
+    p.add_argument("--quiet", action="store_true", help="no progress display")
+
+
+def run_rcr(args: argparse.Namespace) -> int:
+    from rom2fmu.fmu.outlet import SYSTEMIC, build_rcr_fmu
+
+    values = {k: SYSTEMIC[k] if getattr(args, k) is None else getattr(args, k) for k in SYSTEMIC}
+    build_rcr_fmu(args.output, **values, pressure_input=args.pressure_input, progress=progress_display(args))
+    return 0
+
+
+def add_couple(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("couple", help="one container FMU of a heart FMU and a network FMU (fmpy container)")
+    p.add_argument("heart", help="heart FMU (rom2fmu heart)")
+    p.add_argument("network", help="network FMU (input Q_in, output P_in)")
+    p.add_argument("-o", "--output", default="loop.fmu", help="FMU to write (default loop.fmu)")
+    p.add_argument("--outlet", action="append", default=[], metavar="CAP=FMU",
+                   help="outlet FMU for the external outlet CAP (network exported with --outlets external)")
+    p.add_argument("--step", type=float, default=1e-3, help="communication step in s (default 0.001)")
+    p.add_argument("--quiet", action="store_true", help="no progress display")
+
+
+def run_couple(args: argparse.Namespace) -> int:
+    from rom2fmu.fmu.couple import couple
+
+    outlets = {}
+    for item in args.outlet:
+        cap, sep, path = item.partition("=")
+        if not sep or not cap or not path:
+            raise InputError(f"--outlet {item}: expected CAP=FMU; e.g. --outlet RCR_1=rcr1.fmu")
+        outlets[cap] = path
+    couple(args.heart, args.network, args.output, outlets=outlets, step=args.step, progress=progress_display(args))
+    return 0

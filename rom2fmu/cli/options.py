@@ -1,0 +1,33 @@
+"""What the subcommands share: the flag of each library keyword, the progress display."""
+from __future__ import annotations
+
+import argparse
+
+#: BuildOptions field -> command-line flag (the argparse ``dest`` of each flag is the field)
+BUILD_FLAGS = {
+    "units": "--units", "inlet": "--inlet", "faces": "--faces", "segments": "--segments",
+    "reference_pairing": "--reference-pairing", "bc": "--bc", "inflow": "--inflow", "rcrt": "--rcrt",
+    "resistance": "--resistance", "coronary": "--coronary", "default_outlets": "--default-outlets",
+    "target_pressure_mmHg": "--target-pressure", "cardiac_output_l_min": "--cardiac-output",
+    "density": "--density", "viscosity": "--viscosity", "material": "--material", "k1": "--k1", "k2": "--k2",
+    "k3": "--k3", "ehr": "--ehr", "cycles": "--cycles", "steps_per_cycle": "--steps-per-cycle",
+    "elements_per_cm": "--elements-per-cm",
+}
+#: keywords of the other library calls the CLI makes -> their flags
+OTHER_FLAGS = {"outlets": "--outlets", "inlet_pressure": "--inlet-pressure", "output": "-o"}
+
+
+
+def progress_display(args: argparse.Namespace):
+    """The progress display of a command: on a terminal unless --quiet."""
+    from rom2fmu.progress import Progress
+
+    return Progress(enabled=False if getattr(args, "quiet", False) else None)
+
+
+def with_flags(message: str) -> str:
+    """An error message with the library's option keywords (``option `x```) given as the CLI's flags."""
+    for flags in (BUILD_FLAGS, OTHER_FLAGS):
+        for keyword, flag in flags.items():
+            message = message.replace(f"option `{keyword}`", flag)
+    return message

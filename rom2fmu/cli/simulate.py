@@ -1,0 +1,27 @@
+"""``rom2fmu simulate``: a 0D network (svZeroDSolver JSON) or a 1D deck (svOneDSolver)."""
+from __future__ import annotations
+
+import argparse
+
+from rom2fmu.cli.options import progress_display
+
+
+def add(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("simulate", help="simulate an svZeroDSolver JSON network (0D) or an svOneDSolver deck (1D)")
+    p.add_argument("input", help="svZeroDSolver JSON network (.json) or svOneDSolver deck (.in)")
+    p.add_argument("-o", "--output", required=True,
+                   help="for a network: the result CSV (svZeroDSolver's columns and rows); for a deck: a folder "
+                   "for svOneDSolver's .dat files and <MODEL>results.csv")
+    p.add_argument("--quiet", action="store_true", help="no progress display")
+
+
+def run(args: argparse.Namespace) -> int:
+    if str(args.input).lower().endswith(".in"):
+        from rom2fmu.oned import read_deck, solve, write_results
+
+        write_results(solve(read_deck(args.input), progress=progress_display(args)), args.output)
+        return 0
+    import rom2fmu
+
+    rom2fmu.simulate(args.input, progress=progress_display(args)).write_csv(args.output)
+    return 0
