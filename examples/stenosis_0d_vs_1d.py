@@ -40,7 +40,7 @@ from rom2fmu.compare.caps import read_network_caps
 from rom2fmu.compare.report import DYN_PER_MMHG, format_table, metrics_dict, write_report
 from rom2fmu.compare.results import read_results
 from rom2fmu.geometry import idealized
-from rom2fmu.network.builders import Blood
+from rom2fmu.network.build.builders import Blood
 from rom2fmu.physics import KT_STENOSIS
 from rom2fmu.oned import read_deck
 

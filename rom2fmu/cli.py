@@ -184,8 +184,8 @@ def _build_model(args: argparse.Namespace, progress, fidelity: str):
     from pathlib import Path
 
     from rom2fmu.geometry.segments import segment_centerline
-    from rom2fmu.network import bc_files
-    from rom2fmu.network.builders import Blood, Material, oned_deck, zerod_network
+    from rom2fmu.network.build import conditions, outlet_defaults
+    from rom2fmu.network.build.builders import Blood, Material, oned_deck, zerod_network
 
     cl = _build_centerline(args, progress)
     progress.stage(f"segments ({f'pwlf, {args.segments} per branch' if args.segments else 'stenosis detection'})")
@@ -198,13 +198,13 @@ def _build_model(args: argparse.Namespace, progress, fidelity: str):
         print(f"rom2fmu: area plot written to {args.plot}")
     if fidelity == "tree":
         return cl, tree
-    bcs = bc_files.gather_conditions(bc_file=args.bc, inflow=args.inflow, rcrt=args.rcrt,
+    bcs = conditions.gather_conditions(bc=args.bc, inflow=args.inflow, rcrt=args.rcrt,
                                      resistance=args.resistance, coronary=args.coronary)
     defaults = None
     if args.default_outlets:
-        defaults = bc_files.OutletDefaults(kind=args.default_outlets, mean_pressure_mmHg=args.target_pressure,
+        defaults = outlet_defaults.OutletDefaults(kind=args.default_outlets, mean_pressure_mmHg=args.target_pressure,
                                            cardiac_output_l_min=args.cardiac_output)
-    bc_files.complete_conditions(bcs, tree.inlet, {c: tree.cap_area_cm2(c) for c in tree.outlets}, defaults)
+    outlet_defaults.complete_conditions(bcs, tree.inlet, {c: tree.cap_area_cm2(c) for c in tree.outlets}, defaults)
     for note in bcs.notes:
         print(f"rom2fmu: {note}")
     blood = Blood(args.density, args.viscosity)

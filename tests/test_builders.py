@@ -11,10 +11,12 @@ import pytest
 from rom2fmu.cli import build_parser, main
 from rom2fmu.errors import InputError
 from rom2fmu.geometry.segments import Branch, CapEnd, Junction, Segment, SegmentedTree, poiseuille_integral
-from rom2fmu.network import bc_files as bf
+from rom2fmu.network.build.conditions import BoundaryConditions, Coronary, RCR, Resistance, gather_conditions
+from rom2fmu.network.build.simvascular import inflow_from_samples
+from rom2fmu.network.build.outlet_defaults import OutletDefaults, complete_conditions
 from rom2fmu.oned import read_deck
-from rom2fmu.physics import KT_STENOSIS
-from rom2fmu.network.builders import (
+from rom2fmu.physics import KT_STENOSIS, MMHG
+from rom2fmu.network.build.builders import (
     MATERIAL_KINDS,
     Blood,
     Material,
@@ -52,8 +54,10 @@ def test_vessel_values_are_the_analytic_formulas():
     # part of the samples, ends interpolated: the uniform half of a tube that narrows after s = 1
     s, a = np.array([0.0, 1.0, 2.0]), np.array([2.0, 2.0, 1.0])
     assert poiseuille_integral(s, a, 0.25, 0.75) == pytest.approx(0.5 / 4.0, rel=1e-14)
-    with pytest.raises(InputError, match="--material"):
+    with pytest.raises(InputError, match="material=.elastic.: unknown") as err:
         Material("elastic")
+    assert err.value.option == "material"
+    assert err.value.for_front_end({"material": "--material"}).startswith("--material 'elastic': unknown")
     assert vessel_values(taper, blood, Material("small_displacement", ehr=2e6)) == v
     cli_choices = next(a.choices for g in build_parser()._subparsers._group_actions for sp in g.choices.values()
                        for a in sp._actions if a.dest == "material")
@@ -76,10 +80,10 @@ def y_tree() -> SegmentedTree:
     return SegmentedTree({0: b0, 1: b1, 2: b2}, [Junction(0, (0,), (1, 2))], caps, "in", "automatic")
 
 
-def steady_bcs(q: float, r_right: float, r_left: float) -> bf.BoundaryConditions:
-    bcs = bf.BoundaryConditions()
-    bcs.set_inflow(bf.inflow_from_samples(np.array([0.0, 1.0]), np.array([q, q]), "constant"))
-    bcs.add_outlets({"right": bf.Resistance(r_right), "left": bf.Resistance(r_left, 500.0)}, "test")
+def steady_bcs(q: float, r_right: float, r_left: float) -> BoundaryConditions:
+    bcs = BoundaryConditions()
+    bcs.set_inflow(inflow_from_samples(np.array([0.0, 1.0]), np.array([q, q]), "constant"))
+    bcs.add_outlets({"right": Resistance(r_right), "left": Resistance(r_left, 500.0)}, "test")
     return bcs
 
 
@@ -126,7 +130,7 @@ def test_missing_and_misnamed_conditions():
     del bcs.outlets["left"]
     with pytest.raises(InputError, match="cap left: no boundary condition"):
         zerod_network(tree, bcs)
-    bcs.add_outlets({"lft": bf.Resistance(1.0)}, "bc.yaml")
+    bcs.add_outlets({"lft": Resistance(1.0)}, "bc.yaml")
     with pytest.raises(InputError, match="bc.yaml: cap lft: no such outlet in the model; outlets are left, right"):
         zerod_network(tree, bcs)
     bcs = steady_bcs(1.0, 1.0, 1.0)
@@ -138,8 +142,8 @@ def test_missing_and_misnamed_conditions():
 def test_oned_deck_segments_joints_tables():
     tree = y_tree()
     bcs = steady_bcs(100.0, 1000.0, 2000.0)
-    bcs.outlets["left"] = bf.RCR(100.0, 1e-4, 900.0)
-    bcs.inflow = bf.inflow_from_samples(np.linspace(0, 0.8, 5), np.array([10, 50, 30, 10, 10.0]), "wave")
+    bcs.outlets["left"] = RCR(100.0, 1e-4, 900.0)
+    bcs.inflow = inflow_from_samples(np.linspace(0, 0.8, 5), np.array([10, 50, 30, 10, 10.0]), "wave")
     deck = oned_deck(tree, bcs, elements_per_cm=3.0, min_elements=5, dt_s=1e-3, cycles=4)
     cards = [line.split() for line in deck.splitlines() if line and not line.startswith("#")]
     segs = {c[1]: c for c in cards if c[0] == "SEGMENT"}
@@ -214,7 +218,7 @@ def test_demo_aorta_with_given_conditions(shared_data, demo_centerline):
     folder = shared_data / "sv_demo_aorta_iliac"
     assert demo_centerline.inlet == "cap_aorta"
     tree = segment_centerline(demo_centerline)
-    bcs = bf.gather_conditions(inflow=folder / "inflow.flow", rcrt=folder / "rcrt.dat",
+    bcs = gather_conditions(inflow=folder / "inflow.flow", rcrt=folder / "rcrt.dat",
                                resistance=folder / "resistance.dat")
     net = zerod_network(tree, bcs, steps_per_cycle=500)
     df = svzerod.simulate(net)
@@ -228,10 +232,10 @@ def test_demo_aorta_with_given_conditions(shared_data, demo_centerline):
     assert q1.mean() + q2.mean() == pytest.approx(bcs.inflow.mean_ml_s, rel=1e-3)
     # R = 10 dyn s/cm^5 drains almost all the flow: the given conditions cannot give
     # physiological pressures (mean well below 1 mmHg); the default outlets below do
-    assert p_in.mean() / bf.MMHG < 1.0
+    assert p_in.mean() / MMHG < 1.0
     # the RCR used elsewhere for cap_aorta_2: mean inlet pressure = mean inflow x the network's
     # mean resistance (vessels and outlets, linear part) -- about 4 mmHg with this inflow
-    bcs.outlets["cap_aorta_2"] = bf.RCR(100.0, 4e-4, 1100.0)
+    bcs.outlets["cap_aorta_2"] = RCR(100.0, 4e-4, 1100.0)
     net = zerod_network(tree, bcs, cycles=15, steps_per_cycle=500)
     df = svzerod.simulate(net)
     p_in, _ = cap_waveforms(df, net, "cap_aorta")
@@ -240,7 +244,7 @@ def test_demo_aorta_with_given_conditions(shared_data, demo_centerline):
     right, left = tree.caps["cap_right_iliac"].branch, tree.caps["cap_aorta_2"].branch
     r_total = r_branch[0] + 1.0 / (1.0 / (r_branch[right] + 1290.0) + 1.0 / (r_branch[left] + 1200.0))
     assert p_in.mean() == pytest.approx(bcs.inflow.mean_ml_s * r_total, rel=0.01)
-    assert p_in.mean() / bf.MMHG < 5.0
+    assert p_in.mean() / MMHG < 5.0
 
 
 def test_demo_aorta_with_default_outlets_is_physiological(shared_data, demo_centerline):
@@ -248,17 +252,17 @@ def test_demo_aorta_with_default_outlets_is_physiological(shared_data, demo_cent
 
     folder = shared_data / "sv_demo_aorta_iliac"
     tree = segment_centerline(demo_centerline)
-    bcs = bf.gather_conditions(inflow=folder / "inflow.flow")
-    bf.complete_conditions(bcs, tree.inlet, {c: tree.cap_area_cm2(c) for c in tree.outlets}, bf.OutletDefaults())
+    bcs = gather_conditions(inflow=folder / "inflow.flow")
+    complete_conditions(bcs, tree.inlet, {c: tree.cap_area_cm2(c) for c in tree.outlets}, OutletDefaults())
     net = zerod_network(tree, bcs, cycles=12, steps_per_cycle=500)
     df = svzerod.simulate(net)
     p_in, _ = cap_waveforms(df, net, "cap_aorta")
-    p_mmhg = p_in / bf.MMHG
+    p_mmhg = p_in / MMHG
     assert 90.0 <= p_mmhg.mean() <= 92.0  # target 90 mmHg at the outlets plus the vessels' small drop
     assert 100.0 < p_mmhg.max() < 160.0 and 50.0 < p_mmhg.min() < 90.0
     for cap in tree.outlets:
         p, _ = cap_waveforms(df, net, cap)
-        assert p.mean() / bf.MMHG == pytest.approx(90.0, abs=1.0)
+        assert p.mean() / MMHG == pytest.approx(90.0, abs=1.0)
 
 
 def test_cli_build_outputs_and_errors(shared_data, demo_centerline, tmp_path, capsys):
@@ -316,7 +320,7 @@ def inlet_pressure_mmhg(json_path):
     net = json.loads(json_path.read_text())
     df = svzerod.simulate(net)
     p, _ = cap_waveforms(df, net, net["_rom2fmu"]["inlet"])
-    return p / bf.MMHG, net, df
+    return p / MMHG, net, df
 
 
 def test_demo_surface_gives_the_network_of_simvascular_centerline(shared_data, demo_centerline, tmp_path):
@@ -439,15 +443,15 @@ def test_element_values_match_simvascular_generated_model(shared_data):
 def test_coronary_outlet_runs_and_its_period_must_match():
     tree = y_tree()
     bcs = steady_bcs(10.0, 1000.0, 2000.0)
-    bcs.inflow = bf.inflow_from_samples(np.linspace(0.0, 0.8, 9), 10 + 5 * np.sin(np.linspace(0, 2 * np.pi, 9)), "wave")
+    bcs.inflow = inflow_from_samples(np.linspace(0.0, 0.8, 9), 10 + 5 * np.sin(np.linspace(0, 2 * np.pi, 9)), "wave")
     pim = tuple(1e4 * np.sin(np.linspace(0, np.pi, 5)))
-    bcs.outlets["left"] = bf.Coronary(1.0e3, 1.6e3, 8e-6, 6e-5, 5.0e2, 0.0, tuple(np.linspace(0, 0.8, 5)), pim)
+    bcs.outlets["left"] = Coronary(1.0e3, 1.6e3, 8e-6, 6e-5, 5.0e2, 0.0, tuple(np.linspace(0, 0.8, 5)), pim)
     net = zerod_network(tree, bcs, cycles=3, steps_per_cycle=81)
     cor = next(b for b in net["boundary_conditions"] if b["bc_name"] == "left")
     assert cor["bc_type"] == "CORONARY" and cor["bc_values"]["Pim"] == list(pim)
     df = svzerod.simulate(net)
     assert np.isfinite(df["pressure_in"]).all() and df[df["name"] == "branch2_seg0"]["flow_out"].mean() > 0
-    bcs.outlets["left"] = bf.Coronary(1.0e3, 1.6e3, 8e-6, 6e-5, 5.0e2, 0.0, (0.0, 1.0), (0.0, 0.0))
+    bcs.outlets["left"] = Coronary(1.0e3, 1.6e3, 8e-6, 6e-5, 5.0e2, 0.0, (0.0, 1.0), (0.0, 0.0))
     with pytest.raises(InputError, match="cap left: Pim period 1 s differs from the inflow period 0.8 s"):
         zerod_network(tree, bcs)
 

@@ -1,4 +1,4 @@
-"""Reading a JSON input file with one clear error for an unreadable or malformed file."""
+"""Reading an input text file (UTF-8) or JSON file, with one clear error when it cannot be read."""
 from __future__ import annotations
 
 import json
@@ -9,17 +9,38 @@ from typing import Any
 from ..errors import InputError
 
 
+def read_text(path: str | os.PathLike[str], what: str, expected: str) -> str:
+    """The text of ``path``, decoded as UTF-8 (a byte-order mark is dropped).
+
+    ``what`` names the file's role ("the network file"), ``expected`` what to give instead
+    ("an svZeroDSolver JSON file"). A missing or unreadable file, a folder, or bytes that are
+    not UTF-8 (a binary file, UTF-16, Latin-1) are an ``InputError`` saying which.
+    """
+    path = Path(path)
+    try:
+        data = path.read_bytes()
+    except OSError as err:
+        raise InputError(f"{path}: cannot read {what} ({err.strerror or err}); give {expected}") from None
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as err:
+        line = data[:err.start].count(b"\n") + 1
+        raise InputError(f"{path}: {what} is not UTF-8 text (byte 0x{data[err.start]:02x} on line {line}); "
+                         f"save it as UTF-8 or give {expected}") from None
+
+
 def read_json(path: str | os.PathLike[str], what: str, expected: str) -> Any:
     """The parsed content of ``path``; ``what`` names the file's role ("the network"),
     ``expected`` what to give instead ("an svZeroDSolver JSON file")."""
-    path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as err:
-        raise InputError(f"{path}: cannot read {what} ({err.strerror}); give {expected}") from None
+    text = read_text(path, what, expected)
     try:
         return json.loads(text)
     except json.JSONDecodeError as err:
         raise InputError(
             f"{path}: invalid JSON at line {err.lineno}, column {err.colno}: {err.msg}; fix the syntax there"
         ) from None
+    except ValueError as err:  # an integer past Python's digit limit
+        raise InputError(f"{path}: invalid JSON: an integer has too many digits; "
+                         "give numbers of ordinary size") from None
+    except RecursionError:
+        raise InputError(f"{path}: JSON nested too deeply; give {expected}") from None

@@ -27,7 +27,7 @@ import numpy as np
 from rom2fmu import physics
 from rom2fmu.errors import InputError
 from rom2fmu.geometry.segments import Segment, SegmentedTree
-from rom2fmu.network.bc_files import RCR, BoundaryConditions, Coronary, Inflow, Resistance
+from rom2fmu.network.build.conditions import RCR, BoundaryConditions, Coronary, Inflow, Resistance
 
 INFLOW_NAME = "INFLOW"
 
@@ -63,7 +63,8 @@ class Material:
 
     def __post_init__(self) -> None:
         if self.kind not in MATERIAL_KINDS:
-            raise InputError(f"--material: {self.kind!r} unknown; use one of {', '.join(MATERIAL_KINDS)}")
+            raise InputError(f"material={self.kind!r}: unknown; use one of {', '.join(MATERIAL_KINDS)}",
+                             option="material")
 
     def eh_over_r(self, r_cm: float) -> float:
         if self.kind != "olufsen":
@@ -91,8 +92,8 @@ def vessel_values(seg: Segment, blood: Blood, material: Material) -> dict[str, f
 
 def _check_bcs(tree: SegmentedTree, bcs: BoundaryConditions) -> Inflow:
     if bcs.inflow is None:
-        raise InputError(f"cap {tree.inlet} (inlet): no inflow; give --inflow FILE, an 'inflow' "
-                         "in --bc, or use --default-outlets")
+        raise InputError(f"cap {tree.inlet} (inlet): no inflow; give inflow= (a file), an 'inflow' "
+                         "in bc=, or use default_outlets=", option="inflow")
     if INFLOW_NAME in tree.caps and tree.caps[INFLOW_NAME].end != "inlet":
         raise InputError(f"cap {INFLOW_NAME}: an outlet has the name reserved for the inflow; rename the face")
     bcs.check_caps(tree.inlet, tree.outlets)
@@ -126,8 +127,8 @@ def zerod_network(tree: SegmentedTree, bcs: BoundaryConditions, *, blood: Blood 
     """
     inflow = _check_bcs(tree, bcs)
     if cycles < 1 or steps_per_cycle < 2:
-        raise InputError(f"--cycles {cycles} / --steps-per-cycle {steps_per_cycle}: need at least "
-                         "1 cycle and 2 points per cycle")
+        raise InputError(f"cycles={cycles}, steps_per_cycle={steps_per_cycle}: need at least "
+                         "1 cycle and 2 points per cycle", option="cycles" if cycles < 1 else "steps_per_cycle")
     segments = tree.segments
     ids = {s.name: k for k, s in enumerate(segments)}
     cap_of_vessel_end = {(tree.cap_segment(c).name, e.end): c for c, e in tree.caps.items()}
