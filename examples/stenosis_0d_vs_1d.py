@@ -41,7 +41,7 @@ from rom2fmu.compare.report import format_table, metrics_dict, write_report
 from rom2fmu.compare.results import read_results
 from rom2fmu.geometry import idealized
 from rom2fmu.geometry.centerline_io import write_labelled_centerline
-from rom2fmu.network.builders import Blood
+from rom2fmu.network.build.builders import Blood
 from rom2fmu.oned import read_deck, solve, write_deck, write_results
 from rom2fmu.physics import KT_STENOSIS, MMHG
 

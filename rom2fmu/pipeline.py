@@ -67,7 +67,7 @@ class BuildOptions:
         cardiac_output_l_min: mean of the default inflow when none is given [L/min].
     Blood, wall and time:
         density: blood density [g/cm^3]; viscosity: blood viscosity [P].
-        material: wall law, one of ``network.builders.MATERIAL_KINDS``; k1 [dyn/cm^2],
+        material: wall law, one of ``network.build.builders.MATERIAL_KINDS``; k1 [dyn/cm^2],
             k2 [1/cm], k3 [dyn/cm^2] of Olufsen's law; ehr: constant Eh/r [dyn/cm^2].
         cycles: cardiac cycles to simulate (None: 10 for 0D, 5 for 1D).
         steps_per_cycle: 0D time points per cycle.
@@ -112,7 +112,8 @@ def build_options(options: BuildOptions | None = None, **overrides: Any) -> Buil
 
         hints = [difflib.get_close_matches(k, names, n=1) for k in unknown]
         said = ", ".join(f"{k}" + (f" (did you mean {h[0]}?)" if h else "") for k, h in zip(unknown, hints))
-        raise InputError(f"unknown build option {said}; the options are the fields of rom2fmu.BuildOptions")
+        raise InputError(f"unknown build option {said}; the options are the fields of rom2fmu.BuildOptions",
+                         option=unknown[0])
     return dataclasses.replace(base, **overrides) if overrides else base
 
 
@@ -149,9 +150,9 @@ def build_centerline(surface: SurfaceInput | LabelledCenterline, *, options: Bui
         if is_labelled_centerline(surface):
             cl = read_labelled_centerline(surface, units=opts.units)
             if opts.inlet is not None and str(opts.inlet) != cl.inlet:
-                raise InputError(f"{surface}: inlet {opts.inlet}: a labelled centerline fixes its inlet "
-                                 f"({cl.inlet}, the start of branch 0); drop the inlet option or build "
-                                 "from the surface")
+                raise InputError(f"{surface}: inlet={opts.inlet}: a labelled centerline fixes its inlet "
+                                 f"({cl.inlet}, the start of branch 0); drop inlet= or build from the surface",
+                                 option="inlet")
             log.info("%s: labelled centerline, caps %s, inlet %s", surface, ", ".join(cl.caps), cl.inlet)
             return cl
         from rom2fmu.geometry.pipeline import centerline_from_surface  # noqa: PLC0415
@@ -191,22 +192,23 @@ def build_tree(source: SurfaceInput | LabelledCenterline | SegmentedTree, *,
 def _conditions(tree: SegmentedTree, opts: BuildOptions):
     """The boundary conditions the options name, checked against the tree's caps and completed
     with the defaults when ``default_outlets`` is set."""
-    from rom2fmu.network import bc_files  # noqa: PLC0415
+    from rom2fmu.network.build.conditions import gather_conditions  # noqa: PLC0415
+    from rom2fmu.network.build.outlet_defaults import OutletDefaults, complete_conditions  # noqa: PLC0415
 
-    bcs = bc_files.gather_conditions(bc_file=opts.bc, inflow=opts.inflow, rcrt=opts.rcrt,
-                                     resistance=opts.resistance, coronary=opts.coronary)
+    bcs = gather_conditions(bc=opts.bc, inflow=opts.inflow, rcrt=opts.rcrt, resistance=opts.resistance,
+                            coronary=opts.coronary, length_unit=opts.units)
     defaults = None
     if opts.default_outlets:
-        defaults = bc_files.OutletDefaults(kind=opts.default_outlets, mean_pressure_mmHg=opts.target_pressure_mmHg,
-                                           cardiac_output_l_min=opts.cardiac_output_l_min)
-    bc_files.complete_conditions(bcs, tree.inlet, {c: tree.cap_area_cm2(c) for c in tree.outlets}, defaults)
+        defaults = OutletDefaults(kind=opts.default_outlets, mean_pressure_mmHg=opts.target_pressure_mmHg,
+                                  cardiac_output_l_min=opts.cardiac_output_l_min)
+    complete_conditions(bcs, tree.inlet, {c: tree.cap_area_cm2(c) for c in tree.outlets}, defaults)
     for note in bcs.notes:
         log.info("%s", note)
     return bcs
 
 
 def _blood_and_wall(opts: BuildOptions):
-    from rom2fmu.network.builders import Blood, Material  # noqa: PLC0415
+    from rom2fmu.network.build.builders import Blood, Material  # noqa: PLC0415
 
     return Blood(opts.density, opts.viscosity), Material(opts.material, opts.k1, opts.k2, opts.k3, opts.ehr)
 
@@ -221,9 +223,9 @@ def build_network(source: SurfaceInput | LabelledCenterline | SegmentedTree, *,
     """The 0D svZeroDSolver network (CGS) of a surface, centerline or segmented tree.
 
     Vessels ``branch{B}_seg{s}``, junctions ``J{k}``, the inflow ``INFLOW`` and one outlet
-    condition per cap, named after the cap (``network/builders.py`` states the element formulas).
+    condition per cap, named after the cap (``network/build/builders.py`` states the element formulas).
     """
-    from rom2fmu.network.builders import zerod_network  # noqa: PLC0415
+    from rom2fmu.network.build.builders import zerod_network  # noqa: PLC0415
     from rom2fmu.network.svzerod_json import network_from_dict  # noqa: PLC0415
 
     opts = build_options(options, **overrides)
@@ -241,7 +243,7 @@ def build_oned(source: SurfaceInput | LabelledCenterline | SegmentedTree, *,
                **overrides: Any) -> OneDModel:
     """The 1D model (an svOneDSolver deck as data, CGS) of a surface, centerline or segmented tree;
     ``rom2fmu.oned.write_deck`` writes it, ``rom2fmu.oned.solve`` solves it."""
-    from rom2fmu.network.oned_builder import oned_model  # noqa: PLC0415
+    from rom2fmu.network.build.oned_builder import oned_model  # noqa: PLC0415
 
     opts = build_options(options, **overrides)
     tree = build_tree(source, options=opts, progress=progress)
@@ -300,7 +302,7 @@ def export_fmu(network: Network | dict[str, Any] | PathLike, path: PathLike, *, 
     from rom2fmu.fmu.export import build_fmu  # noqa: PLC0415
 
     if outlets not in FMU_OUTLETS:
-        raise InputError(f"outlets: {outlets!r} unknown; use one of {', '.join(FMU_OUTLETS)}")
+        raise InputError(f"outlets={outlets!r} unknown; use one of {', '.join(FMU_OUTLETS)}", option="outlets")
     net = as_network(network)
     name = source or (Path(network).name if isinstance(network, (str, os.PathLike)) else "network")
     built = build_fmu(net, path, source=name, inlet_pressure=inlet_pressure,

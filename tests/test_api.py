@@ -82,7 +82,7 @@ def test_build_oned_is_the_deck_as_data(demo_tree):
 def test_unknown_options_and_bad_values_are_input_errors(demo_tree):
     with pytest.raises(rom2fmu.InputError, match="unknown build option default_outlet .did you mean default_outlets"):
         rom2fmu.build_network(demo_tree, default_outlet="RCR")
-    with pytest.raises(rom2fmu.InputError, match="outlets: 'sideways' unknown"):
+    with pytest.raises(rom2fmu.InputError, match="outlets=.sideways. unknown"):
         rom2fmu.export_fmu({"simulation_parameters": {}}, "x.fmu", outlets="sideways")
 
 

@@ -26,8 +26,7 @@ def progress_display(args: argparse.Namespace):
 
 
 def with_flags(message: str) -> str:
-    """An error message with the library's option keywords (``option `x```) given as the CLI's flags."""
-    for flags in (BUILD_FLAGS, OTHER_FLAGS):
-        for keyword, flag in flags.items():
-            message = message.replace(f"option `{keyword}`", flag)
-    return message
+    """A library message with its option keywords (``inflow=``) given as the CLI's flags (``--inflow``)."""
+    from rom2fmu.errors import with_front_end_names
+
+    return with_front_end_names(message, {**BUILD_FLAGS, **OTHER_FLAGS})

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 from rom2fmu import physics
 from rom2fmu.errors import InputError
 from rom2fmu.geometry.segments import Segment, SegmentedTree
-from rom2fmu.network.bc_files import RCR, BoundaryConditions, Coronary, Inflow, Resistance
+from rom2fmu.network.build.conditions import RCR, BoundaryConditions, Coronary, Inflow, Resistance
 
 INFLOW_NAME = "INFLOW"
 
@@ -59,7 +59,8 @@ class Material:
 
     def __post_init__(self) -> None:
         if self.kind not in MATERIAL_KINDS:
-            raise InputError(f"--material: {self.kind!r} unknown; use one of {', '.join(MATERIAL_KINDS)}")
+            raise InputError(f"material={self.kind!r}: unknown; use one of {', '.join(MATERIAL_KINDS)}",
+                             option="material")
 
     def eh_over_r(self, r_cm: float) -> float:
         if self.kind != "olufsen":
@@ -75,12 +76,12 @@ def mean_radius_cm(seg: Segment) -> float:
 def vessel_values(seg: Segment, blood: Blood, material: Material) -> dict[str, float]:
     """svZeroDSolver ``BloodVessel`` values of one segment (CGS)."""
     r = mean_radius_cm(seg)
-    l = seg.length_cm
+    length = seg.length_cm
     return {
         # integrated along the sampled lumen (see segments.poiseuille_integral), not 8 mu l / (pi r^4)
         "R_poiseuille": 8.0 * math.pi * blood.viscosity * seg.poiseuille_integral_per_cm3,
-        "C": physics.capacitance(l, r, material.eh_over_r(r)),
-        "L": physics.inductance(blood.density, l, r),
+        "C": physics.capacitance(length, r, material.eh_over_r(r)),
+        "L": physics.inductance(blood.density, length, r),
         "stenosis_coefficient": physics.stenosis_coefficient(blood.density, seg.stenosis_factor),
     }
 
@@ -88,8 +89,8 @@ def vessel_values(seg: Segment, blood: Blood, material: Material) -> dict[str, f
 def check_conditions(tree: SegmentedTree, bcs: BoundaryConditions) -> Inflow:
     """The inflow, after checking that every cap has its condition and coronary periods match it."""
     if bcs.inflow is None:
-        raise InputError(f"cap {tree.inlet} (inlet): no inflow; give --inflow FILE, an 'inflow' "
-                         "in --bc, or use --default-outlets")
+        raise InputError(f"cap {tree.inlet} (inlet): no inflow; give inflow= (a file), an 'inflow' "
+                         "in bc=, or use default_outlets=", option="inflow")
     if INFLOW_NAME in tree.caps and tree.caps[INFLOW_NAME].end != "inlet":
         raise InputError(f"cap {INFLOW_NAME}: an outlet has the name reserved for the inflow; rename the face")
     bcs.check_caps(tree.inlet, tree.outlets)
@@ -123,8 +124,8 @@ def zerod_network(tree: SegmentedTree, bcs: BoundaryConditions, *, blood: Blood 
     """
     inflow = check_conditions(tree, bcs)
     if cycles < 1 or steps_per_cycle < 2:
-        raise InputError(f"--cycles {cycles} / --steps-per-cycle {steps_per_cycle}: need at least "
-                         "1 cycle and 2 points per cycle")
+        raise InputError(f"cycles={cycles}, steps_per_cycle={steps_per_cycle}: need at least "
+                         "1 cycle and 2 points per cycle", option="cycles" if cycles < 1 else "steps_per_cycle")
     segments = tree.segments
     ids = {s.name: k for k, s in enumerate(segments)}
     cap_of_vessel_end = {(tree.cap_segment(c).name, e.end): c for c, e in tree.caps.items()}

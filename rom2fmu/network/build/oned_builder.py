@@ -14,8 +14,8 @@ import numpy as np
 
 from rom2fmu.geometry.segments import Segment as TreeSegment
 from rom2fmu.geometry.segments import SegmentedTree
-from rom2fmu.network.bc_files import RCR, BoundaryConditions, OutletBC, Resistance
-from rom2fmu.network.builders import INFLOW_NAME, Blood, Material, check_conditions
+from rom2fmu.network.build.builders import INFLOW_NAME, Blood, Material, check_conditions
+from rom2fmu.network.build.conditions import RCR, BoundaryConditions, OutletBC, Resistance
 from rom2fmu.oned.model import DataTable, Joint, Node, OneDModel, Segment, SolverOptions
 from rom2fmu.oned.model import Material as OneDMaterial
 
