@@ -1,4 +1,5 @@
-"""A whole svZeroDSolver run: steady start, cycles, cycle-to-cycle convergence, output table.
+"""A whole svZeroDSolver run: steady start, cycles, cycle-to-cycle convergence, output table
+(its files: :mod:`results`).
 
 The loop reproduces the reference's (which states it keeps, when, and how the times of the
 last cycle are shifted), so that its results and ours can be compared row by row.
@@ -6,61 +7,17 @@ last cycle are shifted), so that its results and ours can be compared row by row
 from __future__ import annotations
 
 import math
-import os
-from dataclasses import dataclass
 
 import numpy as np
 
 from ..network.model import Network
 from ..network.topology import blocks
+from .results import ResultTable
 from .simulator import Simulator
 
 #: block types written in the vessel-based output, as the reference writes them
 VESSEL_OUTPUT_TYPES = ("BloodVessel", "BloodVesselCRL", "ChamberSphere", "LinearElastanceChamber", "PiecewiseValve")
 VESSEL_COLUMNS = ("flow_in", "flow_out", "pressure_in", "pressure_out")
-
-
-@dataclass
-class ResultTable:
-    """Columns of equal length: ``name`` (str), ``time`` (float; NaN in mean-only rows), values."""
-
-    columns: dict[str, np.ndarray]
-
-    @property
-    def names(self) -> list[str]:
-        return list(self.columns)
-
-    def __len__(self) -> int:
-        return len(self.columns["name"])
-
-    def __getitem__(self, key: str) -> np.ndarray:
-        return self.columns[key]
-
-    def where(self, name: str) -> dict[str, np.ndarray]:
-        """The rows of one vessel or variable, as columns."""
-        mask = self.columns["name"] == name
-        return {k: v[mask] for k, v in self.columns.items() if k != "name"}
-
-    def to_pandas(self):
-        """A pandas DataFrame (needs pandas)."""
-        import pandas as pd  # noqa: PLC0415 - optional dependency
-
-        return pd.DataFrame(self.columns)
-
-    def to_csv(self) -> str:
-        """The CSV text svZeroDSolver writes (``%.16e``, empty time in mean-only rows)."""
-        keys = [k for k in self.columns if k != "name"]
-        lines = [",".join(["name"] + keys)]
-        cols = [self.columns[k] for k in keys]
-        for i, name in enumerate(self.columns["name"]):
-            fields = [name] + ["" if np.isnan(c[i]) and k == "time" else f"{c[i]:.16e}" for k, c in zip(keys, cols)]
-            lines.append(",".join(fields))
-        return "\n".join(lines) + "\n"
-
-    def write_csv(self, path: str | os.PathLike[str]) -> None:
-        from ..atomic import write_text_atomic  # noqa: PLC0415 - not part of an FMU's solver copy
-
-        write_text_atomic(path, self.to_csv())
 
 
 def _cycle_settings(network: Network, sim: Simulator) -> tuple[int, int]:
