@@ -274,11 +274,11 @@ def test_bifurcation_rcr_reference_tolerance_admits_the_difference(shared_data, 
 
 @pytest.mark.benchmark_heavy
 def test_bifurcation_rcr_backward_euler_outlets(shared_data):
-    """Our default backward-Euler RCR state differs from the reference's lagged scheme by
+    """The backward-Euler RCR state (``rcr_scheme="implicit"``) differs from the reference's lagged scheme by
     about 1 % (5 % on the small negative flow minimum): the outlet time constant
     Rp Rd C/(Rp+Rd) is 24 ms, only 22 steps, so a one-step lag is a percent-level effect."""
     checks = _expected(shared_data)["bifurcation_RCR"]
-    implicit = solve(read_deck(shared_data / "svoned_cases" / "bifurcation_RCR.in"))
+    implicit = solve(read_deck(shared_data / "svoned_cases" / "bifurcation_RCR.in"), rcr_scheme="implicit")
     for check in checks:
         tol = 0.05 if check["statistic"] == "min" else 0.015
         assert np.isclose(_value(implicit, check), check["value"], rtol=tol), check

@@ -28,6 +28,8 @@ from rom2fmu.oned.model import OneDModel
 from rom2fmu.oned.sparse_lu import SparseLU
 from rom2fmu.progress import Progress
 
+#: outlet RCR discretisations of :func:`solve`
+RCR_SCHEMES = ("convolution", "implicit")
 _MAX_ITER = 30
 _REUSE_RATE = 0.25      # keep a factorisation while each iteration shrinks the residual this much
 _MIN_ITERS = 3          # residual evaluations a step needs with a fresh factorisation (the last confirms)
@@ -117,7 +119,7 @@ class _Assembler:
         return sp.csc_matrix((data, self.indices, self.indptr), shape=(self.n, self.n))
 
 
-def solve(model: OneDModel, progress: Progress | None = None, rcr_scheme: str = "implicit",
+def solve(model: OneDModel, progress: Progress | None = None, rcr_scheme: str | None = None,
           initial_pressure_barye: float | None = None, time_scheme: str = "euler") -> OneDResult:
     """Run the deck's time integration; return the saved states.
 
@@ -128,15 +130,22 @@ def solve(model: OneDModel, progress: Progress | None = None, rcr_scheme: str = 
     ``initial_pressure_barye``: start every vessel and outlet state at this pressure (at
     rest) instead of the reference pressure, which shortens the start-up transient.
 
-    ``rcr_scheme``: "implicit" (backward Euler RCR states, default) or "convolution"
-    (svOneDSolver's one-step-lagged pressure convolution, to reproduce its numbers).
+    ``rcr_scheme``: "convolution" (svOneDSolver's exponential convolution of the outlet
+    pressure, one step behind) or "implicit" (the RCR's capacitor pressure integrated with
+    the time scheme, in the same Newton system). The default (None) is the reference's own
+    pair, so that a deck gives svOneDSolver's numbers: "convolution" with backward Euler,
+    "implicit" with BDF2 (the convolution has no BDF2 form). The two differ by about 1 %
+    where an outlet time constant spans few steps (bifurcation_RCR: 24 ms, 22 steps).
+    ``stats["rcr_scheme"]`` of the result says which ran.
     Raises ``InputError`` (naming the deck) when Newton fails or an area turns negative.
     """
     progress = progress or Progress.silent()
     opts = model.options
     if opts is None:
         raise InputError(f"{model.source}: SOLVEROPTIONS: missing; add the card")
-    if rcr_scheme not in ("implicit", "convolution") or time_scheme not in ("euler", "bdf2"):
+    if rcr_scheme is None:
+        rcr_scheme = "convolution" if time_scheme == "euler" else "implicit"
+    if rcr_scheme not in RCR_SCHEMES or time_scheme not in ("euler", "bdf2"):
         raise ValueError(f"unknown rcr_scheme {rcr_scheme!r} or time_scheme {time_scheme!r}")
     if time_scheme == "bdf2" and rcr_scheme == "convolution":
         raise ValueError("the convolution RCR exists for backward Euler only")
@@ -166,7 +175,9 @@ def solve(model: OneDModel, progress: Progress | None = None, rcr_scheme: str = 
     # the BLAS calls here are on vectors and thin matrices: extra BLAS threads only spin
     # (measured: 2.7x the CPU time on 14_AortoFem with OpenBLAS's default threads)
     with threadpool_limits(limits=1, user_api="blas"):
-        return _integrate(model, mesh, bcs, newton, progress, time_scheme, initial_pressure_barye)
+        result = _integrate(model, mesh, bcs, newton, progress, time_scheme, initial_pressure_barye)
+    result.stats["rcr_scheme"] = rcr_scheme
+    return result
 
 
 def _integrate(model: OneDModel, mesh: Mesh, bcs: Boundaries, newton: "_Newton", progress: Progress,
