@@ -11,10 +11,15 @@ import os
 from pathlib import Path
 
 from rom2fmu.errors import InputError
+from rom2fmu.oned.deck_checks import (
+    Where,
+    check_file_part,
+    check_material,
+    check_options,
+    check_outlet_values,
+    check_segment,
+)
 from rom2fmu.oned.model import (
-    INLET_TYPES,
-    LOSS_TYPES,
-    OUTLET_TYPES,
     DataTable,
     Joint,
     Material,
@@ -45,22 +50,11 @@ _MATERIAL_FIELDS = {
 _TABLE_ROWS = {"RESISTANCE": (1, 2), "RCR": (3, 4), "PRESSURE": (1, None), "PRESSURE_WAVE": (2, None)}
 
 
-class _Where:
-    """File name and line number for error messages."""
-
-    def __init__(self, source: str) -> None:
-        self.source = source
-        self.line = 0
-
-    def error(self, item: str, what: str, fix: str) -> InputError:
-        return InputError(f"{self.source}: line {self.line}: {item}: {what}; {fix}")
-
-
 def _tokens(line: str) -> list[str]:
     return line.split("#", 1)[0].replace(",", " ").split()
 
 
-def _parse(where: _Where, card: str, label: str, text: str, kind: type):
+def _parse(where: Where, card: str, label: str, text: str, kind: type):
     try:
         if kind is int:
             value = float(text)
@@ -76,7 +70,7 @@ def _parse(where: _Where, card: str, label: str, text: str, kind: type):
                           f"write a {'whole number' if kind is int else 'number'} there") from None
 
 
-def _fields(where: _Where, card: str, toks: list[str], spec, optional_from: int | None = None) -> dict:
+def _fields(where: Where, card: str, toks: list[str], spec, optional_from: int | None = None) -> dict:
     n = len(spec)
     need = n if optional_from is None else optional_from
     if not need <= len(toks) <= n:
@@ -107,9 +101,10 @@ def read_deck(path_or_text: str | os.PathLike[str]) -> OneDModel:
 
 
 def _read_text(text: str, source: str) -> OneDModel:
-    where = _Where(source)
+    where = Where(source)
     model = OneDModel(name="", source=source)
     lists: dict[str, tuple[str, int, tuple[int, ...]]] = {}  # name -> (kind, line, ids)
+    table_lines: dict[str, int] = {}
     raw_joints: list[tuple[int, str, str, str, str]] = []
     segment_lines: dict[int, int] = {}
     table_name: str | None = None
@@ -141,6 +136,7 @@ def _read_text(text: str, source: str) -> OneDModel:
         if card == "MODEL":
             if len(args) != 1:
                 raise where.error("MODEL", f"{len(args)} fields where 1 is expected", "write 'MODEL name'")
+            check_file_part(where, "MODEL", args[0])
             model.name = args[0]
         elif card == "NODE":
             f = _fields(where, card, args, (("name", str), ("x_cm", float), ("y_cm", float), ("z_cm", float)))
@@ -156,11 +152,16 @@ def _read_text(text: str, source: str) -> OneDModel:
             if count != len(ids) or count < 1:
                 raise where.error(f"{card} {args[0]}", f"count {count} but {len(ids)} segment ids follow",
                                   "make the count equal the number of listed segment ids (at least 1)")
+            if len(set(ids)) < len(ids):
+                twice = next(i for i in ids if ids.count(i) > 1)
+                raise where.error(f"{card} {args[0]}", f"segment id {twice} is listed twice",
+                                  "list each segment once")
             lists[args[0]] = (card, where.line, ids)
         elif card == "SEGMENT":
             f = _fields(where, card, args, _SEGMENT_FIELDS)
             f["loss"], f["outlet"] = f["loss"].upper(), f["outlet"].upper()
-            _check_segment(where, f)
+            check_file_part(where, f"SEGMENT {f['name']}", f["name"])
+            check_segment(where, f)
             if f["id"] in segment_lines:
                 raise where.error(f"SEGMENT {f['name']}", f"id {f['id']} is also used on line {segment_lines[f['id']]}",
                                   "give every segment its own id")
@@ -173,11 +174,12 @@ def _read_text(text: str, source: str) -> OneDModel:
             if args[0] in model.tables:
                 raise where.error(f"DATATABLE {args[0]}", "the name is used twice", "rename one of the tables")
             table_name, table_rows, table_line = args[0], [], where.line
+            table_lines[table_name] = where.line
         elif card == "SOLVEROPTIONS":
             f = _fields(where, card, args, _SOLVER_FIELDS)
             f["inlet_type"] = f["inlet_type"].upper()
             f["conservative"], f["stabilization"] = bool(f["conservative"]), bool(f["stabilization"])
-            _check_options(where, f)
+            check_options(where, f)
             model.options = SolverOptions(**f)
             option_line = where.line
         elif card == "MATERIAL":
@@ -188,9 +190,7 @@ def _read_text(text: str, source: str) -> OneDModel:
             kind = args[1].upper()
             names = _MATERIAL_FIELDS[kind]
             f = _fields(where, f"MATERIAL {kind}", args[2:], tuple((n, float) for n in names))
-            if f["density_g_cm3"] <= 0 or f["viscosity_poise"] < 0:
-                raise where.error(f"MATERIAL {args[0]}", "density must be positive and viscosity not negative",
-                                  "give density in g/cm^3 (blood 1.06) and viscosity in poise (blood 0.04)")
+            check_material(where, args[0], kind, f)
             model.materials[args[0]] = Material(name=args[0], kind=kind, **f)
         elif card == "OUTPUT":
             if len(args) < 1 or args[0].upper() not in ("TEXT", "VTK", "BOTH"):
@@ -204,35 +204,11 @@ def _read_text(text: str, source: str) -> OneDModel:
         where.line = table_line
         raise where.error(f"DATATABLE {table_name}", "the table is never closed", "end it with ENDDATATABLE")
     _link(model, where, lists, raw_joints, segment_lines, option_line)
+    check_outlet_values(model, where, table_lines)
     return model
 
 
-def _check_segment(where: _Where, f: dict) -> None:
-    item = f"SEGMENT {f['name']}"
-    if f["length_cm"] <= 0 or f["n_elements"] < 1:
-        raise where.error(item, "length and number of elements must be positive", "give the length in cm and at least 1 element")
-    if f["area_in_cm2"] <= 0 or f["area_out_cm2"] <= 0:
-        raise where.error(item, "areas must be positive", "give the inlet and outlet lumen areas in cm^2")
-    if f["loss"] not in LOSS_TYPES:
-        raise where.error(item, f"loss type '{f['loss']}' is not supported", "use NONE or STENOSIS")
-    if f["outlet"] not in OUTLET_TYPES:
-        raise where.error(item, f"outlet condition '{f['outlet']}' is not supported",
-                          "use one of " + ", ".join(OUTLET_TYPES))
-
-
-def _check_options(where: _Where, f: dict) -> None:
-    if f["dt_s"] <= 0 or f["save_every"] < 1 or f["n_steps"] < 1:
-        raise where.error("SOLVEROPTIONS", "time step, save interval and step count must be positive",
-                          "write e.g. 'SOLVEROPTIONS 0.001 10 1000 2 INFLOW FLOW 1e-6 1 1'")
-    if not 1 <= f["quad_points"] <= 8:
-        raise where.error("SOLVEROPTIONS", f"{f['quad_points']} quadrature points", "use 1 to 8 (2 is usual)")
-    if f["inlet_type"] not in INLET_TYPES:
-        raise where.error("SOLVEROPTIONS", f"inlet type '{f['inlet_type']}' is not supported", "use FLOW or PRESSURE_WAVE")
-    if f["newton_tol"] <= 0:
-        raise where.error("SOLVEROPTIONS", "the Newton tolerance must be positive", "write e.g. 1e-6")
-
-
-def _link(model: OneDModel, where: _Where, lists, raw_joints, segment_lines, option_line) -> None:
+def _link(model: OneDModel, where: Where, lists, raw_joints, segment_lines, option_line) -> None:
     """Resolve names between cards; report the line of the card that refers to a missing item."""
     if not model.name:
         where.line = 1
@@ -269,7 +245,7 @@ def _link(model: OneDModel, where: _Where, lists, raw_joints, segment_lines, opt
         if seg.loss == "STENOSIS" and seg.upstream_segment not in ids:
             raise where.error(item, f"upstream segment {seg.upstream_segment} does not exist",
                               "give the id of the segment upstream of the stenosis")
-    in_joint = set()
+    in_joint, out_joint = set(), set()
     for line, name, node, in_name, out_name in raw_joints:
         where.line = line
         groups = []
@@ -282,6 +258,20 @@ def _link(model: OneDModel, where: _Where, lists, raw_joints, segment_lines, opt
                 where.line = lists[list_name][1]
                 raise where.error(f"{kind} {list_name}", f"segment id {bad[0]} does not exist", "list ids of SEGMENT cards")
             groups.append(lists[list_name][2])
+        own = set(groups[0]) & set(groups[1])
+        if own:
+            raise where.error(f"JOINT {name}", f"segment {min(own)} is both an inlet and an outlet of the joint",
+                              "list a segment in the joint's JOINTINLET (it ends there) or its JOINTOUTLET "
+                              "(it starts there), not both")
+        for i in groups[1]:
+            if i == model.segments[0].id:
+                raise where.error(f"JOINT {name}", f"segment {i} leaves the joint but is the network's inlet "
+                                  "segment (the first SEGMENT card, where the inflow enters)",
+                                  "put the inlet segment's card first and list it in no JOINTOUTLET")
+            if i in out_joint:
+                raise where.error(f"JOINT {name}", f"segment {i} starts at two joints",
+                                  "attach each segment inlet to one joint")
+            out_joint.add(i)
         for i in groups[0]:
             if i in in_joint:
                 raise where.error(f"JOINT {name}", f"segment {i} ends in two joints", "attach each segment outlet to one joint")

@@ -12,8 +12,6 @@ are formatted by Python's own ``%``, so the text is always exactly what ``"%.16e
 from __future__ import annotations
 
 from fractions import Fraction
-from functools import lru_cache
-
 import numpy as np
 
 #: bytes per number: sign, 17 digits, point, 'e', exponent sign, 3 exponent digits
@@ -24,21 +22,27 @@ _TIE_MARGIN = 1e-6                  # the double-double error is ~1e-13 of a uni
 _DIGIT_PLACES = [1, *range(3, 19)]  # where the 17 digits go: d.dddddddddddddddd
 
 
-@lru_cache(maxsize=1)
-def _powers_of_ten() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """10^q = (hi + lo) 2^E with hi + lo in [1, 2), for q in [_Q_MIN, _Q_MAX], exact to 2^-106."""
-    hi, lo, exp2 = [], [], []
-    for q in range(_Q_MIN, _Q_MAX + 1):
-        value = Fraction(10) ** q
+_T_HI = np.zeros(_Q_MAX - _Q_MIN + 1)
+_T_LO = np.zeros(_Q_MAX - _Q_MIN + 1)
+_T_EXP = np.zeros(_Q_MAX - _Q_MIN + 1, dtype=np.int64)
+_T_DONE = np.zeros(_Q_MAX - _Q_MIN + 1, dtype=bool)
+
+
+def _powers_of_ten(q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """10^q = (hi + lo) 2^E with hi + lo in [1, 2), exact to 2^-106, as arrays indexed by
+    q - _Q_MIN; the entries a call needs are computed (exactly, with fractions) and kept."""
+    need = np.zeros(_T_DONE.size, dtype=bool)
+    need[q - _Q_MIN] = True                     # (np.unique would import numpy.ma: 50 ms)
+    for k in np.flatnonzero(need & ~_T_DONE):
+        value = Fraction(10) ** int(k + _Q_MIN)
         e = value.numerator.bit_length() - value.denominator.bit_length()
         if Fraction(2) ** e > value:
             e -= 1
         scaled = value / Fraction(2) ** e
-        h = float(scaled)
-        hi.append(h)
-        lo.append(float(scaled - Fraction(h)))
-        exp2.append(e)
-    return np.array(hi), np.array(lo), np.array(exp2)
+        _T_HI[k] = float(scaled)
+        _T_LO[k] = float(scaled - Fraction(_T_HI[k]))
+        _T_EXP[k], _T_DONE[k] = e, True
+    return _T_HI, _T_LO, _T_EXP
 
 
 def _two_product(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -53,7 +57,7 @@ def _two_product(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def _scaled(a: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """a 10^q as a double-double (hi, lo), for positive finite a."""
-    t_hi, t_lo, t_exp = _powers_of_ten()
+    t_hi, t_lo, t_exp = _powers_of_ten(q)
     k = q - _Q_MIN
     m, e = np.frexp(a)
     p, err = _two_product(m, t_hi[k])
