@@ -61,7 +61,7 @@ def main() -> None:
     ap.add_argument("--before", type=Path, help="a checkout of an earlier rom2fmu to time as well")
     args = ap.parse_args()
     sys.path.insert(0, str(ROOT))
-    from rom2fmu.network.trees import binary_tree
+    from testkit.trees import binary_tree
 
     peer = shutil.which("svzerodsolver") or str(Path(sys.executable).with_name("svzerodsolver"))
     with tempfile.TemporaryDirectory() as tmp:

@@ -36,7 +36,7 @@ if TYPE_CHECKING:
     from rom2fmu.geometry.surface import TriSurface
     from rom2fmu.network.model import Network
     from rom2fmu.oned.model import OneDModel
-    from rom2fmu.solver.simulate import ResultTable
+    from rom2fmu.solver.results import ResultTable
 
 log = logging.getLogger("rom2fmu")
 

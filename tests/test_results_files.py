@@ -14,7 +14,7 @@ import pytest
 
 import rom2fmu
 from rom2fmu.errors import InputError
-from rom2fmu.network.trees import binary_tree
+from testkit.trees import binary_tree
 from rom2fmu.solver import results
 from rom2fmu.solver.float_text import format_e16
 from rom2fmu.solver.results import ResultTable, read_results

@@ -10,7 +10,7 @@ def add(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("simulate", help="simulate an svZeroDSolver JSON network (0D) or an svOneDSolver deck (1D)")
     p.add_argument("input", help="svZeroDSolver JSON network (.json) or svOneDSolver deck (.in)")
     p.add_argument("-o", "--output", required=True,
-                   help="for a network: the result CSV (svZeroDSolver's columns and rows); for a deck: a folder "
+                   help="for a network: the result file by suffix, .csv (svZeroDSolver's columns and rows), .npz or .parquet; for a deck: a folder "
                    "for svOneDSolver's .dat files and <MODEL>results.csv")
     p.add_argument("--quiet", action="store_true", help="no progress display")
 
@@ -23,5 +23,5 @@ def run(args: argparse.Namespace) -> int:
         return 0
     import rom2fmu
 
-    rom2fmu.simulate(args.input, progress=progress_display(args)).write_csv(args.output)
+    rom2fmu.simulate(args.input, progress=progress_display(args)).write(args.output)
     return 0
