@@ -11,12 +11,14 @@ triangle has a ``ModelFaceID``, and the list of caps with their names):
 """
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
 
 from rom2fmu.errors import InputError
 from rom2fmu.geometry.surface import TriSurface, _where, edge_table, orient_outward, triangle_normals
+from rom2fmu.geometry.units import CapSizes, given_length_unit, unit_scale_to_cm
 
 WALL_FACE_ID = 1
 # Triangles within this angle of their neighbour count as one flat region [deg].
@@ -47,25 +49,18 @@ class Cap:
         return float(np.sqrt(self.area_cm2 / np.pi))
 
 
-# Plausible sizes of a vascular model [cm]: bounding-box diagonal, and equivalent radius of
-# its largest cap (a mouse aorta to a human aorta, generously).
-PLAUSIBLE_DIAGONAL_CM = (0.5, 150.0)
-PLAUSIBLE_CAP_RADIUS_CM = (0.02, 2.5)
-
-
 def size_warnings(capped: "CappedSurface", units: str) -> list[str]:
-    """Warnings when the model's size looks implausible for blood vessels in ``units``."""
-    diag = float(np.linalg.norm(np.ptp(capped.surface.points_cm, axis=0)))
-    radius = max(c.radius_cm for c in capped.caps)
-    other = "mm" if units == "cm" else "cm"
-    (d_lo, d_hi), (r_lo, r_hi) = PLAUSIBLE_DIAGONAL_CM, PLAUSIBLE_CAP_RADIUS_CM
-    if d_lo <= diag <= d_hi and r_lo <= radius <= r_hi:
-        return []
-    return [
-        f"{capped.surface.source}: with --units {units} the model measures {diag:.3g} cm across and its largest "
-        f"cap has a radius of {radius:.3g} cm, implausible for blood vessels; if the file is in {other}, "
-        f"pass --units {other}"
-    ]
+    """Warnings when the model, in cm after reading its file in ``units``, is implausible for
+    human vessels, naming the unit that would be plausible."""
+    f = unit_scale_to_cm(units, f"{capped.surface.source}: --units")
+    cm = cap_sizes(capped)
+    in_file = CapSizes(cm.largest_radius / f, cm.smallest_radius / f, cm.span / f)
+    return given_length_unit(units, in_file, capped.surface.source)[1]
+
+
+def cap_sizes(capped: "CappedSurface") -> CapSizes:
+    """Largest and smallest cap radius and the cap span, in the surface's coordinate unit."""
+    return CapSizes.of(np.array([c.radius_cm for c in capped.caps]), np.array([c.centroid_cm for c in capped.caps]))
 
 
 @dataclass
@@ -79,6 +74,13 @@ class CappedSurface:
     def cap(self, name: str) -> Cap:
         return next(c for c in self.caps if c.name == name)
 
+    def moved(self, origin: np.ndarray, scale: float, unit: str = "cm") -> "CappedSurface":
+        """A copy with coordinates ``(x - origin) * scale`` (areas times ``scale^2``), in ``unit``."""
+        surface = dataclasses.replace(self.surface, points_cm=(self.surface.points_cm - origin) * scale, unit=unit)
+        caps = [dataclasses.replace(c, centroid_cm=(c.centroid_cm - origin) * scale, area_cm2=c.area_cm2 * scale**2)
+                for c in self.caps]
+        return CappedSurface(surface, caps, self.how)
+
 
 def find_caps(surface: TriSurface) -> CappedSurface:
     """Find the caps of ``surface`` (see the module docstring) and close it if it is open."""
@@ -86,7 +88,7 @@ def find_caps(surface: TriSurface) -> CappedSurface:
     n_open = int(np.count_nonzero(counts == 1))
     if surface.face_id is not None:
         if n_open:
-            where = _where(surface.points_cm[edges[counts == 1]].reshape(-1, 3))
+            where = _where(surface.points_cm[edges[counts == 1]].reshape(-1, 3), surface.unit)
             raise InputError(
                 f"{surface.source}: not watertight: {n_open} open edges (holes) near {where} although the "
                 f"surface has ModelFaceID caps; close the holes, or give the open-ended surface without ModelFaceID"
@@ -126,10 +128,20 @@ def _caps_from_faces(surface: TriSurface) -> CappedSurface:
                 "to this surface (--faces)"
             )
         typed = {int(f): surface.face_names[int(f)] for f in ids}
-        if any(kind in ("cap", "wall") for _, kind in typed.values()):
-            return _finish(surface, {f: name for f, (name, kind) in typed.items() if kind == "cap"}, "faces")
-        planar = _planar_faces(surface, ids)  # names without types: the flat faces are the caps
-        return _finish(surface, {f: typed[f][0] for f in planar}, "faces (the planar ones; the face file gives no types)")
+        planar = set(_planar_faces(surface, ids))
+        if not any(kind for _, kind in typed.values()):  # names without types: the flat faces are the caps
+            return _finish(surface, {f: name for f, (name, _) in typed.items() if f in planar},
+                           "faces (the planar ones; the face file gives no types)")
+        flat_walls = [f for f, (_, kind) in typed.items() if kind == "wall" and f in planar]
+        if flat_walls:
+            name = typed[flat_walls[0]][0]
+            raise InputError(
+                f"{surface.source}: face {name!r} (ModelFaceID {flat_walls[0]}) is typed wall but is flat like a cap; "
+                f"a cap typed wall would lose the branch behind it: set type=\"cap\" for it in the face file"
+            )
+        # typed faces as typed; untyped ones are caps when flat
+        caps = {f: name for f, (name, kind) in typed.items() if kind == "cap" or (not kind and f in planar)}
+        return _finish(surface, caps, "faces")
     return _finish(surface, {f: f"cap_{f}" for f in _planar_faces(surface, ids)},
                    "faces (the planar ones; no face names given)")
 
@@ -193,8 +205,8 @@ def close_open_ends(surface: TriSurface) -> tuple[TriSurface, dict[int, np.ndarr
         fids.append(np.full(len(loop), fid))
         centres[fid] = centre
         n += 1
-    closed = TriSurface(np.vstack(points), np.vstack(tris), np.concatenate(fids), {}, surface.source,
-                        surface.warnings)
+    closed = dataclasses.replace(surface, points_cm=np.vstack(points), triangles=np.vstack(tris),
+                                 face_id=np.concatenate(fids), face_names={})
     return closed, centres
 
 
@@ -243,5 +255,5 @@ def _caps_from_planar_regions(surface: TriSurface, edges: np.ndarray, tri_edges:
         fid = WALL_FACE_ID + 1 + k
         face_id[region == r] = fid
         names[fid] = f"cap_{fid}"
-    found = TriSurface(surface.points_cm, surface.triangles, face_id, {}, surface.source, surface.warnings)
+    found = dataclasses.replace(surface, face_id=face_id, face_names={})
     return _finish(found, names, "planar caps")

@@ -25,19 +25,10 @@ from vtk.util.numpy_support import numpy_to_vtk, vtk_to_numpy
 from rom2fmu.atomic import atomic_path
 from rom2fmu.errors import InputError
 from rom2fmu.geometry.centerline_data import LabelledCenterline
-
-_UNIT_TO_CM = {"cm": 1.0, "mm": 0.1}
+from rom2fmu.geometry.units import unit_scale_to_cm
 
 MISR_FLAG_ARRAY = "CenterlineSectionFromMISR"
 REQUIRED_ARRAYS = ("BranchId", "BifurcationId", "Path", "CenterlineId")
-
-
-def unit_scale_to_cm(units: str, where: str) -> float:
-    """Factor turning lengths in ``units`` ("cm" or "mm") into cm."""
-    try:
-        return _UNIT_TO_CM[units]
-    except KeyError:
-        raise InputError(f"{where}: units {units!r} unknown; use 'cm' or 'mm'") from None
 
 
 def _line_edges(poly: vtk.vtkPolyData, path: Path) -> np.ndarray:
@@ -157,7 +148,7 @@ def read_labelled_centerline(
 
     Args:
         path: the .vtp file.
-        units: length unit of the file's coordinates, ``Path`` and areas ("cm" or "mm").
+        units: length unit of the file's coordinates, ``Path`` and areas (m, cm, mm or um).
         cap_centroids: optional cap name -> cap centroid [cm]; end points are then named after
             the nearest cap (as when the surface and its face names are known).
     The inlet is the end point of branch 0 (SimVascular's convention) unless the file names it.

@@ -1,10 +1,17 @@
 """Surface to labelled centerline: the surface stages of the pipeline, one call.
 
-read (units to cm) -> caps -> inlet -> VMTK centerlines merged and smoothed -> sections
-(slicing) with the junction criteria -> branch/junction labelling -> ``LabelledCenterline``.
+read -> caps -> length unit (given or inferred, ``units``) and conversion to cm -> inlet ->
+VMTK centerlines merged and smoothed -> sections (slicing) with the junction criteria ->
+branch/junction labelling -> ``LabelledCenterline``.
+
+The surface is converted to cm and moved to the origin before VMTK runs and the centerline is
+moved back after: VMTK's tolerances are absolute (tuned for models of a few cm), and a
+surface far from the origin (the demo shifted by 1e8 cm) makes its Delaunay step spin for
+minutes.
 """
 from __future__ import annotations
 
+import dataclasses
 import os
 import time
 from dataclasses import dataclass, field
@@ -14,11 +21,12 @@ import numpy as np
 
 from rom2fmu.errors import InputError
 from rom2fmu.geometry.branches import chain_of_points, colour_surface, edge_chain, junction_mask, label_tree
-from rom2fmu.geometry.caps import CappedSurface, find_caps, size_warnings
+from rom2fmu.geometry.caps import CappedSurface, cap_sizes, find_caps
 from rom2fmu.geometry.centerline_data import LabelledCenterline
 from rom2fmu.geometry.centerlines import CenterlineTree, compute_centerline_tree
 from rom2fmu.geometry.sections import merged_with_neighbour, slice_sections
 from rom2fmu.geometry.surface import TriSurface, read_surface
+from rom2fmu.geometry.units import LengthUnit, given_length_unit, infer_length_unit
 from rom2fmu.progress import Progress
 
 # Cap points are moved this fraction of the cap radius into the vessel before slicing,
@@ -29,7 +37,11 @@ CAP_INSET_RADII = 0.02
 @dataclass
 class PipelineReport:
     """What the surface stages did: wall and CPU (this process) seconds per stage, the inlet
-    and why, warnings, caps."""
+    and why, warnings, caps, the length unit and where the face names came from.
+
+    ``units_line`` is the one line to show the user about the unit (``units: mm, inferred
+    from the geometry (...)``); ``faces_from`` says which face-name file was used, if any.
+    """
 
     timings_s: dict[str, float] = field(default_factory=dict)
     cpu_s: dict[str, float] = field(default_factory=dict)
@@ -38,6 +50,9 @@ class PipelineReport:
     warnings: list[str] = field(default_factory=list)
     cap_names: list[str] = field(default_factory=list)
     caps_found_by: str = ""
+    units: str = ""
+    units_line: str = ""
+    faces_from: str = ""
 
     @property
     def total_s(self) -> float:
@@ -116,17 +131,25 @@ def labelled_centerline_from_tree(tree: CenterlineTree, capped: CappedSurface, s
 def centerline_from_capped(capped: CappedSurface, *, inlet: str | int | None = None,
                            progress: Progress | None = None,
                            report: PipelineReport | None = None) -> tuple[LabelledCenterline, PipelineReport]:
-    """The stages after reading: inlet, centerlines, sections, labelling."""
+    """The stages after the caps (``capped`` in cm): inlet, centerlines, sections, labelling.
+
+    The work is done on a copy moved to the origin (its bounding-box centre at 0); the
+    centerline is moved back.
+    """
     progress = progress or Progress.silent()
     report = report or PipelineReport()
     stages = _Stages(report, progress)
     report.inlet, report.inlet_reason = choose_inlet(capped, inlet)
     report.cap_names = [c.name for c in capped.caps]
     report.caps_found_by = capped.how
+    pts = capped.surface.points_cm
+    origin = 0.5 * (pts.min(axis=0) + pts.max(axis=0))
+    centred = capped.moved(origin, 1.0)
     stages.start("centerlines", "centerlines (VMTK)")
-    tree = compute_centerline_tree(capped, report.inlet, progress)
+    tree = compute_centerline_tree(centred, report.inlet, progress)
     stages.start("sections", "cross-sections")
-    cl = labelled_centerline_from_tree(tree, capped, stages, progress)
+    cl = labelled_centerline_from_tree(tree, centred, stages, progress)
+    cl = dataclasses.replace(cl, points_cm=cl.points_cm + origin)
     stages.stop()
     n_flagged = int(cl.area_from_misr.sum())
     if n_flagged:
@@ -141,7 +164,7 @@ def centerline_from_capped(capped: CappedSurface, *, inlet: str | int | None = N
 def centerline_from_surface(
     path: str | os.PathLike[str],
     *,
-    units: str = "cm",
+    units: str | None = None,
     inlet: str | int | None = None,
     faces_mdl: str | os.PathLike[str] | None = None,
     progress: Progress | None = None,
@@ -149,41 +172,56 @@ def centerline_from_surface(
     """Labelled centerline (cm) of a vascular surface, and a report of what was done.
 
     Args:
-        path: .vtp (with or without ``ModelFaceID``) or .stl surface.
-        units: unit of the surface coordinates, "cm" or "mm"; converted to cm at once.
+        path: .vtp (with or without ``ModelFaceID``), .stl or legacy .vtk surface.
+        units: unit of the surface coordinates (m, cm, mm, um), converted to cm once; None
+            infers it from the sizes of the caps (``units.infer_length_unit``: the report's
+            ``units_line`` says what was inferred; ambiguous sizes raise InputError).
         inlet: inlet cap name or face id; default the largest cap (the report says so).
-        faces_mdl: SimVascular .mdl (or ``ModelFaceID,name,type`` CSV) with face names;
-            default: one found beside the surface.
+        faces_mdl: SimVascular .mdl, legacy .facenames or ``ModelFaceID,name,type`` CSV with
+            face names; default: one found beside the surface (the report's ``faces_from``).
         progress: progress display for the long stages.
     """
     progress = progress or Progress.silent()
     report = PipelineReport()
     stages = _Stages(report, progress)
     stages.start("read", f"reading {Path(path).name}")
-    surface: TriSurface = read_surface(path, units=units, faces=faces_mdl)
+    surface: TriSurface = read_surface(path, units=None, faces=faces_mdl)
     stages.stop()
     return centerline_from_trisurface(surface, inlet=inlet, units=units, progress=progress, report=report)
+
+
+def capped_in_cm(surface: TriSurface, units: str | None) -> tuple[CappedSurface, LengthUnit, list[str]]:
+    """Caps of ``surface`` (coordinates in ``units``; None: to be inferred), then everything in
+    cm: the capped surface, the unit decision and warnings about the unit."""
+    surface = dataclasses.replace(surface, unit=units or "file units")
+    capped = find_caps(surface)
+    sizes = cap_sizes(capped)
+    if units is None:
+        unit, warnings = infer_length_unit(sizes, surface.source), []
+    else:
+        unit, warnings = given_length_unit(units, sizes, surface.source)
+    return capped.moved(np.zeros(3), unit.to_cm), unit, warnings
 
 
 def centerline_from_trisurface(
     surface: TriSurface,
     *,
     inlet: str | int | None = None,
-    units: str = "cm",
+    units: str | None = "cm",
     progress: Progress | None = None,
     report: PipelineReport | None = None,
 ) -> tuple[LabelledCenterline, PipelineReport]:
-    """Labelled centerline of a surface already in memory (e.g. ``idealized.demo_surface()``).
-
-    ``units`` is only used to word the size warning (the surface is in cm already).
-    """
+    """Labelled centerline of a surface already in memory (e.g. ``idealized.demo_surface()``,
+    in cm) whose coordinates are in ``units`` (None: inferred, as ``centerline_from_surface``)."""
     progress = progress or Progress.silent()
     report = report or PipelineReport()
     report.warnings.extend(surface.warnings)
+    report.faces_from = surface.faces_from
     stages = _Stages(report, progress)
     stages.start("caps", "finding caps")
-    capped = find_caps(surface)
-    report.warnings.extend(size_warnings(capped, units))
+    capped, unit, warnings = capped_in_cm(surface, units)
+    report.units, report.units_line = unit.name, unit.line
+    report.warnings.extend(warnings)
     stages.stop()
     return centerline_from_capped(capped, inlet=inlet, progress=progress, report=report)
 
@@ -191,10 +229,11 @@ def centerline_from_trisurface(
 def cap_centroids(
     path: str | os.PathLike[str],
     *,
-    units: str = "cm",
+    units: str | None = "cm",
     faces_mdl: str | os.PathLike[str] | None = None,
 ) -> dict[str, np.ndarray]:
     """Cap name -> centroid [cm] of a surface's caps: names the end points of a centerline read
-    from SimVascular's file (``read_labelled_centerline(..., cap_centroids=...)``)."""
-    capped = find_caps(read_surface(path, units=units, faces=faces_mdl))
+    from SimVascular's file (``read_labelled_centerline(..., cap_centroids=...)``); ``units``
+    as in ``centerline_from_surface``."""
+    capped, _, _ = capped_in_cm(read_surface(path, units=None, faces=faces_mdl), units)
     return {c.name: c.centroid_cm for c in capped.caps}

@@ -23,10 +23,10 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.signal import argrelextrema
 
 from rom2fmu.errors import InputError
 from rom2fmu.geometry.centerline_data import LabelledCenterline
+from rom2fmu.geometry.stenoses import detect_stenoses, stenosis_factor
 from rom2fmu.progress import Progress
 
 
@@ -159,17 +159,6 @@ class SegmentedTree:
         return seg.area_in_cm2 if self.caps[cap].end == "inlet" else seg.area_out_cm2
 
 
-def stenosis_factor(a_healthy: np.ndarray | float, a_stenosis: np.ndarray | float) -> np.ndarray:
-    """f = (a_0/a_s - 1)^2 / a_0^2 [1/cm^4] for healthy area a_0 and stenosis area a_s [cm^2].
-
-    The expression equals (a_0 - a_s)^2 / (a_0 a_s)^2 and is symmetric in its arguments, so
-    the reference's swapped naming gives the same numbers.
-    """
-    a0 = np.asarray(a_healthy, dtype=float)
-    a_s = np.asarray(a_stenosis, dtype=float)
-    return (a0 / a_s - 1.0) ** 2 / a0**2
-
-
 def poiseuille_integral(path_cm: np.ndarray, area_cm2: np.ndarray, start: float, end: float) -> float:
     """The integral of ds / A^2 from ``start`` to ``end`` [1/cm^3], the area linear between samples.
 
@@ -188,35 +177,6 @@ def _segment(branch: int, index: int, start: float, end: float, a_in: float, a_o
              f: float, path_cm: np.ndarray, area_cm2: np.ndarray, stenosis: bool = False) -> Segment:
     return Segment(branch, index, float(start), float(end - start), float(a_in), float(a_out),
                    float(f), poiseuille_integral(path_cm, area_cm2, start, end), stenosis)
-
-
-def detect_stenoses(area_cm2: np.ndarray, reference_pairing: bool = False) -> tuple[np.ndarray, np.ndarray]:
-    """Stenoses along a branch: sample indices of their throats and their factors f [1/cm^4].
-
-    Throats are the relative minima of the area (``argrelextrema(A, np.less)``). The healthy
-    area of each is the smaller of the largest areas on either side of it, each side reaching
-    to the neighbouring throat or the branch end: the flow re-expands only as far as the lumen
-    does, so a taper with small wiggles gives small f, while a narrowing between wider parts
-    gives the full Young-Tsai factor. With ``reference_pairing`` the pairing is the reference's:
-    minima and relative maxima paired in order, after dropping the last minimum when there
-    are more minima, or the first maximum when there are more maxima (where plateaus break the
-    alternation and the counts differ by more, the extra ones; the reference crashes). That rule gives an
-    isolated narrowing in an otherwise smooth branch (one minimum, no interior maximum)
-    f = 0, which is why it is not the default.
-    """
-    i_min = argrelextrema(area_cm2, np.less)[0]
-    if reference_pairing:
-        i_max = argrelextrema(area_cm2, np.greater)[0]
-        if len(i_min) > len(i_max):
-            i_min = i_min[:len(i_max)]
-        elif len(i_max) > len(i_min):
-            i_max = i_max[len(i_max) - len(i_min):]
-        return i_min, stenosis_factor(area_cm2[i_max], area_cm2[i_min])
-    bounds = np.concatenate([[0], i_min, [len(area_cm2) - 1]])
-    before = [area_cm2[a:b + 1].max() for a, b in zip(bounds[:-2], bounds[1:-1])]
-    after = [area_cm2[a:b + 1].max() for a, b in zip(bounds[1:-1], bounds[2:])]
-    healthy = np.minimum(before, after)
-    return i_min, stenosis_factor(healthy, area_cm2[i_min])
 
 
 def automatic_segments(branch: int, path_cm: np.ndarray, area_cm2: np.ndarray,

@@ -2,14 +2,13 @@
 
 A ``TriSurface`` is plain data (numpy arrays in cm) so that the later stages (caps,
 slicing, colouring) work on arrays; ``to_polydata`` builds the VTK object VMTK needs.
-Face names come from a SimVascular ``.mdl`` file or a ``ModelFaceID,name,type`` CSV
-(as beside the Glenn model), given explicitly or found beside the surface.
+Face names come from a SimVascular ``.mdl``, legacy ``.facenames`` or ``ModelFaceID,name,type``
+CSV file (``face_names``), given explicitly or found beside the surface.
 """
 from __future__ import annotations
 
-import csv
+import dataclasses
 import os
-import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -18,14 +17,17 @@ import vtk
 from vtk.util.numpy_support import numpy_to_vtk, vtk_to_numpy
 
 from rom2fmu.errors import InputError
-from rom2fmu.geometry.centerline_io import read_polydata, unit_scale_to_cm
+from rom2fmu.geometry.centerline_io import read_polydata
+from rom2fmu.geometry.face_names import find_face_file, read_face_names
+from rom2fmu.geometry.units import unit_scale_to_cm
 
 FACE_ARRAY = "ModelFaceID"
 
 
 @dataclass
 class TriSurface:
-    """A triangulated surface in cm.
+    """A triangulated surface in cm (in the file's unit only between ``read_surface(units=None)``
+    and the pipeline's unit decision; ``unit`` says which).
 
     Attributes:
         points_cm: (n, 3) vertex coordinates [cm].
@@ -35,6 +37,8 @@ class TriSurface:
         face_names: face id -> (name, type) from the .mdl/.csv ("wall" or "cap"); may be empty.
         source: the file the surface came from (for messages).
         warnings: things the user should know (implausible size for the unit, ...).
+        unit: the unit of ``points_cm``: "cm", or "file units" before the unit is decided.
+        faces_from: where the face names came from (a sentence for the report), or "".
     """
 
     points_cm: np.ndarray
@@ -43,56 +47,12 @@ class TriSurface:
     face_names: dict[int, tuple[str, str]] = field(default_factory=dict)
     source: str = "<surface>"
     warnings: list[str] = field(default_factory=list)
+    unit: str = "cm"
+    faces_from: str = ""
 
     @property
     def n_triangles(self) -> int:
         return int(self.triangles.shape[0])
-
-
-def read_face_names(path: str | os.PathLike[str]) -> dict[int, tuple[str, str]]:
-    """Face id -> (name, type) from a SimVascular ``.mdl`` XML or a ``ModelFaceID,name,type`` CSV."""
-    path = Path(path)
-    if not path.is_file():
-        raise InputError(f"{path}: face-name file not found; give the model's .mdl (or a ModelFaceID,name,type CSV)")
-    faces: dict[int, tuple[str, str]] = {}
-    if path.suffix.lower() == ".csv":
-        with path.open(newline="") as fh:
-            rows = list(csv.DictReader(fh))
-        for k, row in enumerate(rows, start=2):
-            try:
-                faces[int(row["ModelFaceID"])] = (row["name"].strip(), (row.get("type") or "").strip().lower())
-            except (KeyError, ValueError, AttributeError):
-                raise InputError(f"{path}: line {k}: expected columns ModelFaceID,name,type; fix that line") from None
-    else:
-        # SimVascular writes several top-level elements (<format/>, <model>): wrap them in one root
-        text = path.read_text(errors="replace")
-        if text.lstrip().startswith("<?xml"):
-            text = text.split("?>", 1)[1]
-        try:
-            root = ET.fromstring(f"<mdl>{text}</mdl>")
-        except ET.ParseError as err:
-            raise InputError(f"{path}: not valid XML ({err}); give SimVascular's .mdl file") from None
-        for face in root.iter("face"):
-            try:
-                faces[int(face.attrib["id"])] = (face.attrib["name"], face.attrib.get("type", "").lower())
-            except (KeyError, ValueError):
-                raise InputError(f"{path}: a <face> element lacks a numeric id or a name; fix the .mdl") from None
-    if not faces:
-        raise InputError(f"{path}: no faces listed; give the model's .mdl with its <faces> section")
-    return faces
-
-
-def find_face_file(surface_path: Path) -> Path | None:
-    """A face-name file beside the surface: ``<stem>.mdl``, the only ``*.mdl``, or ``face_ids.csv``."""
-    folder = surface_path.parent
-    same_stem = folder / f"{surface_path.stem}.mdl"
-    if same_stem.is_file():
-        return same_stem
-    mdl = sorted(folder.glob("*.mdl"))
-    if len(mdl) == 1:
-        return mdl[0]
-    csv_path = folder / "face_ids.csv"
-    return csv_path if csv_path.is_file() else None
 
 
 def triangulate(poly: vtk.vtkPolyData) -> vtk.vtkPolyData:
@@ -117,6 +77,11 @@ def surface_from_polydata(poly: vtk.vtkPolyData, scale_to_cm: float, source: str
     tris = vtk_to_numpy(poly.GetPolys().GetConnectivityArray()).astype(np.int64).reshape(-1, 3)
     arr = poly.GetCellData().GetArray(FACE_ARRAY)
     face_id = None if arr is None else vtk_to_numpy(arr).astype(np.int64).ravel()
+    if face_id is not None and len(face_id) != len(tris):
+        raise InputError(
+            f"{source}: {FACE_ARRAY} has {len(face_id)} values for {len(tris)} triangles after triangulation "
+            "(degenerate or non-triangle cells); remove zero-area triangles and re-save the surface"
+        )
     # drop vertices no triangle uses
     used, inverse = np.unique(tris, return_inverse=True)
     return TriSurface(pts[used], inverse.reshape(-1, 3), face_id, source=source)
@@ -125,24 +90,28 @@ def surface_from_polydata(poly: vtk.vtkPolyData, scale_to_cm: float, source: str
 def read_surface(
     path: str | os.PathLike[str],
     *,
-    units: str = "cm",
+    units: str | None = "cm",
     faces: str | os.PathLike[str] | None = None,
 ) -> TriSurface:
-    """Read a .vtp/.stl/.vtk surface, convert to cm, attach face names, check its topology.
+    """Read a .vtp/.stl/.vtk (legacy) surface, convert to cm, attach face names, check its topology.
 
     Args:
         path: the surface file.
-        units: unit of the file's coordinates, "cm" or "mm" (converted here, once).
-        faces: a .mdl (or ``ModelFaceID,name,type`` CSV) with face names; by default one found
-            beside the surface is used when the surface has ``ModelFaceID``.
+        units: unit of the file's coordinates (m, cm, mm, um; converted here, once), or None to
+            keep the file's coordinates (``unit`` "file units") for the pipeline to decide.
+        faces: a .mdl, legacy .facenames or ``ModelFaceID,name,type`` CSV with face names; by
+            default one found beside the surface is used when the surface has ``ModelFaceID``.
     """
     path = Path(path)
-    scale = unit_scale_to_cm(units, f"{path}: --units")
+    scale = 1.0 if units is None else unit_scale_to_cm(units, f"{path}: --units")
     surface = surface_from_polydata(read_polydata(path), scale, str(path))
+    surface.unit = "file units" if units is None else "cm"
     if surface.face_id is not None:
         face_file = Path(faces) if faces is not None else find_face_file(path)
         if face_file is not None:
             surface.face_names = read_face_names(face_file)
+            surface.faces_from = (f"face names from {face_file}" if faces is not None
+                                  else f"face names from {face_file.name}, found beside the surface")
     elif faces is not None:
         raise InputError(f"{path}: --faces given but the surface has no {FACE_ARRAY} cell array; "
                          "drop --faces (caps are then found from open ends or planar regions)")
@@ -159,8 +128,8 @@ def edge_table(triangles: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarra
     return np.column_stack([keys // n, keys % n]), inverse.reshape(-1, 3), counts
 
 
-def _where(points: np.ndarray) -> str:
-    return "(" + ", ".join(f"{x:.3g}" for x in points.mean(axis=0)) + ") cm"
+def _where(points: np.ndarray, unit: str = "cm") -> str:
+    return "(" + ", ".join(f"{x:.3g}" for x in points.mean(axis=0)) + f") {unit}"
 
 
 def check_topology(surface: TriSurface) -> None:
@@ -178,7 +147,7 @@ def check_topology(surface: TriSurface) -> None:
     if len(bad):
         raise InputError(
             f"{src}: non-manifold surface: {len(bad)} edges are shared by more than two triangles, "
-            f"the first near {_where(surface.points_cm[bad[0]])}; repair the mesh (e.g. remesh in SimVascular or MeshLab)"
+            f"the first near {_where(surface.points_cm[bad[0]], surface.unit)}; repair the mesh (e.g. remesh in SimVascular or MeshLab)"
         )
     n = len(surface.points_cm)
     graph = coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n))
@@ -188,7 +157,7 @@ def check_topology(surface: TriSurface) -> None:
         small = np.argsort(sizes)[0]
         raise InputError(
             f"{src}: the surface has {n_parts} disconnected pieces (the smallest, {sizes[small]} points, "
-            f"near {_where(surface.points_cm[labels == small])}); keep only the vessel lumen"
+            f"near {_where(surface.points_cm[labels == small], surface.unit)}); keep only the vessel lumen"
         )
     boundary = edges[counts == 1]
     if len(boundary):
@@ -197,11 +166,11 @@ def check_topology(surface: TriSurface) -> None:
         if len(pinched):
             raise InputError(
                 f"{src}: non-manifold surface: {len(pinched)} boundary vertices join more than two open "
-                f"edges, the first at {_where(surface.points_cm[pinched[:1]])}; repair the mesh"
+                f"edges, the first at {_where(surface.points_cm[pinched[:1]], surface.unit)}; repair the mesh"
             )
     pinched = pinched_vertices(surface.triangles, edges, counts)
     if len(pinched):
-        where = _where(surface.points_cm[pinched[:1]])
+        where = _where(surface.points_cm[pinched[:1]], surface.unit)
         if triangle_pieces(surface.triangles) == 1:
             what = (f"vessels touch at a single vertex at {where}, which closes a vessel loop there "
                     "(as in a circle of Willis); 0D/1D networks from this pipeline must be trees")
@@ -320,5 +289,4 @@ def orient_outward(surface: TriSurface) -> TriSurface:
     volume = np.einsum("ij,ij->", surface.points_cm[tris[:, 0]], n) / 3.0
     if volume < 0:
         tris = tris[:, ::-1]
-    return TriSurface(surface.points_cm, tris, surface.face_id, surface.face_names, surface.source,
-                      surface.warnings)
+    return dataclasses.replace(surface, triangles=tris)
