@@ -6,8 +6,11 @@
    more than one chain crosses its section plane inside the contour (``sections``).
 3. Clean-up: every bifurcation point of the tree is a junction point; junction regions
    without a bifurcation point (a bend that crossed colours) become branch; short runs of
-   branch points between junction points (fewer than ``MIN_BRANCH_POINTS``) become junction;
-   the two points next to each cap are branch.
+   branch points between junction points (fewer than ``MIN_BRANCH_POINTS``, the paper's rule
+   that isolated branch points between junction points become junction) become junction, and
+   so do branches between two junctions shorter than ``SHORT_BRANCH_RADII`` of their radius
+   (the same rule measured in length, so that it does not depend on the point spacing); the
+   two points next to each cap are branch.
 4. Connected regions get ids in downstream order: ``BranchId`` 0 at the inlet,
    ``BifurcationId`` for junctions (any number of outlets); ``Path`` is the arc length from
    each region's upstream end.
@@ -25,6 +28,14 @@ from rom2fmu.geometry.centerlines import CenterlineTree
 
 MIN_BRANCH_POINTS = 3
 CAP_BRANCH_POINTS = 2
+# A branch between two junctions shorter than this many times its (median inscribed) radius
+# merges the two junctions into one. Pfaller et al. 2022 (``../shared/docs/rom-pipeline.md``
+# section 4) name closely spaced junctions as a source of large errors and clean up isolated
+# branch points between junction points; such a stub is no vessel: shorter than its radius,
+# its Poiseuille resistance and inertance are a small part of the junction's own losses, and as
+# a 0D vessel of its own it adds two junctions of zero size in place of one real one (as the
+# 0.069 cm branch between two close forks of issue 14's cerebral tree did).
+SHORT_BRANCH_RADII = 1.0
 
 
 def chain_of_points(tree: CenterlineTree) -> tuple[np.ndarray, list[np.ndarray]]:
@@ -86,13 +97,31 @@ def junction_mask(tree: CenterlineTree, n_colours: np.ndarray, n_chains: np.ndar
     sizes = np.bincount(branch_regions[branch_regions >= 0], minlength=1)
     with_cap = np.zeros(len(sizes), dtype=bool)
     with_cap[branch_regions[caps & ~junction]] = True
-    short = (sizes < MIN_BRANCH_POINTS) & ~with_cap
+    short = ((sizes < MIN_BRANCH_POINTS) | _shorter_than_radius(tree, branch_regions, len(sizes))) & ~with_cap
     junction |= (branch_regions >= 0) & short[np.maximum(branch_regions, 0)]
     # the points next to each cap are branch
     for run in _cap_runs(tree, CAP_BRANCH_POINTS):
         junction[run] = False
     junction[forks] = True
     return junction
+
+
+def _shorter_than_radius(tree: CenterlineTree, regions: np.ndarray, n_regions: int) -> np.ndarray:
+    """Per region: its length along the tree is below ``SHORT_BRANCH_RADII`` median MISRs.
+
+    The length counts the edges into and out of the region (to the junction points on both
+    sides), as the branch's vessel would once its ends are joined to the junctions."""
+    s = tree.arc_length_cm()
+    inside = regions >= 0
+    lo = np.full(n_regions, np.inf)
+    hi = np.full(n_regions, -np.inf)
+    child = np.flatnonzero(tree.parent >= 0)
+    edge_region = np.where(inside[child], regions[child], regions[tree.parent[child]])  # edges touching a region
+    touching = edge_region >= 0
+    np.minimum.at(lo, edge_region[touching], s[tree.parent[child[touching]]])
+    np.maximum.at(hi, edge_region[touching], s[child[touching]])
+    radius = np.array([np.median(tree.misr_cm[regions == r]) for r in range(n_regions)])
+    return hi - lo < SHORT_BRANCH_RADII * radius
 
 
 def _cap_runs(tree: CenterlineTree, n: int) -> list[list[int]]:
