@@ -118,3 +118,31 @@ def test_shared_surfaces_infer_their_unit(shared_data):
         # in cm now: every cap is a human vessel end
         radii = [c.radius_cm for c in capped.caps]
         assert 0.03 < min(radii) and max(radii) < 2.0, rel
+
+
+def test_labelled_centerline_unit_inferred_from_its_end_points(shared_data, tmp_path):
+    from vtk.util.numpy_support import numpy_to_vtk, vtk_to_numpy
+
+    from rom2fmu.geometry.centerline_io import (
+        centerline_length_unit, read_labelled_centerline, read_polydata, write_labelled_centerline, write_polydata)
+
+    src = shared_data / "sv_demo_aorta_iliac" / "centerlines.vtp"
+    unit = centerline_length_unit(src)
+    assert (unit.name, unit.inferred) == ("cm", True) and unit.line.startswith("units: cm, inferred")
+    # the same file in mm: coordinates, Path and MISR times 10, areas times 100
+    poly = read_polydata(src)
+    pts = poly.GetPoints()
+    pts.SetData(numpy_to_vtk(vtk_to_numpy(pts.GetData()).astype(float) * 10.0, deep=True))
+    for name, power in (("Path", 1), ("MaximumInscribedSphereRadius", 1), ("CenterlineSectionArea", 2)):
+        arr = poly.GetPointData().GetArray(name)
+        scaled = numpy_to_vtk(vtk_to_numpy(arr).astype(float) * 10.0**power, deep=True)
+        scaled.SetName(name)
+        poly.GetPointData().AddArray(scaled)
+    write_polydata(poly, tmp_path / "mm.vtp")
+    assert centerline_length_unit(tmp_path / "mm.vtp").name == "mm"
+    ref, mm = read_labelled_centerline(src), read_labelled_centerline(tmp_path / "mm.vtp", units="mm")
+    np.testing.assert_allclose(mm.points_cm, ref.points_cm, rtol=1e-12)
+    np.testing.assert_allclose(mm.area_cm2, ref.area_cm2, rtol=1e-12)
+    # ours name their caps and are in cm
+    write_labelled_centerline(ref, tmp_path / "ours.vtp")
+    assert centerline_length_unit(tmp_path / "ours.vtp").line == "units: cm (a centerline written by rom2fmu, which writes cm)"

@@ -25,7 +25,7 @@ from vtk.util.numpy_support import numpy_to_vtk, vtk_to_numpy
 from rom2fmu.atomic import atomic_path
 from rom2fmu.errors import InputError
 from rom2fmu.geometry.centerline_data import LabelledCenterline
-from rom2fmu.geometry.units import unit_scale_to_cm
+from rom2fmu.geometry.units import CapSizes, LengthUnit, infer_length_unit, unit_scale_to_cm
 
 MISR_FLAG_ARRAY = "CenterlineSectionFromMISR"
 REQUIRED_ARRAYS = ("BranchId", "BifurcationId", "Path", "CenterlineId")
@@ -211,6 +211,26 @@ def read_labelled_centerline(
         path_cm=path_cm, global_node_id=global_node_id, centerline_id=centerline_id,
         area_cm2=area_cm2, misr_cm=misr_cm, area_from_misr=from_misr, caps=caps, inlet=inlet,
     )
+
+
+def centerline_length_unit(path: str | os.PathLike[str]) -> LengthUnit:
+    """The length unit of a labelled centerline file, for ``read_labelled_centerline(units=...)``
+    when the user names none: cm for a file written by rom2fmu (it names its caps), else inferred
+    from the radii at its end points and their span as for surfaces (``units.infer_length_unit``).
+    """
+    path = Path(path)
+    poly = read_polydata(path)
+    if _field_caps(poly) is not None:
+        return LengthUnit("cm", 1.0, True, "units: cm (a centerline written by rom2fmu, which writes cm)")
+    edges = _line_edges(poly, path)
+    ends = np.flatnonzero(np.bincount(edges.ravel(), minlength=poly.GetNumberOfPoints()) == 1)
+    area, misr = _point_array(poly, "CenterlineSectionArea"), _point_array(poly, "MaximumInscribedSphereRadius")
+    if area is None and misr is None:
+        raise InputError(f"{path}: neither CenterlineSectionArea nor MaximumInscribedSphereRadius present; "
+                         "give a centerline with section areas")
+    radii = np.sqrt(area[ends] / np.pi) if area is not None else misr[ends]
+    points = vtk_to_numpy(poly.GetPoints().GetData()).astype(float)
+    return infer_length_unit(CapSizes.of(radii, points[ends]), str(path))
 
 
 def _add_array(data: vtk.vtkDataSetAttributes, name: str, values: np.ndarray, vtk_type: int) -> None:
