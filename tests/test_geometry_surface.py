@@ -203,3 +203,21 @@ def test_small_hole_in_an_open_ended_surface_is_not_taken_for_a_cap(shared_data)
     holed = TriSurface(s.points_cm, s.triangles[~(tri_edges == first).any(axis=1)], None, source="holed.stl")
     with pytest.raises(InputError, match=r"not watertight: 1 open boundary loop\(s\) far too small"):
         find_caps(holed)
+
+
+def test_zero_area_triangles_are_dropped_and_face_ids_stay_aligned(demo, tmp_path):
+    # issue 21: 100 zero-area triangles made ModelFaceID twice as long as the triangles
+    t = demo.triangles
+    k = np.arange(50)
+    repeated = np.column_stack([t[k, 0], t[k, 1], t[k, 1]])
+    twin = np.arange(len(demo.points_cm), len(demo.points_cm) + 50)  # copies of existing points
+    coincident = np.column_stack([t[k, 0], t[k, 2], twin])  # distinct ids, two at one place
+    broken = dataclasses.replace(
+        demo, points_cm=np.vstack([demo.points_cm, demo.points_cm[t[k, 2]]]),
+        triangles=np.vstack([t, repeated, coincident]), face_id=np.concatenate([demo.face_id, np.full(100, 3)]))
+    write_model_surface(broken, tmp_path / "broken.vtp")
+    back = read_surface(tmp_path / "broken.vtp")
+    assert back.warnings == [f"{tmp_path / 'broken.vtp'}: dropped 100 zero-area triangles"]
+    assert back.n_triangles == demo.n_triangles and len(back.face_id) == back.n_triangles
+    np.testing.assert_array_equal(np.bincount(back.face_id), np.bincount(demo.face_id))
+    assert [c.name for c in find_caps(back).caps] == ["inlet", "outlet_1", "outlet_2"]

@@ -69,7 +69,42 @@ def triangulate(poly: vtk.vtkPolyData) -> vtk.vtkPolyData:
     return tri.GetOutput()
 
 
+def _without_zero_area_triangles(poly: vtk.vtkPolyData) -> tuple[vtk.vtkPolyData, int]:
+    """``poly`` without its zero-area triangles (and their ``ModelFaceID``), and how many there were.
+
+    ``vtkCleanPolyData`` would turn them into lines and leave the cell array longer than the
+    triangles (issue 21: 37,268 values for 18,584 triangles). Only surfaces made of triangles
+    alone are looked at; others go to VTK's triangulation as they are."""
+    polys = poly.GetPolys()
+    offsets = vtk_to_numpy(polys.GetOffsetsArray()).astype(np.int64)
+    if (poly.GetNumberOfStrips() or poly.GetNumberOfVerts() or poly.GetNumberOfLines()
+            or polys.GetNumberOfCells() == 0 or np.any(np.diff(offsets) != 3)):
+        return poly, 0
+    tris = vtk_to_numpy(polys.GetConnectivityArray()).astype(np.int64).reshape(-1, 3)
+    pts = vtk_to_numpy(poly.GetPoints().GetData()).astype(float)
+    a, b, c = (pts[tris[:, k]] for k in range(3))
+    keep = np.any(np.cross(b - a, c - a), axis=1)
+    if keep.all():
+        return poly, 0
+    out = vtk.vtkPolyData()
+    out.SetPoints(poly.GetPoints())
+    cells = vtk.vtkCellArray()
+    kept = np.ascontiguousarray(tris[keep])
+    cells.SetData(numpy_to_vtk(np.arange(0, 3 * len(kept) + 1, 3, dtype=np.int64), deep=True, array_type=vtk.VTK_ID_TYPE),
+                  numpy_to_vtk(kept.ravel(), deep=True, array_type=vtk.VTK_ID_TYPE))
+    out.SetPolys(cells)
+    arr = poly.GetCellData().GetArray(FACE_ARRAY)
+    if arr is not None:
+        ids = numpy_to_vtk(vtk_to_numpy(arr).astype(np.int32)[keep], deep=True, array_type=vtk.VTK_INT)
+        ids.SetName(FACE_ARRAY)
+        out.GetCellData().AddArray(ids)
+    return out, int((~keep).sum())
+
+
 def surface_from_polydata(poly: vtk.vtkPolyData, scale_to_cm: float, source: str) -> TriSurface:
+    """The triangles of ``poly`` as a ``TriSurface`` (coordinates times ``scale_to_cm``): zero-area
+    triangles dropped (with a warning), coincident points merged, unused points removed."""
+    poly, dropped = _without_zero_area_triangles(poly)
     poly = triangulate(poly)
     if poly.GetNumberOfPolys() == 0:
         raise InputError(f"{source}: no surface triangles; give a triangulated surface (.vtp or .stl)")
@@ -80,11 +115,12 @@ def surface_from_polydata(poly: vtk.vtkPolyData, scale_to_cm: float, source: str
     if face_id is not None and len(face_id) != len(tris):
         raise InputError(
             f"{source}: {FACE_ARRAY} has {len(face_id)} values for {len(tris)} triangles after triangulation "
-            "(degenerate or non-triangle cells); remove zero-area triangles and re-save the surface"
+            "(degenerate polygons or strips); triangulate the surface and remove zero-area cells, then re-save it"
         )
     # drop vertices no triangle uses
     used, inverse = np.unique(tris, return_inverse=True)
-    return TriSurface(pts[used], inverse.reshape(-1, 3), face_id, source=source)
+    warnings = [f"{source}: dropped {dropped} zero-area triangles"] if dropped else []
+    return TriSurface(pts[used], inverse.reshape(-1, 3), face_id, source=source, warnings=warnings)
 
 
 def read_surface(
