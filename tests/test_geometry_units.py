@@ -146,3 +146,16 @@ def test_labelled_centerline_unit_inferred_from_its_end_points(shared_data, tmp_
     # ours name their caps and are in cm
     write_labelled_centerline(ref, tmp_path / "ours.vtp")
     assert centerline_length_unit(tmp_path / "ours.vtp").line == "units: cm (a centerline written by rom2fmu, which writes cm)"
+
+
+def test_a_later_failure_after_an_implausible_unit_names_the_unit(demo, monkeypatch):
+    import rom2fmu.geometry.pipeline as pipeline
+
+    def no_centerline(capped, **_):
+        raise InputError(f"{capped.surface.source}: VMTK found no centerline")
+
+    monkeypatch.setattr(pipeline, "centerline_from_capped", no_centerline)
+    with pytest.raises(InputError, match=r"VMTK found no centerline; but first check the unit: .*pass --units cm$"):
+        pipeline.centerline_from_trisurface(demo, units="mm")
+    with pytest.raises(InputError, match=r"VMTK found no centerline$"):  # a plausible unit: the error as it is
+        pipeline.centerline_from_trisurface(demo, units="cm")

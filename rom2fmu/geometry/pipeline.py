@@ -223,7 +223,13 @@ def centerline_from_trisurface(
     report.units, report.units_line = unit.name, unit.line
     report.warnings.extend(warnings)
     stages.stop()
-    return centerline_from_capped(capped, inlet=inlet, progress=progress, report=report)
+    try:
+        return centerline_from_capped(capped, inlet=inlet, progress=progress, report=report)
+    except InputError as err:
+        if not warnings:
+            raise
+        # a later failure (VMTK finding no centerline, ...) is most likely the unit's fault: say so
+        raise InputError(f"{err}; but first check the unit: {warnings[0]}") from None
 
 
 def cap_centroids(
