@@ -221,3 +221,15 @@ def test_zero_area_triangles_are_dropped_and_face_ids_stay_aligned(demo, tmp_pat
     assert back.n_triangles == demo.n_triangles and len(back.face_id) == back.n_triangles
     np.testing.assert_array_equal(np.bincount(back.face_id), np.bincount(demo.face_id))
     assert [c.name for c in find_caps(back).caps] == ["inlet", "outlet_1", "outlet_2"]
+
+
+def test_legacy_vtk_surface_reads_with_its_mdl(demo, tmp_path):
+    write_model_surface(demo, tmp_path / "demo.vtp")
+    writer = vtk.vtkPolyDataWriter()
+    writer.SetInputData(to_polydata(demo))
+    writer.SetFileName(str(tmp_path / "demo.vtk"))
+    writer.Write()
+    back = read_surface(tmp_path / "demo.vtk")  # demo.mdl beside it names the faces
+    assert back.faces_from == "face names from demo.mdl, found beside the surface"
+    np.testing.assert_allclose(back.points_cm, demo.points_cm, rtol=1e-6)
+    assert [c.name for c in find_caps(back).caps] == ["inlet", "outlet_1", "outlet_2"]

@@ -98,6 +98,8 @@ def test_uniform_faceted_tubes_get_no_stenosis(radius_cm, h_cm):
     assert len(detect_stenoses(branch.area_cm2, reference_pairing=True)[0]) > 3  # the reference flags the wiggles
     assert len(detect_stenoses(branch.area_cm2)[0]) == 0
     assert [s.stenosis_factor for s in branch.segments] == [0.0]
+    # nor in pwlf segments (each segment's f from its own smallest and largest area)
+    assert [s.stenosis_factor for s in segment_centerline(cl, 3).segments] == [0.0, 0.0, 0.0]
 
 
 def test_builtin_stenosis_keeps_its_young_tsai_coefficient():

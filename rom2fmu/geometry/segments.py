@@ -26,7 +26,7 @@ import numpy as np
 
 from rom2fmu.errors import InputError
 from rom2fmu.geometry.centerline_data import LabelledCenterline
-from rom2fmu.geometry.stenoses import detect_stenoses, stenosis_factor
+from rom2fmu.geometry.stenoses import STENOSIS_MIN_AREA_REDUCTION, detect_stenoses, stenosis_factor
 from rom2fmu.progress import Progress
 
 
@@ -212,7 +212,8 @@ def fitted_segments(branch: int, path_cm: np.ndarray, area_cm2: np.ndarray, n: i
     """Cut one branch into ``n`` segments at the breakpoints of a piecewise-linear area fit.
 
     Each segment's end areas are the sampled area interpolated at its breakpoints, and its
-    stenosis factor comes from the smallest and largest area inside it (ends included).
+    stenosis factor comes from the smallest and largest area inside it (ends included); 0 when
+    they differ by no more than ``STENOSIS_MIN_AREA_REDUCTION`` (slicing noise).
     Short branches with fewer than ``n + 1`` samples get one segment per sample interval.
     """
     import pwlf
@@ -231,7 +232,8 @@ def fitted_segments(branch: int, path_cm: np.ndarray, area_cm2: np.ndarray, n: i
     for k in range(len(breaks) - 1):
         inside = (path_cm > breaks[k]) & (path_cm < breaks[k + 1])
         a = np.concatenate([[ends[k]], area_cm2[inside], [ends[k + 1]]])
-        f = float(stenosis_factor(a.max(), a.min()))
+        noise = a.min() >= (1.0 - STENOSIS_MIN_AREA_REDUCTION) * a.max()  # slicing noise, as in detect_stenoses
+        f = 0.0 if noise else float(stenosis_factor(a.max(), a.min()))
         segments.append(_segment(branch, k, breaks[k], breaks[k + 1], ends[k], ends[k + 1], f, path_cm, area_cm2))
     return segments
 
