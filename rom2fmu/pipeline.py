@@ -50,7 +50,10 @@ class BuildOptions:
     """Everything the pipeline can be told, by keyword; the defaults are the paper's.
 
     Geometry:
-        units: length unit of the input's coordinates, "cm" or "mm" (converted to cm once).
+        units: length unit of the input's coordinates, "m", "cm", "mm" or "um" (converted to cm
+            once); None infers it from the cap sizes (``geometry.units``: one line says what was
+            inferred; ambiguous sizes raise InputError). SimVascular's boundary-condition files
+            are read in the same unit system (flows in unit^3/s).
         inlet: inlet cap, face name or ``ModelFaceID``; default the largest cap.
         faces: SimVascular ``.mdl`` (or ``ModelFaceID,name,type`` CSV) naming the faces;
             default one found beside the surface.
@@ -60,11 +63,14 @@ class BuildOptions:
     Boundary conditions (files; docs/boundary-conditions.md):
         bc: rom2fmu's JSON/YAML boundary-condition file.
         inflow, rcrt, resistance, coronary: SimVascular's ``.flow``, ``rcrt.dat``,
-            ``resistance.dat``, ``cort.dat``.
+            ``resistance.dat``, ``cort.dat``, in the model's unit system (``units``).
+        flow_unit: the unit of the ``inflow`` file when it is not the model's length^3/s:
+            "mL/s", "mm3/s", "m3/s" or "L/min".
         default_outlets: "RCR" or "RESISTANCE" fills caps without a condition (and a missing
             inflow) with documented defaults; None requires every condition.
         target_pressure_mmHg: mean pressure the default outlets are sized for [mmHg].
-        cardiac_output_l_min: mean of the default inflow when none is given [L/min].
+        cardiac_output_l_min: mean of the default inflow when none is given [L/min]; None sizes
+            it from the inlet's area (``network.build.inflow_sizing``, 20 cm/s mean velocity).
     Blood, wall and time:
         density: blood density [g/cm^3]; viscosity: blood viscosity [P].
         material: wall law, one of ``network.build.builders.MATERIAL_KINDS``; k1 [dyn/cm^2],
@@ -74,7 +80,7 @@ class BuildOptions:
         elements_per_cm: 1D finite elements per cm (at least 5 per segment).
     """
 
-    units: str = "cm"
+    units: str | None = None
     inlet: str | int | None = None
     faces: PathLike | None = None
     segments: int | None = None
@@ -84,9 +90,10 @@ class BuildOptions:
     rcrt: PathLike | None = None
     resistance: PathLike | None = None
     coronary: PathLike | None = None
+    flow_unit: str | None = None
     default_outlets: str | None = None
     target_pressure_mmHg: float = 90.0
-    cardiac_output_l_min: float = 5.0
+    cardiac_output_l_min: float | None = None
     density: float = physics.BLOOD_DENSITY
     viscosity: float = physics.BLOOD_VISCOSITY
     material: str = "olufsen"
@@ -132,29 +139,27 @@ def build_centerline(surface: SurfaceInput | LabelledCenterline, *, options: Bui
     as it is), a ``vtkPolyData`` surface in ``options.units``, a ``TriSurface`` (in cm, e.g.
     ``geometry.idealized.demo_surface()``), or a ``LabelledCenterline`` (returned unchanged).
     """
-    from rom2fmu.geometry.centerline_data import LabelledCenterline  # noqa: PLC0415 - vtk/vmtk load here
+    return _centerline(surface, build_options(options, **overrides), progress or Progress.silent())[0]
 
+
+def _centerline(surface: SurfaceInput | LabelledCenterline, opts: BuildOptions,
+                progress: Progress) -> tuple[LabelledCenterline, str]:
+    """The labelled centerline and the unit of the input (given or inferred), which is also the
+    unit system of the model's SimVascular boundary-condition files."""
+    from rom2fmu.geometry.centerline_data import LabelledCenterline  # noqa: PLC0415 - vtk/vmtk load here
     from rom2fmu.geometry.surface import TriSurface  # noqa: PLC0415
 
-    opts = build_options(options, **overrides)
-    progress = progress or Progress.silent()
     if isinstance(surface, LabelledCenterline):
-        return surface
+        return surface, opts.units or "cm"
     if isinstance(surface, TriSurface):
         from rom2fmu.geometry.pipeline import centerline_from_trisurface  # noqa: PLC0415
 
-        cl, report = centerline_from_trisurface(surface, inlet=opts.inlet, progress=progress)
+        cl, report = centerline_from_trisurface(surface, inlet=opts.inlet, units=opts.units or "cm", progress=progress)
     elif isinstance(surface, (str, os.PathLike)):
-        from rom2fmu.geometry.centerline_io import is_labelled_centerline, read_labelled_centerline  # noqa: PLC0415
+        from rom2fmu.geometry import centerline_io  # noqa: PLC0415
 
-        if is_labelled_centerline(surface):
-            cl = read_labelled_centerline(surface, units=opts.units)
-            if opts.inlet is not None and str(opts.inlet) != cl.inlet:
-                raise InputError(f"{surface}: inlet={opts.inlet}: a labelled centerline fixes its inlet "
-                                 f"({cl.inlet}, the start of branch 0); drop inlet= or build from the surface",
-                                 option="inlet")
-            log.info("%s: labelled centerline, caps %s, inlet %s", surface, ", ".join(cl.caps), cl.inlet)
-            return cl
+        if centerline_io.is_labelled_centerline(surface):
+            return _read_centerline(surface, opts), opts.units or "cm"
         from rom2fmu.geometry.pipeline import centerline_from_surface  # noqa: PLC0415
 
         cl, report = centerline_from_surface(surface, units=opts.units, inlet=opts.inlet,
@@ -164,10 +169,30 @@ def build_centerline(surface: SurfaceInput | LabelledCenterline, *, options: Bui
 
         cl, report = centerline_from_polydata(surface, units=opts.units, inlet=opts.inlet,
                                               faces_mdl=opts.faces, progress=progress)
+    for line in (report.units_line, report.faces_from):
+        if line:
+            log.info("%s", line)
     log.info("%s: caps %s (%s); inlet %s: %s", _source_name(surface), ", ".join(report.cap_names),
              report.caps_found_by, report.inlet, report.inlet_reason)
     for warning in report.warnings:
         log.warning("%s", warning)
+    return cl, report.units or opts.units or "cm"
+
+
+def _read_centerline(path: PathLike, opts: BuildOptions) -> LabelledCenterline:
+    """A labelled centerline file, in the unit given or the one its end points imply."""
+    from rom2fmu.geometry import centerline_io  # noqa: PLC0415
+
+    units = opts.units
+    if units is None:
+        unit = centerline_io.centerline_length_unit(path)
+        log.info("%s", unit.line)
+        units = unit.name
+    cl = centerline_io.read_labelled_centerline(path, units=units)
+    if opts.inlet is not None and str(opts.inlet) != cl.inlet:
+        raise InputError(f"{path}: inlet={opts.inlet}: a labelled centerline fixes its inlet "
+                         f"({cl.inlet}, the start of branch 0); drop inlet= or build from the surface", option="inlet")
+    log.info("%s: labelled centerline, caps %s, inlet %s", path, ", ".join(cl.caps), cl.inlet)
     return cl
 
 
@@ -175,32 +200,45 @@ def build_tree(source: SurfaceInput | LabelledCenterline | SegmentedTree, *,
                options: BuildOptions | None = None, progress: Progress | None = None,
                **overrides: Any) -> SegmentedTree:
     """Branches cut into segments [cm]: at detected stenoses, or ``segments`` pwlf pieces each."""
+    return _tree(source, build_options(options, **overrides), progress or Progress.silent())[0]
+
+
+def _tree(source: SurfaceInput | LabelledCenterline | SegmentedTree, opts: BuildOptions,
+          progress: Progress) -> tuple[SegmentedTree, str]:
     from rom2fmu.geometry.segments import SegmentedTree, segment_centerline  # noqa: PLC0415
 
     if isinstance(source, SegmentedTree):
-        return source
-    opts = build_options(options, **overrides)
-    progress = progress or Progress.silent()
-    cl = build_centerline(source, options=opts, progress=progress)
+        return source, opts.units or "cm"
+    cl, unit = _centerline(source, opts, progress)
     n = opts.segments
     progress.stage(f"segments ({f'pwlf, {n} per branch' if n else 'stenosis detection'})")
     tree = segment_centerline(cl, n, reference_pairing=opts.reference_pairing, progress=progress)
     progress.done()
-    return tree
+    return tree, unit
 
 
-def _conditions(tree: SegmentedTree, opts: BuildOptions):
-    """The boundary conditions the options name, checked against the tree's caps and completed
-    with the defaults when ``default_outlets`` is set."""
+def _conditions(tree: SegmentedTree, unit: str, opts: BuildOptions):
+    """The boundary conditions the options name (SimVascular's files in the model's ``unit``
+    system), checked against the tree's caps and completed with the defaults when
+    ``default_outlets`` is set."""
     from rom2fmu.network.build.conditions import gather_conditions  # noqa: PLC0415
     from rom2fmu.network.build.outlet_defaults import OutletDefaults, complete_conditions  # noqa: PLC0415
 
     bcs = gather_conditions(bc=opts.bc, inflow=opts.inflow, rcrt=opts.rcrt, resistance=opts.resistance,
-                            coronary=opts.coronary, length_unit=opts.units)
+                            coronary=opts.coronary, length_unit=unit, flow_unit=opts.flow_unit)
     defaults = None
     if opts.default_outlets:
+        output = opts.cardiac_output_l_min
+        if output is None and bcs.inflow is None:
+            from rom2fmu.network.build.inflow_sizing import MEAN_INLET_VELOCITY_CM_S, physiological_mean_inflow_ml_s  # noqa: PLC0415
+
+            area = tree.cap_area_cm2(tree.inlet)
+            output = physiological_mean_inflow_ml_s(area) / physics.ML_PER_S_PER_L_PER_MIN
+            log.info("default inflow sized to the inlet: %.4g mL/s mean (%g cm/s through %.4g cm^2 of %s); "
+                     "cardiac_output_l_min= overrides it", output * physics.ML_PER_S_PER_L_PER_MIN,
+                     MEAN_INLET_VELOCITY_CM_S, area, tree.inlet)
         defaults = OutletDefaults(kind=opts.default_outlets, mean_pressure_mmHg=opts.target_pressure_mmHg,
-                                  cardiac_output_l_min=opts.cardiac_output_l_min)
+                                  cardiac_output_l_min=5.0 if output is None else output)
     complete_conditions(bcs, tree.inlet, {c: tree.cap_area_cm2(c) for c in tree.outlets}, defaults)
     for note in bcs.notes:
         log.info("%s", note)
@@ -229,8 +267,8 @@ def build_network(source: SurfaceInput | LabelledCenterline | SegmentedTree, *,
     from rom2fmu.network.svzerod_json import network_from_dict  # noqa: PLC0415
 
     opts = build_options(options, **overrides)
-    tree = build_tree(source, options=opts, progress=progress)
-    bcs = _conditions(tree, opts)
+    tree, unit = _tree(source, opts, progress or Progress.silent())
+    bcs = _conditions(tree, unit, opts)
     blood, material = _blood_and_wall(opts)
     data = zerod_network(tree, bcs, blood=blood, material=material, cycles=opts.cycles or 10,
                          steps_per_cycle=opts.steps_per_cycle, model_name=_model_name(source),
@@ -246,8 +284,8 @@ def build_oned(source: SurfaceInput | LabelledCenterline | SegmentedTree, *,
     from rom2fmu.network.build.oned_builder import oned_model  # noqa: PLC0415
 
     opts = build_options(options, **overrides)
-    tree = build_tree(source, options=opts, progress=progress)
-    bcs = _conditions(tree, opts)
+    tree, unit = _tree(source, opts, progress or Progress.silent())
+    bcs = _conditions(tree, unit, opts)
     blood, material = _blood_and_wall(opts)
     return oned_model(tree, bcs, blood=blood, material=material, elements_per_cm=opts.elements_per_cm,
                       cycles=opts.cycles or 5, model_name=_model_name(source), source=_source_name(source))

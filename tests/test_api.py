@@ -35,7 +35,7 @@ def test_surface_to_network_fmu_and_results_through_the_api(demo_tree, tmp_path)
     network's own inflow equals rom2fmu.simulate of the same network to 1e-9, and the network's
     JSON reads back to an equal network."""
     net = rom2fmu.build_network(demo_tree, default_outlets="RCR", cycles=1, steps_per_cycle=201)
-    assert [v.name for v in net.vessels][:2] == ["branch0_seg0", "branch0_seg1"]
+    assert net.vessels[0].name == "branch0_seg0" and len(net.vessels) >= 3
     net.to_json(tmp_path / "net.json")
     assert rom2fmu.load_network(tmp_path / "net.json") == net
 

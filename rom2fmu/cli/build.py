@@ -13,9 +13,12 @@ from rom2fmu.errors import InputError
 def _add_build_options(p: argparse.ArgumentParser) -> None:
     """The flags of ``rom2fmu.BuildOptions``; each flag's dest is the option's keyword."""
     g = p.add_argument_group("geometry")
-    g.add_argument("--units", choices=("cm", "mm"), default="cm", help="length unit of the input (default cm)")
+    g.add_argument("--units", choices=("m", "cm", "mm", "um"), default=None,
+                   help="length unit of the input (default: inferred from the cap sizes, and said); SimVascular's "
+                   "BC files are read in the same unit system")
     g.add_argument("--inlet", help="inlet cap: face name or ModelFaceID (default: the largest cap)")
-    g.add_argument("--faces", metavar="MDL", help="SimVascular .mdl file (or ModelFaceID,name,type CSV) naming the faces")
+    g.add_argument("--faces", metavar="FILE", help="face names: SimVascular .mdl, legacy .facenames, or a CSV with "
+                   "the columns ModelFaceID,name,type (default: one found beside the surface)")
     g.add_argument("--segments", type=int, metavar="N",
                    help="N segments per branch from a piecewise-linear area fit (default: automatic stenosis detection)")
     g.add_argument("--reference-pairing", action="store_true",
@@ -27,12 +30,16 @@ def _add_build_options(p: argparse.ArgumentParser) -> None:
     b.add_argument("--rcrt", metavar="FILE", help="SimVascular rcrt.dat (ROM variant, with face names)")
     b.add_argument("--resistance", metavar="FILE", help="SimVascular resistance.dat")
     b.add_argument("--coronary", metavar="FILE", help="SimVascular cort.dat (ROM variant, with face names)")
+    b.add_argument("--flow-units", dest="flow_unit", choices=("mL/s", "mm3/s", "m3/s", "L/min"),
+                   help="unit of the --inflow file (default: the model's length unit cubed per second, "
+                   "SimVascular's convention)")
     b.add_argument("--default-outlets", nargs="?", const="RCR", choices=("RCR", "RESISTANCE"),
                    help="fill caps without a condition (and a missing inflow) with documented defaults")
     b.add_argument("--target-pressure", dest="target_pressure_mmHg", type=float, default=90.0, metavar="MMHG",
                    help="mean pressure the default outlets are sized for (default 90 mmHg)")
-    b.add_argument("--cardiac-output", dest="cardiac_output_l_min", type=float, default=5.0, metavar="L_PER_MIN",
-                   help="mean of the default inflow when none is given (default 5 L/min)")
+    b.add_argument("--cardiac-output", dest="cardiac_output_l_min", type=float, default=None, metavar="L_PER_MIN",
+                   help="mean of the default inflow when none is given (default: sized from the inlet's area, "
+                   "20 cm/s mean velocity)")
     m = p.add_argument_group("blood, wall and time")
     m.add_argument("--density", type=float, default=1.06, help="blood density [g/cm^3] (default 1.06)")
     m.add_argument("--viscosity", type=float, default=0.04, help="blood viscosity [P] (default 0.04)")

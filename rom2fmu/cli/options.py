@@ -7,7 +7,8 @@ import argparse
 BUILD_FLAGS = {
     "units": "--units", "inlet": "--inlet", "faces": "--faces", "segments": "--segments",
     "reference_pairing": "--reference-pairing", "bc": "--bc", "inflow": "--inflow", "rcrt": "--rcrt",
-    "resistance": "--resistance", "coronary": "--coronary", "default_outlets": "--default-outlets",
+    "resistance": "--resistance", "coronary": "--coronary", "flow_unit": "--flow-units",
+    "default_outlets": "--default-outlets",
     "target_pressure_mmHg": "--target-pressure", "cardiac_output_l_min": "--cardiac-output",
     "density": "--density", "viscosity": "--viscosity", "material": "--material", "k1": "--k1", "k2": "--k2",
     "k3": "--k3", "ehr": "--ehr", "cycles": "--cycles", "steps_per_cycle": "--steps-per-cycle",
