@@ -12,7 +12,7 @@ It knows nothing about physics: blocks state their equations (``block.py``).
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -39,7 +39,6 @@ class Group:
     cols: np.ndarray               # (n_local, n_instances) global unknown indices
     rows: np.ndarray               # (n_equations, n_instances) global equation indices
     constant: bool                 # affine with time-independent coefficients
-    post_solve: dict[str, np.ndarray] = field(default_factory=dict)
 
     def unknowns(self, y: np.ndarray, ydot: np.ndarray) -> Unknowns:
         Y, YD = y[self.cols], ydot[self.cols]
@@ -107,7 +106,7 @@ class Assembly:
             parts = [(block.subset(mask), False), (block.subset(~mask), True)] if mask.any() and not mask.all() \
                 else [(block, not mask.any())]
             for part, affine in parts:
-                part.bind(lookup)
+                part.set_bound(part.bind(lookup))
                 self.groups.append(self._group(part, affine, inlet_nodes, outlet_nodes, internal_index))
         if len(self.row_block) != self.size:
             raise InputError(
@@ -116,6 +115,8 @@ class Assembly:
             )
         self.exact_newton = any(g.block.exact_newton for g in self.groups)
         self.general = [g for g in self.groups if not g.constant]
+        #: the groups whose blocks have switches, in the order ``switches`` returns theirs
+        self.switched = [g for g in self.general if g.block.switch_names]
         self._linear: dict[bool, _Linear] = {}
         self._offset_cache: dict[bool, np.ndarray] = {}
         self._varying_offset: tuple[Any, np.ndarray | None] = (None, None)
@@ -142,7 +143,7 @@ class Assembly:
             start = len(self.row_block)
             rows[:, i] = np.arange(start, start + n_eq)
             self.row_block += [s.name] * n_eq
-        constant = affine and not block.time_dependent and not block.has_time_varying(
+        constant = affine and not block.time_dependent and not block.switch_names and not block.has_time_varying(
             [n for n in block._params if n not in block.offset_params])
         return Group(block, {name: k for k, name in enumerate(local_names)}, cols, rows, constant)
 
@@ -210,16 +211,33 @@ class Assembly:
         for k, v in enumerate(values):
             r[g.rows[k]] += v
 
-    def residual(self, y: np.ndarray, ydot: np.ndarray, ctx: Context) -> np.ndarray:
-        """r(y, ydot) at ``ctx`` (zero at the solution)."""
+    def switches(self, y: np.ndarray, ydot: np.ndarray, ctx: Context) -> list[dict[str, Any]]:
+        """The blocks' switches at (y, ydot), one dict per group of ``switched``."""
+        return [g.block.switches(g.unknowns(y, ydot), g.block.params(ctx.t, ctx.steady), ctx) for g in self.switched]
+
+    def _general_params(self, y: np.ndarray, ydot: np.ndarray, ctx: Context, switches: list[dict[str, Any]] | None):
+        """(group, its values) for every group evaluated at each iterate, with the switches
+        at (y, ydot) unless given."""
+        if self.switched and switches is None:
+            switches = self.switches(y, ydot, ctx)
+        by_group = {id(g): sw for g, sw in zip(self.switched, switches or ())}
+        for g in self.general:
+            p = g.block.params(ctx.t, ctx.steady)
+            sw = by_group.get(id(g))
+            yield g, (p if sw is None else g.block.with_switches(p, sw))
+
+    def residual(self, y: np.ndarray, ydot: np.ndarray, ctx: Context,
+                 switches: list[dict[str, Any]] | None = None) -> np.ndarray:
+        """r(y, ydot) at ``ctx`` (zero at the solution); ``switches`` as ``switches(y, ydot, ctx)``
+        gives them (computed here when not given)."""
         lin = self._linear_part(ctx.steady)
         r = lin.EF @ np.concatenate((ydot, y))
         r += self._offsets(ctx)
-        for g in self.general:
-            self._scatter(r, g, g.block.residuals(g.unknowns(y, ydot), g.block.params(ctx.t, ctx.steady), ctx))
+        for g, p in self._general_params(y, ydot, ctx, switches):
+            self._scatter(r, g, g.block.residuals(g.unknowns(y, ydot), p, ctx))
         return r
 
-    def _dual_residuals(self, g: Group, y: np.ndarray, ydot: np.ndarray, ctx: Context) -> tuple[list[Any], int]:
+    def _dual_residuals(self, g: Group, p, y: np.ndarray, ydot: np.ndarray, ctx: Context) -> tuple[list[Any], int]:
         """A group's residuals on dual numbers seeded with its local unknowns (keys j: y_j,
         n_local + j: ydot_j)."""
         Y, YD = y[g.cols], ydot[g.cols]
@@ -228,11 +246,11 @@ class Assembly:
         n_local = len(g.local)
         u = Unknowns(g.local, [Dual(Y[j], {j: 1.0}) for j in range(n_local)],
                      [Dual(YD[j], {n_local + j: 1.0}) for j in range(n_local)], g.block.n_in, g.block.n_out)
-        return g.block.residuals(u, g.block.params(ctx.t, ctx.steady), ctx), n_local
+        return g.block.residuals(u, p, ctx), n_local
 
     def _derivatives(self, g: Group, y: np.ndarray, ydot: np.ndarray, ctx: Context):
         """Per equation and unknown: (rows, cols, dr/dydot, dr/dy) of one group."""
-        values, n_local = self._dual_residuals(g, y, ydot, ctx)
+        values, n_local = self._dual_residuals(g, g.block.params(ctx.t, ctx.steady), y, ydot, ctx)
         n = g.block.n
         for k, v in enumerate(values):
             if not isinstance(v, Dual):
@@ -243,16 +261,17 @@ class Assembly:
                 zero = np.zeros(n)
                 yield g.rows[k], g.cols[j], (coef if rate else zero), (zero if rate else coef)
 
-    def jacobian(self, y: np.ndarray, ydot: np.ndarray, ctx: Context, c_rate: float, c_value: float):
-        """c_rate * dr/dydot + c_value * dr/dy at (y, ydot): a dense array for small systems
-        (up to ``DENSE_SIZE`` unknowns), else a CSC matrix."""
+    def jacobian(self, y: np.ndarray, ydot: np.ndarray, ctx: Context, c_rate: float, c_value: float,
+                 switches: list[dict[str, Any]] | None = None):
+        """c_rate * dr/dydot + c_value * dr/dy at (y, ydot) (switches as in ``residual``): a dense
+        array for small systems (up to ``DENSE_SIZE`` unknowns), else a CSC matrix."""
         rows, cols, dE, dF = self._linear_part(ctx.steady).triplets
         r_, c_, v_ = [rows], [cols], [c_rate * dE + c_value * dF]
         sr: list[int] = []
         sc: list[int] = []
         sv: list[float] = []
-        for g in self.general:
-            values, n_local = self._dual_residuals(g, y, ydot, ctx)
+        for g, p in self._general_params(y, ydot, ctx, switches):
+            values, n_local = self._dual_residuals(g, p, y, ydot, ctx)
             n = g.block.n
             for k, v in enumerate(values):
                 if not isinstance(v, Dual):
@@ -280,12 +299,13 @@ class Assembly:
             return dense
         return sp.csc_matrix((v, (r, c)), shape=(self.size, self.size))
 
-    def post_solve(self, y: np.ndarray) -> None:
-        """Let blocks overwrite unknowns after a linear solve (the heart's closed-valve flows)."""
-        for g in self.general:
-            for name, mask in g.block.post_solve().items():
-                idx = g.cols[g.local[name]][np.atleast_1d(mask)]
-                y[idx] = 0.0
+    def post_solve(self, y: np.ndarray, switches: list[dict[str, Any]]) -> None:
+        """Let blocks zero unknowns after a linear solve, given the switches of the iterate
+        (the heart's closed-valve flows)."""
+        for g, sw in zip(self.switched, switches):
+            for name, switch in g.block.zero_when_off.items():
+                off = np.atleast_1d(np.asarray(sw[switch]) < 0.5)
+                y[g.cols[g.local[name]][off]] = 0.0
 
     def initial_state(self, y: np.ndarray, ydot: np.ndarray, steady: bool) -> None:
         """Give blocks the initial state (the reference's initial-state-dependent parameters).
@@ -294,7 +314,8 @@ class Assembly:
         this point, so blocks see those; otherwise the values at t = 0.
         """
         for g in self.groups:
-            g.block.initial_state(g.unknowns(y, ydot), g.block.params(0.0, steady))
+            if g.block.initial_params:
+                g.block.set_initial(g.block.initial_state(g.unknowns(y, ydot), g.block.params(0.0, steady)))
         self.changed(coefficients=False)
 
     def block_of_row(self, row: int) -> str:

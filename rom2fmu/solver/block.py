@@ -9,11 +9,23 @@ its equations are evaluated for all of them at once with numpy. It declares
   (the global name is ``<prefix>:<block name>``);
 - ``equations(n_in, n_out)``: how many equations it contributes;
 - ``residuals(u, p, ctx)``: the equations, as expressions in the named local unknowns
-  (``u.P_in``, ``u.Q_out``, ``u.P_c``; time derivatives ``u.dP_in``...), parameters
+  (``u.P_in``, ``u.Q_out``, ``u.P_c``; time derivatives ``u.dP_in``...), values
   (``p.R_poiseuille``...) and time; each returns an array over the group's instances.
+  ``residuals`` is pure: it reads its arguments and writes nothing.
 
 The same ``residuals`` code gives the residual (on arrays) and the Jacobian (on ``Dual``
 numbers, see ``dual.py``): nothing is written twice. The assembler knows no physics.
+
+What ``p`` holds, by where it comes from (each name in one place only):
+
+- the schema's parameters of the block type (``rom2fmu.network.schema``), possibly tuned
+  or driven by an input between steps;
+- ``bound``: values read from other blocks once, at assembly (``bind``);
+- ``initial``: values fixed by the initial state (``initial_params``, computed by
+  ``initial_state``; the reference's initial-state-dependent parameters); part of a saved state;
+- switches (``switch_names``): discrete states the block derives from the point where
+  its equations are evaluated (``switches``; the heart's valve positions), recomputed at
+  every Newton iterate as the reference's ``update_solution`` does and read by ``zero_when_off``.
 Ports: the first inlet is ``P_in``/``Q_in``, further ones ``P_in1``, ``Q_in1``...; likewise
 ``P_out``/``Q_out``. ``u.inlets("P")`` lists all inlet pressures.
 """
@@ -93,10 +105,10 @@ class Params:
     """Parameter values of a group at one time: ``p.NAME`` is an array over instances
     (a plain float for a group of one, which is much cheaper to compute with)."""
 
-    def __init__(self, values: dict[str, np.ndarray]) -> None:
+    def __init__(self, values: dict[str, np.ndarray | float]) -> None:
         self.__dict__.update(values)
         for name, v in values.items():
-            if v.ndim == 1 and v.size == 1:
+            if isinstance(v, np.ndarray) and v.ndim == 1 and v.size == 1:
                 self.__dict__[name] = float(v[0])
 
 
@@ -117,6 +129,14 @@ class Block:
     #: True when results depend on the Newton path (``post_solve`` edits iterates): the
     #: integrator then iterates exactly as the reference does
     exact_newton: ClassVar[bool] = False
+    #: values fixed by the initial state (see ``initial_state``); zero until it is known
+    initial_params: ClassVar[tuple[str, ...]] = ()
+    #: discrete states derived from the evaluation point (see ``switches``)
+    switch_names: ClassVar[tuple[str, ...]] = ()
+    #: the post-solve action: local unknown -> switch; after each linear solve of a Newton
+    #: iteration the unknown is set to zero where the iterate's switch is off (< 0.5), as the
+    #: reference's ``post_solve`` does for the heart's closed valves
+    zero_when_off: ClassVar[dict[str, str]] = {}
 
     def __init__(self, specs: list[BlockSpec], n_in: int, n_out: int, period: float) -> None:
         self.specs = specs
@@ -135,7 +155,10 @@ class Block:
                 self._params[p.name] = [float(s.values.get(p.name, p.default)) for s in specs]
             elif p.kind == "list":
                 self._lists[p.name] = np.array([self._list_value(s, p.name) for s in specs], dtype=float)
-        self.derived: dict[str, np.ndarray] = {}
+        #: values read from other blocks at assembly: name -> array over instances
+        self.bound: dict[str, np.ndarray] = {}
+        #: values fixed by the initial state: name -> array over instances
+        self.initial: dict[str, np.ndarray] = {name: np.zeros(self.n) for name in self.initial_params}
         self._refresh()
         self.setup()
 
@@ -160,8 +183,10 @@ class Block:
         """Which instances have a residual that is not affine in the unknowns."""
         return np.full(self.n, not self.linear)
 
-    def bind(self, lookup: Callable[[str, str], float]) -> None:
-        """Read parameters of other blocks, ``lookup(block_name, key)`` (optional)."""
+    def bind(self, lookup: Callable[[str, str], float]) -> dict[str, np.ndarray]:
+        """Values this block reads from other blocks, ``lookup(block_name, key)``: name ->
+        array over instances (optional)."""
+        return {}
 
     def external(self, spec: BlockSpec) -> dict[str, str]:
         """Unknowns of other blocks this block reads: local name -> global variable name."""
@@ -170,12 +195,14 @@ class Block:
     def residuals(self, u: Unknowns, p: Params, ctx: Context) -> list[Any]:
         raise NotImplementedError
 
-    def initial_state(self, u: Unknowns, p: Params) -> None:
-        """Hook after the initial state is known (the reference's initial-state parameters)."""
-
-    def post_solve(self) -> dict[str, np.ndarray]:
-        """Local unknowns to set to zero after each linear solve: name -> instance mask."""
+    def initial_state(self, u: Unknowns, p: Params) -> dict[str, Any]:
+        """The ``initial_params`` values at the initial state ``u`` (plain values, not duals)."""
         return {}
+
+    def switches(self, u: Unknowns, p: Params, ctx: Context) -> dict[str, Any]:
+        """The ``switch_names`` values at the point ``u`` (plain values, not duals)."""
+        return {}
+
 
     # -- parameter access -----------------------------------------------------------------
     def params(self, t: float, steady: bool) -> Params:
@@ -189,6 +216,8 @@ class Block:
                 elif name not in self._varying or steady:
                     cached[name] = np.array([x if isinstance(x, float) else x.mean for x in items])
             cached.update(self._lists)
+            cached.update(self.bound)
+            cached.update(self.initial)
             self._constant_arrays[steady] = cached
         if steady or not self._varying:
             params = self._constant_params.get(steady)
@@ -205,6 +234,29 @@ class Block:
         self._varying = {name for name, items in self._params.items() if any(not isinstance(x, float) for x in items)}
         self._constant_arrays: dict[bool, dict[str, np.ndarray]] = {}
         self._constant_params: dict[bool, Params] = {}
+
+    def with_switches(self, p: Params, switches: dict[str, Any]) -> Params:
+        """``p`` with the switch values added."""
+        values = {name: np.asarray(v, dtype=float).reshape(self.n) for name, v in switches.items()}
+        return Params({**vars(p), **values})
+
+    def set_bound(self, values: dict[str, np.ndarray]) -> None:
+        self.bound = {name: np.asarray(v, dtype=float).reshape(self.n) for name, v in values.items()}
+        self._refresh()
+
+    def set_initial(self, values: dict[str, Any]) -> None:
+        """Give the ``initial_params`` values (each an array over instances, or a scalar for one)."""
+        self.initial = {name: np.asarray(values[name], dtype=float).reshape(self.n).copy() for name in self.initial_params}
+        self._refresh()
+
+    def initial_of(self, index: int) -> dict[str, float]:
+        """The ``initial_params`` values of one instance."""
+        return {name: float(v[index]) for name, v in self.initial.items()}
+
+    def set_initial_of(self, index: int, values: dict[str, float]) -> None:
+        for name, v in values.items():
+            self.initial[name][index] = v
+        self._refresh()
 
     def has_time_varying(self, names: Sequence[str] | None = None) -> bool:
         """Whether any (of the named) parameters is a series or an input ramp."""

@@ -95,9 +95,11 @@ class GeneralizedAlpha:
         self._factor_key = None
         self.factor_point = None
 
-    def factorise(self, y_af: np.ndarray, ydot_am: np.ndarray, ctx: Context, dt: float) -> None:
-        """Factorise the Jacobian at (y_af, ydot_am); remembers the point so a state can restore it."""
-        jac = self.assembly.jacobian(y_af, ydot_am, ctx, self.alpha_m, self.alpha_f * self.gamma * dt)
+    def factorise(self, y_af: np.ndarray, ydot_am: np.ndarray, ctx: Context, dt: float,
+                  switches: list | None = None) -> None:
+        """Factorise the Jacobian at (y_af, ydot_am) (with the blocks' switches there, computed
+        unless given); remembers the point so a state can restore it."""
+        jac = self.assembly.jacobian(y_af, ydot_am, ctx, self.alpha_m, self.alpha_f * self.gamma * dt, switches)
         self._factor = _Factor(jac)
         self._factor_key = (dt, ctx.steady)
         self.factor_point = (y_af.copy(), ydot_am.copy(), ctx.t, dt, ctx.steady)
@@ -133,7 +135,9 @@ class GeneralizedAlpha:
         for i in range(self.max_iter):
             y_af = y_n + (y - y_n) * af
             ydot_am = ydot_n + (ydot - ydot_n) * am
-            r = asm.residual(y_af, ydot_am, ctx)
+            # the switches (valve positions) of this iterate, as the reference's update_solution
+            switches = asm.switches(y_af, ydot_am, ctx)
+            r = asm.residual(y_af, ydot_am, ctx, switches)
             norm = float(np.max(np.abs(r))) if r.size else 0.0
             if norm < self.atol:
                 self._last_iterations = i
@@ -144,10 +148,10 @@ class GeneralizedAlpha:
             stale = self._factor is None or self._factor_key != key
             slow = asm.general and (norm > _STALL_RATIO * previous or (i == 0 and self._last_iterations > _SLOW_STEP))
             if exact or stale or slow:
-                self.factorise(y_af, ydot_am, ctx, dt)
+                self.factorise(y_af, ydot_am, ctx, dt, switches)
             previous = norm
             dydot = self._factor.solve(-r)
-            asm.post_solve(y)
+            asm.post_solve(y, switches)
             ydot += dydot
             y += dydot * (gamma * dt)
             self.stats.iterations += 1

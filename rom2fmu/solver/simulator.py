@@ -45,21 +45,25 @@ def cardiac_period(network: Network) -> float:
 
 @dataclass
 class SimulatorState:
-    """Everything needed to resume a simulation exactly: time, unknowns, inputs, tuned values."""
+    """Everything needed to resume a simulation exactly: time [s], unknowns and their rates,
+    inputs (bc name -> value, slope, t0), tuned parameters ("block\x1fkey" -> value), the
+    blocks' initial-state values (block name -> name -> value) and the point the current
+    Jacobian factorisation was taken at."""
 
     t: float
     y: np.ndarray
     ydot: np.ndarray
     inputs: dict[str, tuple[float, float, float]] = field(default_factory=dict)
     parameters: dict[str, float] = field(default_factory=dict)
-    derived: dict[str, np.ndarray] = field(default_factory=dict)
+    initial: dict[str, dict[str, float]] = field(default_factory=dict)
     factor_point: tuple | None = None
 
     def to_bytes(self) -> bytes:
-        """A self-describing binary form (numpy .npz, no pickling)."""
+        """A self-describing binary form (numpy .npz, no pickling; floats in the JSON header
+        round-trip exactly)."""
         arrays = {"y": self.y, "ydot": self.ydot}
-        arrays.update({f"derived/{k}": v for k, v in self.derived.items()})
-        header = {"t": self.t, "inputs": self.inputs, "parameters": self.parameters, "factor": None}
+        header = {"t": self.t, "inputs": self.inputs, "parameters": self.parameters, "initial": self.initial,
+                  "factor": None}
         if self.factor_point is not None:
             y_af, ydot_am, t_eval, dt, steady = self.factor_point
             arrays["factor/y_af"], arrays["factor/ydot_am"] = y_af, ydot_am
@@ -73,14 +77,13 @@ class SimulatorState:
     def from_bytes(cls, data: bytes) -> "SimulatorState":
         with np.load(io.BytesIO(data), allow_pickle=False) as npz:
             header = json.loads(npz["header"].tobytes().decode())
-            derived = {k.split("/", 1)[1]: npz[k].copy() for k in npz.files if k.startswith("derived/")}
             factor = None
             if header["factor"] is not None:
                 t_eval, dt, steady = header["factor"]
                 factor = (npz["factor/y_af"].copy(), npz["factor/ydot_am"].copy(), t_eval, dt, steady)
             return cls(t=header["t"], y=npz["y"].copy(), ydot=npz["ydot"].copy(),
                        inputs={k: tuple(v) for k, v in header["inputs"].items()},
-                       parameters=header["parameters"], derived=derived, factor_point=factor)
+                       parameters=header["parameters"], initial=header["initial"], factor_point=factor)
 
 
 class Simulator:
@@ -225,14 +228,11 @@ class Simulator:
 
     # -- state ---------------------------------------------------------------------------
     def get_state(self) -> SimulatorState:
-        derived = {}
-        for gi, g in enumerate(self.assembly.groups):
-            for k, v in g.block.derived.items():
-                derived[f"{gi}/{k}"] = np.array(v, copy=True)
+        initial = {name: g.block.initial_of(i) for name, (g, i) in self._where.items() if g.block.initial_params}
         return SimulatorState(
             t=self.t, y=self.y.copy(), ydot=self.ydot.copy(),
             inputs={k: (r.value, r.slope, r.t0) for k, r in self._inputs.items()},
-            parameters=dict(self._tuned), derived=derived,
+            parameters=dict(self._tuned), initial=initial,
             factor_point=None if self.integrator.factor_point is None else tuple(
                 np.array(x, copy=True) if isinstance(x, np.ndarray) else x for x in self.integrator.factor_point),
         )
@@ -246,9 +246,9 @@ class Simulator:
                 self.clear_input(bc_name)
         for bc_name, (value, slope, t0) in state.inputs.items():
             self._apply_input(bc_name, Ramp(value, slope, t0))
-        for key, value in state.derived.items():
-            gi, name = key.split("/", 1)
-            self.assembly.groups[int(gi)].block.derived[name] = np.array(value, copy=True)
+        for block_name, values in state.initial.items():
+            g, i = self._where[block_name]
+            g.block.set_initial_of(i, values)
         self.assembly.changed()
         self.t, self.y, self.ydot = state.t, state.y.copy(), state.ydot.copy()
         self.integrator.invalidate()

@@ -16,13 +16,13 @@ from ..dual import value
 from .boundary import port
 
 
-def _coronary_residuals(u: Unknowns, p: Params, Ram, derived: dict, steady: bool, Rv_sum_steady) -> list:
+def _coronary_residuals(u: Unknowns, p: Params, Ram, steady: bool, Rv_sum_steady) -> list:
     P, Q = port(u)
     dP, dQ = (u.dP_in, u.dQ_in) if u.n_in else (u.dP_out, u.dQ_out)
     Ra, Rv, Ca, Cim, Pv = p.Ra1, p.Rv1, p.Ca, p.Cc, p.P_v
     if steady:
         return [u.V_im, -P + Rv_sum_steady * Q + Pv]
-    Pim0, Pcim0 = derived["Pim_0"], derived["P_Cim_0"]
+    Pim0, Pcim0 = p.Pim_0, p.P_Cim_0
     return [
         Cim * Rv * Q - u.V_im - Ca * Cim * Rv * dP + Ra * Ca * Cim * Rv * dQ - Cim * Rv * u.dV_im
         + Cim * (-p.Pim + Pv + Pim0 - Pcim0),
@@ -36,7 +36,7 @@ def _initial_compliance_state(u: Unknowns, p: Params, Ram) -> dict:
     dP, dQ = (u.dP_in, u.dQ_in) if u.n_in else (u.dP_out, u.dQ_out)
     P_Ca = P - p.Ra1 * Q
     Q_am = Q - p.Ca * (dP - p.Ra1 * dQ)
-    return {"P_Cim_0": np.asarray(P_Ca - Ram * Q_am, dtype=float), "Pim_0": np.asarray(p.Pim, dtype=float)}
+    return {"P_Cim_0": P_Ca - Ram * Q_am, "Pim_0": p.Pim}
 
 
 class Coronary(Block):
@@ -46,19 +46,18 @@ class Coronary(Block):
     internal = {"V_im": "volume_im"}
     linear = True
     offset_params = ("Pim", "P_v")
+    #: Pim and the intramyocardial compliance pressure at the initial state
+    initial_params = ("Pim_0", "P_Cim_0")
 
     @classmethod
     def equations(cls, n_in: int, n_out: int) -> int:
         return 2
 
-    def setup(self) -> None:
-        self.derived = {"Pim_0": np.zeros(self.n), "P_Cim_0": np.zeros(self.n)}
-
     def residuals(self, u: Unknowns, p: Params, ctx: Context) -> list:
-        return _coronary_residuals(u, p, p.Ra2, self.derived, ctx.steady, p.Ra1 + p.Ra2 + p.Rv1)
+        return _coronary_residuals(u, p, p.Ra2, ctx.steady, p.Ra1 + p.Ra2 + p.Rv1)
 
-    def initial_state(self, u: Unknowns, p: Params) -> None:
-        self.derived = _initial_compliance_state(u, p, p.Ra2)
+    def initial_state(self, u: Unknowns, p: Params) -> dict:
+        return _initial_compliance_state(u, p, p.Ra2)
 
 
 class CoronaryVarRes(Block):
@@ -68,13 +67,11 @@ class CoronaryVarRes(Block):
     types = ("CORONARY_VAR_RES",)
     internal = {"V_im": "volume_im"}
     time_dependent = True
+    initial_params = Coronary.initial_params
 
     @classmethod
     def equations(cls, n_in: int, n_out: int) -> int:
         return 2
-
-    def setup(self) -> None:
-        self.derived = {"Pim_0": np.zeros(self.n), "P_Cim_0": np.zeros(self.n)}
 
     @staticmethod
     def _ram(p: Params, t: float):
@@ -85,10 +82,10 @@ class CoronaryVarRes(Block):
         return (lo + (hi - lo) * e) ** 2
 
     def residuals(self, u: Unknowns, p: Params, ctx: Context) -> list:
-        return _coronary_residuals(u, p, self._ram(p, np.fmod(ctx.t, ctx.period)), self.derived, ctx.steady, p.Ra1 + p.Ra2_min + p.Rv1)
+        return _coronary_residuals(u, p, self._ram(p, np.fmod(ctx.t, ctx.period)), ctx.steady, p.Ra1 + p.Ra2_min + p.Rv1)
 
-    def initial_state(self, u: Unknowns, p: Params) -> None:
-        self.derived = _initial_compliance_state(u, p, p.Ra2_min)
+    def initial_state(self, u: Unknowns, p: Params) -> dict:
+        return _initial_compliance_state(u, p, p.Ra2_min)
 
 
 class ClosedLoopCoronary(Block):
@@ -108,8 +105,9 @@ class ClosedLoopCoronary(Block):
     def external(self, spec) -> dict[str, str]:
         return {"P_vent": f"P_LV:{HEART_NAME}" if spec.type == "ClosedLoopCoronaryLeft" else f"P_RV:{HEART_NAME}"}
 
-    def bind(self, lookup) -> None:
-        self.derived = {"im": np.array([
+    def bind(self, lookup) -> dict[str, np.ndarray]:
+        """``im``: the heart's iml (left) or imr (right)."""
+        return {"im": np.array([
             lookup(HEART_NAME, "iml" if s.type == "ClosedLoopCoronaryLeft" else "imr") for s in self.specs
         ], dtype=float)}
 
@@ -117,7 +115,7 @@ class ClosedLoopCoronary(Block):
         Ra, Ram, Rv, Ca, Cim = p.Ra, p.Ram, p.Rv, p.Ca, p.Cim
         # The reference leaves the heart pressure out of this equation's Jacobian; so do we,
         # because the heart's closed-valve flows depend on the Newton path (see heart.py).
-        P_im = self.derived["im"] * value(u.P_vent)
+        P_im = p.im * value(u.P_vent)
         return [
             -u.P_in + (Ra + Ram) * u.Q_in + u.P_out + Rv * u.Q_out - Ram * Ca * u.dP_in + Ram * Ra * Ca * u.dQ_in,
             u.Q_in - u.Q_out - Ca * u.dP_in + Ca * Ra * u.dQ_in - u.dV_im,

@@ -13,23 +13,30 @@ import numpy as np
 from ..block import Block, Context, Params, Unknowns
 from .activation import atrial_cosine, fourier_elastance
 
-_FLOWS = ("Q_RA", "Q_RV", "Q_LA", "Q_LV")
-
-
 class ClosedLoopHeart(Block):
     types = ("ClosedLoopHeartAndPulmonary",)  # at most one per network (named CLH)
     internal = {name: name for name in (
         "V_RA", "Q_RA", "P_RV", "V_RV", "Q_RV", "P_pul", "P_LA", "V_LA", "Q_LA", "P_LV", "V_LV", "Q_LV")}
     time_dependent = True
-    #: the reference zeroes a closed valve's flow after every linear solve of a Newton iteration
+    #: the closed-valve flows zeroed after each linear solve make results depend on the Newton path
     exact_newton = True
+    #: valve positions (1 open, 0 closed) of the right atrium's, right ventricle's, left
+    #: atrium's and left ventricle's outflow valves
+    switch_names = ("open_RA", "open_RV", "open_LA", "open_LV")
+    #: the reference zeroes a closed valve's flow after every linear solve
+    zero_when_off = {"Q_RA": "open_RA", "Q_RV": "open_RV", "Q_LA": "open_LA", "Q_LV": "open_LV"}
 
     @classmethod
     def equations(cls, n_in: int, n_out: int) -> int:
         return 14
 
-    def setup(self) -> None:
-        self.derived = {"open": np.ones((4, self.n))}
+    def switches(self, u: Unknowns, p: Params, ctx: Context) -> dict[str, np.ndarray]:
+        """A valve is closed when the pressure does not drop across it and its flow is not forward."""
+        def valve(p_up, p_down, q):
+            return np.where((p_up <= p_down) & (q <= 0.0), 0.0, 1.0)
+
+        return {"open_RA": valve(u.P_in, u.P_RV, u.Q_RA), "open_RV": valve(u.P_RV, u.P_pul, u.Q_RV),
+                "open_LA": valve(u.P_LA, u.P_LV, u.Q_LA), "open_LV": valve(u.P_LV, u.P_out, u.Q_LV)}
 
     def residuals(self, u: Unknowns, p: Params, ctx: Context) -> list:
         T = ctx.period
@@ -40,14 +47,7 @@ class ClosedLoopHeart(Block):
         psi_ra = p.Kxp_ra * (np.exp((u.V_RA - p.Vaso_ra) * p.Kxv_ra) - 1.0)
         psi_la = p.Kxp_la * (np.exp((u.V_LA - p.Vaso_la) * p.Kxv_la) - 1.0)
         P_RA = u.P_in
-
-        def valve(p_up, p_down, q):
-            shut = (p_up <= p_down) & (q <= 0.0)
-            return np.where(shut, 0.0, 1.0)
-
-        v5, v8 = valve(P_RA, u.P_RV, u.Q_RA), valve(u.P_RV, u.P_pul, u.Q_RV)
-        v12, v15 = valve(u.P_LA, u.P_LV, u.Q_LA), valve(u.P_LV, u.P_out, u.Q_LV)
-        self.derived = {"open": np.array([v5, v8, v12, v15])}
+        v5, v8, v12, v15 = p.open_RA, p.open_RV, p.open_LA, p.open_LV
         return [
             P_RA - AA * p.Emax_ra * u.V_RA + AA * p.Emax_ra * p.Vaso_ra + psi_ra * (AA - 1.0),
             p.Cpa * u.dP_out + u.Q_out - v15 * u.Q_LV,
@@ -64,7 +64,3 @@ class ClosedLoopHeart(Block):
             u.dV_LV - v12 * u.Q_LA + v15 * u.Q_LV,
             p.Llv_a * u.dQ_LV + u.P_out - u.P_LV + p.Rlv_ao * v15 * u.Q_LV,
         ]
-
-    def post_solve(self) -> dict[str, np.ndarray]:
-        """Local unknowns to zero after a linear solve: the flows through closed valves."""
-        return {name: self.derived["open"][k] < 0.5 for k, name in enumerate(_FLOWS)}
