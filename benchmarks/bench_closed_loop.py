@@ -3,7 +3,7 @@
     .venv/bin/python benchmarks/bench_closed_loop.py [--steps 4e-3,2e-3,1e-3,5e-4] [--json out.json]
 
 1. Accuracy (built-in aorto-iliac bifurcation, rom2fmu.fmu.demo): the heart FMU and the network
-   FMU through fmpy (rom2fmu.fmu.couple.gauss_seidel, explicit and implicit) at each
+   FMU through fmpy (rom2fmu.closed_loop.masters.gauss_seidel, explicit and implicit) at each
    communication step h, against the same heart and network as ONE network solved by rom2fmu's solver
    (monolithic), both started from the same state, 10 beats; the error is the largest cap
    pressure difference over the last beat [mmHg]. Two references: the monolithic model with
@@ -28,11 +28,15 @@ from pathlib import Path
 import fmpy
 import numpy as np
 
-from rom2fmu.fmu.couple import couple, gauss_seidel
+from rom2fmu.closed_loop.compose import closed_loop_network, cosimulation_start
+from rom2fmu.closed_loop.heart import HeartParameters
+from rom2fmu.closed_loop.masters import gauss_seidel
+from rom2fmu.closed_loop.reference import run_monolithic
+from rom2fmu.fmu.couple import couple
 from rom2fmu.fmu.demo import demo_network
 from rom2fmu.fmu.export import build_fmu
-from rom2fmu.fmu.heart import MMHG, HeartParameters, build_heart_fmu, closed_loop_network, cosimulation_start, \
-    run_monolithic
+from rom2fmu.fmu.heart import build_heart_fmu
+from rom2fmu.physics import MMHG
 from rom2fmu.network.svzerod_json import network_from_dict, network_to_dict
 
 BEATS = 10

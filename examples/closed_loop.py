@@ -4,7 +4,7 @@
 
 Without a network FMU it exports rom2fmu's built-in aorto-iliac bifurcation (input Q_in,
 output P_in: any network FMU rom2fmu writes). The heart is ``rom2fmu heart`` with its
-defaults; ``--heart-rate`` sets its ``period`` parameter (the same FMU serves every rate). The master (rom2fmu.fmu.couple.gauss_seidel, fmpy's FMU2Slave) steps the heart with
+defaults; ``--heart-rate`` sets its ``period`` parameter (the same FMU serves every rate). The master (rom2fmu.closed_loop.masters.gauss_seidel, fmpy's FMU2Slave) steps the heart with
 the network's last inlet pressure, then the network with the heart's new aortic flow, at the
 communication step ``--step``; ``--implicit`` repeats each step until heart and network agree
 (needed for networks with a stiff inlet, such as the FMU of ``rom2fmu demo``). Writes OUTDIR/cap_pressures.png (every cap's pressure over the
@@ -22,10 +22,12 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from rom2fmu.fmu.couple import gauss_seidel  # noqa: E402
+from rom2fmu.closed_loop.heart import HeartParameters  # noqa: E402
+from rom2fmu.closed_loop.masters import gauss_seidel  # noqa: E402
 from rom2fmu.fmu.demo import demo_network  # noqa: E402
 from rom2fmu.fmu.export import build_fmu  # noqa: E402
-from rom2fmu.fmu.heart import MMHG, HeartParameters, build_heart_fmu  # noqa: E402
+from rom2fmu.fmu.heart import build_heart_fmu  # noqa: E402
+from rom2fmu.physics import MMHG  # noqa: E402
 
 
 def main() -> None:

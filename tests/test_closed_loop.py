@@ -7,12 +7,16 @@ import numpy as np
 import pytest
 
 from rom2fmu.errors import InputError
-from rom2fmu.fmu.couple import couple, gauss_seidel
+from rom2fmu.closed_loop.compose import closed_loop_network, cosimulation_start
+from rom2fmu.closed_loop.heart import HeartParameters
+from rom2fmu.closed_loop.masters import gauss_seidel
+from rom2fmu.closed_loop.reference import run_monolithic
+from rom2fmu.fmu.couple import couple
 from rom2fmu.fmu.demo import demo_network
 from rom2fmu.fmu.export import build_fmu
-from rom2fmu.fmu.heart import (MMHG, HeartParameters, build_heart_fmu, closed_loop_network, cosimulation_start,
-                               run_monolithic)
+from rom2fmu.fmu.heart import build_heart_fmu
 from rom2fmu.fmu.outlet import build_rcr_fmu, rcr_network
+from rom2fmu.physics import MMHG
 
 CAPS = ["RCR_left_iliac", "RCR_right_iliac"]
 CAP_NODES = ["pressure:branch1_seg0:RCR_left_iliac", "pressure:branch2_seg0:RCR_right_iliac"]
