@@ -9,10 +9,12 @@
    pressure difference over the last beat [mmHg]. Two references: the monolithic model with
    the FMUs' internal step (min(h, 1 ms): the error is the coupling's alone) and a converged
    monolithic model (0.125 ms: the error a user sees).
-2. Speed (the built-in bifurcation and `rom2fmu demo`, the surface pipeline's FMU): 10 beats
-   at 1 ms through fmpy with the master (explicit, implicit) and as the container FMU
-   (`rom2fmu couple`, fmpy's simulate_fmu; explicit), side by side with the monolithic model in rom2fmu's solver and in
-   svZeroDSolver (svzerod) over the same 10 beats at 1 ms, in the same run.
+2. Speed (the built-in bifurcation, `rom2fmu demo` (the surface pipeline's FMU) and the calibrated
+   VMR 0104_0001): 10 beats at 1 ms through fmpy with the master (explicit, implicit), as the
+   container FMU (`couple(..., mode="explicit")`, fmpy's simulate_fmu) and as the monolithic FMU
+   (`couple(..., mode="monolithic")`, the default), side by side with the same closed loop as one
+   network in rom2fmu's solver and in svZeroDSolver (svzerod) over the same 10 beats at 1 ms,
+   in the same run; seconds and beats per second.
 """
 from __future__ import annotations
 
@@ -37,9 +39,10 @@ from rom2fmu.fmu.demo import demo_network
 from rom2fmu.fmu.export import build_fmu
 from rom2fmu.fmu.heart import build_heart_fmu
 from rom2fmu.physics import MMHG
-from rom2fmu.network.svzerod_json import network_from_dict, network_to_dict
+from rom2fmu.network.svzerod_json import load_network, network_from_dict, network_to_dict
 
 BEATS = 10
+VMR_0104 = Path(__file__).resolve().parents[2] / "shared/data/vmr_calibrated_0d/0104_0001_optimal_from_0d.json"
 
 
 def _cap_nodes(network) -> dict[str, str]:
@@ -93,7 +96,8 @@ def _timed_or_unstable(run) -> float | str:
 
 
 def speed(work: Path, label: str, network_fmu: Path) -> dict:
-    """10 beats at 1 ms through fmpy (explicit, implicit, container) and monolithic (ours, svzerod)."""
+    """10 beats at 1 ms through fmpy (explicit and implicit master, container, monolithic FMU) and
+    monolithic in-process (ours, svzerod); beats per second of each."""
     p = HeartParameters()
     t_end = BEATS * p.period
     heart = work / "heart.fmu"
@@ -105,8 +109,10 @@ def speed(work: Path, label: str, network_fmu: Path) -> dict:
     out["implicit_fmpy_s"] = implicit.wall_time
     out["implicit_passes_per_step"] = implicit.passes_per_step
     out["explicit_fmpy_s"] = _timed_or_unstable(lambda: gauss_seidel(heart, network_fmu, t_end=t_end, step=1e-3))
-    loop = couple(heart, network_fmu, work / f"loop_{network_fmu.stem}.fmu")
-    out["container_fmpy_s"] = _timed_or_unstable(lambda: _container(loop, t_end))
+    loop = couple(heart, network_fmu, work / f"loop_{network_fmu.stem}.fmu", mode="explicit")
+    out["container_fmpy_s"] = _timed_or_unstable(lambda: _simulate(loop, t_end))
+    whole = couple(heart, network_fmu, work / f"whole_{network_fmu.stem}.fmu", mode="monolithic")
+    out["monolithic_fmu_fmpy_s"] = _timed_or_unstable(lambda: _simulate(whole, t_end))
     mono = closed_loop_network(network, p, initial_condition=cosimulation_start(network, p))
     start = time.perf_counter()
     run_monolithic(mono, t_end, 1e-3, list(_cap_nodes(network).values()))
@@ -121,6 +127,8 @@ def speed(work: Path, label: str, network_fmu: Path) -> dict:
         start = time.perf_counter()
         svzerod.simulate(config)
         out["monolithic_svzerod_s"] = time.perf_counter() - start
+    for key in [k for k, v in out.items() if k.endswith("_s") and isinstance(v, float)]:
+        out[key.removesuffix("_s") + "_beats_per_s"] = BEATS / out[key]
     last = implicit.time >= t_end - p.period - 1e-9
     out["cardiac_output_L_min"] = float(implicit.values["heart.Q_ao"][last].mean() * 0.06)
     p_in = implicit.values["network.P_in"][last] / MMHG
@@ -129,7 +137,7 @@ def speed(work: Path, label: str, network_fmu: Path) -> dict:
     return out
 
 
-def _container(loop: Path, t_end: float) -> None:
+def _simulate(loop: Path, t_end: float) -> None:
     result = fmpy.simulate_fmu(str(loop), stop_time=t_end, output_interval=1e-3, output=["network.P_in"])
     if not np.all(np.abs(result["network.P_in"]) < 1e3 * MMHG):
         raise FloatingPointError("pressures beyond 1000 mmHg")
@@ -149,8 +157,10 @@ def main() -> None:
         build_fmu(demo_network(), work / "builtin.fmu")
         subprocess.run([str(Path(sys.executable).with_name("rom2fmu")), "demo", "-o", str(work / "demo.fmu"),
                         "--quiet"], check=True, capture_output=True)
+        build_fmu(load_network(VMR_0104), work / "vmr_0104.fmu")
         results["speed"] = [speed(work, "built-in bifurcation (rom2fmu.fmu.demo)", work / "builtin.fmu"),
-                            speed(work, "rom2fmu demo (surface pipeline)", work / "demo.fmu")]
+                            speed(work, "rom2fmu demo (surface pipeline)", work / "demo.fmu"),
+                            speed(work, "VMR 0104_0001 (calibrated)", work / "vmr_0104.fmu")]
     if args.json:
         Path(args.json).write_text(json.dumps(results, indent=1) + "\n")
 

@@ -1,29 +1,35 @@
 """A closed loop through fmpy: a heart FMU drives a network FMU, Gauss-Seidel; PNG plots.
 
-    .venv/bin/python examples/closed_loop.py [NET.fmu] [--step 0.001] [--cycles 10] [--heart-rate 75] [--implicit] [-o OUTDIR]
+    .venv/bin/python examples/closed_loop.py [NET.fmu] [--step 0.001] [--cycles 10] [--heart-rate 75]
+        [--implicit | --monolithic] [-o OUTDIR]
 
 Without a network FMU it exports rom2fmu's built-in aorto-iliac bifurcation (input Q_in,
 output P_in: any network FMU rom2fmu writes). The heart is ``rom2fmu heart`` with its
 defaults; ``--heart-rate`` sets its ``period`` parameter (the same FMU serves every rate). The master (rom2fmu.closed_loop.masters.gauss_seidel, fmpy's FMU2Slave) steps the heart with
 the network's last inlet pressure, then the network with the heart's new aortic flow, at the
 communication step ``--step``; ``--implicit`` repeats each step until heart and network agree
-(needed for networks with a stiff inlet, such as the FMU of ``rom2fmu demo``). Writes OUTDIR/cap_pressures.png (every cap's pressure over the
+(needed for networks with a stiff inlet, such as the FMU of ``rom2fmu demo``); ``--monolithic``
+writes the loop as one network FMU (``rom2fmu.fmu.couple.couple``'s default) and runs it with
+``fmpy.simulate_fmu`` instead of a master. Writes OUTDIR/cap_pressures.png (every cap's pressure over the
 run) and OUTDIR/pv_loop.png (the ventricle's pressure-volume loop of the last cycle; the volume
 is the initial volume plus the integral of mitral inflow minus aortic outflow).
 """
 from __future__ import annotations
 
 import argparse
+import time
 from pathlib import Path
 
 import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+import fmpy  # noqa: E402
 import numpy as np  # noqa: E402
 
 from rom2fmu.closed_loop.heart import HeartParameters  # noqa: E402
 from rom2fmu.closed_loop.masters import gauss_seidel  # noqa: E402
+from rom2fmu.fmu.couple import couple  # noqa: E402
 from rom2fmu.fmu.demo import demo_network  # noqa: E402
 from rom2fmu.fmu.export import build_fmu  # noqa: E402
 from rom2fmu.fmu.heart import build_heart_fmu  # noqa: E402
@@ -37,7 +43,9 @@ def main() -> None:
     parser.add_argument("--step", type=float, default=1e-3, help="communication step in s (default 0.001)")
     parser.add_argument("--cycles", type=int, default=10, help="heart beats to simulate (default 10)")
     parser.add_argument("--heart-rate", type=float, default=75.0, help="beats per minute (default 75)")
-    parser.add_argument("--implicit", action="store_true", help="iterate every step to agreement (stable for any network)")
+    mode = parser.add_mutually_exclusive_group()
+    mode.add_argument("--implicit", action="store_true", help="iterate every step to agreement (stable for any network)")
+    mode.add_argument("--monolithic", action="store_true", help="one network FMU of the whole loop, run by fmpy")
     args = parser.parse_args()
 
     outdir = Path(args.outdir)
@@ -51,11 +59,20 @@ def main() -> None:
         build_fmu(demo_network(), network)
 
     t_end = args.cycles * heart_params.period
-    result = gauss_seidel(heart, network, t_end=t_end, step=args.step, implicit=args.implicit,
-                          parameters={"heart": {"period": heart_params.period}})
-    t, v = result.time, result.values
-    print(f"{args.cycles} beats, {len(t) - 1} communication steps of {args.step * 1e3:g} ms "
-          f"({result.passes_per_step:.2f} passes each): {result.wall_time:.1f} s wall time")
+    if args.monolithic:
+        loop = couple(heart, network, outdir / "loop.fmu", mode="monolithic")
+        start = time.perf_counter()
+        r = fmpy.simulate_fmu(str(loop), stop_time=t_end, output_interval=args.step,
+                              start_values={"heart.period": heart_params.period})
+        wall = time.perf_counter() - start
+        t, v = r["time"], {name: r[name] for name in r.dtype.names}
+        print(f"{args.cycles} beats as one network FMU, output every {args.step * 1e3:g} ms: {wall:.1f} s wall time")
+    else:
+        result = gauss_seidel(heart, network, t_end=t_end, step=args.step, implicit=args.implicit,
+                              parameters={"heart": {"period": heart_params.period}})
+        t, v = result.time, result.values
+        print(f"{args.cycles} beats, {len(t) - 1} communication steps of {args.step * 1e3:g} ms "
+              f"({result.passes_per_step:.2f} passes each): {result.wall_time:.1f} s wall time")
 
     caps = sorted(k for k in v if k.startswith("network.P_") and k != "network.P_in")
     fig, ax = plt.subplots(figsize=(9, 4.5))

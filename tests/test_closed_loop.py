@@ -113,7 +113,7 @@ def test_external_outlet_fmus_reproduce_internal_rcrs(fmus):
 def test_container_fmu_runs_in_fmpy_like_the_master(fmus, tmp_path):
     import fmpy
 
-    loop = couple(fmus / "heart.fmu", fmus / "net.fmu", tmp_path / "loop.fmu")
+    loop = couple(fmus / "heart.fmu", fmus / "net.fmu", tmp_path / "loop.fmu", mode="explicit")
     t_end = 2 * HeartParameters().period
     r = fmpy.simulate_fmu(str(loop), stop_time=t_end, output_interval=1e-3,
                           output=["network.P_in", "heart.Q_ao", "network.P_RCR_left_iliac"])
@@ -138,9 +138,10 @@ def test_container_fmu_runs_in_fmpy_like_the_master(fmus, tmp_path):
     np.testing.assert_allclose(got, r["network.P_RCR_left_iliac"][100::100], rtol=1e-9)
 
 
-def test_couple_refuses_unconnected_external_outlets(fmus, tmp_path):
-    with pytest.raises(InputError, match="not connected"):
-        couple(fmus / "heart.fmu", fmus / "netx.fmu", tmp_path / "loop.fmu")
+@pytest.mark.parametrize("mode, message", [("explicit", "not connected"), ("monolithic", "are external")])
+def test_couple_refuses_unconnected_external_outlets(fmus, tmp_path, mode, message):
+    with pytest.raises(InputError, match=message):
+        couple(fmus / "heart.fmu", fmus / "netx.fmu", tmp_path / "loop.fmu", mode=mode)
     assert not (tmp_path / "loop.fmu").exists()
 
 
@@ -190,7 +191,8 @@ def test_container_with_outlet_fmus_matches_the_master(fmus, tmp_path):
     import fmpy
 
     same = fmus / "RCR_left_iliac.fmu"  # the demo's two RCRs are equal: one FMU serves both outlets
-    loop = couple(fmus / "heart.fmu", fmus / "netx.fmu", tmp_path / "loopx.fmu", outlets={c: same for c in CAPS})
+    loop = couple(fmus / "heart.fmu", fmus / "netx.fmu", tmp_path / "loopx.fmu", outlets={c: same for c in CAPS},
+                  mode="explicit")
     t_end = HeartParameters().period
     r = fmpy.simulate_fmu(str(loop), stop_time=t_end, output_interval=1e-3,
                           output=[f"network.Q_{c}" for c in CAPS] + [f"{c}.P_in" for c in CAPS])

@@ -8,7 +8,8 @@ Everything here works on the ``Network`` data model (``rom2fmu.network.model``):
   and the base's ``at`` are replaced by a junction between the vessels they ended; the coupling
   ``Q -> Q``, ``P -> P`` a co-simulation imposes across that port, solved at once;
 - ``closed_loop_network(arterial, heart)``: the heart's port ``ao`` joined to the arterial
-  inlet (the monolithic reference of a heart + network co-simulation);
+  inlet (the monolithic reference of a heart + network co-simulation); ``with_outlets``: outlet
+  models (an outlet FMU's network) in place of outlet conditions;
 - ``initialized_state(network, inputs)`` / ``renamed_unknowns``: a part's state after an FMU's
   initialisation, named as the joined network names its unknowns; ``cosimulation_start`` is
   that state for a heart and a network FMU, the start that makes the monolithic model start
@@ -69,7 +70,7 @@ def prefixed(network: Network, prefix: str) -> Network:
     return net
 
 
-def _port_vessel(network: Network, bc: str, source: str) -> tuple[str, bool]:
+def port_vessel(network: Network, bc: str, source: str = "network") -> tuple[str, bool]:
     """(the vessel boundary condition ``bc`` sits on, whether it is that vessel's inlet)."""
     ends = [(v.name, True) for v in network.vessels if v.inlet_bc == bc]
     ends += [(v.name, False) for v in network.vessels if v.outlet_bc == bc]
@@ -90,8 +91,8 @@ def join(base: Network, part: Network, *, at: str, port: str, junction: str,
     vessel ids, the part's follow. Unknowns of the initial conditions that named a dropped
     condition name the junction.
     """
-    base_vessel, at_inlet = _port_vessel(base, at, source)
-    part_vessel, port_inlet = _port_vessel(part, port, source)
+    base_vessel, at_inlet = port_vessel(base, at, source)
+    part_vessel, port_inlet = port_vessel(part, port, source)
     if at_inlet == port_inlet:
         end = "inlet" if at_inlet else "outlet"
         raise InputError(f"{source}: {at} and {port} are both vessel {end}s; join an outlet to an inlet")
@@ -130,19 +131,36 @@ def inlet_condition(network: Network, source: str = "arterial network") -> str:
     return inlets[0]
 
 
-def closed_loop_network(arterial: Network, p: HeartParameters | None = None, *,
+def _heart(heart: HeartParameters | Network | None) -> Network:
+    return heart if isinstance(heart, Network) else heart_network(heart)
+
+
+def closed_loop_network(arterial: Network, heart: HeartParameters | Network | None = None, *,
                         initial_condition: dict[str, float] | None = None) -> Network:
     """The heart and an arterial network as ONE network (the monolithic reference of a co-simulation).
 
-    The heart's root joins the arterial network's inlet vessel through the junction
-    ``J_heart_aorta`` (equal pressure, equal flow: what the coupling ``Q_ao -> Q_in``,
+    ``heart``: its parameters (default ``HeartParameters()``) or its network (a heart FMU's,
+    port ``ao``). The heart's root joins the arterial network's inlet vessel through the
+    junction ``J_heart_aorta`` (equal pressure, equal flow: what the coupling ``Q_ao -> Q_in``,
     ``P_in -> P_ao`` imposes); the arterial inlet condition is dropped. The time step and
     period are the heart's. ``initial_condition`` (unknown name -> value) overrides the start,
     e.g. with ``cosimulation_start``.
     """
-    net = join(arterial, heart_network(p), at=inlet_condition(arterial), port=AORTA, junction=HEART_JUNCTION,
+    net = join(arterial, _heart(heart), at=inlet_condition(arterial), port=AORTA, junction=HEART_JUNCTION,
                source="closed loop (heart + arterial network)")
     net.initial_condition.update(initial_condition or {})
+    return net
+
+
+def with_outlets(arterial: Network, outlets: dict[str, Network]) -> Network:
+    """``arterial`` with each outlet condition ``bc`` of ``outlets`` (bc name -> outlet model, a
+    network with one inlet condition) replaced by that model: its blocks renamed ``<bc>.<name>``,
+    its inlet joined to the outlet vessel through the junction ``J_<bc>``."""
+    net = arterial
+    for bc, outlet in outlets.items():
+        part = prefixed(outlet, f"{bc}.")
+        net = join(net, part, at=bc, port=inlet_condition(part, f"outlet model for {bc}"), junction=f"J_{bc}",
+                   source=f"arterial network + outlet model {bc}")
     return net
 
 
@@ -156,14 +174,15 @@ def initialized_state(network: Network, inputs: dict[str, float] | None = None) 
     return {name: float(sim.y[k]) for k, name in enumerate(sim.variable_names)}
 
 
-def cosimulation_start(arterial: Network, p: HeartParameters | None = None) -> dict[str, float]:
+def cosimulation_start(arterial: Network, heart: HeartParameters | Network | None = None) -> dict[str, float]:
     """The state a heart FMU and a network FMU of ``arterial`` are in after initialisation, named
     as ``closed_loop_network`` names the unknowns: give it as its ``initial_condition`` and the
     monolithic model starts where the co-simulation does (the network at its steady state for
-    the mean inflow, the heart at ``V_initial`` with its aorta at ``P_ao_initial``)."""
-    p = p or HeartParameters()
+    the mean inflow, the heart at rest with its aorta at the port's pressure, ``P_ao_initial``)."""
+    heart = _heart(heart)
     iface = build_interface(arterial)
     net = initialized_state(iface.network, {iface.inlet_bc: iface.mean_inflow})
-    heart = initialized_state(heart_network(p), {AORTA: p.P_ao_initial})
+    p_ao = heart.boundary_condition(AORTA).values["P"]
+    heart_start = initialized_state(heart, {AORTA: float(p_ao[0] if isinstance(p_ao, list) else p_ao)})
     return {**renamed_unknowns(net, {iface.inlet_bc: HEART_JUNCTION}),
-            **renamed_unknowns(heart, {AORTA: HEART_JUNCTION})}
+            **renamed_unknowns(heart_start, {AORTA: HEART_JUNCTION})}

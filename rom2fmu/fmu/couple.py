@@ -1,6 +1,8 @@
 """One FMU for a closed loop: ``rom2fmu couple heart.fmu net.fmu -o loop.fmu``.
 
-Built with fmpy's container FMU (``fmpy.container_fmu``): the two FMUs travel unchanged in
+``couple`` writes the monolithic FMU (``rom2fmu.fmu.monolithic``: the parts merged into one
+network) where every part is rom2fmu's, else ``container_fmu``'s. The container is
+built with fmpy's container FMU (``fmpy.container_fmu``): the two FMUs travel unchanged in
 ``resources/``, fmpy's prebuilt container binary instantiates and steps them, and
 ``resources/container.json`` lists the connections
 
@@ -22,6 +24,7 @@ import os
 import shutil
 import tempfile
 import uuid
+import warnings
 from pathlib import Path
 
 from fmpy import read_model_description
@@ -32,6 +35,7 @@ from fmpy.model_description import CoSimulation, DefaultExperiment, ModelDescrip
 
 from rom2fmu.atomic import atomic_path
 from rom2fmu.errors import InputError
+from rom2fmu.fmu.monolithic import is_rom2fmu_fmu, monolithic_fmu
 from rom2fmu.progress import Progress
 
 HEART, NETWORK = "heart", "network"
@@ -63,16 +67,50 @@ def _variable(component: Component, name: str, causality: str) -> ModelVariable:
                      f"output P_in; outlets: input Q_in, output P_in)")
 
 
+MODES = ("auto", "monolithic", "explicit")
+
+
 def couple(heart_fmu: str | os.PathLike[str], network_fmu: str | os.PathLike[str],
            output: str | os.PathLike[str], *, outlets: dict[str, str | os.PathLike[str]] | None = None,
-           step: float = 1e-3, stop_time: float | None = None, progress: Progress | None = None) -> Path:
-    """Write the container FMU of the heart, the network and optional outlet FMUs to ``output``."""
+           mode: str = "auto", step: float = 1e-3, stop_time: float | None = None,
+           progress: Progress | None = None) -> Path:
+    """Write one FMU of the closed loop of a heart FMU, a network FMU and outlet FMUs (``outlets``:
+    cap -> FMU, for a network exported with external outlets) to ``output``.
+
+    ``mode="monolithic"``: every part is rom2fmu's; their networks are merged into one network
+    and one FMU (``rom2fmu.fmu.monolithic``): the same equations solved at once, stable at any
+    step. ``mode="explicit"``: fmpy's container FMU, explicit Gauss-Seidel at the communication
+    step ``step`` [s] (stable only while the network's inlet is not much stiffer than the
+    heart's port: step x inlet elastance below the heart's root resistance). ``mode="auto"``
+    (default): monolithic where every part is rom2fmu's, else explicit, with a warning naming
+    the parts that are not.
+    """
+    if mode not in MODES:
+        raise InputError(f"{output}: mode: {mode!r} is not one of {', '.join(MODES)}; give one of them")
+    parts = [Path(heart_fmu), Path(network_fmu)] + [Path(p) for p in (outlets or {}).values()]
+    if mode == "auto":
+        foreign = [str(p) for p in parts if p.is_file() and not is_rom2fmu_fmu(p)]
+        mode = "explicit" if foreign else "monolithic"
+        if foreign:
+            warnings.warn(f"{', '.join(foreign)}: not written by rom2fmu, so the loop cannot be one network; "
+                          f"coupling explicitly at {step * 1e3:g} ms (fmpy's container)", stacklevel=2)
+    if mode == "monolithic":
+        return monolithic_fmu(Path(heart_fmu), Path(network_fmu), output, outlets=outlets, progress=progress).path
+    return container_fmu(heart_fmu, network_fmu, output, outlets=outlets, step=step, stop_time=stop_time,
+                         progress=progress)
+
+
+def container_fmu(heart_fmu: str | os.PathLike[str], network_fmu: str | os.PathLike[str],
+                  output: str | os.PathLike[str], *, outlets: dict[str, str | os.PathLike[str]] | None = None,
+                  step: float = 1e-3, stop_time: float | None = None, progress: Progress | None = None) -> Path:
+    """Write fmpy's container FMU of the heart, the network and optional outlet FMUs to ``output``:
+    explicit Gauss-Seidel at the communication step ``step`` [s]."""
     progress = progress or Progress.silent()
     output = Path(output)
     if output.suffix.lower() != ".fmu":
         raise InputError(f"{output}: output: an FMU file must end in .fmu; name it e.g. loop.fmu")
     if not step > 0.0:
-        raise InputError(f"{output}: --step: {step} must be > 0; give the communication step in s, e.g. 0.001")
+        raise InputError(f"{output}: step: {step} must be > 0; give the communication step in s, e.g. 0.001")
     heart = _component(HEART, Path(heart_fmu))
     network = _component(NETWORK, Path(network_fmu))
     components = [heart, network]

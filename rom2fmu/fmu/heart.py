@@ -42,15 +42,16 @@ from rom2fmu.solver.simulator import Simulator
 _UNIT_OF_KEY = {"Emax": None, "Emin": None, "Vrd": None, "Vrs": None, "Impedance": "dyn.s2/cm5"}
 
 
-def _timing(data: dict[str, Any]) -> dict[str, tuple[list[list[Any]], float, str]]:
+def heart_timing(data: dict[str, Any]) -> dict[str, tuple[list[list[Any]], float, str]]:
     """The heart's timing as fixed FMU parameters: name -> (the places in the network's JSON that
     hold it, its value there, description). The period is the cardiac period and the end of the
-    two constant tables; the ventricle's contraction is its activation function's."""
+    heart's two constant tables; the ventricle's contraction is its activation function's.
+    ``data`` is the heart's network or a network holding it (a closed loop)."""
     chamber = next(i for i, c in enumerate(data["chambers"]) if c["name"] == LV)
     activation = data["chambers"][chamber]["activation_function"]
     period = [["simulation_parameters", "cardiac_period"]] + [
         ["boundary_conditions", i, "bc_values", "t", len(bc["bc_values"]["t"]) - 1]
-        for i, bc in enumerate(data["boundary_conditions"]) if "t" in bc["bc_values"]]
+        for i, bc in enumerate(data["boundary_conditions"]) if bc["bc_name"] in (VENOUS, AORTA)]
     return {
         "period": (period, float(data["simulation_parameters"]["cardiac_period"]),
                    "heart period [s] (60 / heart rate)"),
@@ -78,25 +79,27 @@ def heart_interface(network: Network) -> FmuInterface:
     for name, (block, key, description) in TUNABLE.items():
         unit = _UNIT_OF_KEY[key] if key in _UNIT_OF_KEY else parameter_unit(key)
         add(name, "parameter", "tunable", unit, description, ("parameter", block, key))
-    for name, (paths, value, description) in _timing(network_to_dict(network)).items():
+    for name, (paths, value, description) in heart_timing(network_to_dict(network)).items():
         add(name, "parameter", "fixed", "s", description, ("network_value", paths), value)
     add("dt", "parameter", "tunable", "s", "internal time step of the generalized-alpha solver", ("time_step",))
     return FmuInterface(variables, network, AORTA, [], [AORTA])
 
 
-def _start_values(iface: FmuInterface, p: HeartParameters) -> float:
-    """Start values of every variable (the timing's are set with the interface): the parameters'
-    values and the state after initialisation."""
+def fill_start_values(iface: FmuInterface, inputs: dict[str, float]) -> float:
+    """Every start value but the fixed network values' (set with the interface): the parameters'
+    values, the inputs' (``inputs``: condition -> value) and the outputs after initialisation
+    with those inputs held; returns the internal time step [s]."""
     sim = Simulator(iface.network)
     for var in iface.variables:
         kind = var.binding[0]
         if kind == "parameter":
             var.start = sim.get_parameter(var.binding[1], var.binding[2])
         elif kind == "input":
-            var.start = p.P_ao_initial
+            var.start = inputs[var.binding[1]]
         elif kind == "time_step":
             var.start = sim.dt
-    sim.set_input(AORTA, p.P_ao_initial)
+    for bc, value in inputs.items():
+        sim.set_input(bc, value)
     sim.initialize()
     for var in iface.variables:
         kind = var.binding[0]
@@ -106,27 +109,35 @@ def _start_values(iface: FmuInterface, p: HeartParameters) -> float:
     return float(sim.dt)
 
 
-def build_heart_fmu(output: str | os.PathLike[str], p: HeartParameters | None = None, *,
-                    with_loader: bool = True, progress: Progress | None = None) -> BuiltFmu:
-    """Write the heart FMU to ``output`` (atomically)."""
-    progress = progress or Progress.silent()
-    p = p or HeartParameters()
-    output = Path(output)
-    if output.suffix.lower() != ".fmu":
-        raise InputError(f"{output}: output: an FMU file must end in .fmu; name it e.g. heart.fmu")
-    network = heart_network(p)
-    iface = heart_interface(network)
-    dt = _start_values(iface, p)
+def write_loop_fmu(output: Path, iface: FmuInterface, description: str, *, period: float, with_loader: bool,
+                   progress: Progress) -> BuiltFmu:
+    """Write an FMU of ``iface`` (its start values filled in here, its network's initialisation
+    with the heart's port held at the heart's ``ao`` pressure if it has that port) atomically;
+    its default experiment is 10 beats of ``period`` [s] at 1 ms."""
+    port = AORTA if any(v.binding == ("input", AORTA) for v in iface.variables) else None
+    p_ao = iface.network.boundary_condition(AORTA).values["P"][0] if port else 0.0
+    dt = fill_start_values(iface, {AORTA: p_ao} if port else {})
     ver = rom2fmu_version()
-    description = (f"Left heart (time-varying elastance ventricle, mitral and aortic ValveTanh, venous pressure "
-                   f"{p.P_venous / MMHG:.1f} mmHg), period {p.period} s; input P_ao, output Q_ao; CGS units; "
-                   f"generated by rom2fmu {ver}")
     progress.stage(f"writing {output}")
     with atomic_path(output) as tmp:
-        built = write_fmu(tmp, iface, network_to_dict(network), model_name=output.stem, description=description,
-                          version=ver, default_experiment={"startTime": 0.0, "stopTime": 10 * p.period,
-                                                           "stepSize": 1e-3},
+        built = write_fmu(tmp, iface, network_to_dict(iface.network), model_name=output.stem,
+                          description=f"{description}; CGS units; generated by rom2fmu {ver}", version=ver,
+                          default_experiment={"startTime": 0.0, "stopTime": 10 * period, "stepSize": 1e-3},
                           dt=dt, with_loader=with_loader)
     progress.done()
     built.path = output
     return built
+
+
+def build_heart_fmu(output: str | os.PathLike[str], p: HeartParameters | None = None, *,
+                    with_loader: bool = True, progress: Progress | None = None) -> BuiltFmu:
+    """Write the heart FMU to ``output`` (atomically)."""
+    p = p or HeartParameters()
+    output = Path(output)
+    if output.suffix.lower() != ".fmu":
+        raise InputError(f"{output}: output: an FMU file must end in .fmu; name it e.g. heart.fmu")
+    iface = heart_interface(heart_network(p))
+    description = (f"Left heart (time-varying elastance ventricle, mitral and aortic ValveTanh, venous pressure "
+                   f"{p.P_venous / MMHG:.1f} mmHg), period {p.period} s; input P_ao, output Q_ao")
+    return write_loop_fmu(output, iface, description, period=p.period, with_loader=with_loader,
+                          progress=progress or Progress.silent())

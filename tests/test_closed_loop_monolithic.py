@@ -1,0 +1,120 @@
+"""The monolithic coupled FMU (``couple(..., mode="monolithic")``, the default for rom2fmu's own
+parts): heart, network and outlet models merged into one network FMU. Run by fmpy for 10 beats
+at 1 ms on real patient networks (VMR), the demo surface's network and the built-in
+bifurcation, its cap pressures are the monolithic reference run's (the same network solved by
+rom2fmu's solver in the test) and physiological."""
+from __future__ import annotations
+
+import json
+import zipfile
+
+import fmpy
+import numpy as np
+import pytest
+
+from rom2fmu.closed_loop.compose import closed_loop_network, cosimulation_start
+from rom2fmu.closed_loop.heart import HeartParameters
+from rom2fmu.closed_loop.reference import run_monolithic
+from rom2fmu.errors import InputError
+from rom2fmu.fmu.couple import couple
+from rom2fmu.fmu.demo import demo_network
+from rom2fmu.fmu.export import build_fmu
+from rom2fmu.fmu.heart import build_heart_fmu
+from rom2fmu.fmu.monolithic import monolithic_fmu
+from rom2fmu.fmu.outlet import build_rcr_fmu, rcr_network
+from rom2fmu.network.svzerod_json import load_network, network_from_dict
+from rom2fmu.physics import MMHG
+
+BEATS = 10
+NETWORKS = {"0075_1001": "vmr_0075_1001/0075_1001_standard_0d.json",
+            "0104_0001": "vmr_calibrated_0d/0104_0001_optimal_from_0d.json"}
+
+
+@pytest.fixture(scope="module")
+def heart(tmp_path_factory):
+    path = tmp_path_factory.mktemp("heart") / "heart.fmu"
+    build_heart_fmu(path)
+    return path
+
+
+def _cap_nodes(network) -> dict[str, str]:
+    """FMU output name -> the unknown of the reference run at that cap."""
+    return {f"network.P_{v.outlet_bc}": f"pressure:{v.name}:{v.outlet_bc}" for v in network.vessels if v.outlet_bc}
+
+
+def _network(name, shared_data, tmp_path):
+    """(source network, its FMU)."""
+    if name == "builtin":
+        network = demo_network()
+    elif name == "demo":
+        from rom2fmu.cli import main
+
+        assert main(["demo", "-o", str(tmp_path / "demo.fmu"), "--quiet"]) == 0
+        network = network_from_dict(json.loads(zipfile.ZipFile(tmp_path / "demo.fmu").read("resources/network.json")))
+        return network, tmp_path / "demo.fmu"
+    else:
+        network = load_network(shared_data / NETWORKS[name])
+    build_fmu(network, tmp_path / "net.fmu")
+    return network, tmp_path / "net.fmu"
+
+
+@pytest.mark.parametrize("name", ["builtin", "demo", "0075_1001", "0104_0001"])
+def test_monolithic_loop_fmu_is_the_reference_and_physiological(name, heart, shared_data, tmp_path):
+    network, net_fmu = _network(name, shared_data, tmp_path)
+    loop = couple(heart, net_fmu, tmp_path / "loop.fmu")  # the default: every part is rom2fmu's
+    md = fmpy.read_model_description(str(loop))
+    assert not [v for v in md.modelVariables if v.causality == "input"]
+    p = HeartParameters()
+    t_end = BEATS * p.period
+    nodes = _cap_nodes(network)
+    result = fmpy.simulate_fmu(str(loop), stop_time=t_end, output_interval=1e-3, output=list(nodes) + ["heart.Q_ao"])
+    mono = closed_loop_network(network, p, initial_condition=cosimulation_start(network, p))
+    tm, ref = run_monolithic(mono, t_end, 1e-3, list(nodes.values()))
+    assert len(result["time"]) == len(tm)
+    last = result["time"] > t_end - p.period - 1e-9
+    for out, node in nodes.items():
+        # the same equations solved at once: the reference's values to round-off
+        assert np.max(np.abs(result[out] - ref[node])) / MMHG < 1e-6, out
+        P = result[out][last] / MMHG
+        assert 90.0 < P.max() < 150.0 and 50.0 < P.min() < 100.0, (out, P.max(), P.min())
+    assert 3.5 < result["heart.Q_ao"][last].mean() * 0.06 < 6.0  # cardiac output, L/min
+
+
+def test_outlet_models_and_tuned_parameters(heart, tmp_path):
+    """External outlets closed by outlet FMUs of the network's own RCRs are the network with its
+    RCRs; a tuned heart parameter and a new period are the reference with that heart."""
+    network = demo_network()
+    build_fmu(network, tmp_path / "netx.fmu", outlets_external=True)
+    caps = [v.outlet_bc for v in network.vessels if v.outlet_bc]
+    outlets = {}
+    for cap in caps:
+        v = network.boundary_condition(cap).values
+        build_rcr_fmu(tmp_path / f"{cap}.fmu", v["Rp"], v["C"], v["Rd"], v["Pd"])
+        outlets[cap] = tmp_path / f"{cap}.fmu"
+    loop = couple(heart, tmp_path / "netx.fmu", tmp_path / "loop.fmu", outlets=outlets)
+    names = {v.name for v in fmpy.read_model_description(str(loop)).modelVariables}
+    assert {f"network.Q_{caps[0]}", f"{caps[0]}.P_in", f"{caps[0]}.RCR.Rp", "heart.LV.Emax", "heart.period"} <= names
+    p = HeartParameters(period=1.0, points_per_cycle=1001, Emax=1.3 * HeartParameters().Emax)
+    t_end = 2.0
+    result = fmpy.simulate_fmu(str(loop), stop_time=t_end, output_interval=1e-3,
+                               start_values={"heart.period": p.period, "heart.LV.Emax": p.Emax},
+                               output=[f"{cap}.P_in" for cap in caps] + [f"network.Q_{cap}" for cap in caps])
+    mono = closed_loop_network(network, p, initial_condition=cosimulation_start(network, HeartParameters()))
+    nodes = {f"{cap}.P_in": f"pressure:{v.name}:{cap}" for v in network.vessels for cap in caps if v.outlet_bc == cap}
+    tm, ref = run_monolithic(mono, t_end, 1e-3, list(nodes.values()))
+    for out, node in nodes.items():
+        assert np.max(np.abs(result[out] - ref[node])) / MMHG < 1e-3, out
+    base = run_monolithic(closed_loop_network(network), t_end, 1e-3, list(nodes.values()))[1]
+    assert max(np.max(np.abs(ref[n] - base[n])) for n in nodes.values()) / MMHG > 10.0  # the tuning took effect
+
+
+def test_monolithic_refuses_what_it_cannot_merge(heart, tmp_path):
+    build_fmu(demo_network(), tmp_path / "netx.fmu", outlets_external=True)
+    with pytest.raises(InputError, match="RCR_left_iliac, RCR_right_iliac are external"):
+        monolithic_fmu(heart, tmp_path / "netx.fmu", tmp_path / "loop.fmu")
+    (tmp_path / "other.fmu").write_bytes(b"not a zip")
+    with pytest.raises(InputError, match="other.fmu: network FMU: not written by rom2fmu"):
+        monolithic_fmu(heart, tmp_path / "other.fmu", tmp_path / "loop.fmu")
+    with pytest.raises(InputError, match="nowhere is not an outlet"):
+        monolithic_fmu(heart, demo_network(), tmp_path / "loop.fmu", outlets={"nowhere": rcr_network()})
+    assert not (tmp_path / "loop.fmu").exists()
