@@ -6,7 +6,9 @@ rom2fmu's solver in the test) and physiological."""
 from __future__ import annotations
 
 import json
+import subprocess
 import zipfile
+from pathlib import Path
 
 import fmpy
 import numpy as np
@@ -118,3 +120,39 @@ def test_monolithic_refuses_what_it_cannot_merge(heart, tmp_path):
     with pytest.raises(InputError, match="nowhere is not an outlet"):
         monolithic_fmu(heart, demo_network(), tmp_path / "loop.fmu", outlets={"nowhere": rcr_network()})
     assert not (tmp_path / "loop.fmu").exists()
+
+
+FMU_CHECK = Path(__file__).resolve().parents[2] / "shared" / "tools" / "fmuCheck.linux64"
+
+
+def test_coupled_fmu_declares_what_it_does(heart, tmp_path):
+    """fmpy's validation, the FMI Compliance Checker at 0.5, 1 and 2.5 ms (the FMU takes any
+    step: at 0.5 ms it is the reference run at 0.5 ms), units kept, linux64 binaries only."""
+    from fmpy.validation import validate_fmu
+
+    network = demo_network()
+    build_fmu(network, tmp_path / "net.fmu")
+    loop = couple(heart, tmp_path / "net.fmu", tmp_path / "loop.fmu")
+    assert validate_fmu(str(loop)) == []
+    names = zipfile.ZipFile(loop).namelist()
+    assert {n.split("/")[1] for n in names if n.startswith("binaries/")} == {"linux64"}
+    assert not [n for n in names if n.lower().endswith("container.zip")]
+    units = {v.name: v.unit for v in fmpy.read_model_description(str(loop)).modelVariables}
+    assert units["heart.Q_ao"] == "mL/s" and units["network.P_RCR_left_iliac"] == "dyn/cm2" and units["dt"] == "s"
+    if not FMU_CHECK.is_file():
+        pytest.skip(f"{FMU_CHECK} is absent")
+    p = HeartParameters()
+    mono = closed_loop_network(network, p, initial_condition=cosimulation_start(network, p))
+    node = "pressure:branch1_seg0:RCR_left_iliac"
+    for h in (5e-4, 1e-3, 2.5e-3):
+        csv = tmp_path / f"check_{h}.csv"
+        run = subprocess.run([str(FMU_CHECK), "-h", repr(h), "-s", "0.8", "-n", "0", "-o", str(csv), str(loop)],
+                             capture_output=True, text=True, timeout=600)
+        assert run.returncode == 0 and "[ERROR]" not in run.stderr and "[FATAL]" not in run.stderr, run.stderr[-2000:]
+        header = csv.read_text().splitlines()[0].replace('"', "").split(",")
+        rows = np.loadtxt(csv, delimiter=",", skiprows=1)
+        got = rows[:, header.index("network.P_RCR_left_iliac")]
+        tm, ref = run_monolithic(mono, 0.8, min(h, 1e-3), [node])
+        expected = np.interp(rows[:, 0], tm, ref[node])
+        # 0.5 and 1 ms: the reference at that step; 2.5 ms (internal steps of 1, 1, 0.5 ms): within 1 mmHg
+        assert np.max(np.abs(got - expected)) / MMHG < (1e-6 if h <= 1e-3 else 1.0), h
