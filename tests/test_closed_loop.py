@@ -3,6 +3,8 @@ network solved as ONE network by the project's solver, external outlet FMUs agai
 RCRs, and the container FMU run by fmpy."""
 from __future__ import annotations
 
+import zipfile
+
 import numpy as np
 import pytest
 
@@ -114,6 +116,13 @@ def test_container_fmu_runs_in_fmpy_like_the_master(fmus, tmp_path):
     import fmpy
 
     loop = couple(fmus / "heart.fmu", fmus / "net.fmu", tmp_path / "loop.fmu", mode="explicit")
+    # it declares what it does: a fixed step, the parts' units, linux64 (the parts' only platform)
+    md = fmpy.read_model_description(str(loop))
+    assert md.coSimulation.canHandleVariableCommunicationStepSize is False
+    assert {v.name: v.unit for v in md.modelVariables}["network.P_RCR_left_iliac"] == "dyn/cm2"
+    names = zipfile.ZipFile(loop).namelist()
+    assert "Container.zip" not in names and {n.split("/")[1] for n in names if n.count("/") > 1
+                                             and n.startswith("binaries/")} == {"linux64"}
     t_end = 2 * HeartParameters().period
     r = fmpy.simulate_fmu(str(loop), stop_time=t_end, output_interval=1e-3,
                           output=["network.P_in", "heart.Q_ao", "network.P_RCR_left_iliac"])
