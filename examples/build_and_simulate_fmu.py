@@ -35,7 +35,7 @@ def main() -> None:
     if args.network:
         network = rom2fmu.load_network(args.network)
     else:
-        network = rom2fmu.build_network(demo_surface(), default_outlets="RCR")
+        network = rom2fmu.build_network(demo_surface(), default_outlets="RCR", cardiac_output_l_min=5.0)  # as rom2fmu demo
     name = Path(args.network).stem if args.network else "demo"
     outdir = Path(args.outdir)
     outdir.mkdir(parents=True, exist_ok=True)

@@ -3,16 +3,22 @@ network solved as ONE network by the project's solver, external outlet FMUs agai
 RCRs, and the container FMU run by fmpy."""
 from __future__ import annotations
 
+import zipfile
+
 import numpy as np
 import pytest
 
 from rom2fmu.errors import InputError
-from rom2fmu.fmu.couple import couple, gauss_seidel
+from rom2fmu.closed_loop.compose import closed_loop_network, cosimulation_start
+from rom2fmu.closed_loop.heart import HeartParameters
+from rom2fmu.closed_loop.masters import gauss_seidel
+from rom2fmu.closed_loop.reference import run_monolithic
+from rom2fmu.fmu.couple import couple
 from testkit.demo_network import demo_network
 from rom2fmu.fmu.export import build_fmu
-from rom2fmu.fmu.heart import (MMHG, HeartParameters, build_heart_fmu, closed_loop_network, cosimulation_start,
-                               run_monolithic)
+from rom2fmu.fmu.heart import build_heart_fmu
 from rom2fmu.fmu.outlet import build_rcr_fmu, rcr_network
+from rom2fmu.physics import MMHG
 
 CAPS = ["RCR_left_iliac", "RCR_right_iliac"]
 CAP_NODES = ["pressure:branch1_seg0:RCR_left_iliac", "pressure:branch2_seg0:RCR_right_iliac"]
@@ -109,7 +115,14 @@ def test_external_outlet_fmus_reproduce_internal_rcrs(fmus):
 def test_container_fmu_runs_in_fmpy_like_the_master(fmus, tmp_path):
     import fmpy
 
-    loop = couple(fmus / "heart.fmu", fmus / "net.fmu", tmp_path / "loop.fmu")
+    loop = couple(fmus / "heart.fmu", fmus / "net.fmu", tmp_path / "loop.fmu", mode="explicit")
+    # it declares what it does: a fixed step, the parts' units, linux64 (the parts' only platform)
+    md = fmpy.read_model_description(str(loop))
+    assert md.coSimulation.canHandleVariableCommunicationStepSize is False
+    assert {v.name: v.unit for v in md.modelVariables}["network.P_RCR_left_iliac"] == "dyn/cm2"
+    names = zipfile.ZipFile(loop).namelist()
+    assert "Container.zip" not in names and {n.split("/")[1] for n in names if n.count("/") > 1
+                                             and n.startswith("binaries/")} == {"linux64"}
     t_end = 2 * HeartParameters().period
     r = fmpy.simulate_fmu(str(loop), stop_time=t_end, output_interval=1e-3,
                           output=["network.P_in", "heart.Q_ao", "network.P_RCR_left_iliac"])
@@ -134,9 +147,10 @@ def test_container_fmu_runs_in_fmpy_like_the_master(fmus, tmp_path):
     np.testing.assert_allclose(got, r["network.P_RCR_left_iliac"][100::100], rtol=1e-9)
 
 
-def test_couple_refuses_unconnected_external_outlets(fmus, tmp_path):
-    with pytest.raises(InputError, match="not connected"):
-        couple(fmus / "heart.fmu", fmus / "netx.fmu", tmp_path / "loop.fmu")
+@pytest.mark.parametrize("mode, message", [("explicit", "not connected"), ("monolithic", "are external")])
+def test_couple_refuses_unconnected_external_outlets(fmus, tmp_path, mode, message):
+    with pytest.raises(InputError, match=message):
+        couple(fmus / "heart.fmu", fmus / "netx.fmu", tmp_path / "loop.fmu", mode=mode)
     assert not (tmp_path / "loop.fmu").exists()
 
 
@@ -186,7 +200,8 @@ def test_container_with_outlet_fmus_matches_the_master(fmus, tmp_path):
     import fmpy
 
     same = fmus / "RCR_left_iliac.fmu"  # the demo's two RCRs are equal: one FMU serves both outlets
-    loop = couple(fmus / "heart.fmu", fmus / "netx.fmu", tmp_path / "loopx.fmu", outlets={c: same for c in CAPS})
+    loop = couple(fmus / "heart.fmu", fmus / "netx.fmu", tmp_path / "loopx.fmu", outlets={c: same for c in CAPS},
+                  mode="explicit")
     t_end = HeartParameters().period
     r = fmpy.simulate_fmu(str(loop), stop_time=t_end, output_interval=1e-3,
                           output=[f"network.Q_{c}" for c in CAPS] + [f"{c}.P_in" for c in CAPS])

@@ -9,7 +9,7 @@ import pytest
 
 from rom2fmu.network import schema
 from rom2fmu.network.svzerod_json import load_network, network_from_dict
-from rom2fmu.network.trees import binary_tree
+from testkit.trees import binary_tree
 from rom2fmu.solver.block import Context
 from rom2fmu.solver.blocks import REGISTRY
 from rom2fmu.solver.simulator import Simulator, SimulatorState

@@ -38,7 +38,9 @@ def run_demo(args: argparse.Namespace) -> int:
         write_model_surface(surface, args.surface)
         print(f"rom2fmu: built-in surface written to {args.surface} (face names in its .mdl)")
     progress = progress_display(args)
-    network = pipeline.build_network(surface, default_outlets="RCR", progress=progress)
+    # 5 L/min as before the inflow was sized to the inlet: the demo stands for a whole aorta, which
+    # its closed loops with a heart need (the sized 1.4 L/min would put 180 mmHg behind a heart)
+    network = pipeline.build_network(surface, default_outlets="RCR", cardiac_output_l_min=5.0, progress=progress)
     pipeline.export_fmu(network, args.output, inlet_pressure=args.inlet_pressure, outlets=args.outlets,
                         source="rom2fmu_builtin_bifurcation", progress=progress)
     return 0
@@ -52,7 +54,8 @@ def add_heart(sub: argparse._SubParsersAction) -> None:
 
 
 def run_heart(args: argparse.Namespace) -> int:
-    from rom2fmu.fmu.heart import HeartParameters, build_heart_fmu
+    from rom2fmu.closed_loop.heart import HeartParameters
+    from rom2fmu.fmu.heart import build_heart_fmu
 
     params = HeartParameters(period=args.period, points_per_cycle=int(round(args.period / 1e-3)) + 1)
     build_heart_fmu(args.output, params, progress=progress_display(args))
@@ -77,13 +80,19 @@ def run_rcr(args: argparse.Namespace) -> int:
 
 
 def add_couple(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("couple", help="one container FMU of a heart FMU and a network FMU (fmpy container)")
+    p = sub.add_parser("couple", help="one FMU of a closed loop: a heart FMU, a network FMU and outlet FMUs")
     p.add_argument("heart", help="heart FMU (rom2fmu heart)")
     p.add_argument("network", help="network FMU (input Q_in, output P_in)")
     p.add_argument("-o", "--output", default="loop.fmu", help="FMU to write (default loop.fmu)")
     p.add_argument("--outlet", action="append", default=[], metavar="CAP=FMU",
                    help="outlet FMU for the external outlet CAP (network exported with --outlets external)")
-    p.add_argument("--step", type=float, default=1e-3, help="communication step in s (default 0.001)")
+    p.add_argument("--mode", choices=("auto", "monolithic", "explicit"), default="auto",
+                   help="monolithic: the parts' networks merged into one network FMU, the same equations solved at "
+                   "once (every part must be rom2fmu's); explicit: fmpy's container, explicit Gauss-Seidel at --step, "
+                   "stable only while the network's inlet is not much stiffer than the heart's port; auto (default): "
+                   "monolithic where it can be")
+    p.add_argument("--step", type=float, default=1e-3, help="communication step of the explicit container in s "
+                   "(default 0.001)")
     p.add_argument("--quiet", action="store_true", help="no progress display")
 
 
@@ -96,5 +105,7 @@ def run_couple(args: argparse.Namespace) -> int:
         if not sep or not cap or not path:
             raise InputError(f"--outlet {item}: expected CAP=FMU; e.g. --outlet RCR_1=rcr1.fmu")
         outlets[cap] = path
-    couple(args.heart, args.network, args.output, outlets=outlets, step=args.step, progress=progress_display(args))
+    path = couple(args.heart, args.network, args.output, outlets=outlets, mode=args.mode, step=args.step,
+                  progress=progress_display(args))
+    print(f"rom2fmu: closed-loop FMU written to {path}; `rom2fmu info {path}` lists its variables")
     return 0
