@@ -8,5 +8,5 @@ from setuptools import find_packages, setup
 setup(
     packages=find_packages(include=["rom2fmu", "rom2fmu.*"]) + ["rom2fmu.fmu_templates"],
     package_dir={"rom2fmu.fmu_templates": "fmu_templates"},
-    package_data={"rom2fmu.fmu_templates": ["*.c"]},
+    package_data={"rom2fmu.fmu_templates": ["*.c", "*.h"]},
 )

@@ -68,12 +68,17 @@ def test_model_description_structure_and_flags(demo_fmu):
     assert cs["canHandleVariableCommunicationStepSize"] == "true"
     assert cs["needsExecutionTool"] == "false" and cs["providesDirectionalDerivative"] == "false"
     variables = root.find("ModelVariables").findall("ScalarVariable")
-    for sv in variables:
-        if sv.get("causality") == "output":
-            assert sv.get("initial") == "exact"
+    initial = {sv.get("causality"): sv.get("initial") for sv in variables}
+    # outputs follow the parameters at initialisation: their start is an approximation
+    assert initial == {"input": None, "output": "approx", "parameter": "exact"}
+    minimum = {sv.get("name"): sv.find("Real").get("min") for sv in variables}
+    assert minimum["RCR_left_iliac.Rp"] == minimum["RCR_left_iliac.C"] == minimum["dt"] == "0.0"
+    assert minimum["Q_in"] is None and minimum["RCR_left_iliac.Pd"] is None  # pressures and flows may be negative
     unknowns = root.find("ModelStructure").find("Outputs").findall("Unknown")
     assert len(unknowns) == 6
     assert all(u.get("dependencies") == "" for u in unknowns)  # no direct feedthrough
+    initial_unknowns = root.find("ModelStructure").find("InitialUnknowns").findall("Unknown")
+    assert [u.get("index") for u in initial_unknowns] == [u.get("index") for u in unknowns]
     assert "built-in demo" in root.get("description") and "rom2fmu" in root.get("generationTool")
 
 

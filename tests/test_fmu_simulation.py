@@ -340,8 +340,9 @@ def test_misuse_is_refused_with_a_logged_message(demo):
     texts = [m for st, m in s.messages if st >= 2]
     for expected in ("call fmi2ExitInitializationMode first", "communication step 0.0 must be > 0",
                      "is not the FMU's time", "Q_init: fixed parameter", "P_in is an output",
-                     "RCR_left_iliac.C: parameter inf is not a finite number", "time step -1.0 must be > 0",
-                     "P_in is not an input", "Q_in: input nan", "was set to a non-finite value"):
+                     "RCR_left_iliac.C: parameter inf is not a finite number",
+                         "time step -1.0 is below its minimum 0.0",
+                     "order 1: not an input", "Q_in: input nan", "was set to a non-finite value"):
         assert any(expected in t for t in texts), expected
     s.fmu.terminate()
     assert _status(lambda: s.fmu.doStep(0.005, 0.005)) == 3  # after terminate

@@ -2,8 +2,8 @@
 
 The FMU's start values are real: the exporter runs the network's own steady initial state
 (the inflow held at ``Q_init``, the mean of the source inflow) with rom2fmu's solver, so the
-outputs' ``start`` (``initial="exact"``) are what the FMU reports after initialisation with
-default parameters, and ``P_init`` / external outlet pressures start where the source network
+outputs' ``start`` (``initial="approx"``: they follow the parameters) are what the FMU reports
+after initialisation with default parameters, and ``P_init`` / external outlet pressures start where the source network
 settles.
 """
 from __future__ import annotations

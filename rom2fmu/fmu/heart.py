@@ -243,7 +243,7 @@ _TUNABLE = {
     "root.C": (ROOT, "C", "aortic root compliance"),
     "P_venous": (VENOUS, "P", "pulmonary venous (filling) pressure"),
 }
-_UNIT_OF_KEY = {"Emax": None, "Emin": None, "Vrd": None, "Vrs": None, "Impedance": "dyn.s2/cm5"}
+_UNIT_OF_KEY = {"Impedance": "dyn.s2/cm5"}
 
 
 def _timing(data: dict[str, Any]) -> dict[str, tuple[list[list[Any]], float, str]]:

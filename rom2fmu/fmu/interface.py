@@ -36,14 +36,21 @@ UNITS: dict[str, tuple[dict[str, int], float]] = {
     "dyn.s/cm5": ({"kg": 1, "m": -4, "s": -1}, 1e5),
     "cm5/dyn": ({"kg": -1, "m": 4, "s": 2}, 1e-5),
     "dyn.s2/cm5": ({"kg": 1, "m": -4}, 1e5),
+    "dyn/cm5": ({"kg": 1, "m": -4, "s": -2}, 1e5),
+    "mL": ({"m": 3}, 1e-6),
 }
 
+#: Units of values that are never negative (resistances, compliances, inertances, elastances,
+#: volumes, times): such parameters get ``min="0"`` and the FMU refuses values below it.
+NONNEGATIVE_UNITS = frozenset({"dyn.s/cm5", "cm5/dyn", "dyn.s2/cm5", "dyn/cm5", "mL", "s"})
+
 _KIND_OF_FIRST_LETTER = {"R": "dyn.s/cm5", "C": "cm5/dyn", "P": "dyn/cm2", "L": "dyn.s2/cm5",
-                         "T": "s", "Q": "mL/s"}
+                         "T": "s", "Q": "mL/s", "E": "dyn/cm5", "V": "mL"}
 
 
 def parameter_unit(key: str) -> str | None:
-    """The unit of a boundary-condition value by svZeroDSolver's naming (Rp, C, Pd, L, T_vc...)."""
+    """The unit of a block or boundary-condition value by svZeroDSolver's naming (Rp, C, Pd, L,
+    T_vc, Emax, Vrd...)."""
     return _KIND_OF_FIRST_LETTER.get(key[:1])
 
 
@@ -66,7 +73,16 @@ class FmuVariable:
     description: str
     binding: tuple
     start: float = 0.0
-    initial: str | None = None  # exact for outputs and parameters, none for inputs
+    initial: str | None = None  #: derived from the causality (see __post_init__); any value given is replaced
+    minimum: float | None = None  #: derived from the unit for parameters unless given
+
+    def __post_init__(self) -> None:
+        # Outputs are computed at initialisation from the parameters (their start is the steady
+        # state with the defaults: an approximation once a parameter changes); parameters are
+        # what they are set to; inputs have no ``initial``. The unit decides what cannot be negative.
+        self.initial = {"output": "approx", "parameter": "exact"}.get(self.causality)
+        if self.minimum is None and self.causality == "parameter" and self.unit in NONNEGATIVE_UNITS:
+            self.minimum = 0.0
 
 
 @dataclass
@@ -179,9 +195,8 @@ def build_interface(network: Network, *, inlet_pressure: bool = False, outlets_e
         if any(v.name == name for v in variables):
             raise InputError(f"{source}: boundary conditions: two FMU variables would be called "
                              f"'{name}'; rename one of the boundary conditions")
-        initial = None if causality == "input" else "exact"
         variables.append(FmuVariable(name, len(variables), causality, variability, unit, description,
-                                     binding, float(start), initial))
+                                     binding, float(start)))
 
     # inputs first, then outputs, then parameters (value references in that order)
     if inlet_pressure:

@@ -3,14 +3,16 @@
 Layout of a rom2fmu network FMU (FMI 2.0 co-simulation, linux64)::
 
     modelDescription.xml
-    binaries/linux64/<id>.so      the C loader (fmu_templates/fmu_loader.c), or, without a C
+    binaries/linux64/<id>.so      the C loader (fmu_templates/fmu_*.c), or, without a C
                                   compiler, pythonfmu's binary itself
     resources/slavemodule.txt     name of the slave module, read by pythonfmu's binary
     resources/<slave>.py          fmu_templates/slave_module.py with the package name filled in
-    resources/<package>/          rom2fmu's network model and solver, renamed (relative imports)
+    resources/<package>/          rom2fmu's network model and solver, renamed (relative imports),
+                                  and the slave's protocol and state modules (fmu_templates/)
     resources/pythonfmu/          pythonfmu's Python runtime (base class of the slave)
     resources/network.json        the network the FMU simulates (svZeroDSolver JSON)
     resources/interface.json      every value reference and what it is bound to
+    resources/guid.txt            the GUID (fmuGUID must match it), of the content of every other file
     resources/pythonfmu_export.so pythonfmu's binary, loaded by the loader
     resources/libpython.txt, pythonhome.txt, pythonpath.txt
                                   the exporting interpreter, for hosts without Python
@@ -18,7 +20,7 @@ Layout of a rom2fmu network FMU (FMI 2.0 co-simulation, linux64)::
 We zip it ourselves instead of calling ``pythonfmu build``: the builder imports and
 instantiates the slave in the exporting process (leaving its module in ``sys.modules`` and its
 folder on ``sys.path``) and writes a model description without units, dependencies or
-``initial="exact"`` that we would replace anyway; its runtime files and binary are reused as is.
+``initial`` that we would replace anyway; its runtime files and binary are reused as is.
 """
 from __future__ import annotations
 
@@ -60,7 +62,11 @@ def _templates_dir() -> Path:
 
 TEMPLATES = _templates_dir()
 SLAVE_TEMPLATE = TEMPLATES / "slave_module.py"
-LOADER_SOURCE = TEMPLATES / "fmu_loader.c"
+#: Modules of the slave carried into the FMU's package as they are (they import relatively).
+SLAVE_MODULES = tuple(TEMPLATES / name for name in ("slave_protocol.py", "slave_state.py"))
+#: The loader's sources and headers (rom2fmu_protocol.h: the struct shared with slave_protocol.py).
+LOADER_SOURCES = tuple(TEMPLATES / name for name in ("fmu_loader.c", "fmu_instance.c", "fmu_values.c", "fmu_states.c"))
+LOADER_HEADERS = tuple(TEMPLATES / name for name in ("fmu_loader.h", "rom2fmu_protocol.h"))
 PYTHONFMU_DIR = Path(pythonfmu.__file__).resolve().parent
 PYTHONFMU_BINARY = PYTHONFMU_DIR / "resources" / "binaries" / "linux64" / "libpythonfmu-export.so"
 FMI_HEADERS = Path(__import__("fmpy").__file__).resolve().parent / "c-code"
@@ -70,12 +76,6 @@ FMI_HEADERS = Path(__import__("fmpy").__file__).resolve().parent / "c-code"
 CARRIED_ROOTS: tuple[str, ...] = ("errors.py", "network/model.py", "network/svzerod_json.py", "solver/simulator.py")
 #: Top-level modules the carried code may import absolutely (besides the standard library).
 CARRIED_THIRD_PARTY = frozenset({"numpy", "scipy"})
-#: The slave reads fmi2SetRealInputDerivatives(vr) as fmi2SetReal(vr + this), mapped by the loader.
-DERIVATIVE_VR_OFFSET = 1 << 30
-#: fmi2GetReal(this + 0..6) gives the loader the addresses of the slave's value arrays and of what
-#: it calls for doStep.
-#: (Both offsets stay below 2**31: pythonfmu hands value references to Python as signed ints.)
-ADDRESS_VR_OFFSET = 3 << 29
 PACKAGE_PLACEHOLDER = "__ROM2FMU_PACKAGE__"
 
 
@@ -165,9 +165,8 @@ def compile_loader(target: Path) -> str | None:
     compiler = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
     if compiler is None:
         return "no C compiler (cc or gcc, or $CC) found"
-    cmd = [compiler, "-shared", "-fPIC", "-O2", "-o", str(target), str(LOADER_SOURCE), f"-I{FMI_HEADERS}",
-           f"-DROM2FMU_DERIVATIVE_VR_OFFSET={DERIVATIVE_VR_OFFSET}u", f"-DROM2FMU_ADDRESS_VR_OFFSET={ADDRESS_VR_OFFSET}u",
-           "-ldl", "-lpthread", "-lm"]
+    cmd = [compiler, "-shared", "-fPIC", "-O2", "-fvisibility=hidden", "-o", str(target),
+           *map(str, LOADER_SOURCES), f"-I{FMI_HEADERS}", f"-I{TEMPLATES}", "-ldl", "-lpthread", "-lm"]
     try:
         proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
     except (OSError, subprocess.TimeoutExpired) as err:
@@ -223,13 +222,18 @@ def _model_description(iface: FmuInterface, *, model_name: str, model_identifier
         real = {"start": repr(float(var.start))}
         if var.unit:
             real["unit"] = var.unit
+        if var.minimum is not None:
+            real["min"] = repr(float(var.minimum))
         ET.SubElement(sv, "Real", real)
     structure = ET.SubElement(root, "ModelStructure")
     outputs = ET.SubElement(structure, "Outputs")
-    for index, var in enumerate(iface.variables, start=1):
-        if var.causality == "output":
-            # Outputs are the state after the last doStep: no direct feedthrough of any input.
-            ET.SubElement(outputs, "Unknown", {"index": str(index), "dependencies": ""})
+    output_indices = [index for index, var in enumerate(iface.variables, start=1) if var.causality == "output"]
+    for index in output_indices:
+        # Outputs are the state after the last doStep: no direct feedthrough of any input.
+        ET.SubElement(outputs, "Unknown", {"index": str(index), "dependencies": ""})
+    initial = ET.SubElement(structure, "InitialUnknowns")
+    for index in output_indices:  # initial="approx": computed at initialisation from every parameter
+        ET.SubElement(initial, "Unknown", {"index": str(index)})
     text = ET.tostring(root, encoding="unicode")
     return minidom.parseString(text).toprettyxml(indent="  ", encoding="UTF-8")
 
@@ -238,14 +242,15 @@ def write_fmu(target: Path, iface: FmuInterface, network_dict: dict, *, model_na
               version: str, default_experiment: dict[str, float], dt: float,
               with_loader: bool = True) -> BuiltFmu:
     """Write the FMU archive for ``iface`` to ``target`` (the caller makes it atomic)."""
-    if not (SLAVE_TEMPLATE.is_file() and LOADER_SOURCE.is_file()):
+    templates = (SLAVE_TEMPLATE, *SLAVE_MODULES, *LOADER_SOURCES, *LOADER_HEADERS)
+    if not all(path.is_file() for path in templates):
         raise RuntimeError(f"rom2fmu's FMU templates are missing (looked for {SLAVE_TEMPLATE}); "
                            f"reinstall rom2fmu (pip install .) from a complete source tree")
     sources = carried_sources()
     network_json = json.dumps(network_dict, indent=1, sort_keys=True)
     template = SLAVE_TEMPLATE.read_text(encoding="utf-8")
     content = hashlib.sha256()
-    for part in [version, network_json, template, LOADER_SOURCE.read_text(encoding="utf-8"),
+    for part in [version, network_json, *(path.read_text(encoding="utf-8") for path in templates),
                  json.dumps(iface.to_json_dict(), sort_keys=True), repr(dt), model_name, description]:
         content.update(part.encode("utf-8"))
     for rel in sources:
@@ -255,8 +260,7 @@ def write_fmu(target: Path, iface: FmuInterface, network_dict: dict, *, model_na
     slave = f"rom2fmu_slave_{digest[:16]}"
     model_identifier = _identifier(model_name)
     spec = iface.to_json_dict()
-    spec.update(dt=dt, derivative_vr_offset=DERIVATIVE_VR_OFFSET, address_vr_offset=ADDRESS_VR_OFFSET,
-                package=package)
+    spec.update(dt=dt, package=package, model_identifier=model_identifier, content_hash=digest)
 
     with tempfile.TemporaryDirectory(prefix="rom2fmu_fmu_") as tmp:
         loader = Path(tmp) / "loader.so"
@@ -271,6 +275,8 @@ def write_fmu(target: Path, iface: FmuInterface, network_dict: dict, *, model_na
         }
         for rel in sources:
             files[f"resources/{package}/{rel.as_posix()}"] = (PACKAGE_ROOT / rel).read_bytes()
+        for module in SLAVE_MODULES:
+            files[f"resources/{package}/{module.name}"] = module.read_bytes()
         for py in sorted(PYTHONFMU_DIR.glob("*.py")):
             files[f"resources/pythonfmu/{py.name}"] = py.read_bytes()
         binary = f"binaries/linux64/{model_identifier}.so"
@@ -294,6 +300,7 @@ def write_fmu(target: Path, iface: FmuInterface, network_dict: dict, *, model_na
         for name in sorted(files):
             guid_hash.update(name.encode() + b"\0" + files[name])
         guid = "{" + str(_uuid_from(guid_hash.digest())) + "}"
+        files["resources/guid.txt"] = guid.encode()  # the loader checks fmi2Instantiate's against it
         timestamp = datetime.now(timezone.utc).isoformat(timespec="seconds").replace("+00:00", "Z")
         files["modelDescription.xml"] = _model_description(
             iface, model_name=model_name, model_identifier=model_identifier, guid=guid, description=description,

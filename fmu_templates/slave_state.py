@@ -1,0 +1,68 @@
+"""What a rom2fmu network slave keeps beside its class: its files, its FMU states and the guard
+of its FMI calls. Travels in the FMU as ``resources/<package>/slave_state.py``.
+"""
+import functools
+import json
+import os
+
+import numpy
+
+from .slave_protocol import pack_state, unpack_state
+from .solver.simulator import SimulatorState
+
+
+_FILES = {}  # "spec", "network", "identity": read once (this package is this FMU's alone)
+
+
+def read_files(resources):
+    """interface.json, network.json and the FMU's identity (its content hash, as bytes)."""
+    if not _FILES:
+        with open(os.path.join(resources, "interface.json"), encoding="utf-8") as f:
+            spec = json.load(f)
+        with open(os.path.join(resources, "network.json"), encoding="utf-8") as f:
+            network = json.load(f)
+        _FILES.update(spec=spec, network=network, identity=spec["content_hash"].encode())
+    return _FILES
+
+
+def guarded(fallback):
+    """An FMI call that never raises: an unexpected exception is logged with status error, puts
+    the instance in the error state (only get, reset and free are then accepted) and the call
+    answers ``fallback(*args)``."""
+    def wrap(method):
+        @functools.wraps(method)
+        def guarded(self, *args):
+            try:
+                return method(self, *args)
+            except Exception as err:
+                self._fail(method.__name__, err)
+                return fallback(*args) if fallback is not None else None
+        return guarded
+    return wrap
+
+
+class SavedState:
+    """An FMU state: the solver's and every value the next step depends on (fixed parameters,
+    the network they built, the inputs the solver's conditions hold, the mode and times)."""
+
+    __slots__ = ("sim", "values", "slope", "invalid", "time", "t0", "stop", "mode", "applied", "built", "error")
+
+    def to_bytes(self, identity):
+        meta = json.dumps({"values": self.values.tolist(), "slope": self.slope.tolist(),
+                           "invalid": self.invalid.tolist(), "time": self.time, "t0": self.t0, "stop": self.stop,
+                           "mode": self.mode, "applied": [[vr, v] for vr, v in self.applied.items()],
+                           "built": list(self.built)}).encode()
+        return pack_state(identity, len(meta).to_bytes(8, "little") + meta + self.sim.to_bytes())
+
+    @classmethod
+    def from_bytes(cls, identity, data):
+        payload = unpack_state(identity, data)
+        size = int.from_bytes(payload[:8], "little")
+        meta = json.loads(payload[8:8 + size].decode())
+        state = cls()
+        state.sim = SimulatorState.from_bytes(payload[8 + size:])
+        state.values, state.slope = numpy.array(meta["values"]), numpy.array(meta["slope"])
+        state.invalid = numpy.array(meta["invalid"], dtype=numpy.int8)
+        state.time, state.t0, state.stop, state.mode = meta["time"], meta["t0"], meta["stop"], meta["mode"]
+        state.applied, state.built, state.error = dict(meta["applied"]), tuple(meta["built"]), None
+        return state
