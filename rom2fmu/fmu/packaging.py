@@ -6,7 +6,8 @@ Layout of a rom2fmu network FMU (FMI 2.0 co-simulation, linux64)::
     binaries/linux64/<id>.so      the C loader (fmu_templates/fmu_*.c), or, without a C
                                   compiler, pythonfmu's binary itself
     resources/slavemodule.txt     name of the slave module, read by pythonfmu's binary
-    resources/<slave>.py          fmu_templates/slave_module.py with the package name filled in
+    resources/<slave>.py          fmu_templates/slave_module.py with the package name filled in: it
+                                  names the slave class (network_slave.py) for pythonfmu's binary
     resources/<package>/          rom2fmu's network model and solver, renamed (relative imports),
                                   and the slave's protocol and state modules (fmu_templates/)
     resources/pythonfmu/          pythonfmu's Python runtime (base class of the slave)
@@ -63,7 +64,7 @@ def _templates_dir() -> Path:
 TEMPLATES = _templates_dir()
 SLAVE_TEMPLATE = TEMPLATES / "slave_module.py"
 #: Modules of the slave carried into the FMU's package as they are (they import relatively).
-SLAVE_MODULES = tuple(TEMPLATES / name for name in ("slave_protocol.py", "slave_state.py"))
+SLAVE_MODULES = tuple(TEMPLATES / name for name in ("network_slave.py", "slave_protocol.py", "slave_state.py"))
 #: The loader's sources and headers (rom2fmu_protocol.h: the struct shared with slave_protocol.py).
 LOADER_SOURCES = tuple(TEMPLATES / name for name in ("fmu_loader.c", "fmu_instance.c", "fmu_values.c", "fmu_states.c"))
 LOADER_HEADERS = tuple(TEMPLATES / name for name in ("fmu_loader.h", "rom2fmu_protocol.h"))
