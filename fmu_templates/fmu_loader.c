@@ -5,8 +5,9 @@
  * at load time and, in hosts that are not Python programs, the exporting environment's
  * site-packages. This library stands in front of it:
  *   - when no interpreter is in the process it loads the libpython recorded at export
- *     (resources/libpython.txt) with RTLD_GLOBAL, sets PYTHONHOME and PYTHONPATH (when unset)
- *     from resources/pythonhome.txt and pythonpath.txt, and starts the interpreter itself; it
+ *     (resources/libpython.txt) with RTLD_GLOBAL and starts the interpreter itself with the
+ *     exporting environment's home and paths (resources/pythonhome.txt, pythonpath.txt), whatever
+ *     the host's PYTHONHOME, PYTHONPATH or user site say (see start_python); it
  *     never finalizes it (pythonfmu would, at exit, under numpy's and scipy's feet: that
  *     aborted the process now and then); then it loads the real binary;
  *   - it keeps one Python thread state per host thread, so a C master's call does not create
@@ -143,6 +144,30 @@ int read_line(const char *dir, const char *file, char *out, size_t size)
     return out[0] != '\0';
 }
 
+/* Start the interpreter with the exporting environment's PYTHONHOME and PYTHONPATH and without
+ * the user's site-packages: a stray PYTHONHOME in the host's environment kills the process at
+ * start ("init_fs_encoding"), a stray PYTHONPATH shadows numpy or scipy. The host's variables
+ * are given back once the interpreter has read them. */
+static void start_python(const char *resources, void (*initialize)(int))
+{
+    static const char *names[] = {"PYTHONHOME", "PYTHONPATH", "PYTHONNOUSERSITE"};
+    static const char *files[] = {"pythonhome.txt", "pythonpath.txt", NULL};
+    char *saved[3], line[MAX_PATH_LEN];
+    for (int i = 0; i < 3; ++i) {
+        const char *value = getenv(names[i]);
+        saved[i] = value != NULL ? strdup(value) : NULL;
+        if (files[i] == NULL) setenv(names[i], "1", 1);
+        else if (read_line(resources, files[i], line, sizeof line)) setenv(names[i], line, 1);
+        else unsetenv(names[i]);
+    }
+    initialize(0);  /* 0: leave the host's signal handlers alone */
+    for (int i = 0; i < 3; ++i) {
+        if (saved[i] != NULL) setenv(names[i], saved[i], 1);
+        else unsetenv(names[i]);
+        free(saved[i]);
+    }
+}
+
 #define RESOLVE(field, symbol)                                                           \
     if ((real.field = (void *)dlsym(real_handle, symbol)) == NULL) {                     \
         snprintf(error, error_size, "the real binary does not export %s", symbol);       \
@@ -165,10 +190,6 @@ int load_real(const char *resources, char *error, size_t error_size)
             snprintf(error, error_size, "cannot load libpython %s: %s", line, dlerror());
             return 0;
         }
-        if (getenv("PYTHONHOME") == NULL && read_line(resources, "pythonhome.txt", line, sizeof line))
-            setenv("PYTHONHOME", line, 0);
-        if (getenv("PYTHONPATH") == NULL && read_line(resources, "pythonpath.txt", line, sizeof line))
-            setenv("PYTHONPATH", line, 0);
         start_interpreter = 1;
     }
     if (!(PY(py_is_initialized, int (*)(void), "Py_IsInitialized")
@@ -190,7 +211,7 @@ int load_real(const char *resources, char *error, size_t error_size)
             snprintf(error, error_size, "libpython %s has no Py_InitializeEx", line);
             return 0;
         }
-        initialize(0);     /* 0: leave the host's signal handlers alone */
+        start_python(resources, initialize);
         py_save_thread();  /* release the GIL; this thread keeps its state */
         thread_state_kept = 1;
     }

@@ -77,7 +77,7 @@ def _clean_env() -> dict[str, str]:
             if not k.startswith("PYTHON") and k not in ("LD_PRELOAD", "VIRTUAL_ENV", "LD_LIBRARY_PATH")}
 
 
-def _run_c_host(c_host, fmu, tmp_path, inputs, *extra):
+def _run_c_host(c_host, fmu, tmp_path, inputs, *extra, env=None):
     unzipped = tmp_path / "unzipped"
     with zipfile.ZipFile(fmu) as zf:
         zf.extractall(unzipped)
@@ -86,7 +86,7 @@ def _run_c_host(c_host, fmu, tmp_path, inputs, *extra):
     (tmp_path / "inputs.txt").write_text("\n".join(repr(q) for q in inputs) + "\n")
     cmd = [str(c_host), str(unzipped), md.coSimulation.modelIdentifier, md.guid, repr(H), str(len(inputs)),
            str(vr["Q_in"]), str(tmp_path / "inputs.txt"), ",".join(str(vr[n]) for n in OUTPUTS), *extra]
-    return subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=_clean_env())
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=300, env={**_clean_env(), **(env or {})})
 
 
 def test_c_host_without_python_matches_fmpy(c_host, demo, tmp_path):
@@ -96,6 +96,20 @@ def test_c_host_without_python_matches_fmpy(c_host, demo, tmp_path):
     table = np.loadtxt(out.stdout.splitlines())
     np.testing.assert_allclose(table[:, 0], np.arange(41) * H, atol=1e-12)
     np.testing.assert_allclose(table[:, 1:], _fmpy_run(demo, inputs), rtol=1e-12)
+
+
+def test_c_host_ignores_a_stray_python_environment(c_host, demo, tmp_path):
+    """PYTHONHOME and PYTHONPATH of another Python (and a user site) in a C master's environment:
+    the FMU still starts the exporting interpreter with its own paths (a PYTHONHOME used to kill
+    the host with "Fatal Python error: init_fs_encoding") and gives the same numbers."""
+    stray = tmp_path / "stray"
+    (stray / "numpy").mkdir(parents=True)
+    (stray / "numpy" / "__init__.py").write_text("raise ImportError('the stray numpy')\n")
+    inputs = [80.0 + 60.0 * math.sin(2 * math.pi * k / 40) for k in range(10)]
+    out = _run_c_host(c_host, demo, tmp_path, inputs,
+                      env={"PYTHONHOME": str(tmp_path / "no-python-here"), "PYTHONPATH": str(stray)})
+    assert out.returncode == 0, out.stderr
+    np.testing.assert_allclose(np.loadtxt(out.stdout.splitlines())[:, 1:], _fmpy_run(demo, inputs), rtol=1e-12)
 
 
 def test_c_host_reports_a_refused_step(c_host, demo, tmp_path):
