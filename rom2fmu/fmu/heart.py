@@ -39,7 +39,7 @@ from rom2fmu.physics import MMHG
 from rom2fmu.progress import Progress
 from rom2fmu.solver.simulator import Simulator
 
-_UNIT_OF_KEY = {"Emax": None, "Emin": None, "Vrd": None, "Vrs": None, "Impedance": "dyn.s2/cm5"}
+_UNIT_OF_KEY = {"Impedance": "dyn.s2/cm5"}
 
 
 def heart_timing(data: dict[str, Any]) -> dict[str, tuple[list[list[Any]], float, str]]:
