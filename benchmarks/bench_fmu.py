@@ -7,8 +7,8 @@ demo bifurcation (3 vessels) and a 255-vessel binary tree, both with a 1 ms inte
 - ``solver``: rom2fmu's Simulator called directly (set_input + step + the outputs as a list);
 - ``fmpy``: the FMU through fmpy's FMU2Slave methods (setReal, doStep, getReal);
 - ``fmpy raw``: the same FMU functions through fmpy's fmi2* wrappers with preallocated ctypes arrays;
-- ``C host``: the FMU through fmu_templates/c_host.c, a master with no Python of its own;
-- ``null ...``: the same three masters driving fmu_templates/null_fmu.c, a C binary that only
+- ``C host``: the FMU through testkit/hosts/c_host.c, a master with no Python of its own;
+- ``null ...``: the same three masters driving testkit/hosts/null_fmu.c, a C binary that only
   stores, copies and advances the time: what the master costs per step with any FMU. In the
   Python masters a solver step (not timed) runs between the null FMU's communication steps, as
   the FMU's own solver step does: the master's code then runs with the caches and branch
@@ -48,6 +48,7 @@ import zipfile
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # testkit/ is at the repository root
+HOSTS = Path(__file__).resolve().parents[1] / "testkit" / "hosts"
 
 import fmpy
 import numpy as np
@@ -57,7 +58,7 @@ from testkit.demo_network import demo_network  # noqa: E402
 from testkit.trees import binary_tree  # noqa: E402
 from rom2fmu.fmu.export import build_fmu
 from rom2fmu.fmu.fmpy_host import open_slave
-from rom2fmu.fmu.packaging import FMI_HEADERS, TEMPLATES
+from rom2fmu.fmu.packaging import FMI_HEADERS
 from rom2fmu.network.svzerod_json import network_from_dict, network_to_dict
 from rom2fmu.solver.simulator import Simulator
 
@@ -184,12 +185,12 @@ def _compile(work: Path) -> tuple[Path, Path] | None:
         return None
     exe, null_dir = work / "c_host", work / "null_fmu"
     if not exe.exists():
-        subprocess.run([compiler, "-O2", "-o", str(exe), str(TEMPLATES / "c_host.c"), f"-I{FMI_HEADERS}", "-ldl"],
+        subprocess.run([compiler, "-O2", "-o", str(exe), str(HOSTS / "c_host.c"), f"-I{FMI_HEADERS}", "-ldl"],
                        check=True)
         binary = null_dir / "binaries" / "linux64" / f"{NULL_IDENTIFIER}.so"
         binary.parent.mkdir(parents=True)
         (null_dir / "resources").mkdir()
-        subprocess.run([compiler, "-shared", "-fPIC", "-O2", "-o", str(binary), str(TEMPLATES / "null_fmu.c"),
+        subprocess.run([compiler, "-shared", "-fPIC", "-O2", "-o", str(binary), str(HOSTS / "null_fmu.c"),
                         f"-I{FMI_HEADERS}"], check=True)
     return exe, null_dir
 

@@ -6,6 +6,7 @@ import os
 import shutil
 import subprocess
 import zipfile
+from pathlib import Path
 
 import fmpy
 import numpy as np
@@ -14,10 +15,11 @@ import pytest
 from testkit.demo_network import demo_network
 from rom2fmu.fmu.export import build_fmu
 from rom2fmu.fmu.fmpy_host import open_slave
-from rom2fmu.fmu.packaging import FMI_HEADERS, TEMPLATES
+from rom2fmu.fmu.packaging import FMI_HEADERS
 
 OUTPUTS = ["P_INFLOW", "P_RCR_left_iliac", "P_RCR_right_iliac", "Q_RCR_left_iliac", "Q_RCR_right_iliac"]
 H = 0.005
+HOSTS = Path(__file__).resolve().parents[1] / "testkit" / "hosts"  # C masters for the tests
 
 
 @pytest.fixture(scope="module")
@@ -66,7 +68,7 @@ def c_host(tmp_path_factory):
     if compiler is None:
         pytest.skip("no C compiler: the C host and the FMU's loader need one")
     exe = tmp_path_factory.mktemp("host") / "c_host"
-    subprocess.run([compiler, "-O2", "-o", str(exe), str(TEMPLATES / "c_host.c"), f"-I{FMI_HEADERS}", "-ldl"],
+    subprocess.run([compiler, "-O2", "-o", str(exe), str(HOSTS / "c_host.c"), f"-I{FMI_HEADERS}", "-ldl"],
                    check=True, capture_output=True, timeout=120)
     return exe
 

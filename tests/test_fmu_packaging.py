@@ -19,7 +19,7 @@ from rom2fmu.fmu.packaging import carried_sources
 from rom2fmu.solver.simulate import run
 
 REPO = Path(__file__).resolve().parents[1]
-TEMPLATE_FILES = ("slave_module.py", "fmu_loader.c", "c_host.c")
+TEMPLATE_FILES = ("slave_module.py", "fmu_loader.c", "rom2fmu_protocol.h")
 OUTPUTS = ["P_INFLOW", "P_RCR_left_iliac", "P_RCR_right_iliac", "Q_RCR_left_iliac", "Q_RCR_right_iliac"]
 
 
