@@ -36,7 +36,7 @@ def calibrate_with_report(config: dict[str, Any], *, source: str = "<calibration
     problem = read_problem(config, source)
     groups = block_groups(problem.blocks, problem.variables)
     values, report = optimize(groups, problem.y, problem.dy, problem.settings,
-                              on_iteration=on_iteration, progress=progress)
+                              on_iteration=on_iteration, progress=progress, source=source)
     return calibrated_config(config, problem, groups, values), report
 
 

@@ -232,7 +232,7 @@ def _observations(config: dict[str, Any], variables: list[str], source: str) -> 
                 raise _where(source, f"{key}['{var}']", "expected a non-empty list of numbers")
             bad = np.flatnonzero(~np.isfinite(column))
             if bad.size:
-                raise _where(source, f"{key}['{var}'][{bad[0]}]", f"observation {column[bad[0]]!r} is not finite; "
+                raise _where(source, f"{key}['{var}'][{bad[0]}]", f"observation {float(column[bad[0]])} is not finite; "
                              "remove the sample (from every degree of freedom) or fill it in")
             if length is None:
                 length = (f"{key}['{var}']", column.size)

@@ -76,14 +76,14 @@ def _normal_equations(group: BlockGroup, values: np.ndarray, y: np.ndarray, dy: 
     return jtj, grad, float(np.sum(ev.residual * ev.residual))
 
 
-def _check_identifiable(group: BlockGroup, jtj: np.ndarray) -> None:
+def _check_identifiable(group: BlockGroup, jtj: np.ndarray, source: str) -> None:
     """A fitted parameter the residual does not depend on makes the system singular."""
     diagonal = np.diagonal(jtj, axis1=1, axis2=2)
     bad = np.argwhere(diagonal == 0.0)
     if bad.size:
         b, a = bad[0]
         slot = group.slots[group.fitted[a]]
-        raise InputError(f"block '{group.names[b]}': parameter '{slot.label}' has no effect on the residual at these "
+        raise InputError(f"{source}: block '{group.names[b]}': parameter '{slot.label}' has no effect on the residual at these "
                          "observations (its derivative is zero at every sample); remove it from the fitted parameters "
                          "or give observations where it matters")
 
@@ -108,9 +108,11 @@ def residual_norm(groups: list[BlockGroup], values: list[np.ndarray], y: np.ndar
 
 def optimize(groups: list[BlockGroup], y: np.ndarray, dy: np.ndarray, settings: Settings, *,
              on_iteration: Callable[[Iteration], None] | None = None,
-             progress: Progress | None = None) -> tuple[list[np.ndarray], CalibrationReport]:
+             progress: Progress | None = None,
+             source: str = "<calibration input>") -> tuple[list[np.ndarray], CalibrationReport]:
     """Fit the groups' fitted slots to the observations; returns the values (per group,
-    shape (blocks, slots)) and the report. ``on_iteration`` is called after every step."""
+    shape (blocks, slots)) and the report. ``on_iteration`` is called after every step;
+    ``source`` names the input in errors."""
     progress = progress or Progress.silent()
     values = [g.start.copy() for g in groups]
     n_params = sum(g.n_fitted for g in groups)
@@ -127,7 +129,7 @@ def optimize(groups: list[BlockGroup], y: np.ndarray, dy: np.ndarray, settings: 
             if g.fitted:
                 jtj, grad, rr = _normal_equations(g, v, y, dy)
                 if i == 0:
-                    _check_identifiable(g, jtj)
+                    _check_identifiable(g, jtj, source)
                 systems.append((jtj, grad))
             else:
                 r = g.evaluate(v, y, dy).residual
