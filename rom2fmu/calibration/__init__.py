@@ -7,7 +7,8 @@ pressures (svZeroDCalibrator's job): ``calibrate(config) -> dict``.
 
 Modules: ``inputs`` (the two input schemas), ``residual`` (the residual and its parameter
 Jacobian from the solver's block equations), ``levenberg_marquardt`` (the optimiser and
-its report), ``output`` (the calibrated network).
+its report), ``output`` (the calibrated network), ``from_results`` (``y``/``dy`` from a
+simulation result, mapped to the network's degrees of freedom).
 """
 from __future__ import annotations
 
@@ -22,7 +23,7 @@ from .output import calibrated_config, write_config
 from .residual import groups as block_groups
 
 __all__ = ["CalibrationReport", "Iteration", "Problem", "Settings", "calibrate", "calibrate_file",
-           "calibrate_with_report", "read_problem"]
+           "calibrate_from_results", "calibrate_with_report", "read_problem"]
 
 
 def calibrate_with_report(config: dict[str, Any], *, source: str = "<calibration input>",
@@ -49,5 +50,22 @@ def calibrate_file(path: str | os.PathLike[str], output: str | os.PathLike[str],
     """Calibrate the JSON file ``path`` and write the result to ``output`` (atomically)."""
     config = read_json(path, "calibration input", "an svZeroDSolver network with y, dy and calibration_parameters")
     calibrated, report = calibrate_with_report(config, source=str(path), **options)
+    write_config(calibrated, output)
+    return report
+
+
+def calibrate_from_results(network: str | os.PathLike[str], results: str | os.PathLike[str], output: str | os.PathLike[str],
+                           *, results_network: str | os.PathLike[str] | None = None,
+                           deck: str | os.PathLike[str] | None = None, **options: Any) -> CalibrationReport:
+    """Calibrate the network file ``network`` to the result CSV ``results`` (computed on
+    ``network`` itself, on the 0D network ``results_network`` or the 1D ``deck``: see
+    ``from_results``) and write the calibrated network to ``output`` (atomically)."""
+    from .from_results import with_observations  # noqa: PLC0415 - needs pandas, only this entry point
+
+    what = "an svZeroDSolver network"
+    config = read_json(network, "network", what)
+    other = None if results_network is None else read_json(results_network, "results network", what)
+    observed = with_observations(config, results, results_network=other, deck=deck, source=str(results))
+    calibrated, report = calibrate_with_report(observed, source=str(network), **options)
     write_config(calibrated, output)
     return report

@@ -126,7 +126,7 @@ def read_settings(config: dict[str, Any], source: str) -> tuple[Settings, bool, 
     return settings, flags[0], flags[1]
 
 
-def _network(config: dict[str, Any], source: str) -> Network:
+def read_network(config: dict[str, Any], source: str) -> Network:
     """The network without the calibration keys, read (and checked) by the network reader."""
     plain = {k: v for k, v in config.items() if k not in ("y", "dy", "calibration_parameters")}
     for key in ("vessels", "junctions"):
@@ -148,7 +148,7 @@ def _calibrate_list(raw: dict[str, Any], block_type: str, item: str, source: str
     return tuple(n for n in known if n in names)
 
 
-def _blocks(network: Network, config: dict[str, Any], kind: str, calibrate_stenosis: bool, source: str) -> list[BlockSetup]:
+def model_blocks(network: Network, config: dict[str, Any], kind: str, calibrate_stenosis: bool, source: str) -> list[BlockSetup]:
     """The vessels and junctions of the calibration model with their start values."""
     inlet_node: dict[str, str] = {}
     outlet_node: dict[str, str] = {}
@@ -250,8 +250,8 @@ def read_problem(config: dict[str, Any], source: str = "<calibration input>") ->
         raise InputError(f"{source}: top level: expected a JSON object")
     kind = which_schema(config, source)
     settings, calibrate_stenosis, zero_capacitance = read_settings(config, source)
-    network = _network(config, source)
-    blocks = _blocks(network, config, kind, calibrate_stenosis, source)
+    network = read_network(config, source)
+    blocks = model_blocks(network, config, kind, calibrate_stenosis, source)
     if not any(b.active for b in blocks):
         raise InputError(f"{source}: vessels/junctions: no parameter is selected for calibration; list parameter names "
                          "in the 'calibrate' field of at least one vessel or junction")
