@@ -93,7 +93,8 @@ def test_mapping_along_branches_interpolates_in_length(networks) -> None:
     for v in start["vessels"]:
         b = v["vessel_name"].rsplit("_seg", 1)[0]
         branches[b] = branches.get(b, 0.0) + v["vessel_length"]
-    t = np.linspace(0.0, 1.0, 11)
+    inflow = start["boundary_conditions"][0]["bc_values"]["t"]
+    t = np.linspace(0.0, inflow[-1] - inflow[0], 11)  # one cycle: all samples are observations
     rows = []
     for b, k in zip(branches, range(len(branches))):
         rows.append(pd.DataFrame({"name": f"{b}_seg0", "time": t, "flow_in": 10.0 + k + t, "flow_out": 10.0 + k,
@@ -139,3 +140,17 @@ def test_calibrate_from_results_files(networks, results, tmp_path: Path) -> None
     with pytest.raises(InputError, match="not both"):
         calibrate_from_results(net, csv, tmp_path / "never.json", results_network=net, deck=tmp_path / "x.in")
     assert not (tmp_path / "never.json").exists()
+
+
+def test_only_the_last_cycle_is_observed(networks) -> None:
+    """A result over two cycles of the network's inflow period: the window (T, 2T]."""
+    start = networks[0]
+    inflow = start["boundary_conditions"][0]["bc_values"]["t"]
+    period = inflow[-1] - inflow[0]
+    t = np.linspace(0.0, 2 * period, 21)
+    df = pd.concat([pd.DataFrame({"name": v["vessel_name"], "time": t, "flow_in": t * t, "flow_out": t * t,
+                                  "pressure_in": 1e5 + t, "pressure_out": 1e5 + t}) for v in start["vessels"]])
+    obs = with_observations(start, df)
+    np.testing.assert_allclose(obs["y"]["flow:INFLOW:branch0_seg0"], t[11:] ** 2, rtol=1e-12)
+    # the derivative is taken over the whole result, then windowed: exact for a quadratic
+    np.testing.assert_allclose(obs["dy"]["flow:INFLOW:branch0_seg0"], 2 * t[11:], rtol=1e-12)

@@ -19,9 +19,11 @@ the branch's length (``vessel_length``; a deck's ``length_cm``) its segments 0..
 fraction between the result's segment ends on the same branch. So a network can be tuned to
 a result on a finer or coarser segmentation of the same branches, including its 1D model.
 
-Observations are all rows of the result (give the last cycle only, svZeroDSolver's
-default); ``dy`` is the result's derivative column when it has one, otherwise the time
-derivative by second-order finite differences (``numpy.gradient``).
+Observations are the samples of the result's last cardiac cycle (the network's inflow
+period; all samples when the result covers no more than one cycle, as svZeroDSolver's
+default output does); ``dy`` is the result's derivative column when it has one, otherwise
+the time derivative by second-order finite differences (``numpy.gradient``) over the
+whole result.
 """
 from __future__ import annotations
 
@@ -35,7 +37,9 @@ import numpy as np
 import pandas as pd
 
 from ..compare.results import as_dataframe
+from ..compare.waveforms import finite_or_error, last_cycle
 from ..errors import InputError
+from ..network.model import Network
 from .inputs import GLOBAL, model_blocks, read_network
 
 _SEGMENT = re.compile(r"^(?P<branch>.+)_seg(?P<index>\d+)$")
@@ -81,15 +85,6 @@ def read_table(results: Any) -> pd.DataFrame:
     return df
 
 
-def _finite(values: np.ndarray, source: str, item: str) -> np.ndarray:
-    values = np.asarray(values, dtype=float)
-    bad = np.flatnonzero(~np.isfinite(values))
-    if bad.size:
-        raise InputError(f"{source}: {item}: row {bad[0]} is {values[bad[0]]}; the result must be finite and time-resolved "
-                         "(not output_mean_only)")
-    return values
-
-
 def result_ends(df: pd.DataFrame, source: str) -> tuple[dict[tuple[str, str], EndSeries], dict[str, tuple]]:
     """The vessel ends ``(vessel, "inlet"|"outlet")`` and, for a variable-based table, the
     variables ``name -> (time, y, ydot or None)`` of a result table."""
@@ -99,20 +94,21 @@ def result_ends(df: pd.DataFrame, source: str) -> tuple[dict[tuple[str, str], En
     if set(_ONED_COLUMNS) <= columns:
         for (seg, end), rows in df.groupby(["segment", "end"], sort=False):
             item = f"segment {seg} {end}"
-            ends[(str(seg), str(end))] = EndSeries(_finite(rows["time_s"], source, item),
-                                                   _finite(rows["flow_ml_s"], source, item),
-                                                   _finite(rows["pressure_barye"], source, item))
+            ends[(str(seg), str(end))] = EndSeries(finite_or_error(rows["time_s"], source, item),
+                                                   finite_or_error(rows["flow_ml_s"], source, item),
+                                                   finite_or_error(rows["pressure_barye"], source, item))
     elif {"name", "time", "flow_in", "pressure_in", "flow_out", "pressure_out"} <= columns:
         for name, rows in df.groupby("name", sort=False):
-            t = _finite(rows["time"], source, f"{name}: time")
+            t = finite_or_error(rows["time"], source, f"{name}: time")
             for end, (q, p) in _VESSEL_COLUMNS.items():
                 rates = [rows[f"d_{c}"].to_numpy(float) if f"d_{c}" in columns else None for c in (q, p)]
-                ends[(str(name), end)] = EndSeries(t, _finite(rows[q], source, f"{name}: {q}"),
-                                                   _finite(rows[p], source, f"{name}: {p}"), *rates)
+                ends[(str(name), end)] = EndSeries(t, finite_or_error(rows[q], source, f"{name}: {q}"),
+                                                   finite_or_error(rows[p], source, f"{name}: {p}"), *rates)
     elif {"name", "time", "y"} <= columns:
         for name, rows in df.groupby("name", sort=False):
             rate = rows["ydot"].to_numpy(float) if "ydot" in columns else None
-            variables[str(name)] = (_finite(rows["time"], source, f"{name}: time"), _finite(rows["y"], source, str(name)), rate)
+            variables[str(name)] = (finite_or_error(rows["time"], source, f"{name}: time"),
+                                    finite_or_error(rows["y"], source, str(name)), rate)
     else:
         raise InputError(f"{source}: header: columns {', '.join(df.columns)}; expected svZeroDSolver's vessel-based "
                          "(name,time,flow_in,flow_out,pressure_in,pressure_out), variable-based (name,time,y) or the 1D "
@@ -180,11 +176,28 @@ def lengths_of_deck(path: str | os.PathLike[str]) -> dict[str, float]:
     return {s.name: s.length_cm for s in read_deck(Path(path)).segments}
 
 
+def cardiac_period(network: Network) -> float | None:
+    """The network's cycle [s]: ``cardiac_period``, else the longest boundary-condition series."""
+    if network.simulation_parameters.cardiac_period:
+        return float(network.simulation_parameters.cardiac_period)
+    times = [bc.values["t"] for bc in network.boundary_conditions if len(bc.values.get("t", [])) > 1]
+    spans = [float(t[-1] - t[0]) for t in times]
+    return max(spans) if spans else None
+
+
+def _window(t: np.ndarray, period: float | None, source: str) -> np.ndarray | slice:
+    """The samples of the last cycle, or all when the result covers at most one."""
+    if period is None or float(t.max() - t.min()) <= period * (1.0 + 1e-6):
+        return slice(None)
+    return last_cycle(t, period, source)
+
+
 def observations(config: dict[str, Any], results: Any, *, results_lengths: dict[str, float] | None = None,
                  source: str = "<results>") -> tuple[dict[str, list[float]], dict[str, list[float]]]:
     """``y`` and ``dy`` for every degree of freedom of ``config``'s vessels and junctions from
-    ``results`` (a CSV path or table; layouts and mapping in the module docstring)."""
+    ``results`` (a CSV path or table; layouts, mapping and window in the module docstring)."""
     network = read_network(config, "<network>")
+    period = cardiac_period(network)
     ends, variables = result_ends(read_table(results), source)
     if results_lengths is not None:
         mine = branch_fractions(lengths_of_network(config, "<network>"), "<network>")
@@ -210,12 +223,14 @@ def observations(config: dict[str, Any], results: Any, *, results_lengths: dict[
                                      "(give the network or deck it belongs to)")
                 series = ends[(block.name, end)]
                 t, value, rate = series.time, getattr(series, quantity), series.rate(quantity)
+            keep = _window(t, period, source)
+            t, value, rate = t[keep], value[keep], np.asarray(rate, dtype=float)[keep]
             if times is None:
                 times = t
             elif t.shape != times.shape or not np.allclose(t, times, rtol=0, atol=1e-9):
                 raise InputError(f"{source}: '{var}' has other times than the first degree of freedom; "
                                  "every vessel end must be sampled at the same times")
-            y[var], dy[var] = value.tolist(), np.asarray(rate, dtype=float).tolist()
+            y[var], dy[var] = value.tolist(), rate.tolist()
     return y, dy
 
 
