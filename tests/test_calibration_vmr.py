@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -71,17 +70,34 @@ def test_calibrate_file_writes_the_network(shared_data: Path, tmp_path: Path) ->
     assert report.iterations == 9
 
 
-@pytest.mark.skipif(shutil.which("svzerodcalibrator", path=str(Path(sys.executable).parent)) is None,
-                    reason="svzerodcalibrator (PyPI svzerod 3.2) is not installed in the venv")
+def _svzerodcalibrator(config: dict, tmp_path: Path) -> dict:
+    tool = Path(sys.executable).parent / "svzerodcalibrator"
+    if not tool.exists():
+        pytest.skip("svzerodcalibrator (PyPI svzerod 3.2) is not installed in the venv")
+    src, dst = tmp_path / "in.json", tmp_path / "out.json"
+    src.write_text(json.dumps(config))
+    subprocess.run([str(tool), str(src), str(dst)], check=True, capture_output=True)
+    return json.loads(dst.read_text())
+
+
 def test_per_block_schema_matches_svzerodcalibrator(shared_data: Path, tmp_path: Path) -> None:
     config, _ = _load(shared_data, "0104_0001")
     converted = per_block_config(config)
     assert all(v["calibrate"] == ["R_poiseuille", "C", "L", "stenosis_coefficient"] for v in converted["vessels"])
-    src, dst = tmp_path / "in.json", tmp_path / "out.json"
-    src.write_text(json.dumps(converted))
-    tool = Path(sys.executable).parent / "svzerodcalibrator"
-    subprocess.run([str(tool), str(src), str(dst)], check=True, capture_output=True)
-    theirs = json.loads(dst.read_text())
+    theirs = _svzerodcalibrator(converted, tmp_path)
     ours, report = calibrate_with_report(converted)
     assert [v.get("calibrate") for v in ours["vessels"]] == [v.get("calibrate") for v in theirs["vessels"]]
     assert _assert_same(ours, theirs) == report.parameters == 93
+
+
+def test_per_block_schema_does_not_clamp(shared_data: Path, tmp_path: Path) -> None:
+    """With every rate negated, C and L fit negative: 3.2 writes them as fitted (the global
+    schema clamps them at 0), and so do we."""
+    config, _ = _load(shared_data, "0104_0001")
+    converted = dict(per_block_config(config), dy={k: [-x for x in v] for k, v in config["dy"].items()})
+    theirs = _svzerodcalibrator(converted, tmp_path)
+    ours = calibrate_with_report(converted)[0]
+    _assert_same(ours, theirs)
+    assert all(v["zero_d_element_values"]["L"] < 0.0 and v["zero_d_element_values"]["C"] < 0.0 for v in ours["vessels"])
+    clamped = calibrate_with_report(dict(config, dy=converted["dy"]))[0]
+    assert all(v["zero_d_element_values"]["L"] == 0.0 and v["zero_d_element_values"]["C"] == 0.0 for v in clamped["vessels"])
