@@ -50,7 +50,9 @@ def _assert_same(ours: dict, reference: dict, rtol: float = 1e-6, atol_zero: flo
 def test_vmr_matches_reference_output(shared_data: Path, case: str) -> None:
     config, reference = _load(shared_data, case)
     lines = []
+    before = json.dumps(config)
     ours, report = calibrate_with_report(config, on_iteration=lambda it: lines.append(it.line()))
+    assert json.dumps(config) == before  # the input is not modified
     assert set(ours) == set(reference)  # y, dy, calibration_parameters removed
     assert [j["junction_type"] for j in ours["junctions"]] == [j["junction_type"] for j in reference["junctions"]]
     assert _assert_same(ours, reference) == len(config["vessels"]) * 4 + sum(
