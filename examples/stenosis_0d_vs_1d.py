@@ -37,11 +37,11 @@ from rom2fmu.atomic import write_text_atomic
 from rom2fmu.cli import main as rom2fmu
 from rom2fmu.compare import compare_files
 from rom2fmu.compare.caps import read_network_caps
-from rom2fmu.compare.report import DYN_PER_MMHG, format_table, metrics_dict, write_report
+from rom2fmu.compare.report import format_table, metrics_dict, write_report
 from rom2fmu.compare.results import read_results
 from rom2fmu.geometry import idealized
 from rom2fmu.network.build.builders import Blood
-from rom2fmu.physics import KT_STENOSIS
+from rom2fmu.physics import KT_STENOSIS, MMHG
 from rom2fmu.oned import read_deck
 
 PERIOD_S = 1.0
@@ -174,10 +174,10 @@ def pulsatile_comparison(centerline: Path, out: Path, cycles_1d: int, elements_p
     t_sys = np.array([cmp.reference.time_s[i_sys]])
     model = cmp.model.at_times(t_sys)
     profile = {name: {"path_cm": b.path_cm.tolist(),
-                      "zerod_mmhg": (b.pressure[:, i_sys] / DYN_PER_MMHG).tolist(),
-                      "oned_mmhg": (model.branches[name].pressure[:, 0] / DYN_PER_MMHG).tolist()}
+                      "zerod_mmhg": (b.pressure[:, i_sys] / MMHG).tolist(),
+                      "oned_mmhg": (model.branches[name].pressure[:, 0] / MMHG).tolist()}
                for name, b in cmp.reference.branches.items()}
-    means = {side: {cap: float(np.mean(w.pressure[cap]) / DYN_PER_MMHG) for cap in w.caps}
+    means = {side: {cap: float(np.mean(w.pressure[cap]) / MMHG) for cap in w.caps}
              for side, w in (("zerod", cmp.reference), ("oned", cmp.model))}
     return {"metrics_percent": {k: v for k, v in metrics.items() if k.startswith(("pressure_", "flow_"))},
             "caps": metrics["caps"], "table": format_table(cmp), "t_sys_s": float(t_sys[0]),
@@ -190,9 +190,9 @@ def markdown(fig: dict) -> str:
             "|---|---|---|---|---|---|"]
     for k, q in enumerate(s["flow_ml_s"]):
         a, z, o = s["analytic"]["dp"][k], s["zerod"]["dp"][k], s["oned"]["dp"][k]
-        rows.append(f"| {q:g} | {a / DYN_PER_MMHG:.3f} ({s['analytic']['dp_viscous'][k] / DYN_PER_MMHG:.3f} + "
-                    f"{s['analytic']['dp_expansion'][k] / DYN_PER_MMHG:.3f}) | {z / DYN_PER_MMHG:.3f} | "
-                    f"{o / DYN_PER_MMHG:.3f} | {z / a:.3f} | {o / z:.4f} |")
+        rows.append(f"| {q:g} | {a / MMHG:.3f} ({s['analytic']['dp_viscous'][k] / MMHG:.3f} + "
+                    f"{s['analytic']['dp_expansion'][k] / MMHG:.3f}) | {z / MMHG:.3f} | "
+                    f"{o / MMHG:.3f} | {z / a:.3f} | {o / z:.4f} |")
     a, z = s["analytic"], s["zerod"]
     prof = p["systole_profile"]["branch0"]
     return (

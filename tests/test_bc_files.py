@@ -293,3 +293,48 @@ def test_front_end_names_replace_keywords():
     assert err.for_front_end(names) == ("cap b: no boundary condition; give one with --bc, --rcrt or coronary=, "
                                         "or use --default-outlets; --cycles 0: too few")
     assert err.option == "bc" and InputError("x").option is None
+
+
+def test_bc_file_classes_of_issue_21(tmp_path):
+    """rcrt.dat without 't Pd' lines, cort.dat with p0 = 0, text that is not UTF-8, unphysical values."""
+    f = tmp_path / "rcrt.dat"
+    f.write_text("2\n0\nout\n90\n1e-3\n1200\n")
+    with pytest.raises(InputError, match=r"rcrt.dat: line 2: point count 0 is not a positive integer"):
+        read_rcrt(f)
+    q, p, b = coronary_coefficients(1.02e5, 1.66e5, 8.29e-7, 6.71e-6, 5.10e4)
+    g = tmp_path / "cort.dat"
+    g.write_text("\n".join(["1001", "1001", "X", *map(repr, q + (0.0,) + p[1:] + b), "0", "0", "0 0", "1 0"]) + "\n")
+    with pytest.raises(InputError, match=r"cort.dat: face X: coronary coefficient p0 is 0"):
+        read_coronary(g)
+    h = tmp_path / "inflow.flow"
+    h.write_bytes("# d\u00e9bit\n0 1\n1 1\n".encode("latin-1"))
+    with pytest.raises(InputError, match=r"inflow.flow: inflow file is not UTF-8 text \(byte 0xe9 on line 1\)"):
+        read_inflow(h)
+    h.write_text("0 1\n1 1\n", encoding="utf-16")
+    with pytest.raises(InputError, match="is not UTF-8 text"):
+        read_inflow(h)
+    h.write_text("\ufeff0 1\n1 1\n", encoding="utf-8")  # a byte-order mark is fine
+    assert read_inflow(h).mean_ml_s == 1.0
+    y = tmp_path / "bc.yaml"
+    y.write_bytes("outlets:\n  caf\u00e9: {type: RESISTANCE, R: 1}\n".encode("latin-1"))
+    with pytest.raises(InputError, match="bc.yaml: the boundary-condition file is not UTF-8 text"):
+        read_bc_file(y)
+    for text, message in [
+        ("outlets:\n  a: {type: RESISTANCE, R: -1}\n", r"outlets: a: R = -1 is negative"),
+        ("outlets:\n  a: {type: RCR, Rp: 1, C: 1e-4, Rd: 0}\n", r"outlets: a: Rd = 0 must be positive"),
+        ("outlets:\n  a: {type: RESISTANCE, R: 1e400}\n", r"R: value inf is not finite"),
+    ]:
+        y.write_text(text)
+        with pytest.raises(InputError, match=message):
+            read_bc_file(y)
+    r = tmp_path / "resistance.dat"
+    r.write_text("out -10\n")
+    with pytest.raises(InputError, match=r"resistance.dat: line 1: face out: R = -10 is negative"):
+        read_resistance(r)
+
+
+def test_cap_names_must_be_safe_as_csv_fields(tmp_path):
+    f = tmp_path / "bc.json"
+    f.write_text(json.dumps({"outlets": {"a,b": {"type": "RESISTANCE", "R": 1.0}}}))
+    with pytest.raises(InputError, match=r"bc.json: cap 'a,b': the name holds ','"):
+        read_bc_file(f)

@@ -485,3 +485,18 @@ def test_builtin_stenosed_bifurcation_gives_the_analytic_stenosis_coefficient(tm
     _, q1 = cap_waveforms(df, net, "outlet_1")
     _, q2 = cap_waveforms(df, net, "outlet_2")
     assert q1.mean() < q2.mean()  # the stenosed daughter carries less flow
+
+
+@pytest.mark.parametrize("make, message", [
+    (lambda: Blood(density=-1.06), r"density=-1.06: must be a finite positive number"),
+    (lambda: Blood(viscosity=float("nan")), r"viscosity=nan: must be a finite positive number"),
+    (lambda: Material("linear", ehr=0.0), r"ehr=0.0: must be a finite positive number"),
+    (lambda: Material("olufsen", k3=-1.0), r"k1=1e\+07, k3=-1: Olufsen's wall needs k1 >= 0 and k3 > 0"),
+    (lambda: Material("olufsen", k2=float("inf")), r"k2=inf: must be finite"),
+    (lambda: oned_deck(y_tree(), steady_bcs(1.0, 1.0, 1.0), dt_s=0.0), r"dt_s=0.0: must be a finite positive"),
+    (lambda: zerod_network(y_tree(), steady_bcs(1.0, 1.0, 1.0), cycles=0), r"cycles=0, steps_per_cycle=1000: need"),
+])
+def test_bad_builder_options_name_their_keyword(make, message):
+    with pytest.raises(InputError, match=message) as err:
+        make()
+    assert err.value.option in message

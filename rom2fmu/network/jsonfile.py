@@ -39,7 +39,7 @@ def read_json(path: str | os.PathLike[str], what: str, expected: str) -> Any:
         raise InputError(
             f"{path}: invalid JSON at line {err.lineno}, column {err.colno}: {err.msg}; fix the syntax there"
         ) from None
-    except ValueError as err:  # an integer past Python's digit limit
+    except ValueError:  # an integer past Python's digit limit
         raise InputError(f"{path}: invalid JSON: an integer has too many digits; "
                          "give numbers of ordinary size") from None
     except RecursionError:

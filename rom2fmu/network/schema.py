@@ -112,3 +112,34 @@ CHAMBER_TYPES = ("ChamberElastanceInductor", "ChamberElastanceInductorExponentia
 COUPLING_TYPES = ("FLOW", "PRESSURE")
 #: boundary conditions that attach to the heart's inlet junction when a heart block exists
 CLOSED_LOOP_BC_TYPES = ("ClosedLoopCoronaryLeft", "ClosedLoopCoronaryRight")
+
+#: Parameters that are resistances, capacitances or inductances, by name (a name means the same
+#: in every block type): they must not be negative. Not the stenosis coefficient: networks
+#: calibrated to 3D results carry small negative ones (svZeroDSolver's VMR cases 0080_0001 and
+#: 0104_0001), and the reference simulates them.
+NONNEGATIVE = frozenset({
+    "R_poiseuille", "C", "L", "Rpd", "Cp", "R", "Rp", "Rd",
+    "Ra1", "Ra2", "Rv1", "Ca", "Cc", "Ra2_min", "Ra2_max", "Ra", "Ram", "Rv", "Cim", "Rmax", "Rmin",
+    "Lra_v", "Rra_v", "Lrv_a", "Rrv_a", "Lla_v", "Rla_v", "Llv_a", "Rlv_ao", "Cpa",
+})
+
+#: The keys of each section's entries (besides comments, keys starting with ``_``).
+ENTRY_KEYS: dict[str, tuple[str, ...]] = {
+    "vessels": ("vessel_id", "vessel_name", "zero_d_element_type", "zero_d_element_values",
+                "boundary_conditions", "vessel_length"),
+    "boundary_conditions": ("bc_name", "bc_type", "bc_values"),
+    "junctions": ("junction_name", "junction_type", "junction_values", "inlet_vessels", "outlet_vessels",
+                  "inlet_blocks", "outlet_blocks"),
+    "valves": ("name", "type", "params"),
+    "chambers": ("name", "type", "values", "activation_function"),
+    "closed_loop_blocks": ("closed_loop_type", "cardiac_cycle_period", "outlet_blocks", "parameters"),
+    "external_solver_coupling_blocks": ("name", "type", "location", "connected_block", "periodic", "values"),
+}
+SECTIONS = ("simulation_parameters", "boundary_conditions", "vessels", "junctions", "chambers", "valves",
+            "closed_loop_blocks", "external_solver_coupling_blocks", "initial_condition", "initial_condition_d")
+#: top-level keys the solver ignores but files carry (svZeroDSolver's calibration cases: y, dy,
+#: calibration_parameters), kept as the network's ``extra``
+TOP_LEVEL_EXTRAS = ("description", "y", "dy", "calibration_parameters")
+#: ``simulation_parameters`` keys other tools read (rom2fmu's builders write density, viscosity
+#: and model_name; svZeroDSolver 3.2 reads max_iter_error_to_warning), kept as its ``extra``
+SIMULATION_EXTRAS = ("density", "viscosity", "model_name", "max_iter_error_to_warning")

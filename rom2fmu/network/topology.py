@@ -106,6 +106,16 @@ def check_topology(network: Network, source: str = "<network>") -> None:
         if spec.name in seen:
             raise InputError(f"{source}: block name '{spec.name}' is used twice ({seen[spec.name]} and {spec.category}); names must be unique")
         seen[spec.name] = spec.category
+    for j in network.junctions:
+        for side, names in (("inlet", j.inlets), ("outlet", j.outlets)):
+            twice = sorted({n for n in names if names.count(n) > 1})
+            if twice:
+                raise InputError(f"{source}: junction '{j.name}' lists '{twice[0]}' twice among its {side}s; "
+                                 "list each block once")
+        both = sorted(set(j.inlets) & set(j.outlets))
+        if both:
+            raise InputError(f"{source}: junction '{j.name}' has '{both[0]}' as inlet and outlet (a loop onto "
+                             "itself); connect the block's outlet to a different junction than its inlet")
     conns = connections(network)
     n_in = {s.name: 0 for s in specs}
     n_out = {s.name: 0 for s in specs}
@@ -142,3 +152,25 @@ def check_topology(network: Network, source: str = "<network>") -> None:
             if need is not None and count > need:
                 raise InputError(f"{source}: {spec.category} '{spec.name}' has {count} {side} connections (a doubly driven "
                                  f"node); connect its {side} to exactly one block, through a junction if several")
+    _check_components(specs, conns, source)
+
+
+def _check_components(specs: list[BlockSpec], conns: list[tuple[str, str]], source: str) -> None:
+    """Every connected part of the network needs a boundary condition, a coupling block or a
+    heart to set its pressure and flow: a loop of vessels and junctions alone has no solution."""
+    parent = {s.name: s.name for s in specs}
+
+    def root(name: str) -> str:
+        while parent[name] != name:
+            parent[name] = parent[parent[name]]
+            name = parent[name]
+        return name
+
+    for up, down in conns:
+        parent[root(up)] = root(down)
+    anchored = {root(s.name) for s in specs if s.category in ("bc", "coupling", "heart", "chamber")}
+    for spec in specs:
+        if root(spec.name) not in anchored:
+            raise InputError(f"{source}: {spec.category} '{spec.name}' belongs to a part of the network with no "
+                             "boundary condition (a closed loop or an island); connect that part to the rest or "
+                             "give it an inflow and an outlet condition")

@@ -39,6 +39,20 @@ class Blood:
     density: float = physics.BLOOD_DENSITY
     viscosity: float = physics.BLOOD_VISCOSITY
 
+    def __post_init__(self) -> None:
+        for name in ("density", "viscosity"):
+            _check_positive(name, getattr(self, name))
+
+
+def _check_positive(keyword: str, value: float) -> None:
+    """An ``InputError`` naming ``keyword=`` unless ``value`` is a finite positive number."""
+    try:
+        ok = not isinstance(value, bool) and math.isfinite(value) and value > 0
+    except TypeError:
+        ok = False
+    if not ok:
+        raise InputError(f"{keyword}={value}: must be a finite positive number", option=keyword)
+
 
 #: wall laws of the builders (the 1D deck's MATERIAL types in lower case)
 MATERIAL_KINDS = ("olufsen", "linear", "small_displacement")
@@ -65,6 +79,13 @@ class Material:
         if self.kind not in MATERIAL_KINDS:
             raise InputError(f"material={self.kind!r}: unknown; use one of {', '.join(MATERIAL_KINDS)}",
                              option="material")
+        for name in ("k1", "k2", "k3"):
+            if not math.isfinite(getattr(self, name)):
+                raise InputError(f"{name}={getattr(self, name)}: must be finite", option=name)
+        _check_positive("ehr", self.ehr)
+        if self.kind == "olufsen" and (self.k1 < 0 or self.k3 <= 0):
+            raise InputError(f"k1={self.k1:g}, k3={self.k3:g}: Olufsen's wall needs k1 >= 0 and k3 > 0 "
+                             "(Eh/r = k1 exp(k2 r) + k3 stays positive)", option="k3" if self.k3 <= 0 else "k1")
 
     def eh_over_r(self, r_cm: float) -> float:
         if self.kind != "olufsen":
@@ -212,6 +233,9 @@ def oned_deck(tree: SegmentedTree, bcs: BoundaryConditions, *, blood: Blood = Bl
     which gives the same compliance as the 0D model. Comment lines ``# cap <name>: <end> of
     <segment>`` record where each cap is; outlet tables are named ``<cap>_BC``.
     """
+    for keyword, value in (("elements_per_cm", elements_per_cm), ("dt_s", dt_s), ("min_elements", min_elements),
+                           ("cycles", cycles), ("save_interval", save_interval)):
+        _check_positive(keyword, value)
     inflow = _check_bcs(tree, bcs)
     period = inflow.period_s if inflow.period_s > 0 else 1.0
     steps_per_cycle = max(1, round(period / dt_s))

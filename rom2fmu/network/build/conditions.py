@@ -14,6 +14,7 @@ from typing import Union
 import numpy as np
 
 from rom2fmu.errors import InputError
+from rom2fmu.network.names import unsafe_name
 
 
 @dataclass(frozen=True)
@@ -162,6 +163,10 @@ class BoundaryConditions:
     def add_outlets(self, conditions: dict[str, OutletBC], source: str) -> None:
         """Add conditions from ``source``; a cap given twice is an error naming both sources."""
         for cap, bc in conditions.items():
+            problem = unsafe_name(cap)
+            if problem:
+                raise InputError(f"{source}: cap {cap!r}: the name {problem}; cap names become CSV fields and "
+                                 "file names: rename the face without commas, quotes, slashes or line breaks")
             if cap in self.outlets:
                 raise InputError(f"{source}: cap {cap}: already has a condition from "
                                  f"{self.sources[cap]}; give each cap one condition")
