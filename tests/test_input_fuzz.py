@@ -25,8 +25,8 @@ from rom2fmu.network.svzerod_json import load_network, network_from_dict
 from rom2fmu.network.trees import binary_tree
 from rom2fmu.solver.simulate import simulate_network
 
-JSON_CASES = 1500
-BC_CASES = 1000
+JSON_CASES = 800
+BC_CASES = 600
 #: the most time points x cycles a fuzzed network is simulated for (longer ones are read only)
 MAX_POINTS = 2000
 

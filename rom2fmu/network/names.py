@@ -20,7 +20,7 @@ def unsafe_name(name: str) -> str | None:
     """Why ``name`` cannot be a CSV field or a file-name part (``None`` if it can)."""
     if name in (".", ".."):
         return f"{name!r} names a folder"
+    if name.isprintable() and UNSAFE_CHARACTERS.isdisjoint(name):  # the common case, fast
+        return None
     bad = sorted(c for c in set(name) if c in UNSAFE_CHARACTERS or not c.isprintable())
-    if bad:
-        return f"holds {', '.join(repr(c) for c in bad)}"
-    return None
+    return f"holds {', '.join(repr(c) for c in bad)}"

@@ -143,3 +143,15 @@ TOP_LEVEL_EXTRAS = ("description", "y", "dy", "calibration_parameters")
 #: ``simulation_parameters`` keys other tools read (rom2fmu's builders write density, viscosity
 #: and model_name; svZeroDSolver 3.2 reads max_iter_error_to_warning), kept as its ``extra``
 SIMULATION_EXTRAS = ("density", "viscosity", "model_name", "max_iter_error_to_warning")
+
+#: ``simulation_parameters`` keys by type (the others are numbers)
+SIMULATION_INT_KEYS = frozenset({
+    "number_of_cardiac_cycles", "number_of_time_pts_per_cardiac_cycle", "maximum_nonlinear_iterations",
+    "output_interval", "number_of_time_pts",
+})
+SIMULATION_BOOL_KEYS = frozenset({
+    "steady_initial", "output_variable_based", "output_all_cycles", "output_mean_only",
+    "output_derivative", "use_cycle_to_cycle_error", "coupled_simulation",
+})
+INT_MAX = 2**31 - 1
+"""The largest integer parameter: svZeroDSolver reads them as C ints."""

@@ -11,6 +11,7 @@ Connections may be given by vessel ids or by block names.
 """
 from __future__ import annotations
 
+import math
 import os
 from typing import Any
 
@@ -34,15 +35,6 @@ from .topology import check_topology
 
 SIM_FIELDS = {
     name: field for name, field in SimulationParameters.__dataclass_fields__.items() if name != "extra"
-}
-_INT_SIM_KEYS = {
-    "number_of_cardiac_cycles", "number_of_time_pts_per_cardiac_cycle", "maximum_nonlinear_iterations",
-    "output_interval", "number_of_time_pts",
-}
-_INT_MAX = 2**31 - 1  # svZeroDSolver reads these as C ints
-_BOOL_SIM_KEYS = {
-    "steady_initial", "output_variable_based", "output_all_cycles", "output_mean_only",
-    "output_derivative", "use_cycle_to_cycle_error", "coupled_simulation",
 }
 
 
@@ -137,13 +129,13 @@ class _Reader:
                         raise self.fail(f"{where}.{key}", f"{value!r} must be positive; give the blood's {key}")
                 sim.extra[key] = value
                 continue
-            if key in _BOOL_SIM_KEYS:
+            if key in schema.SIMULATION_BOOL_KEYS:
                 if not isinstance(value, bool):
                     raise self.fail(f"{where}.{key}", f"expected true or false, got {value!r}")
-            elif key in _INT_SIM_KEYS:
+            elif key in schema.SIMULATION_INT_KEYS:
                 value = self.number(f"{where}.{key}", value)
-                if value != int(value) or abs(value) > _INT_MAX:
-                    raise self.fail(f"{where}.{key}", f"expected an integer up to {_INT_MAX}, got {value!r}")
+                if value != int(value) or abs(value) > schema.INT_MAX:
+                    raise self.fail(f"{where}.{key}", f"expected an integer up to {schema.INT_MAX}, got {value!r}")
                 value = int(value)
             else:
                 value = self.number(f"{where}.{key}", value)
@@ -182,11 +174,11 @@ class _Reader:
             times = self.number_list(f"{where}.t", raw["t"])
         out: dict[str, Any] = {}
         for p in params:
-            key_where = f"{where}.{p.name}"
             if p.name not in raw:
                 if p.required:
                     raise self.fail(where, f"missing required parameter '{p.name}' for a {block_type} block")
                 continue
+            key_where = f"{where}.{p.name}"
             value = raw[p.name]
             if p.kind == "flag":
                 if not isinstance(value, bool):
@@ -232,6 +224,11 @@ class _Reader:
             return [self.number(where, value)]
         if not isinstance(value, list) or not value:
             raise self.fail(where, f"expected a non-empty list of numbers, got {value!r:.60}")
+        try:  # the common case, fast: plain finite numbers
+            if all(type(v) in (int, float) for v in value) and all(map(math.isfinite, value)):
+                return list(value)
+        except OverflowError:  # an integer too large for a float: named below
+            pass
         return [self.number(f"{where}[{i}]", v) for i, v in enumerate(value)]
 
     def text(self, where: str, raw: dict[str, Any], key: str) -> str:
