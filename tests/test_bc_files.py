@@ -338,3 +338,14 @@ def test_cap_names_must_be_safe_as_csv_fields(tmp_path):
     f.write_text(json.dumps({"outlets": {"a,b": {"type": "RESISTANCE", "R": 1.0}}}))
     with pytest.raises(InputError, match=r"bc.json: cap 'a,b': the name holds ','"):
         read_bc_file(f)
+
+
+def test_a_key_given_twice_is_an_error_not_the_last_one_silently(tmp_path):
+    y = tmp_path / "bc.yaml"
+    y.write_text("outlets:\n  a: {type: RESISTANCE, R: 1}\n  a: {type: RESISTANCE, R: 2}\n")
+    with pytest.raises(InputError, match=r"bc.yaml: key 'a' appears twice in one mapping at line 3, column 3; keep one"):
+        read_bc_file(y)
+    j = tmp_path / "bc.json"
+    j.write_text('{"outlets": {"a": {"type": "RESISTANCE", "R": 1, "R": 2}}}')
+    with pytest.raises(InputError, match=r"bc.json: key 'R' appears twice in one JSON object"):
+        read_bc_file(j)

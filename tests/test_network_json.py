@@ -132,6 +132,16 @@ def test_network_file_not_utf8_says_so(tmp_path):
         load_network(path)
 
 
+def test_a_key_given_twice_is_refused_comments_may_repeat(tmp_path):
+    path = tmp_path / "net.json"
+    text = json.dumps(small())
+    path.write_text(text.replace('"junctions":', '"_c": 1, "_c": 2, "junctions":', 1))
+    assert load_network(path).extra == {"_c": 2}
+    path.write_text(text.replace('"R_poiseuille":', '"R_poiseuille": 1.0, "R_poiseuille":', 1))
+    with pytest.raises(InputError, match=r"net.json: key 'R_poiseuille' appears twice in one JSON object"):
+        load_network(path)
+
+
 def run_cli(*args: str) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "rom2fmu.cli", *args], capture_output=True, text=True)
 

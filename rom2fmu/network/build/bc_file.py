@@ -42,11 +42,20 @@ _YAML12_BOOL = re.compile(r"^(?:true|True|TRUE|false|False|FALSE)$")
 
 
 def _yaml_loader() -> type:
-    """PyYAML's safe loader with YAML 1.2's float and boolean resolvers instead of 1.1's."""
+    """PyYAML's safe loader with YAML 1.2's float and boolean resolvers instead of 1.1's, and a
+    key given twice in a mapping an error (PyYAML silently keeps the last)."""
     import yaml  # noqa: PLC0415 - only YAML files need it
 
     class Loader(yaml.SafeLoader):
-        pass
+        def construct_mapping(self, node, deep=False):
+            seen = set()
+            for key_node, _ in node.value:
+                key = self.construct_object(key_node, deep=True)
+                if key in seen:
+                    raise yaml.constructor.ConstructorError(
+                        None, None, f"key {key!r} appears twice in one mapping", key_node.start_mark)
+                seen.add(key)
+            return super().construct_mapping(node, deep)
 
     replaced = {"tag:yaml.org,2002:float", "tag:yaml.org,2002:bool"}
     Loader.yaml_implicit_resolvers = {
@@ -117,6 +126,8 @@ def _load_mapping(path: Path) -> dict:
         except yaml.YAMLError as err:
             mark = getattr(err, "problem_mark", None)
             at = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+            if "appears twice" in str(getattr(err, "problem", "")):
+                raise InputError(f"{path}: {err.problem}{at}; keep one") from None
             raise InputError(f"{path}: invalid YAML{at}; fix the syntax there") from None
         except RecursionError:
             raise InputError(f"{path}: YAML nested too deeply; give {_EXPECTED}") from None
