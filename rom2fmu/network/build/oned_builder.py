@@ -14,7 +14,7 @@ import numpy as np
 
 from rom2fmu.geometry.segments import Segment as TreeSegment
 from rom2fmu.geometry.segments import SegmentedTree
-from rom2fmu.network.build.builders import INFLOW_NAME, Blood, Material, check_conditions
+from rom2fmu.network.build.builders import INFLOW_NAME, Blood, Material, check_conditions, check_positive
 from rom2fmu.network.build.conditions import RCR, BoundaryConditions, OutletBC, Resistance
 from rom2fmu.oned.model import DataTable, Joint, Node, OneDModel, Segment, SolverOptions
 from rom2fmu.oned.model import Material as OneDMaterial
@@ -69,6 +69,9 @@ def oned_model(tree: SegmentedTree, bcs: BoundaryConditions, *, blood: Blood = B
     ``pressure_ref`` [dyn/cm^2]. ``comments`` record where each cap is (``cap <name>: <end> of
     <segment>``); outlet tables are named ``<cap>_BC``.
     """
+    for keyword, value in (("elements_per_cm", elements_per_cm), ("dt_s", dt_s), ("min_elements", min_elements),
+                           ("cycles", cycles), ("save_interval", save_interval)):
+        check_positive(keyword, value)
     inflow = check_conditions(tree, bcs)
     period = inflow.period_s if inflow.period_s > 0 else 1.0
     steps_per_cycle = max(1, round(period / dt_s))
