@@ -34,10 +34,17 @@ BY_SUFFIX = ("import sys; from rom2fmu.network.svzerod_json import load_network;
              "simulate_network(load_network(sys.argv[1])).write(sys.argv[2])")
 
 
-def _timed(cmd: list[str], env: dict | None = None) -> float:
+def _timed(cmd: list[str], cwd: Path, env: dict | None = None) -> float:
+    """Wall time of ``cmd``, run in ``cwd`` (not the checkout, whose rom2fmu/ would come first)."""
     t0 = time.perf_counter()
-    subprocess.run(cmd, check=True, env=env, stdout=subprocess.DEVNULL)
+    subprocess.run(cmd, check=True, env=env, cwd=cwd, stdout=subprocess.DEVNULL)
     return time.perf_counter() - t0
+
+
+def _package_dir(env: dict | None, cwd: Path) -> Path:
+    code = "import rom2fmu, pathlib; print(pathlib.Path(rom2fmu.__file__).resolve().parent)"
+    out = subprocess.run([sys.executable, "-c", code], env=env, cwd=cwd, check=True, capture_output=True, text=True)
+    return Path(out.stdout.strip())
 
 
 def _agree(ours: Path, theirs: Path) -> float:
@@ -75,12 +82,16 @@ def main() -> None:
             runs[f"load, simulate, write {suffix}"] = ([sys.executable, "-c", BY_SUFFIX, str(net),
                                                         str(tmp / f"lib{suffix}")], None)
         if args.before:
-            env = {**os.environ, "PYTHONPATH": str(args.before)}
+            env = {**os.environ, "PYTHONPATH": str(args.before.resolve())}
+            if _package_dir(env, tmp) != (args.before / "rom2fmu").resolve():
+                raise SystemExit(f"--before {args.before}: its rom2fmu is not the one imported")
             runs["rom2fmu before .csv"] = (ours[:-1] + ["-o", str(tmp / "before.csv")], env)
+        if _package_dir(None, tmp) != ROOT / "rom2fmu":
+            raise SystemExit(f"the rom2fmu imported is not this checkout's ({ROOT})")
         best = {name: float("inf") for name in runs}
         for _ in range(args.repeat):
             for name, (cmd, env) in runs.items():
-                best[name] = min(best[name], _timed(cmd, env))
+                best[name] = min(best[name], _timed(cmd, tmp, env))
         worst = _agree(tmp / "ours.csv", tmp / "peer.csv")
         if args.before:
             same = (tmp / "ours.csv").read_bytes() == (tmp / "before.csv").read_bytes()
