@@ -127,8 +127,10 @@ def test_labelled_centerline_unit_inferred_from_its_end_points(shared_data, tmp_
         centerline_length_unit, read_labelled_centerline, read_polydata, write_labelled_centerline, write_polydata)
 
     src = shared_data / "sv_demo_aorta_iliac" / "centerlines.vtp"
-    unit = centerline_length_unit(src)
-    assert (unit.name, unit.inferred) == ("cm", True) and unit.line.startswith("units: cm, inferred")
+    unit, warnings = centerline_length_unit(src)
+    assert (unit.name, unit.inferred, warnings) == ("cm", True, []) and unit.line.startswith("units: cm, inferred")
+    unit, (warning,) = centerline_length_unit(src, "mm")  # a cm file said to be in mm
+    assert unit.line == "units: mm, as given" and warning.endswith("if the file is in cm, pass --units cm")
     # the same file in mm: coordinates, Path and MISR times 10, areas times 100
     poly = read_polydata(src)
     pts = poly.GetPoints()
@@ -139,13 +141,13 @@ def test_labelled_centerline_unit_inferred_from_its_end_points(shared_data, tmp_
         scaled.SetName(name)
         poly.GetPointData().AddArray(scaled)
     write_polydata(poly, tmp_path / "mm.vtp")
-    assert centerline_length_unit(tmp_path / "mm.vtp").name == "mm"
+    assert centerline_length_unit(tmp_path / "mm.vtp")[0].name == "mm"
     ref, mm = read_labelled_centerline(src), read_labelled_centerline(tmp_path / "mm.vtp", units="mm")
     np.testing.assert_allclose(mm.points_cm, ref.points_cm, rtol=1e-12)
     np.testing.assert_allclose(mm.area_cm2, ref.area_cm2, rtol=1e-12)
     # ours name their caps and are in cm
     write_labelled_centerline(ref, tmp_path / "ours.vtp")
-    assert centerline_length_unit(tmp_path / "ours.vtp").line == "units: cm (a centerline written by rom2fmu, which writes cm)"
+    assert centerline_length_unit(tmp_path / "ours.vtp")[0].line == "units: cm (a centerline written by rom2fmu, which writes cm)"
 
 
 def test_a_later_failure_after_an_implausible_unit_names_the_unit(demo, monkeypatch):

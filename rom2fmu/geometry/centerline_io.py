@@ -25,7 +25,7 @@ from vtk.util.numpy_support import numpy_to_vtk, vtk_to_numpy
 from rom2fmu.atomic import atomic_path
 from rom2fmu.errors import InputError
 from rom2fmu.geometry.centerline_data import LabelledCenterline
-from rom2fmu.geometry.units import CapSizes, LengthUnit, infer_length_unit, unit_scale_to_cm
+from rom2fmu.geometry.units import CapSizes, LengthUnit, given_length_unit, infer_length_unit, unit_scale_to_cm
 
 MISR_FLAG_ARRAY = "CenterlineSectionFromMISR"
 REQUIRED_ARRAYS = ("BranchId", "BifurcationId", "Path", "CenterlineId")
@@ -213,15 +213,19 @@ def read_labelled_centerline(
     )
 
 
-def centerline_length_unit(path: str | os.PathLike[str]) -> LengthUnit:
-    """The length unit of a labelled centerline file, for ``read_labelled_centerline(units=...)``
-    when the user names none: cm for a file written by rom2fmu (it names its caps), else inferred
-    from the radii at its end points and their span as for surfaces (``units.infer_length_unit``).
+def centerline_length_unit(path: str | os.PathLike[str], units: str | None = None) -> tuple[LengthUnit, list[str]]:
+    """The length unit of a labelled centerline file for ``read_labelled_centerline(units=...)``,
+    and warnings about it.
+
+    ``units`` given: that unit, with a warning when the radii at the end points and their span
+    are implausible for human vessels in it. None: cm for a file written by rom2fmu (it names
+    its caps and writes cm), else inferred from those sizes as for surfaces
+    (``units.infer_length_unit``, InputError when ambiguous).
     """
     path = Path(path)
     poly = read_polydata(path)
-    if _field_caps(poly) is not None:
-        return LengthUnit("cm", 1.0, True, "units: cm (a centerline written by rom2fmu, which writes cm)")
+    if units is None and _field_caps(poly) is not None:
+        return LengthUnit("cm", 1.0, True, "units: cm (a centerline written by rom2fmu, which writes cm)"), []
     edges = _line_edges(poly, path)
     ends = np.flatnonzero(np.bincount(edges.ravel(), minlength=poly.GetNumberOfPoints()) == 1)
     area, misr = _point_array(poly, "CenterlineSectionArea"), _point_array(poly, "MaximumInscribedSphereRadius")
@@ -229,8 +233,10 @@ def centerline_length_unit(path: str | os.PathLike[str]) -> LengthUnit:
         raise InputError(f"{path}: neither CenterlineSectionArea nor MaximumInscribedSphereRadius present; "
                          "give a centerline with section areas")
     radii = np.sqrt(area[ends] / np.pi) if area is not None else misr[ends]
-    points = vtk_to_numpy(poly.GetPoints().GetData()).astype(float)
-    return infer_length_unit(CapSizes.of(radii, points[ends]), str(path))
+    sizes = CapSizes.of(radii, vtk_to_numpy(poly.GetPoints().GetData()).astype(float)[ends])
+    if units is None:
+        return infer_length_unit(sizes, str(path)), []
+    return given_length_unit(units, sizes, str(path))
 
 
 def _add_array(data: vtk.vtkDataSetAttributes, name: str, values: np.ndarray, vtk_type: int) -> None:
