@@ -9,9 +9,10 @@ import vtk
 from vtk.util.numpy_support import numpy_to_vtk
 
 from rom2fmu.errors import InputError
-from rom2fmu.geometry.caps import find_caps, size_warnings
+from rom2fmu.geometry.caps import find_caps
 from rom2fmu.geometry.centerline_io import write_polydata
 from rom2fmu.geometry.idealized import demo_surface, write_model_surface
+from rom2fmu.geometry.pipeline import capped_in_cm
 from rom2fmu.geometry.surface import TriSurface, read_face_names, read_surface, to_polydata
 
 
@@ -24,7 +25,7 @@ def test_demo_aorta_faces_named_by_the_mdl(shared_data):
     assert [c.name for c in capped.caps] == ["cap_aorta", "cap_right_iliac", "cap_aorta_2"]
     # SimVascular's own centerline file has the section area right at the inlet: 4.62 cm^2
     assert capped.cap("cap_aorta").area_cm2 == pytest.approx(4.62, rel=0.03)
-    assert size_warnings(capped, "cm") == []
+    assert capped_in_cm(s, "cm")[2] == []  # plausible in cm: no warning
 
 
 @pytest.fixture(scope="module")
@@ -39,8 +40,7 @@ def test_glenn_faces_from_csv_beside_the_surface_and_mm(glenn):
     # mm converted once: the whole model is about 7 cm across
     assert np.linalg.norm(np.ptp(glenn.points_cm, axis=0)) == pytest.approx(7.3, rel=0.05)
     # the same coordinates taken as cm are implausible, and the warning says what to do
-    as_cm = find_caps(dataclasses.replace(glenn, points_cm=glenn.points_cm * 10.0))
-    (warning,) = size_warnings(as_cm, "cm")
+    _, _, (warning,) = capped_in_cm(dataclasses.replace(glenn, points_cm=glenn.points_cm * 10.0), "cm")
     assert "--units mm" in warning
 
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from rom2fmu.errors import InputError
-from rom2fmu.geometry.caps import cap_sizes, find_caps, size_warnings
+from rom2fmu.geometry.caps import cap_sizes, find_caps
 from rom2fmu.geometry.idealized import demo_surface, write_model_surface
 from rom2fmu.geometry.pipeline import capped_in_cm, centerline_from_surface, centerline_from_trisurface
 from rom2fmu.geometry.segments import segment_centerline
@@ -53,7 +53,7 @@ def test_ambiguous_and_impossible_sizes_are_refused_with_the_fix():
 
 
 def test_a_wrong_explicit_unit_is_warned_with_the_plausible_one(demo):
-    assert size_warnings(find_caps(demo), "cm") == []
+    assert capped_in_cm(demo, "cm")[2] == []
     capped, unit, (warning,) = capped_in_cm(demo, "mm")  # the cm file read as mm: a 0.6 mm radius
     assert unit.line == "units: mm, as given" and capped.caps[0].radius_cm == pytest.approx(0.06, rel=0.01)
     assert "(largest cap radius 0.0599 cm outside 0.125-2.5 cm)" in warning and warning.endswith("pass --units cm")

@@ -18,7 +18,7 @@ import numpy as np
 
 from rom2fmu.errors import InputError
 from rom2fmu.geometry.surface import TriSurface, _where, edge_table, orient_outward, triangle_normals
-from rom2fmu.geometry.units import CapSizes, given_length_unit, unit_scale_to_cm
+from rom2fmu.geometry.units import CapSizes
 
 WALL_FACE_ID = 1
 # Triangles within this angle of their neighbour count as one flat region [deg].
@@ -47,15 +47,6 @@ class Cap:
     def radius_cm(self) -> float:
         """Radius of the circle with the cap's area [cm]."""
         return float(np.sqrt(self.area_cm2 / np.pi))
-
-
-def size_warnings(capped: "CappedSurface", units: str) -> list[str]:
-    """Warnings when the model, in cm after reading its file in ``units``, is implausible for
-    human vessels, naming the unit that would be plausible."""
-    f = unit_scale_to_cm(units, f"{capped.surface.source}: --units")
-    cm = cap_sizes(capped)
-    in_file = CapSizes(cm.largest_radius / f, cm.smallest_radius / f, cm.span / f)
-    return given_length_unit(units, in_file, capped.surface.source)[1]
 
 
 def cap_sizes(capped: "CappedSurface") -> CapSizes:
