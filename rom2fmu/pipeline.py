@@ -159,7 +159,7 @@ def _centerline(surface: SurfaceInput | LabelledCenterline, opts: BuildOptions,
         from rom2fmu.geometry import centerline_io  # noqa: PLC0415
 
         if centerline_io.is_labelled_centerline(surface):
-            return _read_centerline(surface, opts), opts.units or "cm"
+            return _read_centerline(surface, opts)
         from rom2fmu.geometry.pipeline import centerline_from_surface  # noqa: PLC0415
 
         cl, report = centerline_from_surface(surface, units=opts.units, inlet=opts.inlet,
@@ -179,21 +179,20 @@ def _centerline(surface: SurfaceInput | LabelledCenterline, opts: BuildOptions,
     return cl, report.units or opts.units or "cm"
 
 
-def _read_centerline(path: PathLike, opts: BuildOptions) -> LabelledCenterline:
-    """A labelled centerline file, in the unit given or the one its end points imply."""
+def _read_centerline(path: PathLike, opts: BuildOptions) -> tuple[LabelledCenterline, str]:
+    """A labelled centerline file, in the unit given or the one its end points imply, and that unit."""
     from rom2fmu.geometry import centerline_io  # noqa: PLC0415
 
-    units = opts.units
-    if units is None:
-        unit = centerline_io.centerline_length_unit(path)
-        log.info("%s", unit.line)
-        units = unit.name
-    cl = centerline_io.read_labelled_centerline(path, units=units)
+    unit, warnings = centerline_io.centerline_length_unit(path, opts.units)
+    log.info("%s", unit.line)
+    for warning in warnings:
+        log.warning("%s", warning)
+    cl = centerline_io.read_labelled_centerline(path, units=unit.name)
     if opts.inlet is not None and str(opts.inlet) != cl.inlet:
         raise InputError(f"{path}: inlet={opts.inlet}: a labelled centerline fixes its inlet "
                          f"({cl.inlet}, the start of branch 0); drop inlet= or build from the surface", option="inlet")
     log.info("%s: labelled centerline, caps %s, inlet %s", path, ", ".join(cl.caps), cl.inlet)
-    return cl
+    return cl, unit.name
 
 
 def build_tree(source: SurfaceInput | LabelledCenterline | SegmentedTree, *,
@@ -313,16 +312,23 @@ def as_network(network: Network | dict[str, Any] | PathLike) -> Network:
 def simulate(network: Network | dict[str, Any] | PathLike, progress: Progress | None = None) -> ResultTable:
     """Simulate a 0D network as svZeroDSolver does; the table it writes (vessel- or variable-based,
     as the network's output options say). A Newton iteration that does not converge raises
-    ``InputError`` naming the network and the block."""
+    ``InputError`` naming the network and the block. A result of a network built by rom2fmu that
+    is implausible for a human circulation (``rom2fmu.plausibility``: inlet velocity, inlet
+    pressures, negative cap pressures, flow split) is logged as a warning naming the likely cause."""
     from rom2fmu.solver.generalized_alpha import NewtonDivergence  # noqa: PLC0415
     from rom2fmu.solver.simulate import simulate_network  # noqa: PLC0415
 
+    from rom2fmu.plausibility import check_network_result  # noqa: PLC0415
+
     net = as_network(network)
     try:
-        return simulate_network(net, progress=progress)
+        table = simulate_network(net, progress=progress)
     except NewtonDivergence as err:
         where = network if isinstance(network, (str, os.PathLike)) else "network"
         raise InputError(f"{where}: {err}") from None
+    for finding in check_network_result(net, table):
+        log.warning("implausible result: %s", finding.message)
+    return table
 
 
 #: ``outlets`` of :func:`export_fmu`

@@ -11,7 +11,7 @@ boundary conditions. Means are taken over the last period when one is given.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Mapping
+from typing import Any, Mapping
 
 import numpy as np
 
@@ -28,10 +28,10 @@ PEAK_INLET_PRESSURE_MMHG = 300.0
 FLOW_SHARE_TO_MURRAY = (0.2, 5.0)
 
 _TOO_MUCH_FLOW = ("the inflow is too large for this inlet: a flow file in mm^3/s (SimVascular's convention "
-                  "for a model in mm) read as mL/s, a cardiac output meant for an aorta (--cardiac-output), or "
-                  "the surface's unit (--units)")
-_TOO_LITTLE_FLOW = ("the inflow is too small for this inlet: a flow file in mL/s read as mm^3/s (--flow-units), "
-                    "or the surface's unit (--units)")
+                  "for a model in mm) read as mL/s, a cardiac output meant for an aorta (cardiac_output_l_min=), or "
+                  "the surface's unit (units=)")
+_TOO_LITTLE_FLOW = ("the inflow is too small for this inlet: a flow file in mL/s read as mm^3/s (flow_unit=), "
+                    "or the surface's unit (units=)")
 _HIGH_PRESSURE = ("outlet resistances too large for the flow (conditions from another model, or rcrt.dat/"
                   "resistance.dat in another unit system), or too much inflow")
 _LOW_PRESSURE = "outlet resistances or distal pressures too small for the flow, or too little inflow"
@@ -157,3 +157,30 @@ def _flow_split(t: np.ndarray, last: np.ndarray, flows: Mapping[str, np.ndarray]
             "outlet conditions not sized to the outlets (conditions of another model, swapped face names) or "
             "a severe stenosis upstream"))
     return out
+
+
+def check_network_result(network: Any, table: Any) -> list[Finding]:
+    """``check_result`` on a simulated network built by rom2fmu (one whose ``_rom2fmu_caps``
+    names every cap's vessel end and area) and its vessel-based result table; empty for other
+    networks (their inlet area is not known) and for variable-based tables."""
+    caps = network.extra.get("_rom2fmu_caps") if hasattr(network, "extra") else None
+    if not caps or "pressure_in" not in table.names:
+        return []
+    inlet = next((c for c, v in caps.items() if v.get("end") == "inlet"), None)
+    if inlet is None:
+        return []
+
+    def column(cap: str, kind: str) -> tuple[np.ndarray, np.ndarray]:
+        """(time, flow or pressure) at the vessel end of ``cap``."""
+        rows = table.where(caps[cap]["vessel"])
+        return rows["time"], rows[f"{kind}_{'in' if caps[cap]['end'] == 'inlet' else 'out'}"]
+
+    t, q_in = column(inlet, "flow")
+    _, p_in = column(inlet, "pressure")
+    outlets = [c for c in caps if c != inlet]
+    inflow = network.boundary_condition(caps[inlet]["bc_name"]).values.get("t") or [0.0]
+    period = float(inflow[-1] - inflow[0]) or None
+    return check_result(t, q_in, p_in, float(caps[inlet]["area_cm2"]),
+                        cap_pressures_dyn_cm2={c: column(c, "pressure")[1] for c in caps},
+                        outlet_flows_ml_s={c: column(c, "flow")[1] for c in outlets},
+                        outlet_areas_cm2={c: float(caps[c]["area_cm2"]) for c in outlets}, period_s=period)

@@ -223,7 +223,7 @@ def _observations(config: dict[str, Any], variables: list[str], source: str) -> 
         for var in variables:
             if var not in table:
                 raise _where(source, f"{key}['{var}']", "missing: every flow and pressure of the vessels and junctions "
-                             "needs observations (add the degree of freedom, e.g. from a 0D result with --from-results)")
+                             "needs observations (add the degree of freedom, e.g. from a 0D result with from_results=)")
             try:
                 column = np.asarray(table[var], dtype=float)
             except (TypeError, ValueError):

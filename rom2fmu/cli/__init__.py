@@ -48,6 +48,9 @@ def build_parser() -> argparse.ArgumentParser:
         add(sub)
         sub.choices[name].add_argument("--verbose", action="store_true",
                                        help="when the command fails, also show the warnings before the error")
+        sub.choices[name].add_argument("--strict", action="store_true",
+                                       help="treat every warning (implausible unit or result, ...) as an error: "
+                                       "exit 2, nothing written")
         sub.choices[name].set_defaults(func=run)
     return parser
 
@@ -72,6 +75,13 @@ class _Messages(logging.Handler):
         self.warnings.clear()
 
 
+def _refuse_warnings(record: logging.LogRecord) -> bool:
+    """--strict: a warning stops the work where it is raised, before any output is written."""
+    if record.levelno >= logging.WARNING:
+        raise InputError(f"{record.getMessage()} (--strict: warnings are errors)")
+    return True
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if argv and argv[0] not in COMMANDS and not argv[0].startswith("-"):
@@ -79,6 +89,8 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     log = logging.getLogger("rom2fmu")
     handler = _Messages()
+    if args.strict:
+        handler.addFilter(_refuse_warnings)
     log.addHandler(handler)
     log.setLevel(logging.INFO)
     log.propagate = False

@@ -15,7 +15,9 @@ BUILD_FLAGS = {
     "elements_per_cm": "--elements-per-cm",
 }
 #: keywords of the other library calls the CLI makes -> their flags
-OTHER_FLAGS = {"outlets": "--outlets", "inlet_pressure": "--inlet-pressure", "output": "-o"}
+OTHER_FLAGS = {"outlets": "--outlets", "inlet_pressure": "--inlet-pressure", "output": "-o",
+               "mean_pressure_mmHg": "--target-pressure", "length_unit": "--units",
+               "network": "--network", "period": "--period", "mapping": "--mapping", "from_results": "--from-results"}
 
 
 

@@ -233,7 +233,7 @@ def match_caps(
             if len(hits) > 1:
                 raise InputError(
                     f"{reference_source}: rcr_by_cap: {r_name!r}: RCR values equal those of several model caps "
-                    f"({', '.join(hits)}); give a mapping file (--mapping)"
+                    f"({', '.join(hits)}); give a mapping file (mapping=)"
                 )
             if hits:
                 pairs[r_name] = hits[0]
@@ -244,7 +244,7 @@ def match_caps(
         raise InputError(
             f"{reference_source}: caps {', '.join(left)}: no model cap has this name"
             + (" or equal RCR values" if rcr_by_cap else "")
-            + f" (model caps: {', '.join(model_names)}); give a mapping file (--mapping) model cap -> reference cap"
+            + f" (model caps: {', '.join(model_names)}); give a mapping file (mapping=) model cap -> reference cap"
         )
     return pairs, ", ".join(basis)
 

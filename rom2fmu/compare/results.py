@@ -84,7 +84,7 @@ def waveforms_from_table(
     """Cap waveforms from svZeroDSolver's vessel- or variable-based result table."""
     df = as_dataframe(table)
     if network is None:
-        raise InputError(f"{source}: svZeroDSolver results need the network to find the caps; add --network NETWORK.json")
+        raise InputError(f"{source}: svZeroDSolver results need the network to find the caps; add network=NETWORK.json")
     period = _period(network, period_s, source)
     columns = set(df.columns)
     if set(VESSEL_COLUMNS) <= columns:
@@ -105,7 +105,7 @@ def waveforms_from_oned_table(
     """Cap waveforms from the 1D solver's tidy CSV (one row per saved time and segment end)."""
     if network is None:
         raise InputError(f"{source}: 1D results need their deck (or the 0D network of the same segments) "
-                         "to find the caps; add --network DECK.in")
+                         "to find the caps; add network=DECK.in")
     groups = {(str(seg), str(end)): rows for (seg, end), rows in table.groupby(["segment", "end"], sort=False)}
 
     def get(vessel: str, end: str, cap: str):
@@ -143,7 +143,7 @@ def _cap_waveforms(get, network: NetworkCaps, source: str, period: float, *, bra
 def _period(network: NetworkCaps | None, period_s: float | None, source: str) -> float:
     period = network.period_s if network is not None and network.period_s else period_s
     if not period:
-        raise InputError(f"{source}: the model's inflow is constant, so the cycle is unknown; give --period SECONDS")
+        raise InputError(f"{source}: the model's inflow is constant, so the cycle is unknown; give period=SECONDS")
     return float(period)
 
 
@@ -226,7 +226,7 @@ def waveforms_from_fmu_output(
         inlet = same[0] if len(same) == 1 else "in"
         caps = [(inlet, (inlet,))] + [(c, (c,)) for c in names if c != inlet]
     else:
-        raise InputError(f"{source}: header: no P_in column to tell the inlet; add --network NETWORK.json")
+        raise InputError(f"{source}: header: no P_in column to tell the inlet; add network=NETWORK.json")
     if len(caps) < 2:
         raise InputError(f"{source}: header: needs P_<cap> columns for the inlet and at least one outlet")
 

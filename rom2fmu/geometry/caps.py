@@ -103,7 +103,7 @@ def _finish(surface: TriSurface, names: dict[int, str], how: str) -> CappedSurfa
     if len(caps) < 2:
         raise InputError(
             f"{surface.source}: found {len(caps)} cap(s) ({how}); a vessel model needs an inlet and at least one "
-            "outlet: give the .mdl with the cap faces (--faces), or a surface whose vessel ends are open or cut "
+            "outlet: give the .mdl with the cap faces (faces=), or a surface whose vessel ends are open or cut "
             "flat (rounded, closed ends have no caps)"
         )
     return CappedSurface(surface, caps, how)
@@ -116,7 +116,7 @@ def _caps_from_faces(surface: TriSurface) -> CappedSurface:
         if unknown:
             raise InputError(
                 f"{surface.source}: ModelFaceID {unknown} not named in the face file; give the .mdl that belongs "
-                "to this surface (--faces)"
+                "to this surface (faces=)"
             )
         typed = {int(f): surface.face_names[int(f)] for f in ids}
         planar = set(_planar_faces(surface, ids))

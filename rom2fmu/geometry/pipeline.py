@@ -87,15 +87,15 @@ def choose_inlet(capped: CappedSurface, inlet: str | int | None) -> tuple[str, s
     names = [c.name for c in capped.caps]
     if inlet is None:
         big = max(capped.caps, key=lambda c: c.area_cm2)
-        return big.name, f"largest cap ({big.area_cm2:.3g} cm^2); pass --inlet to choose another"
+        return big.name, f"largest cap ({big.area_cm2:.3g} cm^2); give inlet= to choose another"
     text = str(inlet)
     if text in names:
-        return text, "named by --inlet"
+        return text, "named by inlet="
     if text.isdigit():
         by_id = [c for c in capped.caps if c.face_id == int(text)]
         if by_id:
-            return by_id[0].name, f"face id {text} given by --inlet"
-    raise InputError(f"{capped.surface.source}: --inlet {text!r} is not a cap; caps are {', '.join(names)}")
+            return by_id[0].name, f"face id {text} given by inlet="
+    raise InputError(f"{capped.surface.source}: inlet={text!r} is not a cap; caps are {', '.join(names)}")
 
 
 def labelled_centerline_from_tree(tree: CenterlineTree, capped: CappedSurface, stages: _Stages,

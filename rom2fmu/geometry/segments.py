@@ -303,7 +303,7 @@ def segment_centerline(cl: LabelledCenterline, n_segments: int | None = None,
             not at a branch end, or a branch end that is neither a cap nor a junction.
     """
     if n_segments is not None and n_segments < 1:
-        raise InputError(f"--segments: {n_segments}: must be at least 1; give a positive number")
+        raise InputError(f"segments={n_segments}: must be at least 1; give a positive number")
     branch_ids = sorted(int(b) for b in np.unique(cl.branch_id) if b >= 0)
     if not branch_ids:
         raise InputError("centerline: no branch points (all BranchId < 0); check the labelling")
@@ -343,7 +343,7 @@ def segment_centerline(cl: LabelledCenterline, n_segments: int | None = None,
                              "check the cap point ids")
     if caps.get(cl.inlet, CapEnd(-1, "")).end != "inlet":
         raise InputError(f"centerline: inlet cap {cl.inlet}: not at the upstream end of a branch; "
-                         "name the inlet with --inlet")
+                         "name the inlet with inlet=")
 
     junctions = _junctions(cl)
     fed = {b for j in junctions for b in j.outlets}

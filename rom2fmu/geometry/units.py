@@ -115,28 +115,28 @@ def infer_length_unit(sizes: CapSizes, source: str) -> LengthUnit:
         unit = plausible[0]
         return LengthUnit(unit, LENGTH_UNITS_TO_CM[unit], True,
                           f"units: {unit}, inferred from the geometry ({sizes.describe(unit)}); "
-                          "pass --units to override")
+                          "give units= to override")
     if plausible:
         readings = " or ".join(f"{sizes.largest_radius:.3g} {u}" for u in plausible)
         raise InputError(
             f"{source}: length unit ambiguous: the largest cap radius is {readings}, both plausible vessels; "
-            f"give the unit: --units {' or --units '.join(plausible)} (units='{plausible[0]}' in the API)"
+            f"give the unit: units={' or units='.join(plausible)}"
         )
     best = min(LENGTH_UNITS_TO_CM, key=lambda u: len(sizes.problems_in(u)))
     raise InputError(
         f"{source}: no length unit makes this a human vessel model ({sizes.describe('file units')}; "
-        f"as {best}: {'; '.join(sizes.problems_in(best))}); give the unit: --units m|cm|mm|um (units= in the API)"
+        f"as {best}: {'; '.join(sizes.problems_in(best))}); give the unit: units=m|cm|mm|um"
     )
 
 
 def given_length_unit(unit: str, sizes: CapSizes | None, source: str) -> tuple[LengthUnit, list[str]]:
     """The unit the user gave, and a warning when the model's sizes are implausible in it
     (naming the plausible unit, if one is)."""
-    scale = unit_scale_to_cm(unit, f"{source}: --units")
+    scale = unit_scale_to_cm(unit, f"{source}: units=")
     warnings = []
     if sizes is not None and sizes.problems_in(unit):
         better = sizes.plausible_units()
-        fix = f"if the file is in {better[0]}, pass --units {better[0]}" if len(better) == 1 else "check --units"
-        warnings.append(f"{source}: with --units {unit} the model is implausible for human blood vessels "
+        fix = f"if the file is in {better[0]}, give units={better[0]}" if len(better) == 1 else "check units="
+        warnings.append(f"{source}: with units={unit} the model is implausible for human blood vessels "
                         f"({'; '.join(sizes.problems_in(unit))}); {fix}")
     return LengthUnit(unit, scale, False, f"units: {unit}, as given"), warnings

@@ -34,5 +34,5 @@ def physiological_mean_inflow_ml_s(inlet_area_cm2: float) -> float:
         area = math.nan
     if not (math.isfinite(area) and area > 0):
         raise InputError(f"inlet area {inlet_area_cm2!r} cm^2: the default inflow needs a positive, finite inlet "
-                         "area; check the inlet cap (--inlet) or give the inflow (--inflow)")
+                         "area; check the inlet cap (inlet=) or give the inflow (inflow=)")
     return MEAN_INLET_VELOCITY_CM_S * area

@@ -1,0 +1,56 @@
+"""Implausible results are never silent: rom2fmu.simulate warns with the number and the cause,
+the command line shows it, and --strict makes it an error with nothing written."""
+from __future__ import annotations
+
+import logging
+
+import pytest
+
+import rom2fmu
+from rom2fmu.cli import main
+from rom2fmu.geometry.idealized import demo_surface
+
+
+@pytest.fixture(scope="module")
+def tree():
+    return rom2fmu.build_tree(demo_surface())
+
+
+@pytest.fixture(scope="module")
+def networks(tree, tmp_path_factory):
+    """The demo with its inflow sized to the inlet, and with an aorta's 5 L/min ten times over."""
+    d = tmp_path_factory.mktemp("nets")
+    for name, output in (("sized", None), ("flooded", 50.0)):
+        rom2fmu.build_network(tree, default_outlets="RCR", cardiac_output_l_min=output, cycles=2,
+                              steps_per_cycle=200).to_json(d / f"{name}.json")
+    return d
+
+
+def test_a_sized_default_model_is_plausible(networks, caplog):
+    with caplog.at_level(logging.WARNING, logger="rom2fmu"):
+        table = rom2fmu.simulate(networks / "sized.json")
+    assert not caplog.records
+    p = table.where("branch0_seg0")["pressure_in"] / 1333.22387415
+    assert 60.0 < p.mean() < 130.0  # the default outlets are sized for 90 mmHg mean
+
+
+def test_fifty_litres_a_minute_is_flagged_with_its_numbers(networks, caplog):
+    with caplog.at_level(logging.WARNING, logger="rom2fmu"):
+        rom2fmu.simulate(networks / "flooded.json")
+    text = " ".join(r.getMessage() for r in caplog.records)
+    assert "implausible result: mean inlet velocity" in text and "cm/s" in text
+    assert "likely cause: the inflow is too large for this inlet" in text
+
+
+def test_the_cli_warns_and_strict_refuses_writing_nothing(networks, tmp_path, capsys):
+    out = tmp_path / "r.csv"
+    assert main(["simulate", str(networks / "flooded.json"), "-o", str(out), "--quiet"]) == 0
+    err = capsys.readouterr().err
+    assert "rom2fmu: warning: implausible result: mean inlet velocity" in err and "--cardiac-output" in err
+    assert out.is_file()
+    strict = tmp_path / "strict.csv"
+    assert main(["simulate", str(networks / "flooded.json"), "-o", str(strict), "--quiet", "--strict"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("rom2fmu: error: implausible result: mean inlet velocity")
+    assert err[0].endswith("(--strict: warnings are errors)")
+    assert not strict.exists() and not list(tmp_path.glob(".strict.csv*"))
