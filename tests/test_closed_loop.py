@@ -112,30 +112,39 @@ def test_external_outlet_fmus_reproduce_internal_rcrs(fmus):
         assert np.max(diff) < 0.05 * np.ptp(internal.values[f"network.Q_{cap}"][last])
 
 
-def test_container_fmu_runs_in_fmpy_like_the_master(fmus, tmp_path):
+@pytest.mark.parametrize("mode", ["explicit", "monolithic"])
+def test_coupled_fmu_runs_in_fmpy_and_libcosimpy(fmus, tmp_path, mode):
+    """The container (explicit) against the Gauss-Seidel master, the monolithic FMU against the
+    monolithic reference run; libcosimpy runs either to fmpy's values."""
     import fmpy
 
-    loop = couple(fmus / "heart.fmu", fmus / "net.fmu", tmp_path / "loop.fmu", mode="explicit")
-    # it declares what it does: a fixed step, the parts' units, linux64 (the parts' only platform)
+    loop = couple(fmus / "heart.fmu", fmus / "net.fmu", tmp_path / "loop.fmu", mode=mode)
     md = fmpy.read_model_description(str(loop))
-    assert md.coSimulation.canHandleVariableCommunicationStepSize is False
+    # it declares what it does: its step handling, the parts' units, linux64 (the parts' only platform)
+    assert md.coSimulation.canHandleVariableCommunicationStepSize is (mode == "monolithic")
     assert {v.name: v.unit for v in md.modelVariables}["network.P_RCR_left_iliac"] == "dyn/cm2"
     names = zipfile.ZipFile(loop).namelist()
     assert "Container.zip" not in names and {n.split("/")[1] for n in names if n.count("/") > 1
                                              and n.startswith("binaries/")} == {"linux64"}
-    t_end = 2 * HeartParameters().period
+    p = HeartParameters()
+    t_end = 2 * p.period
     r = fmpy.simulate_fmu(str(loop), stop_time=t_end, output_interval=1e-3,
                           output=["network.P_in", "heart.Q_ao", "network.P_RCR_left_iliac"])
-    g = gauss_seidel(fmus / "heart.fmu", fmus / "net.fmu", t_end=t_end, step=1e-3)
-    diff = np.abs(np.interp(r["time"], g.time, g.values["network.P_RCR_left_iliac"]) - r["network.P_RCR_left_iliac"])
-    assert np.max(diff) / MMHG < 1.0
+    if mode == "explicit":
+        g = gauss_seidel(fmus / "heart.fmu", fmus / "net.fmu", t_end=t_end, step=1e-3)
+        expected, tolerance = np.interp(r["time"], g.time, g.values["network.P_RCR_left_iliac"]), 1.0
+    else:
+        demo = demo_network()
+        mono = closed_loop_network(demo, p, initial_condition=cosimulation_start(demo, p))
+        expected, tolerance = run_monolithic(mono, t_end, 1e-3, CAP_NODES[:1])[1][CAP_NODES[0]], 1e-6
+    assert np.max(np.abs(expected - r["network.P_RCR_left_iliac"])) / MMHG < tolerance
     assert np.ptp(r["network.P_in"][r["time"] > 0.8]) / MMHG > 40
-    # OSP's libcosim, an independent master with its own FMI loader, runs the same container
+    # OSP's libcosim, an independent master with its own FMI loader, runs the same FMU
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimObserver import CosimObserver
     from libcosimpy.CosimSlave import CosimLocalSlave
 
-    vr = {v.name: v.valueReference for v in fmpy.read_model_description(str(loop)).modelVariables}
+    vr = {v.name: v.valueReference for v in md.modelVariables}
     execution = CosimExecution.from_step_size(step_size=1_000_000)  # ns
     index = execution.add_local_slave(CosimLocalSlave(fmu_path=str(loop), instance_name="loop"))
     observer = CosimObserver.create_last_value()

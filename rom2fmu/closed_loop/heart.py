@@ -48,7 +48,7 @@ class HeartParameters:
     steepness: float = 0.01  #: 1/(dyn/cm2), ValveTanh switch steepness
     R_root: float = 0.04 * MMHG  #: dyn s/cm5, aortic root resistance (about the aorta's characteristic impedance)
     L_root: float = 0.0  #: dyn s2/cm5, aortic root inertance (none: see the module docstring)
-    C_root: float = 0.4 / MMHG  #: cm5/dyn, aortic root compliance (at the valve side; the proximal aorta's)
+    C_root: float = 0.35 / MMHG  #: cm5/dyn, aortic root compliance (at the valve side; the proximal aorta's)
     V_initial: float = 120.0  #: mL, ventricular volume at t = 0 (end diastole)
     P_ao_initial: float = 80.0 * MMHG  #: dyn/cm2, aortic pressure the heart starts with
     points_per_cycle: int = 801  #: internal time steps per cycle + 1 (1 ms at 0.8 s)
