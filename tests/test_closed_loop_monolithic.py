@@ -156,3 +156,21 @@ def test_coupled_fmu_declares_what_it_does(heart, tmp_path):
         expected = np.interp(rows[:, 0], tm, ref[node])
         # 0.5 and 1 ms: the reference at that step; 2.5 ms (internal steps of 1, 1, 0.5 ms): within 1 mmHg
         assert np.max(np.abs(got - expected)) / MMHG < (1e-6 if h <= 1e-3 else 1.0), h
+
+
+def test_auto_mode_couples_a_foreign_part_explicitly(heart, tmp_path):
+    """A part rom2fmu did not write cannot be merged: ``couple`` falls back to the explicit
+    container and warns, naming the part."""
+    build_fmu(demo_network(), tmp_path / "net.fmu")
+    foreign = tmp_path / "foreign.fmu"
+    with zipfile.ZipFile(tmp_path / "net.fmu") as src, zipfile.ZipFile(foreign, "w") as dst:
+        for item in src.infolist():
+            data = src.read(item)
+            if item.filename == "modelDescription.xml":
+                data = data.replace(b'generationTool="rom2fmu', b'generationTool="another tool')
+            dst.writestr(item, data)
+    with pytest.warns(UserWarning, match=r"foreign.fmu: not written by rom2fmu, so the loop cannot be one network"):
+        loop = couple(heart, foreign, tmp_path / "loop.fmu")
+    assert fmpy.read_model_description(str(loop)).coSimulation.modelIdentifier == "container_fmu"
+    with pytest.raises(InputError, match="foreign.fmu: network FMU: not written by rom2fmu"):
+        couple(heart, foreign, tmp_path / "whole.fmu", mode="monolithic")
