@@ -130,7 +130,7 @@ def container_fmu(heart_fmu: str | os.PathLike[str], network_fmu: str | os.PathL
                    if v.causality == "input" and (c.name, v.name) not in connected_inputs]
     if open_inputs:
         raise InputError(f"{network.filename}: inputs {', '.join(open_inputs)} are not connected; "
-                         f"give an outlet FMU for each external outlet (--outlet CAP=out.fmu)")
+                         f"give an outlet FMU for each external outlet (outlets={{cap: 'out.fmu'}})")
 
     period = None
     if heart.modelDescription.defaultExperiment is not None:

@@ -68,7 +68,7 @@ def _network_of(part: Part, name: str) -> tuple[Network, list[str]]:
     port = "P_ao" if name == "heart" else "Q_in"
     if inputs[:1] != [port]:
         raise InputError(f"{path}: {name} FMU: its first input is {inputs[:1] or 'none'}, a closed loop needs "
-                         f"{port}; export the {name} with rom2fmu's defaults (no --inlet-pressure)")
+                         f"{port}; export the {name} with rom2fmu's defaults (inlet_pressure=False)")
     with zipfile.ZipFile(path) as zf:
         return network_from_dict(json.loads(zf.read("resources/network.json")), source=str(path)), inputs[1:]
 
@@ -125,7 +125,7 @@ def monolithic_fmu(heart: HeartParameters | Part | None, network: Part, output: 
     missing = [name.removeprefix("P_") for name in external if name not in covered]
     if missing:
         raise InputError(f"{network}: outlets {', '.join(missing)} are external (the FMU takes their pressure); "
-                         f"give an outlet model for each (outlets={{cap: 'out.fmu'}}, --outlet CAP=out.fmu)")
+                         f"give an outlet model for each (outlets={{cap: 'out.fmu'}})")
     full = with_outlets(arterial, models)
     loop = closed_loop_network(full, heart_net, initial_condition=cosimulation_start(full, heart_net))
 
