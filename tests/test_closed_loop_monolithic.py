@@ -5,6 +5,7 @@ bifurcation, its cap pressures are the monolithic reference run's (the same netw
 rom2fmu's solver in the test) and physiological."""
 from __future__ import annotations
 
+import logging
 import json
 import subprocess
 import zipfile
@@ -158,7 +159,7 @@ def test_coupled_fmu_declares_what_it_does(heart, tmp_path):
         assert np.max(np.abs(got - expected)) / MMHG < (1e-6 if h <= 1e-3 else 1.0), h
 
 
-def test_auto_mode_couples_a_foreign_part_explicitly(heart, tmp_path):
+def test_auto_mode_couples_a_foreign_part_explicitly(heart, tmp_path, caplog):
     """A part rom2fmu did not write cannot be merged: ``couple`` falls back to the explicit
     container and warns, naming the part."""
     build_fmu(demo_network(), tmp_path / "net.fmu")
@@ -169,8 +170,9 @@ def test_auto_mode_couples_a_foreign_part_explicitly(heart, tmp_path):
             if item.filename == "modelDescription.xml":
                 data = data.replace(b'generationTool="rom2fmu', b'generationTool="another tool')
             dst.writestr(item, data)
-    with pytest.warns(UserWarning, match=r"foreign.fmu: not written by rom2fmu, so the loop cannot be one network"):
+    with caplog.at_level(logging.WARNING, logger="rom2fmu"):
         loop = couple(heart, foreign, tmp_path / "loop.fmu")
+    assert "foreign.fmu: not written by rom2fmu, so the loop cannot be one network" in caplog.text
     assert fmpy.read_model_description(str(loop)).coSimulation.modelIdentifier == "container_fmu"
     with pytest.raises(InputError, match="foreign.fmu: network FMU: not written by rom2fmu"):
         couple(heart, foreign, tmp_path / "whole.fmu", mode="monolithic")

@@ -23,11 +23,11 @@ It exposes every output of every component as ``<component>.<name>`` (``network.
 from __future__ import annotations
 
 import copy
+import logging
 import os
 import shutil
 import tempfile
 import uuid
-import warnings
 import zipfile
 from pathlib import Path
 
@@ -42,6 +42,8 @@ from rom2fmu.errors import InputError
 from rom2fmu.fmu.monolithic import is_rom2fmu_fmu, monolithic_fmu
 from rom2fmu.progress import Progress
 
+log = logging.getLogger("rom2fmu")
+
 HEART, NETWORK = "heart", "network"
 
 
@@ -51,7 +53,7 @@ def _component(name: str, path: Path) -> Component:
     try:
         md = read_model_description(str(path))
     except Exception as err:  # not a zip, no modelDescription.xml...
-        raise InputError(f"{path}: modelDescription.xml: cannot read it ({err}); give an FMU written by rom2fmu")
+        raise InputError(f"{path}: modelDescription.xml: cannot read it ({err}); give an FMU written by rom2fmu") from None
     if md.fmiMajorVersion != 2 or md.coSimulation is None:
         raise InputError(f"{path}: fmiVersion: {name} must be an FMI 2.0 co-simulation FMU")
     return Component(name, path, md)
@@ -96,8 +98,8 @@ def couple(heart_fmu: str | os.PathLike[str], network_fmu: str | os.PathLike[str
         foreign = [str(p) for p in parts if p.is_file() and not is_rom2fmu_fmu(p)]
         mode = "explicit" if foreign else "monolithic"
         if foreign:
-            warnings.warn(f"{', '.join(foreign)}: not written by rom2fmu, so the loop cannot be one network; "
-                          f"coupling explicitly at {step * 1e3:g} ms (fmpy's container)", stacklevel=2)
+            log.warning("%s: not written by rom2fmu, so the loop cannot be one network; coupling explicitly at "
+                        "%g ms (fmpy's container)", ", ".join(foreign), step * 1e3)
     if mode == "monolithic":
         return monolithic_fmu(Path(heart_fmu), Path(network_fmu), output, outlets=outlets, progress=progress).path
     return container_fmu(heart_fmu, network_fmu, output, outlets=outlets, step=step, stop_time=stop_time,
