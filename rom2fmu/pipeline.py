@@ -139,18 +139,18 @@ def build_centerline(surface: SurfaceInput | LabelledCenterline, *, options: Bui
     as it is), a ``vtkPolyData`` surface in ``options.units``, a ``TriSurface`` (in cm, e.g.
     ``geometry.idealized.demo_surface()``), or a ``LabelledCenterline`` (returned unchanged).
     """
-    return _centerline(surface, build_options(options, **overrides), progress or Progress.silent())[0]
+    return _centerline(surface, build_options(options, **overrides), progress or Progress.silent())
 
 
 def _centerline(surface: SurfaceInput | LabelledCenterline, opts: BuildOptions,
-                progress: Progress) -> tuple[LabelledCenterline, str]:
-    """The labelled centerline and the unit of the input (given or inferred), which is also the
-    unit system of the model's SimVascular boundary-condition files."""
+                progress: Progress) -> LabelledCenterline:
+    """The labelled centerline, its ``source_unit`` the unit of the input (given or inferred):
+    the unit system of the model's SimVascular boundary-condition files."""
     from rom2fmu.geometry.centerline_data import LabelledCenterline  # noqa: PLC0415 - vtk/vmtk load here
     from rom2fmu.geometry.surface import TriSurface  # noqa: PLC0415
 
     if isinstance(surface, LabelledCenterline):
-        return surface, opts.units or "cm"
+        return surface
     if isinstance(surface, TriSurface):
         from rom2fmu.geometry.pipeline import centerline_from_trisurface  # noqa: PLC0415
 
@@ -176,11 +176,11 @@ def _centerline(surface: SurfaceInput | LabelledCenterline, opts: BuildOptions,
              report.caps_found_by, report.inlet, report.inlet_reason)
     for warning in report.warnings:
         log.warning("%s", warning)
-    return cl, report.units or opts.units or "cm"
+    return dataclasses.replace(cl, source_unit=report.units or opts.units or "cm")
 
 
-def _read_centerline(path: PathLike, opts: BuildOptions) -> tuple[LabelledCenterline, str]:
-    """A labelled centerline file, in the unit given or the one its end points imply, and that unit."""
+def _read_centerline(path: PathLike, opts: BuildOptions) -> LabelledCenterline:
+    """A labelled centerline file, in the unit given or the one its end points imply."""
     from rom2fmu.geometry import centerline_io  # noqa: PLC0415
 
     unit, warnings = centerline_io.centerline_length_unit(path, opts.units)
@@ -192,39 +192,37 @@ def _read_centerline(path: PathLike, opts: BuildOptions) -> tuple[LabelledCenter
         raise InputError(f"{path}: inlet={opts.inlet}: a labelled centerline fixes its inlet "
                          f"({cl.inlet}, the start of branch 0); drop inlet= or build from the surface", option="inlet")
     log.info("%s: labelled centerline, caps %s, inlet %s", path, ", ".join(cl.caps), cl.inlet)
-    return cl, unit.name
+    return dataclasses.replace(cl, source_unit=unit.name)
 
 
 def build_tree(source: SurfaceInput | LabelledCenterline | SegmentedTree, *,
                options: BuildOptions | None = None, progress: Progress | None = None,
                **overrides: Any) -> SegmentedTree:
     """Branches cut into segments [cm]: at detected stenoses, or ``segments`` pwlf pieces each."""
-    return _tree(source, build_options(options, **overrides), progress or Progress.silent())[0]
-
-
-def _tree(source: SurfaceInput | LabelledCenterline | SegmentedTree, opts: BuildOptions,
-          progress: Progress) -> tuple[SegmentedTree, str]:
     from rom2fmu.geometry.segments import SegmentedTree, segment_centerline  # noqa: PLC0415
 
     if isinstance(source, SegmentedTree):
-        return source, opts.units or "cm"
-    cl, unit = _centerline(source, opts, progress)
+        return source
+    opts = build_options(options, **overrides)
+    progress = progress or Progress.silent()
+    cl = _centerline(source, opts, progress)
     n = opts.segments
     progress.stage(f"segments ({f'pwlf, {n} per branch' if n else 'stenosis detection'})")
     tree = segment_centerline(cl, n, reference_pairing=opts.reference_pairing, progress=progress)
     progress.done()
-    return tree, unit
+    return tree
 
 
-def _conditions(tree: SegmentedTree, unit: str, opts: BuildOptions):
-    """The boundary conditions the options name (SimVascular's files in the model's ``unit``
-    system), checked against the tree's caps and completed with the defaults when
-    ``default_outlets`` is set."""
+def _conditions(tree: SegmentedTree, opts: BuildOptions):
+    """The boundary conditions the options name (SimVascular's files in the model's unit system:
+    ``units`` when given, else the tree's ``source_unit``), checked against the tree's caps and
+    completed with the defaults when ``default_outlets`` is set."""
     from rom2fmu.network.build.conditions import gather_conditions  # noqa: PLC0415
     from rom2fmu.network.build.outlet_defaults import OutletDefaults, complete_conditions  # noqa: PLC0415
 
     bcs = gather_conditions(bc=opts.bc, inflow=opts.inflow, rcrt=opts.rcrt, resistance=opts.resistance,
-                            coronary=opts.coronary, length_unit=unit, flow_unit=opts.flow_unit)
+                            coronary=opts.coronary, length_unit=opts.units or tree.source_unit,
+                            flow_unit=opts.flow_unit)
     defaults = None
     if opts.default_outlets:
         output = opts.cardiac_output_l_min
@@ -266,8 +264,8 @@ def build_network(source: SurfaceInput | LabelledCenterline | SegmentedTree, *,
     from rom2fmu.network.svzerod_json import network_from_dict  # noqa: PLC0415
 
     opts = build_options(options, **overrides)
-    tree, unit = _tree(source, opts, progress or Progress.silent())
-    bcs = _conditions(tree, unit, opts)
+    tree = build_tree(source, options=opts, progress=progress)
+    bcs = _conditions(tree, opts)
     blood, material = _blood_and_wall(opts)
     data = zerod_network(tree, bcs, blood=blood, material=material, cycles=opts.cycles or 10,
                          steps_per_cycle=opts.steps_per_cycle, model_name=_model_name(source),
@@ -283,8 +281,8 @@ def build_oned(source: SurfaceInput | LabelledCenterline | SegmentedTree, *,
     from rom2fmu.network.build.oned_builder import oned_model  # noqa: PLC0415
 
     opts = build_options(options, **overrides)
-    tree, unit = _tree(source, opts, progress or Progress.silent())
-    bcs = _conditions(tree, unit, opts)
+    tree = build_tree(source, options=opts, progress=progress)
+    bcs = _conditions(tree, opts)
     blood, material = _blood_and_wall(opts)
     return oned_model(tree, bcs, blood=blood, material=material, elements_per_cm=opts.elements_per_cm,
                       cycles=opts.cycles or 5, model_name=_model_name(source), source=_source_name(source))

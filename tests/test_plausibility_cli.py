@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import logging
 
+import numpy as np
 import pytest
 
 import rom2fmu
@@ -54,3 +55,19 @@ def test_the_cli_warns_and_strict_refuses_writing_nothing(networks, tmp_path, ca
     assert len(err) == 1 and err[0].startswith("rom2fmu: error: implausible result: mean inlet velocity")
     assert err[0].endswith("(--strict: warnings are errors)")
     assert not strict.exists() and not list(tmp_path.glob(".strict.csv*"))
+
+
+def test_a_mm_model_with_its_own_inflow_file_gets_its_true_flow(shared_data, tmp_path, capsys):
+    """SimVascular's idealized bifurcation (mm, legacy .facenames) with its inflow.flow (mm^3/s):
+    through the command line with no --units, the unit is inferred once and the flow file read
+    in it, so the mean inflow is its true 10.3 mL/s (not 10.3 L/s) and the result is plausible."""
+    case = shared_data / "sv_simple_bifurcation"
+    net = tmp_path / "net.json"
+    assert main([str(case / "bifurcation.vtp"), "--inflow", str(case / "inflow.flow"), "--default-outlets",
+                 "-o", str(net), "--quiet"]) == 0
+    out = capsys.readouterr().out
+    assert "units: mm, inferred" in out and "bifurcation.vtp.facenames" in out
+    inflow = rom2fmu.load_network(net).boundary_condition("INFLOW").values
+    t, q = np.array(inflow["t"]), np.array(inflow["Q"])
+    assert np.trapezoid(q, t) / (t[-1] - t[0]) == pytest.approx(10.3214, rel=1e-4)
+    assert main(["simulate", str(net), "-o", str(tmp_path / "r.csv"), "--quiet", "--strict"]) == 0

@@ -31,6 +31,8 @@ class LabelledCenterline:
         area_from_misr: (n,) True where slicing failed and the area is pi * misr^2 instead.
         caps: cap name -> index of the centerline end point at that cap (inlet included).
         inlet: name of the inlet cap (a key of ``caps``).
+        source_unit: the length unit of the file the centerline came from ("cm" when built in
+            memory): SimVascular's boundary-condition files of the model are in its unit system.
     """
 
     points_cm: np.ndarray
@@ -45,6 +47,7 @@ class LabelledCenterline:
     area_from_misr: np.ndarray
     caps: dict[str, int]
     inlet: str
+    source_unit: str = "cm"
 
     @property
     def n_points(self) -> int:

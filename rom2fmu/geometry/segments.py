@@ -129,6 +129,7 @@ class SegmentedTree:
         caps: cap name -> ``CapEnd``; the inlet cap is at the inlet end of its branch.
         inlet: the inlet cap's name.
         mode: ``"automatic"`` or ``"pwlf N"``, for reports.
+        source_unit: the length unit of the model's files (``LabelledCenterline.source_unit``).
     """
 
     branches: dict[int, Branch]
@@ -136,6 +137,7 @@ class SegmentedTree:
     caps: dict[str, CapEnd]
     inlet: str
     mode: str
+    source_unit: str = "cm"
 
     @property
     def outlets(self) -> list[str]:
@@ -357,4 +359,4 @@ def segment_centerline(cl: LabelledCenterline, n_segments: int | None = None,
             raise InputError(f"centerline: branch {b}: its downstream end is neither a cap nor a "
                              "junction; check the labelling or the caps")
     mode = "automatic" if n_segments is None else f"pwlf {n_segments}"
-    return SegmentedTree(branches, junctions, caps, cl.inlet, mode)
+    return SegmentedTree(branches, junctions, caps, cl.inlet, mode, cl.source_unit)
