@@ -68,7 +68,8 @@ def main() -> int:
         stats = min(runs, key=lambda r: r["cpu_s"])
         ref_t, ref_m = REFERENCE[name]
         rows.append((name, stats, ref_t, ref_m))
-        print(f"{name}: {stats['wall_s']:.1f} s wall, {stats['cpu_s']:.1f} s CPU, peak {stats['peak_gb']:.2f} GB, {stats['unknowns']} unknowns, "
+        print(f"{name}: {stats['wall_s']:.1f} s wall, {stats['cpu_s']:.1f} s CPU, peak {stats['peak_gb']:.2f} GB, "
+              f"{stats['unknowns']} unknowns, "
               f"{stats['steps']} steps, {stats['newton_iterations']} Newton iterations, "
               f"{stats['factorizations']} factorisations (CPU of {args.repeat} runs: "
               f"{', '.join(f'{r['cpu_s']:.1f}' for r in runs)} s)", flush=True)

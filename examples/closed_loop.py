@@ -5,7 +5,8 @@
 
 Without a network FMU it exports the hand-sized aorto-iliac bifurcation of testkit/ (input Q_in,
 output P_in: any network FMU rom2fmu writes). The heart is ``rom2fmu heart`` with its
-defaults; ``--heart-rate`` sets its ``period`` parameter (the same FMU serves every rate). The master (rom2fmu.closed_loop.masters.gauss_seidel, fmpy's FMU2Slave) steps the heart with
+defaults; ``--heart-rate`` sets its ``period`` parameter (the same FMU serves every rate). The
+master (rom2fmu.closed_loop.masters.gauss_seidel, fmpy's FMU2Slave) steps the heart with
 the network's last inlet pressure, then the network with the heart's new aortic flow, at the
 communication step ``--step``; ``--implicit`` repeats each step until heart and network agree
 (needed for networks with a stiff inlet, such as the FMU of ``rom2fmu demo``); ``--monolithic``

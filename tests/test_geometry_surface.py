@@ -41,7 +41,7 @@ def test_glenn_faces_from_csv_beside_the_surface_and_mm(glenn):
     assert np.linalg.norm(np.ptp(glenn.points_cm, axis=0)) == pytest.approx(7.3, rel=0.05)
     # the same coordinates taken as cm are implausible, and the warning says what to do
     _, _, (warning,) = capped_in_cm(dataclasses.replace(glenn, points_cm=glenn.points_cm * 10.0), "cm")
-    assert "--units mm" in warning
+    assert "units=mm" in warning
 
 
 def test_open_ended_stl_gets_one_cap_per_boundary_loop(shared_data):
@@ -168,11 +168,11 @@ def test_inlet_by_name_face_id_or_largest_cap(shared_data):
     from rom2fmu.geometry.pipeline import choose_inlet
 
     capped = find_caps(read_surface(shared_data / "sv_demo_aorta_iliac" / "model_surface.vtp"))
-    assert choose_inlet(capped, "cap_aorta_2") == ("cap_aorta_2", "named by --inlet")
+    assert choose_inlet(capped, "cap_aorta_2") == ("cap_aorta_2", "named by inlet=")
     assert choose_inlet(capped, 4)[0] == "cap_right_iliac"
     name, why = choose_inlet(capped, None)
     assert name == "cap_aorta" and why.startswith("largest cap (4.6")
-    with pytest.raises(InputError, match="--inlet '7' is not a cap"):
+    with pytest.raises(InputError, match="inlet='7' is not a cap"):
         choose_inlet(capped, "7")
 
 

@@ -7,6 +7,7 @@ import pytest
 import vtk
 from vtk.util.numpy_support import numpy_to_vtk, vtk_to_numpy
 
+from rom2fmu.geometry.surface import TriSurface
 from rom2fmu.geometry import idealized
 from rom2fmu.geometry.branches import SHORT_BRANCH_RADII, junction_mask, label_tree
 from rom2fmu.geometry.caps import find_caps
@@ -60,7 +61,7 @@ def test_a_stub_shorter_than_its_radius_merges_the_two_forks(misr_cm, merged):
     assert labels.branch_id.max() == (3 if merged else 4)  # inlet + 3 daughters (+ the stub)
 
 
-def _marching_cubes_tube(length_cm: float, radius_cm: float, h_cm: float) -> "TriSurface":
+def _marching_cubes_tube(length_cm: float, radius_cm: float, h_cm: float) -> TriSurface:
     """An open-ended uniform tube along (1, 1, 2) extracted by marching cubes at spacing h,
     without smoothing: the faceted, grid-oblique lumen of a segmentation."""
     d = np.array([1.0, 1.0, 2.0]) / np.sqrt(6.0)

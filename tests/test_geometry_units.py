@@ -43,10 +43,10 @@ def test_demo_sizes_give_one_unit_whatever_the_file_unit(demo):
 
 def test_ambiguous_and_impossible_sizes_are_refused_with_the_fix():
     # largest cap radius 1.8: a 3.6 cm aorta in cm or a 3.6 mm artery in mm; both are vessels
-    with pytest.raises(InputError, match=r"ambiguous: the largest cap radius is 1.8 cm or 1.8 mm.*--units cm or --units mm"):
+    with pytest.raises(InputError, match=r"ambiguous: the largest cap radius is 1.8 cm or 1.8 mm.*units=cm or units=mm"):
         infer_length_unit(CapSizes(1.8, 0.4, 30.0), "aorta.stl")
     # a largest radius 1e3 times the smallest fits no unit
-    with pytest.raises(InputError, match=r"no length unit makes this a human vessel model.*--units m\|cm\|mm\|um"):
+    with pytest.raises(InputError, match=r"no length unit makes this a human vessel model.*units=m\|cm\|mm\|um"):
         infer_length_unit(CapSizes(50.0, 0.05, 100.0), "odd.stl")
     with pytest.raises(InputError, match="units 'inch' unknown; use one of 'm', 'cm', 'mm', 'um'"):
         unit_scale_to_cm("inch", "x.stl")
@@ -56,7 +56,7 @@ def test_a_wrong_explicit_unit_is_warned_with_the_plausible_one(demo):
     assert capped_in_cm(demo, "cm")[2] == []
     capped, unit, (warning,) = capped_in_cm(demo, "mm")  # the cm file read as mm: a 0.6 mm radius
     assert unit.line == "units: mm, as given" and capped.caps[0].radius_cm == pytest.approx(0.06, rel=0.01)
-    assert "(largest cap radius 0.0599 cm outside 0.125-2.5 cm)" in warning and warning.endswith("pass --units cm")
+    assert "(largest cap radius 0.0599 cm outside 0.125-2.5 cm)" in warning and warning.endswith("give units=cm")
 
 
 def test_explicit_and_inferred_units_give_the_same_surface_in_cm(demo, tmp_path):
@@ -130,7 +130,7 @@ def test_labelled_centerline_unit_inferred_from_its_end_points(shared_data, tmp_
     unit, warnings = centerline_length_unit(src)
     assert (unit.name, unit.inferred, warnings) == ("cm", True, []) and unit.line.startswith("units: cm, inferred")
     unit, (warning,) = centerline_length_unit(src, "mm")  # a cm file said to be in mm
-    assert unit.line == "units: mm, as given" and warning.endswith("if the file is in cm, pass --units cm")
+    assert unit.line == "units: mm, as given" and warning.endswith("if the file is in cm, give units=cm")
     # the same file in mm: coordinates, Path and MISR times 10, areas times 100
     poly = read_polydata(src)
     pts = poly.GetPoints()
@@ -157,7 +157,7 @@ def test_a_later_failure_after_an_implausible_unit_names_the_unit(demo, monkeypa
         raise InputError(f"{capped.surface.source}: VMTK found no centerline")
 
     monkeypatch.setattr(pipeline, "centerline_from_capped", no_centerline)
-    with pytest.raises(InputError, match=r"VMTK found no centerline; but first check the unit: .*pass --units cm$"):
+    with pytest.raises(InputError, match=r"VMTK found no centerline; but first check the unit: .*give units=cm$"):
         pipeline.centerline_from_trisurface(demo, units="mm")
     with pytest.raises(InputError, match=r"VMTK found no centerline$"):  # a plausible unit: the error as it is
         pipeline.centerline_from_trisurface(demo, units="cm")

@@ -124,8 +124,8 @@ def test_fuzzed_json_networks_are_read_or_refused_in_one_line():
     for case in range(JSON_CASES):
         config = copy.deepcopy(rng.choice(bases))
         _mutate(config, rng)
-        network = _read_or_refuse(lambda: network_from_dict(config, source=f"case{case}.json"),
-                                  lambda: f"case {case}: {json.dumps(config, default=str)[:2000]}")
+        network = _read_or_refuse(lambda config=config, case=case: network_from_dict(config, source=f"case{case}.json"),
+                                  lambda config=config, case=case: f"case {case}: {json.dumps(config, default=str)[:2000]}")
         if network is None:
             outcomes["refused"] += 1
             continue
@@ -223,7 +223,8 @@ def test_fuzzed_bc_files_are_read_or_refused_in_one_line(tmp_path):
         path = tmp_path / f"case{case}" / name
         path.parent.mkdir()
         path.write_bytes(data)
-        bcs = _read_or_refuse(lambda: gather_conditions(**{kind: path}), lambda: f"case {case} ({name}): {data!r}")
+        bcs = _read_or_refuse(lambda kind=kind, path=path: gather_conditions(**{kind: path}),
+                              lambda case=case, name=name, data=data: f"case {case} ({name}): {data!r}")
         if bcs is None:
             outcomes["refused"] += 1
             continue

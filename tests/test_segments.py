@@ -99,7 +99,11 @@ def y_centerline(n0: int = 11, nj: int = 3, n1: int = 9, n2: int = 7) -> Labelle
     pts, bid, jid, path, area, edges, caps = [], [], [], [], [], [], {}
 
     def add(p, b, j, s, a):
-        pts.append(p); bid.append(b); jid.append(j); path.append(s); area.append(a)
+        pts.append(p)
+        bid.append(b)
+        jid.append(j)
+        path.append(s)
+        area.append(a)
         return len(pts) - 1
 
     prev = None
@@ -115,10 +119,12 @@ def y_centerline(n0: int = 11, nj: int = 3, n1: int = 9, n2: int = 7) -> Labelle
         prev = last0
         for k in range(nj):
             i = add((sign * 0.1 * (k + 1), 0.0, z0 - 0.5 * (k + 1)), -1, 0, 0.5 * k, 3.0)
-            edges.append((prev, i)); prev = i
+            edges.append((prev, i))
+            prev = i
         for k in range(n):
             i = add((sign * (1.0 + k), 0.0, z0 - 2.0 - k), b, -1, float(k) * np.sqrt(2.0), a_b)
-            edges.append((prev, i)); prev = i
+            edges.append((prev, i))
+            prev = i
         caps[name] = prev
     n = len(pts)
     return LabelledCenterline(
@@ -154,7 +160,7 @@ def test_bad_labelling_is_an_input_error():
     cl.area_cm2[np.flatnonzero(cl.branch_id == 2)[2]] = 0.0
     with pytest.raises(InputError, match="branch 2: CenterlineSectionArea"):
         segment_centerline(cl)
-    with pytest.raises(InputError, match="--segments"):
+    with pytest.raises(InputError, match="segments=0"):
         segment_centerline(y_centerline(), 0)
 
 

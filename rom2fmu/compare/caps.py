@@ -204,7 +204,8 @@ def match_caps(
     if mapping is not None:
         for m_name, r_name in mapping.items():
             if m_name not in model_names:
-                raise InputError(f"{mapping_source}: {m_name!r}: not a cap of the model (caps: {', '.join(model_names)}); fix the name")
+                raise InputError(f"{mapping_source}: {m_name!r}: not a cap of the model "
+                                 f"(caps: {', '.join(model_names)}); fix the name")
             if r_name not in reference_caps:
                 raise InputError(
                     f"{mapping_source}: {m_name!r}: maps to {r_name!r}, not a cap of the reference "
@@ -215,7 +216,8 @@ def match_caps(
             raise InputError(f"{mapping_source}: two model caps map to the same reference cap; map each cap once")
         missing = [r for r in reference_caps if r not in pairs]
         if missing:
-            raise InputError(f"{mapping_source}: reference caps {', '.join(missing)}: missing from the mapping; add an entry for each")
+            raise InputError(f"{mapping_source}: reference caps {', '.join(missing)}: missing from the mapping; "
+                             "add an entry for each")
         return pairs, f"mapping file {mapping_source}"
 
     pairs = {r: r for r in reference_caps if r in model_names}

@@ -52,9 +52,11 @@ def compare_waveforms(
     """
     for cap in reference.caps:
         if not reference.pressure[cap].mean() > 0:
-            raise InputError(f"{reference.source}: pressure.{cap}: mean is not positive; the pressure metric divides by it (give absolute pressure)")
+            raise InputError(f"{reference.source}: pressure.{cap}: mean is not positive; the pressure metric "
+                             "divides by it (give absolute pressure)")
         if cap != reference.inlet and not np.ptp(reference.flow[cap]) > 0:
-            raise InputError(f"{reference.source}: flow.{cap}: constant flow; the flow metric divides by its range (give a pulsatile reference)")
+            raise InputError(f"{reference.source}: flow.{cap}: constant flow; the flow metric divides by its "
+                             "range (give a pulsatile reference)")
     if abs(model.period_s - reference.period_s) > 0.01 * model.period_s:
         notes = notes + (
             f"the reference states a period of {reference.period_s:.6g} s, the model's is {model.period_s:.6g} s: "

@@ -151,7 +151,8 @@ def _flow_sign(data: Mapping[str, Any], flow: dict[str, np.ndarray], source: str
         elif (means >= 0).all():
             return "downstream", "detected: every cap's mean flow is positive"
         else:
-            raise InputError(f"{source}: flow: sign convention unclear from the data; add \"flow_sign\": \"outward\" or \"downstream\"")
+            raise InputError(f"{source}: flow: sign convention unclear from the data; "
+                             "add \"flow_sign\": \"outward\" or \"downstream\"")
     if stated == "outward" and not balanced:
         raise InputError(
             f"{source}: flow: {how} the sign is outward, but the cap flows do not balance over the cycle "

@@ -49,7 +49,8 @@ def read_results(path: str | Path, network: NetworkCaps | None, period_s: float 
     except FileNotFoundError:
         raise InputError(f"{path}: no such file; give the result CSV of 'rom2fmu simulate' or of an FMU run") from None
     except (OSError, ValueError, pd.errors.ParserError) as err:
-        raise InputError(f"{path}: cannot read it as CSV ({err}); give the result CSV of 'rom2fmu simulate' or of an FMU run") from None
+        raise InputError(f"{path}: cannot read it as CSV ({err}); give the result CSV of 'rom2fmu simulate' "
+                         "or of an FMU run") from None
     table.columns = [str(c).strip() for c in table.columns]
     if set(ONED_COLUMNS) <= set(table.columns):
         return waveforms_from_oned_table(table, network, str(path), period_s)

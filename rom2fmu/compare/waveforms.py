@@ -108,5 +108,6 @@ def finite_or_error(values: np.ndarray, source: str, item: str) -> np.ndarray:
     arr = np.asarray(values, dtype=float)
     bad = np.flatnonzero(~np.isfinite(arr))
     if bad.size:
-        raise InputError(f"{source}: {item}: value {float(arr.flat[bad[0]])} at sample {bad[0]}; every sample must be a finite number")
+        raise InputError(f"{source}: {item}: value {float(arr.flat[bad[0]])} at sample {bad[0]}; "
+                         "every sample must be a finite number")
     return arr

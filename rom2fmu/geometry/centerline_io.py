@@ -134,7 +134,8 @@ def read_polydata(path: str | os.PathLike[str]) -> vtk.vtkPolyData:
         reader.Update()
     poly = reader.GetOutput()
     if reader.GetErrorCode() != 0 or poly is None or poly.GetNumberOfPoints() == 0:
-        raise InputError(f"{path}: unreadable or empty {suffix} file; check that it is a valid, non-empty {suffix[1:].upper()} file")
+        raise InputError(f"{path}: unreadable or empty {suffix} file; check that it is a valid, non-empty "
+                         f"{suffix[1:].upper()} file")
     return poly
 
 

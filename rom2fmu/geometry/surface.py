@@ -201,7 +201,8 @@ def check_topology(surface: TriSurface) -> None:
     if len(bad):
         raise InputError(
             f"{src}: non-manifold surface: {len(bad)} edges are shared by more than two triangles, "
-            f"the first near {_where(surface.points_cm[bad[0]], surface.unit)}; repair the mesh (e.g. remesh in SimVascular or MeshLab)"
+            f"the first near {_where(surface.points_cm[bad[0]], surface.unit)}; "
+            "repair the mesh (e.g. remesh in SimVascular or MeshLab)"
         )
     n = len(surface.points_cm)
     graph = coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n))

@@ -82,7 +82,8 @@ class _Reader:
         id_to_name = {}
         for v in vessels:
             if v.id in id_to_name:
-                raise self.fail(f"vessel '{v.name}'", f"vessel_id {v.id} is also used by '{id_to_name[v.id]}'; ids must be unique")
+                raise self.fail(f"vessel '{v.name}'",
+                                f"vessel_id {v.id} is also used by '{id_to_name[v.id]}'; ids must be unique")
             id_to_name[v.id] = v.name
         coupling = [self.coupling(i, c) for i, c in enumerate(self.entries(data, "external_solver_coupling_blocks"))]
         bcs = [self.boundary_condition(i, b) for i, b in enumerate(self.entries(data, "boundary_conditions"))]

@@ -104,7 +104,8 @@ def check_topology(network: Network, source: str = "<network>") -> None:
     seen: dict[str, str] = {}
     for spec in specs:
         if spec.name in seen:
-            raise InputError(f"{source}: block name '{spec.name}' is used twice ({seen[spec.name]} and {spec.category}); names must be unique")
+            raise InputError(f"{source}: block name '{spec.name}' is used twice ({seen[spec.name]} and "
+                             f"{spec.category}); names must be unique")
         seen[spec.name] = spec.category
     for j in network.junctions:
         for side, names in (("inlet", j.inlets), ("outlet", j.outlets)):
