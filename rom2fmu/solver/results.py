@@ -1,11 +1,11 @@
 """The result table of a 0D run and its files: svZeroDSolver's CSV, Parquet, NumPy .npz.
 
-The CSV is byte for byte the text svZeroDSolver's ``svzerodsolver`` command writes: a header
+The CSV has the format of svZeroDSolver's ``svzerodsolver`` command: a header
 ``name,time,<value columns>``, one row per (vessel or variable, saved time), every number as
-C's ``%.16e`` (Python's ``%`` operator formats a float exactly as C's printf does), and an
-empty time field in mean-only rows. A name that would break the CSV (a comma, a double quote,
-a line break) is quoted as RFC 4180 says, so every CSV reader gets it back whole; svZeroDSolver
-writes such names raw, which no reader can split correctly.
+C's ``%.16e``, and an empty time field in mean-only rows. Two cases differ on purpose: a name
+that would break the CSV (a comma, a double quote, a line break) is quoted as RFC 4180 says,
+so every CSV reader gets it back whole (svZeroDSolver writes it raw, which no reader can split
+correctly), and a NaN is ``nan`` whatever its sign bit (glibc's printf may write ``-nan``).
 
 The numbers are formatted by :func:`float_text.format_e16`, whole columns at a time, and the
 rows assembled as byte arrays, so no Python code runs per number or per row (what made the
