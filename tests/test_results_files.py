@@ -2,6 +2,7 @@
 that would break a CSV, unwritable targets, and the vectorised %.16e behind the CSV."""
 from __future__ import annotations
 
+import errno
 import json
 import re
 import shutil
@@ -133,6 +134,15 @@ def test_unwritable_targets_are_one_input_error(tmp_path):
     with pytest.raises(InputError, match="cannot write the results"):
         table.write(tmp_path / "file" / "r.csv")
     assert [p.name for p in tmp_path.iterdir()] == ["file"]
+
+
+def test_a_full_disk_is_one_input_error_and_leaves_no_file(tmp_path, monkeypatch):
+    def full(x):
+        raise OSError(errno.ENOSPC, "No space left on device")
+    monkeypatch.setattr(results, "format_e16", full)
+    with pytest.raises(InputError, match=r"r\.csv: cannot write the results \(No space left on device\); choose"):
+        ResultTable(_awkward_table(n=10)).write(tmp_path / "r.csv")
+    assert list(tmp_path.iterdir()) == []
 
 
 def test_a_failure_while_writing_leaves_no_file(tmp_path, monkeypatch):

@@ -95,16 +95,16 @@ def format_e16(x: np.ndarray) -> np.ndarray:
     """``"%.16e" % v`` for every v of the 1-D float array ``x``, as an (n, WIDTH) uint8 array:
     each row the ASCII text with NUL bytes where it is shorter (drop them when joining)."""
     x = np.asarray(x, dtype=np.float64).ravel()
-    out = np.zeros((x.size, WIDTH), dtype=np.uint8)
-    a = np.abs(x)
-    idx = np.flatnonzero(np.isfinite(a))
-    digits = np.zeros(idx.size, dtype=np.int64)          # zeros: 0.0000000000000000e+00
-    e10 = np.zeros(idx.size, dtype=np.int64)
-    tie = np.zeros(idx.size, dtype=bool)
-    nonzero = a[idx] > 0.0
-    digits[nonzero], e10[nonzero], tie[nonzero] = _digits(a[idx[nonzero]])
-    cols = np.zeros((WIDTH, idx.size), dtype=np.uint8)   # text column by column, each contiguous
-    cols[0] = np.where(np.signbit(x[idx]), ord("-"), 0)
+    finite = np.isfinite(x)
+    a = np.where(finite, np.abs(x), 0.0)                # NaN and inf: by Python below
+    nonzero = a > 0.0
+    if nonzero.all():
+        digits, e10, tie = _digits(a)
+    else:                                               # zeros: 0.0000000000000000e+00
+        digits, e10, tie = np.zeros(x.size, np.int64), np.zeros(x.size, np.int64), np.zeros(x.size, bool)
+        digits[nonzero], e10[nonzero], tie[nonzero] = _digits(a[nonzero])
+    cols = np.zeros((WIDTH, x.size), dtype=np.uint8)   # text column by column, each contiguous
+    cols[0] = np.where(np.signbit(x), ord("-"), 0)
     cols[2], cols[19] = ord("."), ord("e")
     high, low = np.divmod(digits, 10 ** 8)                # the first 9 and the last 8 digits
     for part, places in ((high, _DIGIT_PLACES[:9]), (low, _DIGIT_PLACES[9:])):
@@ -117,8 +117,8 @@ def format_e16(x: np.ndarray) -> np.ndarray:
     cols[21] = np.where(ea >= 100, 48 + ea // 100, 0)
     cols[22] = 48 + (ea // 10) % 10
     cols[23] = 48 + ea % 10
-    out[idx] = cols.T
-    for i in np.concatenate([np.flatnonzero(~np.isfinite(a)), idx[tie]]):
+    out = np.ascontiguousarray(cols.T)
+    for i in np.flatnonzero(~finite | tie):
         text = ("%.16e" % x[i]).encode()
         out[i] = 0
         out[i, :len(text)] = np.frombuffer(text, dtype=np.uint8)

@@ -143,8 +143,12 @@ def _csv_blocks(columns: dict[str, np.ndarray]) -> Iterator[bytes]:
 
 def _name_matrix(names: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(code per row, one NUL-padded row of CSV field bytes per distinct name)."""
+    names = np.asarray(names, dtype=object)
+    # rows come in runs of one name: look up the first of each run only
+    starts = np.flatnonzero(np.concatenate([[True], names[1:] != names[:-1]])) if names.size else np.zeros(0, int)
     lookup: dict[str, int] = {}
-    codes = np.fromiter((lookup.setdefault(n, len(lookup)) for n in names), dtype=np.int64, count=len(names))
+    run_codes = [lookup.setdefault(n, len(lookup)) for n in names[starts]]
+    codes = np.repeat(np.array(run_codes, dtype=np.int64), np.diff(np.append(starts, names.size)))
     fields = []
     for name in lookup:
         if "\0" in str(name):
