@@ -34,3 +34,16 @@ def test_zero_and_one_d_of_one_geometry_agree_on_mean_inlet_pressure(shared_data
     # defaults size the outlets for a 90 mmHg mean: both fidelities are near it and near each other
     assert abs(mean_0d / 1333.22 - 90.0) < 10.0
     assert abs(mean_1d - mean_0d) / mean_0d < 0.05
+
+
+def test_fidelity_never_replaces_a_folder_of_other_files(tmp_path):
+    """--fidelity replaces its output folder as a whole, so a folder holding a user's own files
+    is refused before any work (one line, exit 2), and left as it was."""
+    folder = tmp_path / "mine"
+    folder.mkdir()
+    (folder / "notes.txt").write_text("keep me")
+    proc = subprocess.run([sys.executable, "-m", "rom2fmu.cli", "build", str(tmp_path / "missing.vtp"),
+                           "--fidelity", "0d", "-o", str(folder)], capture_output=True, text=True)
+    assert proc.returncode == 2 and proc.stderr.count("\n") == 1
+    assert "holds 1 file(s) a build does not write (e.g. 'notes.txt')" in proc.stderr
+    assert [p.name for p in folder.iterdir()] == ["notes.txt"]

@@ -98,6 +98,8 @@ def run(args: argparse.Namespace) -> int:
                          + ", ".join(f"{s} ({what})" for s, what in _OUTPUTS.items()))
     if args.fidelity and not args.output:
         raise InputError("-o: missing; with --fidelity give a folder for the model and its results")
+    if args.fidelity:
+        _refuse_replacing_other_files(Path(args.output))
     options, progress = _build_options(args), progress_display(args)
     if suffix == ".fmu" and Path(args.input).suffix.lower() == ".json" and not args.fidelity:
         pipeline.export_fmu(args.input, args.output, inlet_pressure=args.inlet_pressure, outlets=args.outlets,
@@ -163,6 +165,20 @@ def _build_and_simulate(args: argparse.Namespace, tree, options, progress) -> in
         table.write_csv(tmp / "results.csv")
     print(f"rom2fmu: 0D network ({len(network.vessels)} vessels) and its results written to {args.output}/")
     return 0
+
+
+def _refuse_replacing_other_files(folder: Path) -> None:
+    """``--fidelity`` replaces its output folder as a whole: only when it holds nothing but what a
+    build writes there (the model, its results), never a user's other files."""
+    if not folder.exists():
+        return
+    if not folder.is_dir():
+        raise InputError(f"-o {folder}: is a file; with --fidelity give a folder for the model and its results")
+    ours = {"network.json", "results.csv", "model.in"}
+    other = [p.name for p in folder.iterdir() if p.name not in ours and not p.name.endswith((".dat", "results.csv"))]
+    if other:
+        raise InputError(f"-o {folder}: holds {len(other)} file(s) a build does not write (e.g. {other[0]!r}), which "
+                         "replacing the folder would delete; give a new or empty folder")
 
 
 def add_fmu_options(p: argparse.ArgumentParser) -> None:

@@ -13,6 +13,9 @@ def add(sub: argparse._SubParsersAction) -> None:
                    help="for a network: the result file by suffix, .csv (svZeroDSolver's columns and rows), .npz or "
                    ".parquet; for a deck: a folder "
                    "for svOneDSolver's .dat files and <MODEL>results.csv")
+    p.add_argument("--rcr-scheme", choices=("convolution", "implicit"),
+                   help="1D RCR outlets: convolution (svOneDSolver's, the default with its backward Euler) or "
+                   "implicit (the capacitor pressure integrated with the time scheme)")
     p.add_argument("--quiet", action="store_true", help="no progress display")
 
 
@@ -20,7 +23,8 @@ def run(args: argparse.Namespace) -> int:
     if str(args.input).lower().endswith(".in"):
         from rom2fmu.oned import read_deck, solve, write_results
 
-        write_results(solve(read_deck(args.input), progress=progress_display(args)), args.output)
+        result = solve(read_deck(args.input), progress=progress_display(args), rcr_scheme=args.rcr_scheme)
+        write_results(result, args.output)
         return 0
     import rom2fmu
 
