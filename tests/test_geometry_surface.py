@@ -6,9 +6,9 @@ import dataclasses
 import numpy as np
 import pytest
 import vtk
-from vtk.util.numpy_support import numpy_to_vtk
 
 from rom2fmu.errors import InputError
+from testkit.level_sets import zero_level_set
 from rom2fmu.geometry.caps import find_caps
 from rom2fmu.geometry.centerline_io import write_polydata
 from rom2fmu.geometry.idealized import demo_surface, write_model_surface
@@ -144,18 +144,9 @@ def test_vessel_loop_is_rejected_with_its_count(tmp_path):
     h = 0.1
     ax = np.arange(-4.0, 4.0 + h, h)
     x, y, z = np.meshgrid(ax, ax, np.arange(-1.0, 1.0 + h, h), indexing="ij")
-    sdf = np.hypot(np.hypot(x, y) - 3.0, z) - 0.5
-    image = vtk.vtkImageData()
-    image.SetDimensions(*sdf.shape)
-    image.SetOrigin(ax[0], ax[0], -1.0)
-    image.SetSpacing(h, h, h)
-    image.GetPointData().SetScalars(numpy_to_vtk(np.ascontiguousarray(sdf.transpose(2, 1, 0).ravel()), deep=True))
-    contour = vtk.vtkFlyingEdges3D()
-    contour.SetInputData(image)
-    contour.SetValue(0, 0.0)
-    contour.Update()
+    ring = zero_level_set(np.hypot(np.hypot(x, y) - 3.0, z) - 0.5, (ax[0], ax[0], -1.0), h)
     with pytest.raises(InputError, match=r"form 1 closed loop\(s\)"):
-        read_surface(_write(contour.GetOutput(), tmp_path / "ring.vtp"))
+        read_surface(_write(ring, tmp_path / "ring.vtp"))
 
 
 def test_circle_of_willis_gives_a_clear_error(shared_data):

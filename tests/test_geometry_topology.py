@@ -7,6 +7,7 @@ import pytest
 import vtk
 from vtk.util.numpy_support import numpy_to_vtk, vtk_to_numpy
 
+from testkit.level_sets import zero_level_set
 from rom2fmu.geometry.surface import TriSurface
 from rom2fmu.geometry import idealized
 from rom2fmu.geometry.branches import SHORT_BRANCH_RADII, junction_mask, label_tree
@@ -68,16 +69,7 @@ def _marching_cubes_tube(length_cm: float, radius_cm: float, h_cm: float) -> Tri
     axes = [np.arange(-3 * radius_cm, e + h_cm, h_cm) for e in length_cm * d + 3 * radius_cm]
     x = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1)
     sdf = np.linalg.norm(x - (x @ d)[..., None] * d, axis=-1) - radius_cm
-    image = vtk.vtkImageData()
-    image.SetDimensions(*sdf.shape)
-    image.SetOrigin(*(a[0] for a in axes))
-    image.SetSpacing(h_cm, h_cm, h_cm)
-    image.GetPointData().SetScalars(numpy_to_vtk(np.ascontiguousarray(sdf.transpose(2, 1, 0).ravel()), deep=True))
-    contour = vtk.vtkFlyingEdges3D()
-    contour.SetInputData(image)
-    contour.SetValue(0, 0.0)
-    contour.Update()
-    poly = contour.GetOutput()
+    poly = zero_level_set(sdf, tuple(a[0] for a in axes), h_cm)
     s = vtk_to_numpy(poly.GetPoints().GetData()) @ d
     keep = numpy_to_vtk(np.maximum(0.3 * radius_cm - s, s - (length_cm - 0.3 * radius_cm)), deep=True)
     poly.GetPointData().SetScalars(keep)
