@@ -24,7 +24,7 @@ one outlet is a NORMAL_JUNCTION (no parameters), one with several a BloodVesselJ
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -83,7 +83,6 @@ class Problem:
     dy: np.ndarray
     calibrate_stenosis: bool = True
     zero_capacitance: bool = False
-    network: Network | None = field(default=None, repr=False)
 
 
 def _where(source: str, item: str, what: str) -> InputError:
@@ -257,7 +256,7 @@ def read_problem(config: dict[str, Any], source: str = "<calibration input>") ->
                          "in the 'calibrate' field of at least one vessel or junction")
     variables = list(dict.fromkeys(v for b in blocks for v in b.ports))
     y, dy = _observations(config, variables, source)
-    return Problem(kind, settings, blocks, variables, y, dy, calibrate_stenosis, zero_capacitance, network)
+    return Problem(kind, settings, blocks, variables, y, dy, calibrate_stenosis, zero_capacitance)
 
 
 def per_block_config(config: dict[str, Any], source: str = "<calibration input>") -> dict[str, Any]:
