@@ -9,6 +9,7 @@ The pipeline as library calls (``rom2fmu.pipeline``; the command line is a shell
     table.where("branch0_seg0")["pressure_in"]       # its columns as numpy arrays
     net.to_json("net.json"); rom2fmu.load_network("net.json")
     deck = rom2fmu.build_oned("model.vtp", faces="model.mdl", default_outlets="RCR")  # 1D model
+    tuned = rom2fmu.calibrate(json.load(open("calibrate.json")))    # svZeroDCalibrator's job
 
 The names are loaded on first use, so ``import rom2fmu`` stays cheap (and vtk/vmtk load only
 for the geometry stages).
@@ -29,13 +30,15 @@ _API = {
     "export_fmu": "rom2fmu.pipeline",
     "load_network": "rom2fmu.pipeline",
     "simulate": "rom2fmu.pipeline",
+    "calibrate": "rom2fmu.calibration",
     "InputError": "rom2fmu.errors",
 }
 
 __all__ = ["BuildOptions", "InputError", "build_centerline", "build_network", "build_oned", "build_tree",
-           "export_fmu", "load_network", "simulate"]
+           "calibrate", "export_fmu", "load_network", "simulate"]
 
 if TYPE_CHECKING:
+    from rom2fmu.calibration import calibrate
     from rom2fmu.errors import InputError
     from rom2fmu.pipeline import (BuildOptions, build_centerline, build_network, build_oned, build_tree,
                                   export_fmu, load_network, simulate)
