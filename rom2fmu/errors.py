@@ -37,9 +37,10 @@ def with_front_end_names(text: str, names: Mapping[str, str]) -> str:
 
     ``names`` maps keyword -> name (``{"inflow": "--inflow"}``); a keyword followed by a
     value (``cycles=0``) becomes ``--cycles 0``, one followed by punctuation or a space
-    (``give inflow=,``) just ``--inflow``.
+    (``give inflow=,``) just ``--inflow``, a switch (``force=True``) just ``--force``.
     """
     for keyword, name in names.items():
+        text = re.sub(rf"(?<![\w.-]){re.escape(keyword)}=True\b", name, text)  # a switch: the flag alone
         text = re.sub(rf"(?<![\w.-]){re.escape(keyword)}=(?=(\S?))",
                       lambda m, name=name: name + (" " if m[1] and m[1] not in ",;:)" else ""),
                       text)

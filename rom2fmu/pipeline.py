@@ -307,22 +307,46 @@ def as_network(network: Network | dict[str, Any] | PathLike) -> Network:
     return load_network(network)
 
 
-def simulate(network: Network | dict[str, Any] | PathLike, progress: Progress | None = None) -> ResultTable:
+#: block-steps a simulation may take without ``force``: about an hour at 1 us per block and step
+#: (the solver's cost on stenosed trees; linear networks run faster)
+WORK_LIMIT_BLOCK_STEPS = 3.6e9
+
+
+def _check_work(net: Network, where: str) -> None:
+    """Refuse a run that would take hours before it starts, with the estimate and the fix."""
+    sim = net.simulation_parameters
+    if sim.coupled_simulation:
+        steps = float(sim.number_of_time_pts or 0)
+    else:
+        steps = float(sim.number_of_cardiac_cycles or 0) * float(sim.number_of_time_pts_per_cardiac_cycle or 0)
+    blocks = (len(net.vessels) + len(net.junctions) + len(net.boundary_conditions) + len(net.chambers)
+              + len(net.valves) + 1)
+    if steps * blocks > WORK_LIMIT_BLOCK_STEPS:
+        raise InputError(f"{where}: simulation_parameters: {steps:.3g} time steps of {blocks} blocks would take "
+                         f"about {steps * blocks * 1e-6 / 3600:.2g} h; lower number_of_cardiac_cycles or "
+                         "number_of_time_pts_per_cardiac_cycle, or give force=True to run it anyway", option="force")
+
+
+def simulate(network: Network | dict[str, Any] | PathLike, progress: Progress | None = None, *,
+             force: bool = False) -> ResultTable:
     """Simulate a 0D network as svZeroDSolver does; the table it writes (vessel- or variable-based,
     as the network's output options say). A Newton iteration that does not converge raises
     ``InputError`` naming the network and the block. A result of a network built by rom2fmu that
     is implausible for a human circulation (``rom2fmu.plausibility``: inlet velocity, inlet
-    pressures, negative cap pressures, flow split) is logged as a warning naming the likely cause."""
+    pressures, negative cap pressures, flow split) is logged as a warning naming the likely cause.
+    A run estimated at over an hour (``WORK_LIMIT_BLOCK_STEPS``) is refused unless ``force``."""
     from rom2fmu.solver.generalized_alpha import NewtonDivergence  # noqa: PLC0415
     from rom2fmu.solver.simulate import simulate_network  # noqa: PLC0415
 
     from rom2fmu.plausibility import check_network_result  # noqa: PLC0415
 
     net = as_network(network)
+    where = network if isinstance(network, (str, os.PathLike)) else "network"
+    if not force:
+        _check_work(net, str(where))
     try:
         table = simulate_network(net, progress=progress)
     except NewtonDivergence as err:
-        where = network if isinstance(network, (str, os.PathLike)) else "network"
         raise InputError(f"{where}: {err}") from None
     for finding in check_network_result(net, table):
         log.warning("implausible result: %s", finding.message)

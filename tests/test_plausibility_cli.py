@@ -71,3 +71,16 @@ def test_a_mm_model_with_its_own_inflow_file_gets_its_true_flow(shared_data, tmp
     t, q = np.array(inflow["t"]), np.array(inflow["Q"])
     assert np.trapezoid(q, t) / (t[-1] - t[0]) == pytest.approx(10.3214, rel=1e-4)
     assert main(["simulate", str(net), "-o", str(tmp_path / "r.csv"), "--quiet", "--strict"]) == 0
+
+
+def test_work_past_the_limit_is_refused_before_it_starts(networks, tmp_path, capsys):
+    """1e9 cycles of the demo: refused at once with the estimate and the fix (no hour-long run)."""
+    net = rom2fmu.load_network(networks / "sized.json")
+    net.simulation_parameters.number_of_cardiac_cycles = 10**9
+    net.to_json(tmp_path / "long.json")
+    assert main(["simulate", str(tmp_path / "long.json"), "-o", str(tmp_path / "r.csv"), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "time steps of" in err and "would take about" in err and "or give --force to run it anyway" in err
+    assert not (tmp_path / "r.csv").exists()
+    with pytest.raises(rom2fmu.InputError, match="segments=100000: must be 1 to 50"):
+        rom2fmu.build_network(rom2fmu.build_centerline(demo_surface()), segments=100000)

@@ -16,6 +16,7 @@ def add(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--rcr-scheme", choices=("convolution", "implicit"),
                    help="1D RCR outlets: convolution (svOneDSolver's, the default with its backward Euler) or "
                    "implicit (the capacitor pressure integrated with the time scheme)")
+    p.add_argument("--force", action="store_true", help="run a 0D simulation estimated at over an hour anyway")
     p.add_argument("--quiet", action="store_true", help="no progress display")
 
 
@@ -28,5 +29,5 @@ def run(args: argparse.Namespace) -> int:
         return 0
     import rom2fmu
 
-    rom2fmu.simulate(args.input, progress=progress_display(args)).write(args.output)
+    rom2fmu.simulate(args.input, progress=progress_display(args), force=args.force).write(args.output)
     return 0

@@ -289,6 +289,11 @@ def _junctions(cl: LabelledCenterline) -> list[Junction]:
     return junctions
 
 
+#: Most pwlf segments per branch: the global fit's cost grows steeply with the count (minutes
+#: for 50 on a long branch), and a 0D segment shorter than a few radii models nothing more.
+MAX_SEGMENTS = 50
+
+
 def segment_centerline(cl: LabelledCenterline, n_segments: int | None = None,
                        seed: int = 0, reference_pairing: bool = False,
                        progress: Progress | None = None) -> SegmentedTree:
@@ -304,8 +309,9 @@ def segment_centerline(cl: LabelledCenterline, n_segments: int | None = None,
         InputError: a branch that is not one chain, a junction without inlet or outlet, a cap
             not at a branch end, or a branch end that is neither a cap nor a junction.
     """
-    if n_segments is not None and n_segments < 1:
-        raise InputError(f"segments={n_segments}: must be at least 1; give a positive number")
+    if n_segments is not None and not 1 <= n_segments <= MAX_SEGMENTS:
+        raise InputError(f"segments={n_segments}: must be 1 to {MAX_SEGMENTS}; give a number in that range "
+                         "(or leave it out for automatic stenosis detection)", option="segments")
     branch_ids = sorted(int(b) for b in np.unique(cl.branch_id) if b >= 0)
     if not branch_ids:
         raise InputError("centerline: no branch points (all BranchId < 0); check the labelling")
