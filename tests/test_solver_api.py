@@ -49,9 +49,9 @@ def test_resistive_junction_single_value_applies_to_every_port():
     assert np.array_equal(single["pressure_in"], listed["pressure_in"])
 
 
-def tree() -> Simulator:
+def tree(backend: str | None = None) -> Simulator:
     return Simulator(network_from_dict(binary_tree(3, outlets=["RCR", "CORONARY"], stenosis=True, seed=4,
-                                                   pts_per_cycle=101, cycles=2)))
+                                                   pts_per_cycle=101, cycles=2)), backend=backend)
 
 
 def test_stepping_reproduces_the_full_run():
@@ -67,8 +67,9 @@ def test_stepping_reproduces_the_full_run():
     assert sim.y[p_index] == pytest.approx(first["pressure_in"][0], rel=1e-12)
 
 
-def test_state_round_trip_replays_bit_identically():
-    sim = tree()
+@pytest.mark.parametrize("backend", ["numba", "numpy"])
+def test_state_round_trip_replays_bit_identically(backend):
+    sim = tree(backend)
     sim.initialize()
     for _ in range(17):
         sim.step()

@@ -1,7 +1,8 @@
 """Conformance with svZeroDSolver's own test suite: every case, its reference result, its rule.
 
 Rule (theirs): abs(y - y_ref) <= 1e-7 (1 + abs(y_ref)) for every value, row by row; their
-suite loosens it to 0.2 for coupledBlock_closedLoopHeart_withCoronaries alone.
+suite loosens it to 0.2 for coupledBlock_closedLoopHeart_withCoronaries alone. Each case runs
+on both paths of the Newton step (compiled and numpy).
 """
 from __future__ import annotations
 
@@ -37,9 +38,10 @@ def reference(case: str) -> dict[str, np.ndarray]:
     return out
 
 
+@pytest.mark.parametrize("backend", ["numba", "numpy"])
 @pytest.mark.parametrize("case", CASES)
-def test_case_matches_reference(shared_data, case):
-    table = simulate_network(load_network(CASES_DIR / f"{case}.json"))
+def test_case_matches_reference(shared_data, case, backend):
+    table = simulate_network(load_network(CASES_DIR / f"{case}.json"), backend=backend)
     ref = reference(case)
     assert len(table) == len(ref["name"])
     assert list(table["name"]) == list(ref["name"])

@@ -121,6 +121,8 @@ class Assembly:
         self._offset_cache: dict[bool, np.ndarray] = {}
         self._varying_offset: tuple[Any, np.ndarray | None] = (None, None)
         self._constant_split: tuple[list[Group], list[Group]] | None = None
+        #: counts changes of parameters or initial-state values (for caches of other modules)
+        self.version = 0
 
     def _group(self, block: Block, affine: bool, inlet_nodes, outlet_nodes, internal_index) -> Group:
         local_names = port_names(block.n_in, block.n_out) + list(block.internal)
@@ -159,6 +161,7 @@ class Assembly:
             self._offset_cache.clear()
         self._varying_offset = (None, None)
         self._constant_split = None
+        self.version += 1
 
     # -- linear part -------------------------------------------------------------------
     def _linear_part(self, steady: bool) -> _Linear:
@@ -173,15 +176,15 @@ class Assembly:
                         r_.append(rows), c_.append(cols), e_.append(dE), f_.append(dF)
             cat = (lambda xs: np.concatenate(xs) if xs else np.zeros(0))
             rows, cols, dE, dF = cat(r_).astype(np.int64), cat(c_).astype(np.int64), cat(e_), cat(f_)
-            shape = (self.size, self.size)
             ef = sp.csr_matrix((np.concatenate([dE, dF]), (np.concatenate([rows, rows]), np.concatenate([cols, cols + self.size]))),
                                shape=(self.size, 2 * self.size))
             part = _Linear(ef.toarray() if self.size <= DENSE_SIZE else ef, (rows, cols, dE, dF))
             self._linear[steady] = part
         return part
 
-    def _offsets(self, ctx: Context) -> np.ndarray:
-        """c(t) of the constant groups: their residual at y = ydot = 0."""
+    def offset_parts(self, ctx: Context) -> tuple[np.ndarray, list[Group]]:
+        """c(t) of the constant groups whose parameters are constant, and the constant groups
+        whose additive terms vary in time (their c(t) is their residual at y = ydot = 0)."""
         if self._constant_split is None:  # which constant groups vary in time, until a change
             varying = [g.block.has_time_varying() for g in self.groups]
             self._constant_split = ([g for g, v in zip(self.groups, varying) if g.constant and not v],
@@ -191,6 +194,11 @@ class Assembly:
         if static is None:
             static = self._zero_residual(fixed, ctx)
             self._offset_cache[ctx.steady] = static
+        return static, varying
+
+    def _offsets(self, ctx: Context) -> np.ndarray:
+        """c(t) of the constant groups: their residual at y = ydot = 0."""
+        static, varying = self.offset_parts(ctx)
         if not varying:
             return static
         key = (ctx.t, ctx.steady)

@@ -23,6 +23,8 @@ What ``p`` holds, by where it comes from (each name in one place only):
 - ``bound``: values read from other blocks once, at assembly (``bind``);
 - ``initial``: values fixed by the initial state (``initial_params``, computed by
   ``initial_state``; the reference's initial-state-dependent parameters); part of a saved state;
+- time values (``time_names``): functions of time alone the block's equations use
+  (activations), computed by ``time_values`` whenever the parameters are read at a time;
 - switches (``switch_names``): discrete states the block derives from the point where
   its equations are evaluated (``switches``; the heart's valve positions), recomputed at
   every Newton iterate as the reference's ``update_solution`` does and read by ``zero_when_off``.
@@ -131,6 +133,8 @@ class Block:
     exact_newton: ClassVar[bool] = False
     #: values fixed by the initial state (see ``initial_state``); zero until it is known
     initial_params: ClassVar[tuple[str, ...]] = ()
+    #: functions of time alone the equations read (see ``time_values``)
+    time_names: ClassVar[tuple[str, ...]] = ()
     #: discrete states derived from the evaluation point (see ``switches``)
     switch_names: ClassVar[tuple[str, ...]] = ()
     #: the post-solve action: local unknown -> switch; after each linear solve of a Newton
@@ -203,10 +207,18 @@ class Block:
         """The ``switch_names`` values at the point ``u`` (plain values, not duals)."""
         return {}
 
+    def time_values(self, p: Params, t: float) -> dict[str, Any]:
+        """The ``time_names`` values at time ``t`` [s] (arrays over instances or scalars)."""
+        return {}
 
     # -- parameter access -----------------------------------------------------------------
     def params(self, t: float, steady: bool) -> Params:
-        """Parameter arrays at time ``t`` (steady: series replaced by their means)."""
+        """Parameter arrays at time ``t`` (steady: series replaced by their means), with the
+        block's time values at ``t``."""
+        p = self._parameters(t, steady)
+        return Params({**vars(p), **self.time_values(p, t)}) if self.time_names else p
+
+    def _parameters(self, t: float, steady: bool) -> Params:
         cached = self._constant_arrays.get(steady)
         if cached is None:
             cached = {}

@@ -125,8 +125,12 @@ class Dual:
 
 
 def value(x: Any) -> Any:
-    """The value of ``x`` (a Dual's ``val``, anything else unchanged)."""
-    return x.val if isinstance(x, Dual) else x
+    """The value of ``x`` without its derivatives: a Dual's ``val``, a traced value's
+    ``detach()`` (``trace.py``), anything else unchanged."""
+    if isinstance(x, Dual):
+        return x.val
+    detach = getattr(x, "detach", None)
+    return detach() if detach is not None else x
 
 
 def _sqrt(v: Any) -> tuple[Any, Any]:

@@ -12,7 +12,7 @@ step that stalls is redone with fresh Jacobians.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+import importlib
 
 import numpy as np
 import scipy.sparse.linalg as spla
@@ -40,6 +40,20 @@ class NewtonDivergence(InputError):
         self.t, self.block, self.residual = t, block, residual
 
 
+def _compiled_path(assembly: Assembly, backend: str | None):
+    """(backend name, the compiled network or None). The compiled path is imported by name:
+    an FMU's copy of the solver carries only the numpy path (numba is optional there, and its
+    on-disk cache would be rebuilt at every instantiation), so its absence means numpy."""
+    try:
+        compiled = importlib.import_module(f"{__package__}.compiled")
+    except ImportError:
+        if backend == "numba":
+            raise ValueError("this copy of the solver has no compiled path; use backend='numpy'") from None
+        return "numpy", None
+    name = compiled.backend_for(assembly, backend)
+    return name, (compiled.CompiledNetwork(assembly) if name == "numba" else None)
+
+
 class _Factor:
     """An LU factorisation of a dense array or a sparse matrix.
 
@@ -64,30 +78,24 @@ class _Factor:
         return self._sparse.solve(b)
 
 
-@dataclass
-class StepStats:
-    """Counters over a run: steps, Newton iterations, factorisations."""
-
-    steps: int = 0
-    iterations: int = 0
-    factorisations: int = 0
-
-
 class GeneralizedAlpha:
     """The integrator for one ``Assembly``; ``step`` advances a state by ``dt``."""
 
-    def __init__(self, assembly: Assembly, rho_infty: float, atol: float, max_iter: int) -> None:
+    def __init__(self, assembly: Assembly, rho_infty: float, atol: float, max_iter: int,
+                 backend: str | None = None) -> None:
         self.assembly = assembly
+        #: which path runs the Newton step: "numba" (compiled.py) or "numpy" (below)
+        self.backend, self.compiled = _compiled_path(assembly, backend)
         self.alpha_m = 0.5 * (3.0 - rho_infty) / (1.0 + rho_infty)
         self.alpha_f = 1.0 / (1.0 + rho_infty)
         self.gamma = 0.5 + self.alpha_m - self.alpha_f
         self.atol = atol
         self.max_iter = max_iter
-        self.stats = StepStats()
         self._factor: _Factor | None = None
         self._factor_key: tuple[float, bool] | None = None
         self.factor_point: tuple | None = None
-        self._last_iterations = 0
+        #: Newton iterations of the last converged step (part of a saved state)
+        self.last_iterations = 0
 
     def invalidate(self) -> None:
         """Drop the factorisation (after parameters change)."""
@@ -99,22 +107,43 @@ class GeneralizedAlpha:
                   switches: list | None = None) -> None:
         """Factorise the Jacobian at (y_af, ydot_am) (with the blocks' switches there, computed
         unless given); remembers the point so a state can restore it."""
-        jac = self.assembly.jacobian(y_af, ydot_am, ctx, self.alpha_m, self.alpha_f * self.gamma * dt, switches)
-        self._factor = _Factor(jac)
+        c_value = self.alpha_f * self.gamma * dt
+        if self.compiled is not None:
+            self.compiled.factorise(y_af, ydot_am, ctx, self.alpha_m, c_value)
+        else:
+            self._factor = _Factor(self.assembly.jacobian(y_af, ydot_am, ctx, self.alpha_m, c_value, switches))
         self._factor_key = (dt, ctx.steady)
         self.factor_point = (y_af.copy(), ydot_am.copy(), ctx.t, dt, ctx.steady)
-        self.stats.factorisations += 1
 
     def step(self, y: np.ndarray, ydot: np.ndarray, t: float, dt: float, steady: bool = False,
              period: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
         """Advance (y, ydot) at time t by dt; returns the new (y, ydot)."""
         asm = self.assembly
+        newton = self._newton if self.compiled is None else self._compiled_newton
         try:
-            return self._newton(y, ydot, t, dt, steady, period, exact=asm.exact_newton)
+            return newton(y, ydot, t, dt, steady, period, exact=asm.exact_newton)
         except NewtonDivergence:
             if asm.exact_newton:
                 raise
-            return self._newton(y, ydot, t, dt, steady, period, exact=True)
+            return newton(y, ydot, t, dt, steady, period, exact=True)
+
+    def _compiled_newton(self, y_n, ydot_n, t, dt, steady, period, exact):
+        """``_newton`` in one compiled call (``kernels.newton_step`` follows it line by line)."""
+        ctx = Context(t + self.alpha_f * dt, steady, period)
+        key = (dt, steady)
+        diverged, iterations, factorisations, y, ydot, r, (fy, fyd) = self.compiled.step(
+            y_n, ydot_n, ctx, dt, (self.alpha_m, self.alpha_f, self.gamma, self.atol, self.max_iter), exact,
+            self._factor_key != key, self.last_iterations, (_STALL_RATIO, _SLOW_STEP))
+        if factorisations:
+            self._factor_key = key
+            self.factor_point = (fy, fyd, ctx.t, dt, steady)
+        if diverged:
+            finite = np.isfinite(r)
+            worst = int(np.nanargmax(np.abs(r))) if finite.any() else 0
+            norm = float(np.max(np.abs(r))) if r.size else 0.0
+            raise NewtonDivergence(t, self.assembly.block_of_row(worst), norm, iterations)
+        self.last_iterations = iterations
+        return y, ydot
 
     def _newton(self, y_n, ydot_n, t, dt, steady, period, exact):
         asm = self.assembly
@@ -131,7 +160,6 @@ class GeneralizedAlpha:
             y = y_n + dt * ydot_n
         key = (dt, steady)
         previous = np.inf
-        self.stats.steps += 1
         for i in range(self.max_iter):
             y_af = y_n + (y - y_n) * af
             ydot_am = ydot_n + (ydot - ydot_n) * am
@@ -140,13 +168,13 @@ class GeneralizedAlpha:
             r = asm.residual(y_af, ydot_am, ctx, switches)
             norm = float(np.max(np.abs(r))) if r.size else 0.0
             if norm < self.atol:
-                self._last_iterations = i
+                self.last_iterations = i
                 return y, ydot
             if not np.isfinite(norm) or i == self.max_iter - 1:
                 worst = int(np.nanargmax(np.abs(r))) if np.isfinite(r).any() else 0
                 raise NewtonDivergence(t, asm.block_of_row(worst), norm, i + 1)
             stale = self._factor is None or self._factor_key != key
-            slow = asm.general and (norm > _STALL_RATIO * previous or (i == 0 and self._last_iterations > _SLOW_STEP))
+            slow = asm.general and (norm > _STALL_RATIO * previous or (i == 0 and self.last_iterations > _SLOW_STEP))
             if exact or stale or slow:
                 self.factorise(y_af, ydot_am, ctx, dt, switches)
             previous = norm
@@ -154,5 +182,4 @@ class GeneralizedAlpha:
             asm.post_solve(y, switches)
             ydot += dydot
             y += dydot * (gamma * dt)
-            self.stats.iterations += 1
         raise AssertionError("unreachable")

@@ -104,10 +104,11 @@ def _converged(states: list[np.ndarray], pts: int, caps: list[tuple[int, int]], 
     return True
 
 
-def run(network: Network, progress=None) -> tuple[Simulator, np.ndarray, np.ndarray, np.ndarray]:
-    """Simulate as the reference does: returns the simulator and the kept times, y and ydot."""
+def run(network: Network, progress=None, backend: str | None = None) -> tuple[Simulator, np.ndarray, np.ndarray, np.ndarray]:
+    """Simulate as the reference does: returns the simulator and the kept times, y and ydot
+    (``backend``: see ``Simulator``)."""
     sp = network.simulation_parameters
-    sim = Simulator(network)
+    sim = Simulator(network, backend=backend)
     pts, cycles = _cycle_settings(network, sim)
     num_steps = (pts - 1) * cycles + 1 if not sp.coupled_simulation else pts
     if progress is not None:
@@ -173,9 +174,10 @@ def _step_at(sim: Simulator, time: float) -> None:
     sim.step()
 
 
-def simulate_network(network: Network, progress=None) -> ResultTable:
-    """Run ``network`` and return svZeroDSolver's output table for its output options."""
-    sim, t, ys, yds = run(network, progress)
+def simulate_network(network: Network, progress=None, backend: str | None = None) -> ResultTable:
+    """Run ``network`` and return svZeroDSolver's output table for its output options
+    (``backend``: which path runs the Newton step, see ``Simulator``)."""
+    sim, t, ys, yds = run(network, progress, backend)
     return result_table(network, sim, t, ys, yds)
 
 

@@ -47,8 +47,9 @@ def cardiac_period(network: Network) -> float:
 class SimulatorState:
     """Everything needed to resume a simulation exactly: time [s], unknowns and their rates,
     inputs (bc name -> value, slope, t0), tuned parameters ("block\x1fkey" -> value), the
-    blocks' initial-state values (block name -> name -> value) and the point the current
-    Jacobian factorisation was taken at."""
+    blocks' initial-state values (block name -> name -> value), the point the current
+    Jacobian factorisation was taken at and the Newton iterations of the last step (which
+    decide whether the next step starts with a new factorisation)."""
 
     t: float
     y: np.ndarray
@@ -57,13 +58,14 @@ class SimulatorState:
     parameters: dict[str, float] = field(default_factory=dict)
     initial: dict[str, dict[str, float]] = field(default_factory=dict)
     factor_point: tuple | None = None
+    last_iterations: int = 0
 
     def to_bytes(self) -> bytes:
         """A self-describing binary form (numpy .npz, no pickling; floats in the JSON header
         round-trip exactly)."""
         arrays = {"y": self.y, "ydot": self.ydot}
         header = {"t": self.t, "inputs": self.inputs, "parameters": self.parameters, "initial": self.initial,
-                  "factor": None}
+                  "factor": None, "last_iterations": self.last_iterations}
         if self.factor_point is not None:
             y_af, ydot_am, t_eval, dt, steady = self.factor_point
             arrays["factor/y_af"], arrays["factor/ydot_am"] = y_af, ydot_am
@@ -83,23 +85,27 @@ class SimulatorState:
                 factor = (npz["factor/y_af"].copy(), npz["factor/ydot_am"].copy(), t_eval, dt, steady)
             return cls(t=header["t"], y=npz["y"].copy(), ydot=npz["ydot"].copy(),
                        inputs={k: tuple(v) for k, v in header["inputs"].items()},
-                       parameters=header["parameters"], initial=header["initial"], factor_point=factor)
+                       parameters=header["parameters"], initial=header["initial"], factor_point=factor,
+                       last_iterations=header["last_iterations"])
 
 
 class Simulator:
     """A network ready to step in time.
 
     ``dt`` defaults to the network's: cardiac period / (number_of_time_pts_per_cardiac_cycle - 1)
-    (for coupled networks: external_step_size / (number_of_time_pts - 1)).
+    (for coupled networks: external_step_size / (number_of_time_pts - 1)). ``backend``: which
+    path runs the Newton step, ``"numba"`` (compiled) or ``"numpy"``; by default the compiled
+    one when it can run (see ``compiled.backend_for``); ``self.backend`` says which runs.
     """
 
-    def __init__(self, network: Network, dt: float | None = None) -> None:
+    def __init__(self, network: Network, dt: float | None = None, backend: str | None = None) -> None:
         self.network = network
         sim = network.simulation_parameters
         self.period = cardiac_period(network)
         self.assembly = Assembly(network, self.period)
         self.integrator = GeneralizedAlpha(self.assembly, sim.rho_infty, sim.absolute_tolerance,
-                                           sim.maximum_nonlinear_iterations)
+                                           sim.maximum_nonlinear_iterations, backend)
+        self.backend = self.integrator.backend
         if dt is None:
             if sim.coupled_simulation:
                 dt = sim.external_step_size / (sim.number_of_time_pts - 1)
@@ -235,6 +241,7 @@ class Simulator:
             parameters=dict(self._tuned), initial=initial,
             factor_point=None if self.integrator.factor_point is None else tuple(
                 np.array(x, copy=True) if isinstance(x, np.ndarray) else x for x in self.integrator.factor_point),
+            last_iterations=self.integrator.last_iterations,
         )
 
     def set_state(self, state: SimulatorState) -> None:
@@ -252,6 +259,7 @@ class Simulator:
         self.assembly.changed()
         self.t, self.y, self.ydot = state.t, state.y.copy(), state.ydot.copy()
         self.integrator.invalidate()
+        self.integrator.last_iterations = state.last_iterations
         if state.factor_point is not None:
             y_af, ydot_am, t_eval, dt, steady = state.factor_point
             self.integrator.factorise(y_af, ydot_am, Context(t_eval, steady, self.period), dt)

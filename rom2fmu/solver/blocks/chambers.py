@@ -20,8 +20,10 @@ class _ActivatedChamber(Block):
     def setup(self) -> None:
         self._activations = [make_activation(s.activation, self.period) if s.activation else None for s in self.specs]
 
-    def activation(self, t: float) -> np.ndarray:
-        return np.array([a(t) for a in self._activations])
+    time_names = ("A",)
+
+    def time_values(self, p: Params, t: float) -> dict[str, np.ndarray]:
+        return {"A": np.array([a(t) for a in self._activations])}
 
 
 class ChamberElastanceInductor(_ActivatedChamber):
@@ -36,7 +38,7 @@ class ChamberElastanceInductor(_ActivatedChamber):
                 raise ValueError(f"chamber '{spec.name}' needs an activation_function")
 
     def residuals(self, u: Unknowns, p: Params, ctx: Context) -> list:
-        A = self.activation(ctx.t)
+        A = p.A
         E = (p.Emax - p.Emin) * A + p.Emin
         V_rest = (1.0 - A) * (p.Vrd - p.Vrs) + p.Vrs
         return [
@@ -52,7 +54,7 @@ class ChamberElastanceInductorExponential(_ActivatedChamber):
     types = ("ChamberElastanceInductorExponential",)
 
     def residuals(self, u: Unknowns, p: Params, ctx: Context) -> list:
-        A = self.activation(ctx.t)
+        A = p.A
         passive = p.Kxp * (np.exp(p.Kxv * (u.Vc - p.Vaso)) - 1.0)
         return [
             u.P_in - A * p.Emax * u.Vc + A * p.Emax * p.Vaso + passive * (A - 1.0),
@@ -67,7 +69,7 @@ class LinearElastanceChamber(_ActivatedChamber):
     types = ("LinearElastanceChamber",)
 
     def residuals(self, u: Unknowns, p: Params, ctx: Context) -> list:
-        E = p.Epass + p.Emax * self.activation(ctx.t)
+        E = p.Epass + p.Emax * p.A
         return [
             u.P_in - E * u.Vc + E * p.Vrest,
             u.P_in - u.P_out,

@@ -73,16 +73,19 @@ class CoronaryVarRes(Block):
     def equations(cls, n_in: int, n_out: int) -> int:
         return 2
 
-    @staticmethod
-    def _ram(p: Params, t: float):
+    #: the intramyocardial resistance Ra2 at the time
+    time_names = ("Ram",)
+
+    def time_values(self, p: Params, t: float) -> dict[str, np.ndarray]:
+        tc = np.fmod(t, self.period)
         Tvc, Tvr = p.T_vc, p.T_vr
-        e = np.where(t <= Tvc, 0.5 * (1.0 - np.cos(np.pi * t / Tvc)),
-                     np.where(t <= Tvc + Tvr, 0.5 * (1.0 + np.cos(np.pi * (t - Tvc) / Tvr)), 0.0))
+        e = np.where(tc <= Tvc, 0.5 * (1.0 - np.cos(np.pi * tc / Tvc)),
+                     np.where(tc <= Tvc + Tvr, 0.5 * (1.0 + np.cos(np.pi * (tc - Tvc) / Tvr)), 0.0))
         lo, hi = np.sqrt(p.Ra2_min), np.sqrt(p.Ra2_max)
-        return (lo + (hi - lo) * e) ** 2
+        return {"Ram": (lo + (hi - lo) * e) ** 2}
 
     def residuals(self, u: Unknowns, p: Params, ctx: Context) -> list:
-        return _coronary_residuals(u, p, self._ram(p, np.fmod(ctx.t, ctx.period)), ctx.steady, p.Ra1 + p.Ra2_min + p.Rv1)
+        return _coronary_residuals(u, p, p.Ram, ctx.steady, p.Ra1 + p.Ra2_min + p.Rv1)
 
     def initial_state(self, u: Unknowns, p: Params) -> dict:
         return _initial_compliance_state(u, p, p.Ra2_min)

@@ -38,12 +38,18 @@ class ClosedLoopHeart(Block):
         return {"open_RA": valve(u.P_in, u.P_RV, u.Q_RA), "open_RV": valve(u.P_RV, u.P_pul, u.Q_RV),
                 "open_LA": valve(u.P_LA, u.P_LV, u.Q_LA), "open_LV": valve(u.P_LV, u.P_out, u.Q_LV)}
 
+    #: the atrial activation and the unscaled ventricular elastance
+    time_names = ("AA", "Elv_i")
+
+    def time_values(self, p: Params, t: float) -> dict[str, float]:
+        T = self.period
+        tc = np.fmod(t, T)
+        # a network has at most one heart: p holds plain floats
+        return {"AA": atrial_cosine(tc, T, p.Tsa, p.tpwave), "Elv_i": fourier_elastance(tc, T)}
+
     def residuals(self, u: Unknowns, p: Params, ctx: Context) -> list:
-        T = ctx.period
-        tc = np.fmod(ctx.t, T)
-        AA = atrial_cosine(tc, T, p.Tsa, p.tpwave)  # a network has at most one heart
-        Elv_i = fourier_elastance(tc, T)
-        Elv, Erv = Elv_i * p.Elv_s, Elv_i * p.Erv_s
+        AA = p.AA
+        Elv, Erv = p.Elv_i * p.Elv_s, p.Elv_i * p.Erv_s
         psi_ra = p.Kxp_ra * (np.exp((u.V_RA - p.Vaso_ra) * p.Kxv_ra) - 1.0)
         psi_la = p.Kxp_la * (np.exp((u.V_LA - p.Vaso_la) * p.Kxv_la) - 1.0)
         P_RA = u.P_in

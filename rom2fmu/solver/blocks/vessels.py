@@ -77,14 +77,19 @@ class ChamberSphere(Block):
     def equations(cls, n_in: int, n_out: int) -> int:
         return 7
 
-    def residuals(self, u: Unknowns, p: Params, ctx: Context) -> list:
-        r0, h0 = p.radius0, p.thick0
-        R = u.r + r0
-        tc = np.fmod(ctx.t, ctx.period)
+    #: the activation: active stress rate
+    time_names = ("a",)
+
+    def time_values(self, p: Params, t: float) -> dict[str, np.ndarray]:
+        tc = np.fmod(t, self.period)
         rise = 0.5 * (1.0 + np.tanh((tc - p.tsys) / p.steepness))
         fall = 0.5 * (1.0 - np.tanh((tc - p.tdias) / p.steepness))
         f = rise * fall
-        a = p.alpha_max * f + p.alpha_min * (1.0 - f)
+        return {"a": p.alpha_max * f + p.alpha_min * (1.0 - f)}
+
+    def residuals(self, u: Unknowns, p: Params, ctx: Context) -> list:
+        r0, h0, a = p.radius0, p.thick0, p.a
+        R = u.r + r0
         r0sq = r0 * r0
         R5, R6, r06 = R ** 5, R ** 6, r0sq ** 3
         # Mooney-Rivlin wall with viscosity eta, as the reference's current ChamberSphere

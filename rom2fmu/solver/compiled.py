@@ -1,0 +1,193 @@
+"""The compiled Newton step: a network's tapes packed for ``kernels.newton_step``.
+
+Which path runs: ``backend_for(assembly, requested)`` picks ``"numba"`` for networks with
+nonlinear or time-dependent blocks when numba imports, the network has at most
+``COMPILED_MAX_SIZE`` unknowns (the compiled step factorises densely) and every block's
+equations can be recorded (``trace.py``); else ``"numpy"``, the pure
+numpy/scipy path of ``assembly.py`` (``compiled_unavailable`` says why).
+``ROM2FMU_SOLVER=numpy`` (or ``backend="numpy"``) forces the numpy path. An FMU's copy of
+the solver does not carry this module and runs the numpy path.
+"""
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+from .assembly import Assembly
+from .block import Context
+from .trace import UntraceableError, param_vector, trace_group
+
+#: the compiled step factorises densely: up to this many unknowns
+COMPILED_MAX_SIZE = 400
+BACKENDS = ("numba", "numpy")
+
+
+def numba_available() -> bool:
+    """Whether numba imports (the FMU's Python may lack it)."""
+    try:
+        import numba  # noqa: F401, PLC0415 - optional in an FMU
+    except ImportError:
+        return False
+    return True
+
+
+def compiled_unavailable(assembly: Assembly) -> str | None:
+    """Why the compiled path cannot run ``assembly`` (None when it can)."""
+    if assembly.size > COMPILED_MAX_SIZE:
+        return f"the network has {assembly.size} unknowns, more than the compiled path's {COMPILED_MAX_SIZE}"
+    if not numba_available():
+        return "numba is not installed"
+    try:
+        compiled = CompiledNetwork(assembly)
+        for steady in (True, False):
+            compiled.pack(Context(0.0, steady, assembly.period))
+    except UntraceableError as exc:
+        return f"a block's equations cannot be compiled ({exc})"
+    return None
+
+
+def backend_for(assembly: Assembly, requested: str | None = None) -> str:
+    """The backend that runs ``assembly``: ``requested`` (or ``$ROM2FMU_SOLVER``) when given
+    (ValueError if "numba" cannot run); else ``"numba"`` for networks with equations evaluated
+    at every Newton iterate (stenoses, valves, chambers) when it can run, and ``"numpy"`` for
+    the rest: a network of linear blocks factorises once, and its step is one solve on either
+    path, not worth numba's import time."""
+    requested = requested or os.environ.get("ROM2FMU_SOLVER") or None
+    if requested not in (None, *BACKENDS):
+        raise ValueError(f"unknown solver backend {requested!r}; use one of {', '.join(BACKENDS)}")
+    if requested == "numpy" or (requested is None and not assembly.general):
+        return "numpy"
+    reason = compiled_unavailable(assembly)
+    if reason is not None and requested == "numba":
+        raise ValueError(f"the compiled solver cannot run this network: {reason}")
+    return "numpy" if reason is not None else "numba"
+
+
+@dataclass
+class _Packed:
+    """The arrays ``kernels.newton_step`` reads (see its module docstring) for ``groups``;
+    ``params`` is filled at each call."""
+
+    groups: list
+    meta: np.ndarray
+    tapes: np.ndarray
+    consts: np.ndarray
+    cols: np.ndarray
+    eq_rows: np.ndarray
+    outs: np.ndarray
+    zeros: np.ndarray
+    max_regs: int
+    max_local: int
+    layouts: list
+    params: np.ndarray | None = None
+
+
+class CompiledNetwork:
+    """The tapes of an assembly's non-constant groups (and of the constant groups whose
+    additive terms vary in time), and their values at each call."""
+
+    def __init__(self, assembly: Assembly) -> None:
+        self.assembly = assembly
+        self._packed: dict[tuple, _Packed] = {}
+        self._values: tuple | None = None   # (version, packed, per-group vectors (None where they vary), all)
+        self._linear: dict[bool, tuple[int, tuple]] = {}
+        n = assembly.size
+        self.lu = np.zeros((n, n))
+        self.piv = np.zeros(n, dtype=np.int64)
+
+    def pack(self, ctx: Context) -> tuple[np.ndarray, _Packed]:
+        """The static offsets and the packed tapes (recorded once per mode and set of groups)
+        with the values at ``ctx``."""
+        static, varying = self.assembly.offset_parts(ctx)
+        key = (ctx.steady, tuple(id(g) for g in varying))
+        packed = self._packed.get(key)
+        if packed is None:
+            groups = self.assembly.general + varying
+            traces = [trace_group(g.block, g.local, g.block.params(ctx.t, ctx.steady), ctx) for g in groups]
+            packed = self._packed[key] = self._build(groups, traces, len(self.assembly.general))
+        packed.params = self._param_vector(packed, ctx)
+        return static, packed
+
+    def _param_vector(self, packed: _Packed, ctx: Context) -> np.ndarray:
+        version = self.assembly.version
+        if self._values is None or self._values[0] != version or self._values[1] is not packed:
+            fixed = [None if (g.block.time_dependent or g.block.time_names or g.block.has_time_varying())
+                     else param_vector(g.block.params(ctx.t, ctx.steady), layout, g.block.n)
+                     for g, layout in zip(packed.groups, packed.layouts)]
+            whole = None if any(v is None for v in fixed) else (np.concatenate(fixed) if fixed else np.zeros(0))
+            self._values = (version, packed, fixed, whole)
+        fixed, whole = self._values[2], self._values[3]
+        if whole is not None:
+            return whole
+        return np.concatenate([v if v is not None else param_vector(g.block.params(ctx.t, ctx.steady), layout, g.block.n)
+                               for g, layout, v in zip(packed.groups, packed.layouts, fixed)])
+
+    @staticmethod
+    def _build(groups: list, traces: list, n_general: int) -> _Packed:
+        meta = np.zeros((len(groups), 13), dtype=np.int64)
+        tapes, consts, cols, eq_rows, outs, zeros = [np.zeros((0, 4), dtype=np.int64)], [], [], [], [], []
+        tape_at = const_at = cols_at = rows_at = outs_at = zero_at = param_at = 0
+        for k, (g, (rows, c, equations, switch_regs, layout)) in enumerate(zip(groups, traces)):
+            pairs = [(g.local[name], switch_regs[sw]) for name, sw in g.block.zero_when_off.items()]
+            meta[k] = (g.block.n, len(g.local), len(equations), tape_at, rows.shape[0], const_at, cols_at, rows_at,
+                       outs_at, zero_at, len(pairs), param_at, k >= n_general)
+            tapes.append(rows)
+            consts.append(c.ravel())
+            cols.append(g.cols.ravel())
+            eq_rows.append(g.rows.ravel())
+            outs.append(np.array(equations, dtype=np.int64))
+            zeros.append(np.array(pairs, dtype=np.int64).ravel())
+            tape_at, const_at, cols_at = tape_at + rows.shape[0], const_at + c.size, cols_at + g.cols.size
+            rows_at, outs_at, zero_at = rows_at + g.rows.size, outs_at + len(equations), zero_at + 2 * len(pairs)
+            param_at += len(layout) * g.block.n
+        cat = (lambda xs: np.concatenate(xs).astype(np.int64) if xs else np.zeros(0, dtype=np.int64))
+        return _Packed(groups, meta, np.concatenate(tapes).astype(np.int64),
+                       np.concatenate(consts) if consts else np.zeros(0), cat(cols), cat(eq_rows), cat(outs),
+                       cat(zeros), max([t[0].shape[0] for t in traces], default=1),
+                       max([len(g.local) for g in groups], default=1), [t[4] for t in traces])
+
+    def linear(self, steady: bool) -> tuple:
+        """The constant part: [E | F] dense (as the numpy path has it for small systems; else
+        empty) and as CSR, and its Jacobian triplets."""
+        asm = self.assembly
+        cached = self._linear.get(steady)
+        if cached is None or cached[0] != asm.version:
+            part = asm._linear_part(steady)
+            ef = sp.csr_matrix(part.EF)
+            ef.sort_indices()
+            rows, cols, dE, dF = part.triplets
+            dense = part.EF if isinstance(part.EF, np.ndarray) else np.zeros((0, 0))
+            cached = (asm.version, (np.ascontiguousarray(dense, dtype=float), ef.indptr.astype(np.int64),
+                                    ef.indices.astype(np.int64), ef.data.astype(float),
+                                    rows.astype(np.int64), cols.astype(np.int64), dE.astype(float), dF.astype(float)))
+            self._linear[steady] = cached
+        return cached[1]
+
+    def arguments(self, ctx: Context) -> tuple:
+        """The network's arguments of ``newton_step``/``factorise``: offsets, constant part, tapes."""
+        static, p = self.pack(ctx)
+        return (static, *self.linear(ctx.steady),
+                p.meta, p.tapes, p.consts, p.params, p.cols, p.eq_rows, p.outs, p.zeros, p.max_regs, p.max_local)
+
+    def step(self, y_n: np.ndarray, ydot_n: np.ndarray, ctx: Context, dt: float, coefficients: tuple,
+             exact: bool, stale: bool, last_iterations: int, refactor_rule: tuple[float, int]):
+        """One Newton solve of a step in ``kernels.newton_step``: (status, iterations,
+        factorisations, y, ydot, last residual, factorisation point (y_af, ydot_am))."""
+        from . import kernels  # noqa: PLC0415 - numba is imported only when this path runs
+
+        am, af, gamma, atol, max_iter = coefficients
+        n = y_n.size
+        y, ydot, r, fy, fyd = (np.empty(n) for _ in range(5))
+        status, iterations, factorisations = kernels.newton_step(
+            y_n, ydot_n, *self.arguments(ctx), am, af, gamma, dt, atol, max_iter, exact, stale, last_iterations,
+            refactor_rule[0], refactor_rule[1], bool(self.assembly.general), self.lu, self.piv, y, ydot, r, fy, fyd)
+        return status == kernels.DIVERGED, iterations, factorisations, y, ydot, r, (fy, fyd)
+
+    def factorise(self, y_af: np.ndarray, ydot_am: np.ndarray, ctx: Context, c_rate: float, c_value: float) -> None:
+        """Factorise the Jacobian c_rate dr/dydot + c_value dr/dy at (y_af, ydot_am)."""
+        from . import kernels  # noqa: PLC0415
+
+        kernels.factorise(y_af, ydot_am, *self.arguments(ctx), c_rate, c_value, self.lu, self.piv)

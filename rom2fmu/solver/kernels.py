@@ -1,0 +1,341 @@
+"""The compiled Newton step of the 0D solver (numba): the network's residual and Jacobian
+from the blocks' tapes (``trace.py``) fused with the constant part, a dense LU reused while
+Newton converges, and the generalized-alpha update, all in one call per time step.
+
+It follows ``GeneralizedAlpha._newton`` line by line (same predictor, same stopping rule,
+same refactorisation rule, same post-solve zeroing), so both paths give the same steps.
+
+Packed network (arrays built by ``compiled.py``); per group g a row of ``meta``:
+``n, n_local, n_eq, tape_start, tape_len, const_start, cols_start, rows_start, outs_start,
+zero_start, n_zero, param_start, offset`` (offset 1: a constant group whose additive terms
+vary, evaluated once per step at y = ydot = 0 into c; 0: evaluated at every iterate); ``tapes`` (op, a, b, c) rows; ``consts[const_start + k n + i]``
+and ``params[param_start + k n + i]`` constant and value k of instance i;
+``cols[cols_start + j n + i]`` the global unknown of local j of instance i;
+``eq_rows[rows_start + k n + i]`` the global equation; ``outs[outs_start + k]`` the register
+of equation k; ``zeros[zero_start + 2 z]`` a local unknown zeroed after each linear solve
+where the switch register ``zeros[zero_start + 2 z + 1]`` is below 0.5.
+
+Why one module: numba's on-disk cache is keyed on the source file of each function and does
+not see changes in the functions it calls from other files (as in ``oned/kernels.py``).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+# op codes, as trace.py numbers them
+CONST, Y, YDOT, ADD, SUB, MUL, DIV, POW, NEG, ABS, SQRT, TANH, EXP, LOG, COS, SIN, SIGN, \
+    MAX, MIN, LT, LE, GT, GE, AND, OR, WHERE, DETACH, PARAM = range(28)
+
+#: status codes of ``newton_step``
+CONVERGED, DIVERGED = 0, 1
+
+
+@njit(cache=True, error_model="numpy")
+def _run_tape(tape, consts, cbase, params, pbase, n, i, yl, ydl, val, grad, has, n_local, want_grad):
+    """Evaluate one instance's tape: values in ``val``, derivatives (y slots then ydot slots)
+    in ``grad`` where ``has`` says a register depends on the unknowns."""
+    ns = 2 * n_local
+    for m in range(tape.shape[0]):
+        op, a, b, c = tape[m, 0], tape[m, 1], tape[m, 2], tape[m, 3]
+        has[m] = False
+        if op == CONST:
+            val[m] = consts[cbase + a * n + i]
+            continue
+        if op == PARAM:
+            val[m] = params[pbase + a * n + i]
+            continue
+        if op == Y or op == YDOT:
+            val[m] = yl[a] if op == Y else ydl[a]
+            if want_grad:
+                for s in range(ns):
+                    grad[m, s] = 0.0
+                grad[m, a if op == Y else n_local + a] = 1.0
+            has[m] = True
+            continue
+        va, vb = val[a], val[b]
+        fa, fb = 0.0, 0.0   # d result / d a, d result / d b
+        if op == ADD:
+            v, fa, fb = va + vb, 1.0, 1.0
+        elif op == SUB:
+            v, fa, fb = va - vb, 1.0, -1.0
+        elif op == MUL:
+            v, fa, fb = va * vb, vb, va
+        elif op == DIV:
+            v = va / vb
+            inv = 1.0 / vb
+            fa, fb = inv, -(va * inv) * inv
+        elif op == POW:
+            v = va ** vb
+            if has[a]:
+                fa = vb * va ** (vb - 1.0)
+            if has[b]:
+                fb = v * math.log(va)
+        elif op == NEG:
+            v, fa = -va, -1.0
+        elif op == ABS:
+            v, fa = abs(va), (1.0 if va > 0.0 else (-1.0 if va < 0.0 else 0.0))
+        elif op == SQRT:
+            v = math.sqrt(va)
+            fa = 0.5 / v
+        elif op == TANH:
+            v = math.tanh(va)
+            fa = 1.0 - v * v
+        elif op == EXP:
+            v = math.exp(va)
+            fa = v
+        elif op == LOG:
+            v, fa = math.log(va), 1.0 / va
+        elif op == COS:
+            v, fa = math.cos(va), -math.sin(va)
+        elif op == SIN:
+            v, fa = math.sin(va), math.cos(va)
+        elif op == SIGN:
+            v = 1.0 if va > 0.0 else (-1.0 if va < 0.0 else 0.0)
+        elif op == MAX:
+            if va >= vb:
+                v, fa = va, 1.0
+            else:
+                v, fb = vb, 1.0
+        elif op == MIN:
+            if va <= vb:
+                v, fa = va, 1.0
+            else:
+                v, fb = vb, 1.0
+        elif op == LT:
+            v = 1.0 if va < vb else 0.0
+        elif op == LE:
+            v = 1.0 if va <= vb else 0.0
+        elif op == GT:
+            v = 1.0 if va > vb else 0.0
+        elif op == GE:
+            v = 1.0 if va >= vb else 0.0
+        elif op == AND:
+            v = 1.0 if (va != 0.0 and vb != 0.0) else 0.0
+        elif op == OR:
+            v = 1.0 if (va != 0.0 or vb != 0.0) else 0.0
+        elif op == WHERE:
+            v = vb if va != 0.0 else val[c]
+            if want_grad:
+                src = b if va != 0.0 else c
+                has[m] = has[src]
+                if has[m]:
+                    for s in range(ns):
+                        grad[m, s] = grad[src, s]
+            val[m] = v
+            continue
+        else:  # DETACH
+            v = va
+        val[m] = v
+        if op >= LT or op == SIGN or op == DETACH:
+            continue
+        ha = has[a] and fa != 0.0
+        hb = has[b] and fb != 0.0  # unary operations leave fb zero
+        has[m] = ha or hb
+        if want_grad and has[m]:
+            for s in range(ns):
+                g = 0.0
+                if ha:
+                    g += fa * grad[a, s]
+                if hb:
+                    g += fb * grad[b, s]
+                grad[m, s] = g
+
+
+@njit(cache=True, error_model="numpy")
+def evaluate(y, ydot, meta, tapes, consts, params, cols, eq_rows, outs, zeros, r, jac, c_rate, c_value, want_jac,
+             zero_out, max_regs, max_local, offset):
+    """Add the residuals of the groups whose offset flag is ``offset`` to ``r`` (and
+    c_rate dr/dydot + c_value dr/dy to ``jac``); ``zero_out[k]`` is set True for each unknown
+    a switch zeroes after the linear solve."""
+    val = np.empty(max_regs)
+    has = np.empty(max_regs, dtype=np.bool_)
+    grad = np.empty((max_regs if want_jac else 1, 2 * max_local))
+    yl = np.empty(max_local)
+    ydl = np.empty(max_local)
+    for g in range(meta.shape[0]):
+        if meta[g, 12] != offset:
+            continue
+        n, nl, neq = meta[g, 0], meta[g, 1], meta[g, 2]
+        tape = tapes[meta[g, 3]:meta[g, 3] + meta[g, 4]]
+        cb, colb, rowb, outb, zb, nz = meta[g, 5], meta[g, 6], meta[g, 7], meta[g, 8], meta[g, 9], meta[g, 10]
+        for i in range(n):
+            for j in range(nl):
+                k = cols[colb + j * n + i]
+                yl[j] = y[k]
+                ydl[j] = ydot[k]
+            _run_tape(tape, consts, cb, params, meta[g, 11], n, i, yl, ydl, val, grad, has, nl, want_jac)
+            for e in range(neq):
+                reg = outs[outb + e]
+                row = eq_rows[rowb + e * n + i]
+                r[row] += val[reg]
+                if want_jac and has[reg]:
+                    for j in range(nl):
+                        col = cols[colb + j * n + i]
+                        jac[row, col] += c_value * grad[reg, j] + c_rate * grad[reg, nl + j]
+            for z in range(nz):
+                if val[zeros[zb + 2 * z + 1]] < 0.5:
+                    zero_out[cols[colb + zeros[zb + 2 * z] * n + i]] = True
+
+
+@njit(cache=True, error_model="numpy")
+def _lu_factor(a, piv):
+    """In-place LU with partial pivoting (a = P L U, L unit lower)."""
+    n = a.shape[0]
+    for k in range(n):
+        p = k
+        best = abs(a[k, k])
+        for i in range(k + 1, n):
+            if abs(a[i, k]) > best:
+                best, p = abs(a[i, k]), i
+        piv[k] = p
+        if p != k:
+            for j in range(n):
+                a[k, j], a[p, j] = a[p, j], a[k, j]
+        d = a[k, k]
+        if d == 0.0:
+            continue  # a zero pivot: the solve gives non-finite values and Newton reports it
+        for i in range(k + 1, n):
+            f = a[i, k] / d
+            a[i, k] = f
+            if f != 0.0:
+                for j in range(k + 1, n):
+                    a[i, j] -= f * a[k, j]
+
+
+@njit(cache=True, error_model="numpy")
+def _lu_solve(a, piv, b):
+    n = a.shape[0]
+    x = b.copy()
+    for k in range(n):
+        p = piv[k]
+        if p != k:
+            x[k], x[p] = x[p], x[k]
+    for i in range(n):
+        s = x[i]
+        for j in range(i):
+            s -= a[i, j] * x[j]
+        x[i] = s
+    for i in range(n - 1, -1, -1):
+        s = x[i]
+        for j in range(i + 1, n):
+            s -= a[i, j] * x[j]
+        x[i] = s / a[i, i]
+    return x
+
+
+@njit(cache=True, error_model="numpy")
+def _with_offsets(c_static, meta, tapes, consts, params, cols, eq_rows, outs, zeros, max_regs, max_local):
+    """c(t): the static offsets plus the varying constant groups' residuals at zero."""
+    c = c_static.copy()
+    zero = np.zeros(c.size)
+    evaluate(zero, zero, meta, tapes, consts, params, cols, eq_rows, outs, zeros, c, np.zeros((1, 1)), 0.0, 0.0,
+             False, np.zeros(c.size, dtype=np.bool_), max_regs, max_local, 1)
+    return c
+
+
+@njit(cache=True, error_model="numpy")
+def _residual(y_af, ydot_am, c, lin_dense, lin_ptr, lin_idx, lin_val, meta, tapes, consts, params, cols, eq_rows, outs, zeros,
+              zero_out, max_regs, max_local, jac, c_rate, c_value, want_jac):
+    n = y_af.size
+    if lin_dense.shape[0]:  # [E | F] @ [ydot; y] as numpy's dense product (the same BLAS call)
+        r = np.dot(lin_dense, np.concatenate((ydot_am, y_af)))
+        r += c
+    else:
+        r = c.copy()
+        for row in range(n):  # row by row as scipy's CSR product
+            s = 0.0
+            for k in range(lin_ptr[row], lin_ptr[row + 1]):
+                col = lin_idx[k]
+                s += lin_val[k] * (ydot_am[col] if col < n else y_af[col - n])
+            r[row] += s
+    for k in range(n):
+        zero_out[k] = False
+    evaluate(y_af, ydot_am, meta, tapes, consts, params, cols, eq_rows, outs, zeros, r, jac, c_rate, c_value, want_jac,
+             zero_out, max_regs, max_local, 0)
+    return r
+
+
+@njit(cache=True, error_model="numpy")
+def newton_step(y_n, ydot_n, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF,
+                meta, tapes, consts, params, cols, eq_rows, outs, zeros, max_regs, max_local,
+                am, af, gamma, dt, atol, max_iter, exact, stale, last_iterations, stall_ratio, slow_step,
+                general, lu, piv, y_out, ydot_out, r_out, factor_y, factor_ydot):
+    """One generalized-alpha step (see ``GeneralizedAlpha._newton``).
+
+    Returns (status, iterations, factorisations); the new state in ``y_out``/``ydot_out``,
+    the last residual in ``r_out``, the LU in ``lu``/``piv`` and the point of the last
+    factorisation in ``factor_y``/``factor_ydot``."""
+    n = y_n.size
+    c = _with_offsets(c, meta, tapes, consts, params, cols, eq_rows, outs, zeros, max_regs, max_local)
+    if exact:
+        for k in range(n):
+            ydot_out[k] = ydot_n[k] * (1.0 - 1.0 / gamma)
+            y_out[k] = y_n[k]
+    else:
+        for k in range(n):
+            ydot_out[k] = ydot_n[k]
+            y_out[k] = y_n[k] + dt * ydot_n[k]
+    zero_out = np.zeros(n, dtype=np.bool_)
+    y_af = np.empty(n)
+    ydot_am = np.empty(n)
+    c_rate, c_value = am, af * gamma * dt
+    previous = np.inf
+    factorisations = 0
+    no_jac = np.zeros((1, 1))
+    for i in range(max_iter):
+        for k in range(n):
+            y_af[k] = y_n[k] + (y_out[k] - y_n[k]) * af
+            ydot_am[k] = ydot_n[k] + (ydot_out[k] - ydot_n[k]) * am
+        r = _residual(y_af, ydot_am, c, lin_dense, lin_ptr, lin_idx, lin_val, meta, tapes, consts, params, cols, eq_rows, outs,
+                      zeros, zero_out, max_regs, max_local, no_jac, 0.0, 0.0, False)
+        norm = 0.0
+        finite = True
+        for k in range(n):
+            a = abs(r[k])
+            if not a < np.inf:
+                finite = False
+            elif a > norm:
+                norm = a
+        r_out[:] = r
+        if finite and norm < atol:
+            return CONVERGED, i, factorisations
+        if not finite or i == max_iter - 1:
+            return DIVERGED, i + 1, factorisations
+        slow = general and (norm > stall_ratio * previous or (i == 0 and last_iterations > slow_step))
+        if exact or stale or slow:
+            lu[:, :] = 0.0
+            for k in range(lin_rows.size):
+                lu[lin_rows[k], lin_cols[k]] += c_rate * lin_dE[k] + c_value * lin_dF[k]
+            _residual(y_af, ydot_am, c, lin_dense, lin_ptr, lin_idx, lin_val, meta, tapes, consts, params, cols, eq_rows, outs,
+                      zeros, zero_out, max_regs, max_local, lu, c_rate, c_value, True)
+            _lu_factor(lu, piv)
+            factor_y[:] = y_af
+            factor_ydot[:] = ydot_am
+            factorisations += 1
+            stale = False
+        previous = norm
+        dydot = _lu_solve(lu, piv, -r)
+        for k in range(n):
+            if zero_out[k]:
+                y_out[k] = 0.0
+        for k in range(n):
+            ydot_out[k] += dydot[k]
+            y_out[k] += dydot[k] * (gamma * dt)
+    return DIVERGED, max_iter, factorisations
+
+
+@njit(cache=True, error_model="numpy")
+def factorise(y_af, ydot_am, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF,
+              meta, tapes, consts, params, cols, eq_rows, outs, zeros, max_regs, max_local, c_rate, c_value, lu, piv):
+    """The LU of the Jacobian at (y_af, ydot_am) (to restore a saved factorisation)."""
+    n = y_af.size
+    c = _with_offsets(c, meta, tapes, consts, params, cols, eq_rows, outs, zeros, max_regs, max_local)
+    lu[:, :] = 0.0
+    for k in range(lin_rows.size):
+        lu[lin_rows[k], lin_cols[k]] += c_rate * lin_dE[k] + c_value * lin_dF[k]
+    _residual(y_af, ydot_am, c, lin_dense, lin_ptr, lin_idx, lin_val, meta, tapes, consts, params, cols, eq_rows, outs, zeros,
+              np.zeros(n, dtype=np.bool_), max_regs, max_local, lu, c_rate, c_value, True)
+    _lu_factor(lu, piv)

@@ -1,0 +1,89 @@
+"""The compiled Newton step (numba) against the numpy path: same steps, chosen automatically,
+forced either way, and the numpy path whenever the compiled one cannot run."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from rom2fmu.network.svzerod_json import load_network, network_from_dict
+from rom2fmu.network.trees import binary_tree
+from rom2fmu.solver import compiled
+from rom2fmu.solver.block import Block, Context
+from rom2fmu.solver.simulate import simulate_network
+from rom2fmu.solver.simulator import Simulator
+from rom2fmu.solver.trace import UntraceableError, trace_group
+from tests.conftest import SHARED_DATA
+
+CASES = SHARED_DATA / "svzerod_cases"
+#: networks whose Newton iterates do not switch: both paths agree to rounding (1e-12)
+SMOOTH = ["steadyFlow_stenosis_R", "steadyFlow_blood_vessel_junction", "steadyFlow_R_coronary", "pulsatileFlow_R_RCR",
+          "pulsatileFlow_CStenosis_steadyPressure", "pulsatileFlow_R_coronary_varres", "chamber_elastance_inductor",
+          "closedLoopHeart_withCoronaries", "closed_loop_two_hill", "valve_tanh"]
+
+
+def worst_difference(a, b) -> float:
+    return max(float(np.nanmax(np.abs(a[k] - b[k]) / (1.0 + np.abs(b[k])))) for k in b.names if k not in ("name", "time"))
+
+
+@pytest.mark.parametrize("case", SMOOTH)
+def test_compiled_and_numpy_paths_agree_to_1e12(shared_data, case):
+    net = load_network(CASES / f"{case}.json")
+    assert worst_difference(simulate_network(net, backend="numba"), simulate_network(net, backend="numpy")) <= 1e-12
+
+
+@pytest.mark.parametrize("seed", [5, 6])
+def test_random_stenosed_trees_agree_to_1e12(seed):
+    config = binary_tree(3, outlets="mixed", stenosis=True, seed=seed, pts_per_cycle=101, cycles=2)
+    net = network_from_dict(config)
+    assert worst_difference(simulate_network(net, backend="numba"), simulate_network(net, backend="numpy")) <= 1e-12
+
+
+def test_calibrated_vmr_network_agrees_to_rounding(shared_data):
+    """80 unknowns: the numpy path factorises with SuperLU, the compiled one densely."""
+    config = json.loads((shared_data / "vmr_calibrated_0d" / "0104_0001_optimal_from_0d.json").read_text())
+    config["simulation_parameters"]["number_of_cardiac_cycles"] = 1
+    net = network_from_dict(config)
+    assert worst_difference(simulate_network(net, backend="numba"), simulate_network(net, backend="numpy")) <= 1e-10
+
+
+def test_backend_is_chosen_forced_and_reported(monkeypatch):
+    net = network_from_dict(binary_tree(2, stenosis=True, seed=1))
+    assert Simulator(net).backend == "numba"
+    linear = network_from_dict(binary_tree(2))  # factorised once: the numpy path unless asked
+    assert Simulator(linear).backend == "numpy"
+    assert Simulator(linear, backend="numba").backend == "numba"
+    assert Simulator(net, backend="numpy").backend == "numpy"
+    monkeypatch.setenv("ROM2FMU_SOLVER", "numpy")
+    assert Simulator(net).backend == "numpy"
+    with pytest.raises(ValueError, match="unknown solver backend"):
+        Simulator(net, backend="fortran")
+
+
+def test_large_networks_run_the_numpy_path(monkeypatch):
+    net = network_from_dict(binary_tree(4, stenosis=True, seed=1))
+    monkeypatch.setattr(compiled, "COMPILED_MAX_SIZE", 10)
+    assert Simulator(net).backend == "numpy"
+    assert "more than the compiled path's 10" in compiled.compiled_unavailable(Simulator(net, backend="numpy").assembly)
+    with pytest.raises(ValueError, match="cannot run this network"):
+        Simulator(net, backend="numba")
+
+
+class _Branching(Block):
+    """A block whose equations branch in Python on an unknown: not recordable."""
+
+    @classmethod
+    def equations(cls, n_in: int, n_out: int) -> int:
+        return 1
+
+    def residuals(self, u, p, ctx):
+        return [u.P_in - u.Q_in if u.P_in > 0.0 else u.P_in]
+
+
+def test_equations_that_branch_on_an_unknown_cannot_be_recorded():
+    net = network_from_dict(binary_tree(1))
+    g = Simulator(net, backend="numpy").assembly.groups[0]
+    block = _Branching(g.block.specs, g.block.n_in, g.block.n_out, 1.0)
+    with pytest.raises(UntraceableError, match="branch"):
+        trace_group(block, g.local, block.params(0.0, False), Context(0.0, False, 1.0))
