@@ -81,9 +81,17 @@ class _Branching(Block):
         return [u.P_in - u.Q_in if u.P_in > 0.0 else u.P_in]
 
 
-def test_equations_that_branch_on_an_unknown_cannot_be_recorded():
+class _Clocked(_Branching):
+    """A block whose equations read the time instead of declaring time values: not recordable."""
+
+    def residuals(self, u, p, ctx):
+        return [u.P_in - ctx.t]
+
+
+@pytest.mark.parametrize(("kind", "why"), [(_Branching, "branch"), (_Clocked, "read the time")])
+def test_equations_the_tape_cannot_hold_are_refused(kind, why):
     net = network_from_dict(binary_tree(1))
     g = Simulator(net, backend="numpy").assembly.groups[0]
-    block = _Branching(g.block.specs, g.block.n_in, g.block.n_out, 1.0)
-    with pytest.raises(UntraceableError, match="branch"):
+    block = kind(g.block.specs, g.block.n_in, g.block.n_out, 1.0)
+    with pytest.raises(UntraceableError, match=why):
         trace_group(block, g.local, block.params(0.0, False), Context(0.0, False, 1.0))

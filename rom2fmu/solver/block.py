@@ -218,6 +218,15 @@ class Block:
         p = self._parameters(t, steady)
         return Params({**vars(p), **self.time_values(p, t)}) if self.time_names else p
 
+    def varying_values(self, t: float, steady: bool) -> dict[str, Any]:
+        """The values of ``params(t, steady)`` that change with time: the series and inputs
+        (none in steady mode, which takes their means) and the time values."""
+        if not self.time_names:
+            return {} if steady else {name: np.array([x if isinstance(x, float) else x.at(t) for x in self._params[name]])
+                                      for name in self._varying}
+        p = self.params(t, steady)
+        return {name: getattr(p, name) for name in (() if steady else tuple(self._varying)) + self.time_names}
+
     def _parameters(self, t: float, steady: bool) -> Params:
         cached = self._constant_arrays.get(steady)
         if cached is None:

@@ -90,6 +90,9 @@ class CompiledNetwork:
     additive terms vary in time), and their values at each call."""
 
     def __init__(self, assembly: Assembly) -> None:
+        from . import kernels  # noqa: PLC0415 - numba is imported only when this path runs
+
+        self.kernels = kernels
         self.assembly = assembly
         self._packed: dict[tuple, _Packed] = {}
         self._values: tuple | None = None   # (version, packed, per-group vectors (None where they vary), all)
@@ -112,18 +115,30 @@ class CompiledNetwork:
         return static, packed
 
     def _param_vector(self, packed: _Packed, ctx: Context) -> np.ndarray:
+        """The values at ``ctx``: all of them after a change, then only those that vary in time."""
         version = self.assembly.version
-        if self._values is None or self._values[0] != version or self._values[1] is not packed:
-            fixed = [None if (g.block.time_dependent or g.block.time_names or g.block.has_time_varying())
-                     else param_vector(g.block.params(ctx.t, ctx.steady), layout, g.block.n)
-                     for g, layout in zip(packed.groups, packed.layouts)]
-            whole = None if any(v is None for v in fixed) else (np.concatenate(fixed) if fixed else np.zeros(0))
-            self._values = (version, packed, fixed, whole)
-        fixed, whole = self._values[2], self._values[3]
-        if whole is not None:
-            return whole
-        return np.concatenate([v if v is not None else param_vector(g.block.params(ctx.t, ctx.steady), layout, g.block.n)
-                               for g, layout, v in zip(packed.groups, packed.layouts, fixed)])
+        if self._values is None or self._values[0] != (version, ctx.steady) or self._values[1] is not packed:
+            whole, slots, at = [], [], 0
+            for g, layout in zip(packed.groups, packed.layouts):
+                n = g.block.n
+                whole.append(param_vector(g.block.params(ctx.t, ctx.steady), layout, n))
+                if g.block.time_names or g.block.has_time_varying():
+                    where: dict[str, list] = {}
+                    for slot, (name, column) in enumerate(layout):
+                        where.setdefault(name, []).append((at + slot * n, at + (slot + 1) * n, column))
+                    slots.append((g.block, where))
+                at += len(layout) * n
+            self._values = ((version, ctx.steady), packed, np.concatenate(whole) if whole else np.zeros(0), slots)
+            return self._values[2]
+        vector, slots = self._values[2], self._values[3]
+        if not slots:
+            return vector
+        vector = vector.copy()
+        for block, where in slots:
+            for name, value in block.varying_values(ctx.t, ctx.steady).items():
+                for start, end, column in where[name]:
+                    vector[start:end] = value if column < 0 else value[:, column]
+        return vector
 
     @staticmethod
     def _build(groups: list, traces: list, n_general: int) -> _Packed:
@@ -176,18 +191,14 @@ class CompiledNetwork:
              exact: bool, stale: bool, last_iterations: int, refactor_rule: tuple[float, int]):
         """One Newton solve of a step in ``kernels.newton_step``: (status, iterations,
         factorisations, y, ydot, last residual, factorisation point (y_af, ydot_am))."""
-        from . import kernels  # noqa: PLC0415 - numba is imported only when this path runs
-
         am, af, gamma, atol, max_iter = coefficients
         n = y_n.size
-        y, ydot, r, fy, fyd = (np.empty(n) for _ in range(5))
-        status, iterations, factorisations = kernels.newton_step(
+        y, ydot, r, fy, fyd = np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+        status, iterations, factorisations = self.kernels.newton_step(
             y_n, ydot_n, *self.arguments(ctx), am, af, gamma, dt, atol, max_iter, exact, stale, last_iterations,
             refactor_rule[0], refactor_rule[1], bool(self.assembly.general), self.lu, self.piv, y, ydot, r, fy, fyd)
-        return status == kernels.DIVERGED, iterations, factorisations, y, ydot, r, (fy, fyd)
+        return status == self.kernels.DIVERGED, iterations, factorisations, y, ydot, r, (fy, fyd)
 
     def factorise(self, y_af: np.ndarray, ydot_am: np.ndarray, ctx: Context, c_rate: float, c_value: float) -> None:
         """Factorise the Jacobian c_rate dr/dydot + c_value dr/dy at (y_af, ydot_am)."""
-        from . import kernels  # noqa: PLC0415
-
-        kernels.factorise(y_af, ydot_am, *self.arguments(ctx), c_rate, c_value, self.lu, self.piv)
+        self.kernels.factorise(y_af, ydot_am, *self.arguments(ctx), c_rate, c_value, self.lu, self.piv)

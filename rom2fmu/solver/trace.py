@@ -147,12 +147,25 @@ def param_vector(p: Params, layout: list[tuple[str, int]], n: int) -> np.ndarray
     return out
 
 
+class _TimelessContext(Context):
+    """The context equations are recorded in: the mode and period, but no time (a block's
+    functions of time belong in ``time_values``, which the tape reads as values)."""
+
+    def __init__(self, ctx: Context) -> None:
+        self.steady, self.period = ctx.steady, ctx.period
+
+    @property
+    def t(self) -> float:
+        raise UntraceableError("equations that read the time (use Block.time_values)")
+
+
 def trace_group(block: Block, local: dict[str, int], p: Params, ctx: Context):
     """The tape of one group: (rows (m, 4) int64, constants (k, n), equation registers,
     switch registers by name, parameter layout). ``p``: the group's values (their names and
     shapes; the tape reads the values from the parameter vector). Raises ``UntraceableError``
     for equations it cannot record."""
     tape = Tape(block.n)
+    ctx = _TimelessContext(ctx)
     n_local = len(local)
     ys = [tape.push(Y, j) for j in range(n_local)]
     yds = [tape.push(YDOT, j) for j in range(n_local)]
