@@ -10,11 +10,13 @@ its equations are evaluated for all of them at once with numpy. It declares
 - ``equations(n_in, n_out)``: how many equations it contributes;
 - ``residuals(u, p, ctx)``: the equations, as expressions in the named local unknowns
   (``u.P_in``, ``u.Q_out``, ``u.P_c``; time derivatives ``u.dP_in``...), values
-  (``p.R_poiseuille``...) and time; each returns an array over the group's instances.
-  ``residuals`` is pure: it reads its arguments and writes nothing.
+  (``p.R_poiseuille``...) and the mode (``ctx.steady``); each returns an array over the
+  group's instances. ``residuals`` is pure: it reads its arguments and writes nothing, and
+  it reads the time only through its time values (below).
 
-The same ``residuals`` code gives the residual (on arrays) and the Jacobian (on ``Dual``
-numbers, see ``dual.py``): nothing is written twice. The assembler knows no physics.
+The same ``residuals`` code gives the residual (on arrays), the Jacobian (on ``Dual``
+numbers, see ``dual.py``) and the compiled Newton step (recorded on traced values, see
+``trace.py``): nothing is written twice. The assembler knows no physics.
 
 What ``p`` holds, by where it comes from (each name in one place only):
 
