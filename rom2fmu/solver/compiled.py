@@ -100,6 +100,7 @@ class CompiledNetwork:
         n = assembly.size
         self.lu = np.zeros((n, n))
         self.piv = np.zeros(n, dtype=np.int64)
+        self.pattern = (np.zeros(n + 1, dtype=np.int64), np.zeros(n * n, dtype=np.int64))  # nonzeros of the LU
 
     def pack(self, ctx: Context) -> tuple[np.ndarray, _Packed]:
         """The static offsets and the packed tapes (recorded once per mode and set of groups)
@@ -196,9 +197,9 @@ class CompiledNetwork:
         y, ydot, r, fy, fyd = np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n)
         status, iterations, factorisations = self.kernels.newton_step(
             y_n, ydot_n, *self.arguments(ctx), am, af, gamma, dt, atol, max_iter, exact, stale, last_iterations,
-            refactor_rule[0], refactor_rule[1], bool(self.assembly.general), self.lu, self.piv, y, ydot, r, fy, fyd)
+            refactor_rule[0], refactor_rule[1], bool(self.assembly.general), self.lu, self.piv, *self.pattern, y, ydot, r, fy, fyd)
         return status == self.kernels.DIVERGED, iterations, factorisations, y, ydot, r, (fy, fyd)
 
     def factorise(self, y_af: np.ndarray, ydot_am: np.ndarray, ctx: Context, c_rate: float, c_value: float) -> None:
         """Factorise the Jacobian c_rate dr/dydot + c_value dr/dy at (y_af, ydot_am)."""
-        self.kernels.factorise(y_af, ydot_am, *self.arguments(ctx), c_rate, c_value, self.lu, self.piv)
+        self.kernels.factorise(y_af, ydot_am, *self.arguments(ctx), c_rate, c_value, self.lu, self.piv, *self.pattern)

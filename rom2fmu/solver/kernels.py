@@ -206,7 +206,22 @@ def _lu_factor(a, piv):
 
 
 @njit(cache=True, error_model="numpy")
-def _lu_solve(a, piv, b):
+def _lu_pattern(a, ptr, idx):
+    """The nonzeros of the LU factors, row by row in ascending columns (the solves skip the
+    rest: a network's factors are sparse, and skipping exact zeros changes no bit)."""
+    n = a.shape[0]
+    k = 0
+    for i in range(n):
+        ptr[i] = k
+        for j in range(n):
+            if a[i, j] != 0.0 and j != i:
+                idx[k] = j
+                k += 1
+    ptr[n] = k
+
+
+@njit(cache=True, error_model="numpy")
+def _lu_solve(a, piv, b, ptr, idx):
     n = a.shape[0]
     x = b.copy()
     for k in range(n):
@@ -215,13 +230,18 @@ def _lu_solve(a, piv, b):
             x[k], x[p] = x[p], x[k]
     for i in range(n):
         s = x[i]
-        for j in range(i):
+        for k in range(ptr[i], ptr[i + 1]):
+            j = idx[k]
+            if j >= i:
+                break
             s -= a[i, j] * x[j]
         x[i] = s
     for i in range(n - 1, -1, -1):
         s = x[i]
-        for j in range(i + 1, n):
-            s -= a[i, j] * x[j]
+        for k in range(ptr[i], ptr[i + 1]):
+            j = idx[k]
+            if j > i:
+                s -= a[i, j] * x[j]
         x[i] = s / a[i, i]
     return x
 
@@ -262,7 +282,7 @@ def _residual(y_af, ydot_am, c, lin_dense, lin_ptr, lin_idx, lin_val, meta, tape
 def newton_step(y_n, ydot_n, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF,
                 meta, tapes, consts, params, cols, eq_rows, outs, zeros, max_regs, max_local,
                 am, af, gamma, dt, atol, max_iter, exact, stale, last_iterations, stall_ratio, slow_step,
-                general, lu, piv, y_out, ydot_out, r_out, factor_y, factor_ydot):
+                general, lu, piv, pat_ptr, pat_idx, y_out, ydot_out, r_out, factor_y, factor_ydot):
     """One generalized-alpha step (see ``GeneralizedAlpha._newton``).
 
     Returns (status, iterations, factorisations); the new state in ``y_out``/``ydot_out``,
@@ -312,12 +332,13 @@ def newton_step(y_n, ydot_n, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, 
             _residual(y_af, ydot_am, c, lin_dense, lin_ptr, lin_idx, lin_val, meta, tapes, consts, params, cols, eq_rows, outs,
                       zeros, zero_out, max_regs, max_local, lu, c_rate, c_value, True)
             _lu_factor(lu, piv)
+            _lu_pattern(lu, pat_ptr, pat_idx)
             factor_y[:] = y_af
             factor_ydot[:] = ydot_am
             factorisations += 1
             stale = False
         previous = norm
-        dydot = _lu_solve(lu, piv, -r)
+        dydot = _lu_solve(lu, piv, -r, pat_ptr, pat_idx)
         for k in range(n):
             if zero_out[k]:
                 y_out[k] = 0.0
@@ -329,7 +350,7 @@ def newton_step(y_n, ydot_n, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, 
 
 @njit(cache=True, error_model="numpy")
 def factorise(y_af, ydot_am, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF,
-              meta, tapes, consts, params, cols, eq_rows, outs, zeros, max_regs, max_local, c_rate, c_value, lu, piv):
+              meta, tapes, consts, params, cols, eq_rows, outs, zeros, max_regs, max_local, c_rate, c_value, lu, piv, pat_ptr, pat_idx):
     """The LU of the Jacobian at (y_af, ydot_am) (to restore a saved factorisation)."""
     n = y_af.size
     c = _with_offsets(c, meta, tapes, consts, params, cols, eq_rows, outs, zeros, max_regs, max_local)
@@ -339,3 +360,4 @@ def factorise(y_af, ydot_am, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, 
     _residual(y_af, ydot_am, c, lin_dense, lin_ptr, lin_idx, lin_val, meta, tapes, consts, params, cols, eq_rows, outs, zeros,
               np.zeros(n, dtype=np.bool_), max_regs, max_local, lu, c_rate, c_value, True)
     _lu_factor(lu, piv)
+    _lu_pattern(lu, pat_ptr, pat_idx)
