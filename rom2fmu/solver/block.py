@@ -226,8 +226,10 @@ class Block:
         if not self.time_names:
             return {} if steady else {name: np.array([x if isinstance(x, float) else x.at(t) for x in self._params[name]])
                                       for name in self._varying}
-        p = self.params(t, steady)
-        return {name: getattr(p, name) for name in (() if steady else tuple(self._varying)) + self.time_names}
+        p = self._parameters(t, steady)
+        values = {} if steady else {name: getattr(p, name) for name in self._varying}
+        values.update(self.time_values(p, t))
+        return values
 
     def _parameters(self, t: float, steady: bool) -> Params:
         cached = self._constant_arrays.get(steady)
