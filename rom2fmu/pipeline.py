@@ -328,13 +328,16 @@ def _check_work(net: Network, where: str) -> None:
 
 
 def simulate(network: Network | dict[str, Any] | PathLike, progress: Progress | None = None, *,
-             force: bool = False) -> ResultTable:
+             force: bool = False, backend: str | None = None) -> ResultTable:
     """Simulate a 0D network as svZeroDSolver does; the table it writes (vessel- or variable-based,
     as the network's output options say). A Newton iteration that does not converge raises
     ``InputError`` naming the network and the block. A result of a network built by rom2fmu that
     is implausible for a human circulation (``rom2fmu.plausibility``: inlet velocity, inlet
     pressures, negative cap pressures, flow split) is logged as a warning naming the likely cause.
-    A run estimated at over an hour (``WORK_LIMIT_BLOCK_STEPS``) is refused unless ``force``."""
+    A run estimated at over an hour (``WORK_LIMIT_BLOCK_STEPS``) is refused unless ``force``.
+    ``backend``: the Newton step compiled with numba ("numba") or in numpy ("numpy"); None
+    chooses (``rom2fmu.solver.compiled.backend_for``; the ``ROM2FMU_SOLVER`` variable overrides).
+    """
     from rom2fmu.solver.generalized_alpha import NewtonDivergence  # noqa: PLC0415
     from rom2fmu.solver.simulate import simulate_network  # noqa: PLC0415
 
@@ -345,7 +348,7 @@ def simulate(network: Network | dict[str, Any] | PathLike, progress: Progress | 
     if not force:
         _check_work(net, str(where))
     try:
-        table = simulate_network(net, progress=progress)
+        table = simulate_network(net, progress=progress, backend=backend)
     except NewtonDivergence as err:
         raise InputError(f"{where}: {err}") from None
     for finding in check_network_result(net, table):

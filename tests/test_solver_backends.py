@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from rom2fmu.network.svzerod_json import load_network, network_from_dict
-from rom2fmu.network.trees import binary_tree
+from testkit.trees import binary_tree
 from rom2fmu.solver import compiled
 from rom2fmu.solver.block import Block, Context
 from rom2fmu.solver.simulate import simulate_network

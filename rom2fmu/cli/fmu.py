@@ -9,15 +9,35 @@ from rom2fmu.errors import InputError
 
 
 def add_info(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("info", help="print the interface of an FMU (inputs, outputs, parameters, units)")
-    p.add_argument("fmu", help="an .fmu file")
+    p = sub.add_parser("info", help="an FMU's interface (inputs, outputs, parameters, units), or a network's size "
+                       "and the solver that runs it")
+    p.add_argument("fmu", metavar="FMU|NETWORK.json", help="an .fmu file or an svZeroDSolver network")
 
 
 def run_info(args: argparse.Namespace) -> int:
+    if str(args.fmu).lower().endswith(".json"):
+        print(_network_info(args.fmu))
+        return 0
     from rom2fmu.fmu.inspect import describe_fmu
 
     print(describe_fmu(args.fmu))
     return 0
+
+
+def _network_info(path: str) -> str:
+    import rom2fmu
+    from rom2fmu.solver.compiled import compiled_unavailable
+    from rom2fmu.solver.simulator import Simulator
+
+    network = rom2fmu.load_network(path)
+    sim = Simulator(network)
+    if sim.backend == "numba":
+        why = "compiled with numba (nonlinear or time-dependent blocks)"
+    else:
+        why = "numpy: " + (compiled_unavailable(sim.assembly) or "a linear network, factorised once")
+    return (f"{path}: {len(network.vessels)} vessels, {len(network.junctions)} junctions, "
+            f"{len(network.boundary_conditions)} boundary conditions, {sim.assembly.size} unknowns\n"
+            f"Newton step: {why} (rom2fmu simulate --solver, or ROM2FMU_SOLVER, chooses another)")
 
 
 def add_demo(sub: argparse._SubParsersAction) -> None:

@@ -17,7 +17,7 @@ BUILD_FLAGS = {
 #: keywords of the other library calls the CLI makes -> their flags
 OTHER_FLAGS = {"outlets": "--outlets", "inlet_pressure": "--inlet-pressure", "output": "-o",
                "mean_pressure_mmHg": "--target-pressure", "length_unit": "--units",
-               "force": "--force", "network": "--network", "period": "--period", "mapping": "--mapping",
+               "force": "--force", "backend": "--solver", "network": "--network", "period": "--period", "mapping": "--mapping",
                "from_results": "--from-results"}
 
 

@@ -17,6 +17,9 @@ def add(sub: argparse._SubParsersAction) -> None:
                    help="1D RCR outlets: convolution (svOneDSolver's, the default with its backward Euler) or "
                    "implicit (the capacitor pressure integrated with the time scheme)")
     p.add_argument("--force", action="store_true", help="run a 0D simulation estimated at over an hour anyway")
+    p.add_argument("--solver", choices=("auto", "numba", "numpy"), default="auto",
+                   help="0D Newton step: compiled with numba (the default for networks with stenoses, valves or "
+                   "chambers when numba is installed) or pure numpy; `rom2fmu info NETWORK.json` says which runs")
     p.add_argument("--quiet", action="store_true", help="no progress display")
 
 
@@ -29,5 +32,6 @@ def run(args: argparse.Namespace) -> int:
         return 0
     import rom2fmu
 
-    rom2fmu.simulate(args.input, progress=progress_display(args), force=args.force).write(args.output)
+    backend = None if args.solver == "auto" else args.solver
+    rom2fmu.simulate(args.input, progress=progress_display(args), force=args.force, backend=backend).write(args.output)
     return 0

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
+from ..errors import InputError
 from .assembly import Assembly
 from .block import Context
 from .trace import UntraceableError, param_vector, trace_group
@@ -51,18 +52,20 @@ def compiled_unavailable(assembly: Assembly) -> str | None:
 
 def backend_for(assembly: Assembly, requested: str | None = None) -> str:
     """The backend that runs ``assembly``: ``requested`` (or ``$ROM2FMU_SOLVER``) when given
-    (ValueError if "numba" cannot run); else ``"numba"`` for networks with equations evaluated
+    (InputError if "numba" cannot run); else ``"numba"`` for networks with equations evaluated
     at every Newton iterate (stenoses, valves, chambers) when it can run, and ``"numpy"`` for
     the rest: a network of linear blocks factorises once, and its step is one solve on either
     path, not worth numba's import time."""
     requested = requested or os.environ.get("ROM2FMU_SOLVER") or None
     if requested not in (None, *BACKENDS):
-        raise ValueError(f"unknown solver backend {requested!r}; use one of {', '.join(BACKENDS)}")
+        raise InputError(f"backend={requested!r} (or ROM2FMU_SOLVER): unknown solver backend; use one of "
+                         f"{', '.join(BACKENDS)}", option="backend")
     if requested == "numpy" or (requested is None and not assembly.general):
         return "numpy"
     reason = compiled_unavailable(assembly)
     if reason is not None and requested == "numba":
-        raise ValueError(f"the compiled solver cannot run this network: {reason}")
+        raise InputError(f"backend='numba': the compiled solver cannot run this network: {reason}; use numpy",
+                         option="backend")
     return "numpy" if reason is not None else "numba"
 
 
@@ -159,7 +162,9 @@ class CompiledNetwork:
             tape_at, const_at, cols_at = tape_at + rows.shape[0], const_at + c.size, cols_at + g.cols.size
             rows_at, outs_at, zero_at = rows_at + g.rows.size, outs_at + len(equations), zero_at + 2 * len(pairs)
             param_at += len(layout) * g.block.n
-        cat = (lambda xs: np.concatenate(xs).astype(np.int64) if xs else np.zeros(0, dtype=np.int64))
+        def cat(xs: list) -> np.ndarray:
+            return np.concatenate(xs).astype(np.int64) if xs else np.zeros(0, dtype=np.int64)
+
         return _Packed(groups, meta, np.concatenate(tapes).astype(np.int64),
                        np.concatenate(consts) if consts else np.zeros(0), cat(cols), cat(eq_rows), cat(outs),
                        cat(zeros), max([t[0].shape[0] for t in traces], default=1),
@@ -197,7 +202,8 @@ class CompiledNetwork:
         y, ydot, r, fy, fyd = np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n)
         status, iterations, factorisations = self.kernels.newton_step(
             y_n, ydot_n, *self.arguments(ctx), am, af, gamma, dt, atol, max_iter, exact, stale, last_iterations,
-            refactor_rule[0], refactor_rule[1], bool(self.assembly.general), self.lu, self.piv, *self.pattern, y, ydot, r, fy, fyd)
+            refactor_rule[0], refactor_rule[1], bool(self.assembly.general), self.lu, self.piv, *self.pattern,
+            y, ydot, r, fy, fyd)
         return status == self.kernels.DIVERGED, iterations, factorisations, y, ydot, r, (fy, fyd)
 
     def factorise(self, y_af: np.ndarray, ydot_am: np.ndarray, ctx: Context, c_rate: float, c_value: float) -> None:
