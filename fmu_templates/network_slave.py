@@ -1,15 +1,14 @@
 """FMI 2.0 co-simulation slave of a rom2fmu 0D network.
 
-Travels in the FMU as ``resources/<package>/network_slave.py``, beside the network (``network.json``),
-the meaning of every value reference (``interface.json``) and a private copy of rom2fmu's network
-model and solver; pythonfmu's binary finds the class through ``resources/<slave>.py``
-(fmu_templates/slave_module.py). Package names are unique per FMU content, so several FMUs share
-one Python process safely.
+In the FMU as ``resources/<package>/network_slave.py`` beside the network, the meaning of every
+value reference (``interface.json``) and a copy of rom2fmu's model and solver; pythonfmu finds the
+class through ``resources/<slave>.py`` (slave_module.py). Names are unique per FMU content.
 
 Conventions: CGS units (pressure dyn/cm2, flow mL/s). Outputs are the state after the last
 doStep (they do not depend directly on inputs set since). An input derivative (set through
 fmi2SetRealInputDerivatives, which the loader writes into ``_slope``) makes the input
-``u + du * (t - t_step_start)`` over the next step, otherwise the input is held over the step.
+``u + du * (t - t_step_start)`` over the next step; without one the input is held, or, with
+``input_extrapolation`` = 1, extrapolated from its last two communication points.
 Misuse is logged with status error (or discard) and refused; the loader turns a logged status
 into the status of the call. No exception leaves an FMI call (``_guarded``): pythonfmu 0.7
 would drop the instance, and the master's next call would crash the process.
@@ -22,7 +21,6 @@ its FMI state to the loader once, in one struct (``slave_protocol.Shared``); the
 serves fmi2GetReal, valid input writes and plain doSteps (``_plain_step``) without pythonfmu.
 The arrays are only ever changed in place.
 """
-import copy
 import math
 import os
 import sys
@@ -35,7 +33,7 @@ from pythonfmu.enums import Fmi2Status
 from .network.svzerod_json import network_from_dict
 from .slave_protocol import (ERROR, INITIALIZATION, INSTANTIATED, MODE_NAMES, STEPPING,
                                                 TERMINATED, Shared, attach)
-from .slave_state import SavedState, guarded, read_files
+from .slave_state import SavedState, edited_network, guarded, read_files
 from .solver.simulator import Simulator
 
 class Rom2fmuNetworkSlave(Fmi2Slave):
@@ -58,7 +56,11 @@ class Rom2fmuNetworkSlave(Fmi2Slave):
         self._minimum = [v["minimum"] for v in variables]
         n = self._n = len(variables)
         self._v = numpy.array([float(v["start"]) for v in variables], dtype=numpy.float64)
-        self._slope = numpy.zeros(n, dtype=numpy.float64)
+        self._slope = numpy.full(n, math.nan)  # NaN: no derivative given for the next step
+        self._last_v = numpy.zeros(n)  # the inputs at the last communication point (at _last_time)
+        self._last_time = None
+        self._extrapolation_vr = None
+        self._remembered = ()  # the inputs whose last value is kept: all of them when extrapolating
         self._settable = numpy.zeros(n, dtype=numpy.int8)
         self._invalid = numpy.zeros(n + 1, dtype=numpy.int8)
         self._failure = None  # (t, h, error) of a step _plain_step could not take
@@ -89,6 +91,9 @@ class Rom2fmuNetworkSlave(Fmi2Slave):
             elif kind == "initial_input":
                 self._initial_inputs[binding[1]] = vr
                 self._setters[vr] = (Rom2fmuNetworkSlave._set_fixed, ())
+            elif kind == "input_extrapolation":
+                self._extrapolation_vr = vr
+                self._setters[vr] = (Rom2fmuNetworkSlave._set_fixed, ())
             elif kind == "network_value":
                 self._network_values.append((vr, binding[1]))
                 self._setters[vr] = (Rom2fmuNetworkSlave._set_fixed, ())
@@ -99,7 +104,8 @@ class Rom2fmuNetworkSlave(Fmi2Slave):
         self._outputs = self._v[self._out_lo:self._out_hi]  # a view: outputs are written in place
         self._built = self._network_built_from()
         # the same memory read as Python floats (indexing a memoryview makes no numpy scalar)
-        self._values, self._slopes, self._flags = memoryview(self._v), memoryview(self._slope), memoryview(self._invalid)
+        self._values, self._slopes, self._flags, self._last = map(memoryview, (self._v, self._slope, self._invalid,
+                                                                           self._last_v))
         self._shared = Shared(n=n, values=self._v.ctypes.data, slopes=self._slope.ctypes.data,
                               settable=self._settable.ctypes.data, invalid=self._invalid.ctypes.data,
                               step_function=id(Rom2fmuNetworkSlave._plain_step), slave=id(self),
@@ -111,7 +117,6 @@ class Rom2fmuNetworkSlave(Fmi2Slave):
             raise RuntimeError(f"{self.instance_name}: the FMU's loader and slave do not match: {why_not}; "
                                f"export the FMU again")
 
-    # ---- modes and misuse ------------------------------------------------------------------
     def _enter(self, mode):
         """The FMI state; inputs are the loader's to write until terminate or an error."""
         self._mode = self._shared.mode = mode
@@ -142,9 +147,7 @@ class Rom2fmuNetworkSlave(Fmi2Slave):
         return True
 
     # ---- setters, one per value reference ---------------------------------------------
-    # The table holds (plain function, its arguments after vr), not closures or bound methods:
-    # those would refer back to the slave, and a freed instance (its numpy arrays and the
-    # solver's matrices) would then wait for the garbage collector.
+    # (plain function, arguments after vr), not closures: a freed slave must not wait for the gc
     def _set_input(self, vr, value):
         if self._acceptable(vr, value, "input"):
             self._v[vr] = value
@@ -177,7 +180,6 @@ class Rom2fmuNetworkSlave(Fmi2Slave):
         elif self._acceptable(vr, value, "parameter"):
             self._v[vr] = value
 
-    # ---- FMI calls ------------------------------------------------------------------------
     @guarded(None)
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
         if not self._in_mode("fmi2SetupExperiment", INSTANTIATED):
@@ -203,6 +205,7 @@ class Rom2fmuNetworkSlave(Fmi2Slave):
         except Exception as err:  # e.g. a period shorter than the contraction
             self._refuse(f"fixed parameters: {err}")
             return
+        self._remembered = self._inputs if self._extrapolating() else ()  # none: _last_time stays None
         try:
             for vr, bc, key, network_value in self._params:
                 if self._v[vr] != network_value:  # a changed parameter costs the solver more per step
@@ -218,6 +221,9 @@ class Rom2fmuNetworkSlave(Fmi2Slave):
         self._enter(STEPPING)
         self.sim.y.take(self._out_idx, out=self._outputs, mode="clip")
 
+    def _extrapolating(self):
+        return self._extrapolation_vr is not None and self._v[self._extrapolation_vr] != 0.0
+
     def _network_built_from(self):
         """The values of the fixed parameters that are part of the network's definition."""
         return tuple(float(self._v[vr]) for vr, _ in self._network_values)
@@ -226,18 +232,11 @@ class Rom2fmuNetworkSlave(Fmi2Slave):
         """Solve the network with fixed parameters ``built`` (a heart's period, its contraction
         timing) written into its JSON, unless the current one has them. Its unknowns are the
         same, so the output indices hold."""
-        if built == self._built:
-            return
-        data = copy.deepcopy(self._network_data)
-        for (vr, paths), value in zip(self._network_values, built):
-            for path in paths:
-                target = data
-                for key in path[:-1]:
-                    target = target[key]
-                target[path[-1]] = value
-        names = ", ".join(self._names[vr] for vr, _ in self._network_values)
-        self.sim = Simulator(network_from_dict(data, source=f"the network with {names} as set"))
-        self._built = built
+        if built != self._built:
+            data = edited_network(self._network_data, [paths for _, paths in self._network_values], built)
+            names = ", ".join(self._names[vr] for vr, _ in self._network_values)
+            self.sim = Simulator(network_from_dict(data, source=f"the network with {names} as set"))
+            self._built = built
 
     @guarded(None)
     def terminate(self):
@@ -246,9 +245,8 @@ class Rom2fmuNetworkSlave(Fmi2Slave):
 
     @guarded(lambda current_time, step_size: False)
     def do_step(self, current_time, step_size):
-        """pythonfmu's doStep: the loader comes here only when its direct call of _plain_step
-        declined (then ``_failure`` may hold why it failed), a Python host without the loader
-        always."""
+        """pythonfmu's doStep: with the loader only when its direct _plain_step declined (then
+        ``_failure`` may say why), without it always."""
         failure, self._failure = self._failure, None
         if failure is None or failure[:2] != (current_time, step_size):
             refusal = self._step_refusal(current_time, step_size)
@@ -298,16 +296,18 @@ class Rom2fmuNetworkSlave(Fmi2Slave):
         remaining = t_end - sim.t
         # a failed sub-step leaves the state as it was; earlier sub-steps are undone from this
         before = sim.get_state() if remaining > dt + tol else None
-        applied = self._applied
-        sloped = False
+        applied, last, last_time = self._applied, self._last, self._last_time
+        given = False
         try:
             for vr, bc in self._inputs:
                 value, slope = values[vr], slopes[vr]
+                if slope != slope:  # NaN: no derivative from the master, extrapolate the last two points
+                    slope = 0.0 if last_time is None else (value - last[vr]) / (current_time - last_time)
+                else:
+                    given = True
                 # a held input the condition already has is not set again: setting an input
                 # makes the solver recompute its offsets on the next step
-                if slope:
-                    sloped = True
-                elif applied.get(vr) == value:
+                if not slope and applied.get(vr) == value:
                     continue
                 sim.set_input(bc, value, slope)
                 applied[vr] = None if slope else value
@@ -321,8 +321,12 @@ class Rom2fmuNetworkSlave(Fmi2Slave):
             applied.clear()
             self._failure = (current_time, step_size, err)
             return False
-        if sloped:
-            self._slope.fill(0.0)
+        if given:
+            self._slope.fill(math.nan)
+        if self._remembered:
+            for vr, _ in self._remembered:
+                last[vr] = values[vr]
+            self._last_time = current_time
         self._time = current_time + step_size
         sim.y.take(self._out_idx, out=self._outputs, mode="clip")  # clip: no buffered bounds check
         return True
@@ -357,6 +361,7 @@ class Rom2fmuNetworkSlave(Fmi2Slave):
         state.sim, state.values, state.slope = self.sim.get_state(), self._v.copy(), self._slope.copy()
         state.invalid, state.time, state.t0, state.stop = self._invalid.copy(), self._time, self._t0, self._stop
         state.mode, state.applied, state.built, state.error = self._mode, dict(self._applied), self._built, None
+        state.last, state.last_time = self._last_v.copy(), self._last_time
         return state
 
     @guarded(None)
@@ -379,23 +384,17 @@ class Rom2fmuNetworkSlave(Fmi2Slave):
         self._applied.clear()  # what the restored solver's input conditions hold
         self._applied.update(state.applied)
         self._slope[:] = state.slope
+        self._last_v[:], self._last_time = state.last, state.last_time
         self._invalid[:] = state.invalid
         self._time, self._t0, self._stop = state.time, state.t0, state.stop
         self._enter(state.mode)
         self._dt = float(self._v[self._dt_vr])
+        self._remembered = self._inputs if state.mode >= STEPPING and self._extrapolating() else ()
 
     @staticmethod
     def _fmu_state_to_bytes(state):
-        try:
-            return state.to_bytes(read_files(None)["identity"])
-        except Exception:  # pythonfmu gets bytes whatever happens; empty ones are refused when read
-            return b""
+        return SavedState.serialize(read_files(None)["identity"], state)
 
     @staticmethod
     def _fmu_state_from_bytes(data):
-        try:
-            return SavedState.from_bytes(read_files(None)["identity"], bytes(data))
-        except Exception as err:  # fmi2SetFMUstate then refuses it, saying why
-            state = SavedState()
-            state.error = f"{type(err).__name__}: {err}"
-            return state
+        return SavedState.deserialize(read_files(None)["identity"], data)

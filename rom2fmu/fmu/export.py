@@ -72,17 +72,25 @@ def _steady_start_values(iface: FmuInterface, source_network: Network) -> float:
     return dt
 
 
+#: Masters such as fmpy double the default experiment's step until a run has at most this many.
+MASTER_MAX_STEPS = 1000
+
+
 def _default_experiment(network: Network, dt: float) -> dict[str, float]:
+    """The source's cycles, as many as fit in MASTER_MAX_STEPS internal steps (at least one),
+    at the internal step: a master's default step is then the one the model is accurate at."""
     params = network.simulation_parameters
     period = params.cardiac_period if params.cardiac_period and params.cardiac_period > 0 else None
     if period is None and params.number_of_time_pts_per_cardiac_cycle:
         period = dt * (params.number_of_time_pts_per_cardiac_cycle - 1)
-    cycles = params.number_of_cardiac_cycles or 1
-    return {"startTime": 0.0, "stopTime": cycles * (period or 1.0), "stepSize": dt}
+    period = period or 1.0
+    cycles = max(1, min(params.number_of_cardiac_cycles or 1, int(MASTER_MAX_STEPS * dt / period * (1 + 1e-9))))
+    return {"startTime": 0.0, "stopTime": cycles * period, "stepSize": dt}
 
 
 def build_fmu(network: Network, output: str | os.PathLike[str], *, source: str = "network",
-              inlet_pressure: bool = False, outlets_external: bool = False, with_loader: bool = True,
+              inlet_pressure: bool = False, outlets_external: bool = False, input_extrapolation: bool = False,
+              with_loader: bool = True,
               model_name: str | None = None, progress: Progress | None = None) -> BuiltFmu:
     """Write ``network`` as an FMI 2.0 co-simulation FMU to ``output`` (atomically).
 
@@ -96,7 +104,7 @@ def build_fmu(network: Network, output: str | os.PathLike[str], *, source: str =
         raise InputError(f"{output}: output: an FMU file must end in .fmu; name it e.g. net.fmu")
     progress.stage("FMU interface and steady initial state")
     iface = build_interface(network, inlet_pressure=inlet_pressure, outlets_external=outlets_external,
-                            source=source)
+                            input_extrapolation=input_extrapolation, source=source)
     dt = _steady_start_values(iface, network)
     ver = rom2fmu_version()
     name = model_name or output.stem

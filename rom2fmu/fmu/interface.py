@@ -169,8 +169,11 @@ def cap_names(network: Network) -> dict[str, str]:
 
 
 def build_interface(network: Network, *, inlet_pressure: bool = False, outlets_external: bool = False,
-                    source: str = "network") -> FmuInterface:
-    """The FMU interface of ``network`` (start values of outputs are filled in later by export)."""
+                    input_extrapolation: bool = False, source: str = "network") -> FmuInterface:
+    """The FMU interface of ``network`` (start values of outputs are filled in later by export).
+
+    ``input_extrapolation`` is the start value of the fixed parameter of that name: see
+    ``rom2fmu.fmu.export.build_fmu``."""
     inlet, outlets = find_caps(network, source)
     faces = cap_names(network)
     cap = {bc: faces.get(bc, bc) for bc in [inlet] + outlets}
@@ -191,12 +194,12 @@ def build_interface(network: Network, *, inlet_pressure: bool = False, outlets_e
     variables: list[FmuVariable] = []
 
     def add(name: str, causality: str, variability: str, unit: str | None, description: str,
-            binding: tuple, start: float = 0.0) -> None:
+            binding: tuple, start: float = 0.0, minimum: float | None = None) -> None:
         if any(v.name == name for v in variables):
             raise InputError(f"{source}: boundary conditions: two FMU variables would be called "
                              f"'{name}'; rename one of the boundary conditions")
         variables.append(FmuVariable(name, len(variables), causality, variability, unit, description,
-                                     binding, float(start)))
+                                     binding, float(start), minimum=minimum))
 
     # inputs first, then outputs, then parameters (value references in that order)
     if inlet_pressure:
@@ -241,6 +244,11 @@ def build_interface(network: Network, *, inlet_pressure: bool = False, outlets_e
         add("Q_init", "parameter", "fixed", "mL/s",
             "inlet flow of the steady initial state (default: mean of the source inflow)",
             ("initial_input", inlet), mean_in)
+
+    add("input_extrapolation", "parameter", "fixed", None,
+        "1: an input given without derivative is extrapolated over a step from its last two communication "
+        "points (for masters that give no derivatives); 0: it is held (set before initialisation)", ("input_extrapolation",),
+        float(input_extrapolation), minimum=0.0)
 
     for var in variables:
         if not math.isfinite(var.start):

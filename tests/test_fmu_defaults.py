@@ -1,0 +1,56 @@
+"""A master's defaults give the right answer: the default experiment runs at the model's own
+step, and with ``input_extrapolation`` an input file without derivatives stays within 1 %."""
+from __future__ import annotations
+
+import fmpy
+import numpy as np
+import pytest
+
+from rom2fmu.fmu.export import MASTER_MAX_STEPS, build_fmu
+from rom2fmu.network.svzerod_json import load_network, network_from_dict
+from rom2fmu.network.trees import binary_tree
+from rom2fmu.solver.simulate import run
+
+
+def _narrow_bifurcation():
+    """Carotid-like: a 0.25 cm root, two short branches, 1 ms steps, three cycles."""
+    return network_from_dict(binary_tree(2, root_radius=0.25, mean_flow=6.0, pts_per_cycle=1000, cycles=3))
+
+
+def _input_file(network) -> np.ndarray:
+    """The network's inflow table over all its cycles, as a CSV input file gives it to fmpy."""
+    bc = network.boundary_condition("INFLOW")
+    t, q = np.asarray(bc.values["t"], float), np.asarray(bc.values["Q"], float)
+    cycles, period = network.simulation_parameters.number_of_cardiac_cycles, t[-1] - t[0]
+    signal = np.zeros(cycles * (len(t) - 1) + 1, dtype=[("time", float), ("Q_in", float)])
+    signal["time"] = np.concatenate([t[:-1] + k * period for k in range(cycles)] + [[t[-1] + (cycles - 1) * period]])
+    signal["Q_in"] = np.concatenate([q[:-1]] * cycles + [[q[-1]]])
+    return signal
+
+
+@pytest.mark.parametrize("case", ["narrow", "0104_0001"])
+def test_fmpy_defaults_with_an_input_file_match_the_solver(case, shared_data, tmp_path):
+    """``fmpy.simulate_fmu(fmu, input=table)`` with everything else at fmpy's defaults (no input
+    derivatives, its step from the default experiment): P_in within 1 % of its range of the
+    solver's run over the default experiment; holding the input instead is several times off
+    (with 16 ms steps from the former 8-cycle default experiment: 56 % on 0104)."""
+    net = _narrow_bifurcation() if case == "narrow" else load_network(
+        shared_data / "vmr_calibrated_0d" / f"{case}_optimal_from_0d.json")
+    path = tmp_path / "net.fmu"
+    build_fmu(net, path, input_extrapolation=True)
+    experiment = fmpy.read_model_description(str(path)).defaultExperiment
+    net.simulation_parameters.output_all_cycles = True
+    sim, t, ys, _ = run(net)
+    assert float(experiment.stepSize) == pytest.approx(sim.dt, rel=1e-12)
+    assert float(experiment.stopTime) <= MASTER_MAX_STEPS * sim.dt * (1 + 1e-9)  # fmpy keeps that step
+    keep = t <= float(experiment.stopTime) + 1e-9
+    reference = ys[keep, sim.bc_node("INFLOW")[0]]
+    errors = {}
+    for extrapolate in (1.0, 0.0):
+        result = fmpy.simulate_fmu(str(path), input=_input_file(net), output=["P_in"],
+                                   start_values={"input_extrapolation": extrapolate})
+        assert result["time"][1] - result["time"][0] == pytest.approx(sim.dt, rel=1e-9)
+        p_in = np.interp(t[keep], result["time"], result["P_in"])
+        errors[extrapolate] = np.abs(p_in - reference).max() / np.ptp(reference)
+    assert errors[1.0] < 0.01, errors
+    assert errors[0.0] > 3 * errors[1.0], errors
