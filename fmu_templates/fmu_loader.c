@@ -1,5 +1,6 @@
 /*
- * rom2fmu FMU loader: the FMU's binaries/linux64/<modelIdentifier>.so (with fmu_calls.c).
+ * rom2fmu FMU loader: the FMU's binaries/linux64/<modelIdentifier>.so (with fmu_instance.c,
+ * fmu_values.c and fmu_states.c).
  *
  * pythonfmu's binary (kept as resources/pythonfmu_export.so) needs the symbols of libpython
  * at load time and, in hosts that are not Python programs, the exporting environment's
@@ -17,7 +18,7 @@
  *     a message otherwise;
  *   - the slave hands over one struct while it is constructed (rom2fmu_protocol.h: its value
  *     arrays, its step function, its FMI state), checked for version and size on both sides;
- *     an instance whose slave did not attach is refused. With it, fmu_calls.c serves
+ *     an instance whose slave did not attach is refused. With it, fmu_values.c serves
  *     fmi2GetReal, writes of finite values and first derivatives to inputs, and plain doSteps
  *     in C (entering Python through pythonfmu costs microseconds per call), refuses
  *     undeclared value references, answers the Integer, Boolean and String accessors (the FMU

@@ -28,7 +28,7 @@ typedef struct Instance_ {
     fmi2Boolean discarded;        /* the last doStep was discarded */
 } Instance;
 
-/* The real binary's entry points (those fmu_calls.c forwards to). */
+/* The real binary's entry points (those the loader forwards to). */
 typedef struct {
     fmi2InstantiateTYPE *Instantiate;
     fmi2FreeInstanceTYPE *FreeInstance;

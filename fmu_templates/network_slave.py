@@ -34,9 +34,10 @@ from .network.svzerod_json import network_from_dict
 from .slave_protocol import (ERROR, INITIALIZATION, INSTANTIATED, MODE_NAMES, STEPPING,
                                                 TERMINATED, Shared, attach)
 from .slave_state import SavedState, edited_network, guarded, read_files
+from .slave_values import ValueSetters
 from .solver.simulator import Simulator
 
-class Rom2fmuNetworkSlave(Fmi2Slave):
+class Rom2fmuNetworkSlave(Fmi2Slave, ValueSetters):
     """One instance of the network: a Simulator plus the values of every FMI variable."""
 
     def __init__(self, **kwargs):
@@ -59,8 +60,8 @@ class Rom2fmuNetworkSlave(Fmi2Slave):
         self._slope = numpy.full(n, math.nan)  # NaN: no derivative given for the next step
         self._last_v = numpy.zeros(n)  # the inputs at the last communication point (at _last_time)
         self._last_time = None
-        self._extrapolation_vr = None
-        self._remembered = ()  # the inputs whose last value is kept: all of them when extrapolating
+        self._extrapolation_vr = self._source = None
+        self._driven = self._remembered = ()  # see _choose_inputs
         self._settable = numpy.zeros(n, dtype=numpy.int8)
         self._invalid = numpy.zeros(n + 1, dtype=numpy.int8)
         self._failure = None  # (t, h, error) of a step _plain_step could not take
@@ -76,27 +77,30 @@ class Rom2fmuNetworkSlave(Fmi2Slave):
             kind = binding[0]
             if kind == "input":
                 self._inputs.append((vr, binding[1]))
-                self._setters[vr] = (Rom2fmuNetworkSlave._set_input, ())
+                self._setters[vr] = (ValueSetters._set_input, ())
             elif kind in ("output_pressure", "output_flow"):
                 p_index, q_index = self.sim.bc_node(binding[1])
                 out_vrs.append(vr)
                 out_idx.append(p_index if kind == "output_pressure" else q_index)
             elif kind == "parameter":
                 self._params.append((vr, binding[1], binding[2], float(v["start"])))
-                self._setters[vr] = (Rom2fmuNetworkSlave._set_tunable, (binding[1], binding[2]))
+                self._setters[vr] = (ValueSetters._set_tunable, (binding[1], binding[2]))
             elif kind == "time_step":
                 self._dt_vr = vr
                 self._v[vr] = self._dt
-                self._setters[vr] = (Rom2fmuNetworkSlave._set_time_step, ())
+                self._setters[vr] = (ValueSetters._set_time_step, ())
             elif kind == "initial_input":
                 self._initial_inputs[binding[1]] = vr
-                self._setters[vr] = (Rom2fmuNetworkSlave._set_fixed, ())
+                self._setters[vr] = (ValueSetters._set_fixed, ())
+            elif kind == "inflow_source":
+                self._source = (vr, binding[1])
+                self._setters[vr] = (ValueSetters._set_fixed, ())
             elif kind == "input_extrapolation":
                 self._extrapolation_vr = vr
-                self._setters[vr] = (Rom2fmuNetworkSlave._set_fixed, ())
+                self._setters[vr] = (ValueSetters._set_fixed, ())
             elif kind == "network_value":
                 self._network_values.append((vr, binding[1]))
-                self._setters[vr] = (Rom2fmuNetworkSlave._set_fixed, ())
+                self._setters[vr] = (ValueSetters._set_fixed, ())
         if out_vrs != list(range(out_vrs[0], out_vrs[0] + len(out_vrs))):
             raise ValueError("interface.json: output value references must be contiguous")
         self._out_lo, self._out_hi = out_vrs[0], out_vrs[-1] + 1
@@ -138,48 +142,6 @@ class Rom2fmuNetworkSlave(Fmi2Slave):
             return True
         return self._refuse(f"{call} called in {MODE_NAMES[self._mode]}; not allowed there, ignored")
 
-    def _acceptable(self, vr, value, what):
-        if not (isinstance(value, (int, float)) and math.isfinite(value)):
-            return self._refuse(f"{self._names[vr]}: {what} {value!r} is not a finite number; value ignored")
-        minimum = self._minimum[vr]
-        if minimum is not None and value < minimum:
-            return self._refuse(f"{self._names[vr]}: {what} {value!r} is below its minimum {minimum!r}; value ignored")
-        return True
-
-    # ---- setters, one per value reference ---------------------------------------------
-    # (plain function, arguments after vr), not closures: a freed slave must not wait for the gc
-    def _set_input(self, vr, value):
-        if self._acceptable(vr, value, "input"):
-            self._v[vr] = value
-            self._invalid[vr] = 0
-        else:
-            self._invalid[vr] = self._invalid[self._n] = 1
-
-    def _set_tunable(self, vr, bc, key, value):
-        if self._acceptable(vr, value, "parameter"):
-            if self._mode == STEPPING:
-                try:
-                    self.sim.set_parameter(bc, key, value)
-                except ValueError as err:  # a value the block cannot take
-                    self._refuse(f"{self._names[vr]}: {err}; value ignored")
-                    return
-            self._v[vr] = value
-
-    def _set_time_step(self, vr, value):
-        if not self._acceptable(vr, value, "time step"):
-            return
-        if value <= 0.0:
-            self._refuse(f"{self._names[vr]}: time step {value!r} must be > 0; value ignored")
-        else:
-            self._v[vr] = self._dt = value
-
-    def _set_fixed(self, vr, value):
-        if self._mode >= STEPPING:
-            self._refuse(f"{self._names[vr]}: fixed parameter set in {MODE_NAMES[self._mode]}; "
-                         f"set it before fmi2ExitInitializationMode")
-        elif self._acceptable(vr, value, "parameter"):
-            self._v[vr] = value
-
     @guarded(None)
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
         if not self._in_mode("fmi2SetupExperiment", INSTANTIATED):
@@ -205,7 +167,6 @@ class Rom2fmuNetworkSlave(Fmi2Slave):
         except Exception as err:  # e.g. a period shorter than the contraction
             self._refuse(f"fixed parameters: {err}")
             return
-        self._remembered = self._inputs if self._extrapolating() else ()  # none: _last_time stays None
         try:
             for vr, bc, key, network_value in self._params:
                 if self._v[vr] != network_value:  # a changed parameter costs the solver more per step
@@ -215,14 +176,22 @@ class Rom2fmuNetworkSlave(Fmi2Slave):
                 self.sim.set_input(bc, float(self._v[init_vr]))
                 self._applied[vr] = float(self._v[init_vr])
             self.sim.initialize()
+            self._choose_inputs(at_start=True)
         except Exception as err:  # a diverging steady state must not take the host down
             self._refuse(f"steady initial state failed: {err}")
             return
         self._enter(STEPPING)
         self.sim.y.take(self._out_idx, out=self._outputs, mode="clip")
 
-    def _extrapolating(self):
-        return self._extrapolation_vr is not None and self._v[self._extrapolation_vr] != 0.0
+    def _choose_inputs(self, at_start):
+        """The inputs that drive the solver (not an inlet that inflow_source gives its own table,
+        which it gets back ``at_start``) and those whose last value is kept (all when extrapolating)."""
+        builtin = self._source[1] if self._source is not None and self._v[self._source[0]] else None
+        if builtin is not None and at_start:
+            self.sim.clear_input(builtin)
+        self._driven = [(vr, bc) for vr, bc in self._inputs if bc != builtin]
+        extrapolate = self._extrapolation_vr is not None and self._v[self._extrapolation_vr] != 0.0
+        self._remembered = self._driven if extrapolate else ()  # none: _last_time stays None
 
     def _network_built_from(self):
         """The values of the fixed parameters that are part of the network's definition."""
@@ -299,7 +268,7 @@ class Rom2fmuNetworkSlave(Fmi2Slave):
         applied, last, last_time = self._applied, self._last, self._last_time
         given = False
         try:
-            for vr, bc in self._inputs:
+            for vr, bc in self._driven:
                 value, slope = values[vr], slopes[vr]
                 if slope != slope:  # NaN: no derivative from the master, extrapolate the last two points
                     slope = 0.0 if last_time is None else (value - last[vr]) / (current_time - last_time)
@@ -389,7 +358,8 @@ class Rom2fmuNetworkSlave(Fmi2Slave):
         self._time, self._t0, self._stop = state.time, state.t0, state.stop
         self._enter(state.mode)
         self._dt = float(self._v[self._dt_vr])
-        self._remembered = self._inputs if state.mode >= STEPPING and self._extrapolating() else ()
+        if state.mode >= STEPPING:
+            self._choose_inputs(at_start=False)
 
     @staticmethod
     def _fmu_state_to_bytes(state):

@@ -54,3 +54,27 @@ def test_fmpy_defaults_with_an_input_file_match_the_solver(case, shared_data, tm
         errors[extrapolate] = np.abs(p_in - reference).max() / np.ptp(reference)
     assert errors[1.0] < 0.01, errors
     assert errors[0.0] > 3 * errors[1.0], errors
+
+
+def test_inflow_source_builtin_runs_the_source_inflow_alone(tmp_path):
+    """``fmpy simulate net.fmu --start-values inflow_source 1``, no input at all: the physiological
+    cycle of the source's own inflow table, equal to ``rom2fmu simulate`` over the default
+    experiment; with the default (inflow_source 0) the input is held at its start: a flat line.
+    ``rom2fmu info`` shows both commands."""
+    from rom2fmu.fmu.demo import demo_network
+    from rom2fmu.fmu.inspect import describe_fmu
+
+    net = demo_network(points_per_cycle=201, cycles=2)
+    path = tmp_path / "net.fmu"
+    build_fmu(net, path)
+    net.simulation_parameters.output_all_cycles = True
+    sim, t, ys, _ = run(net)
+    own = fmpy.simulate_fmu(str(path), start_values={"inflow_source": 1}, output=["P_in", "Q_RCR_left_iliac"])
+    np.testing.assert_allclose(own["time"], t, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(own["P_in"], ys[:, sim.bc_node("INFLOW")[0]], rtol=1e-9)
+    np.testing.assert_allclose(own["Q_RCR_left_iliac"], ys[:, sim.bc_node("RCR_left_iliac")[1]], rtol=1e-9)
+    held = fmpy.simulate_fmu(str(path), output=["P_in"])
+    assert np.ptp(held["P_in"]) < 1e-4 * np.ptp(own["P_in"])
+    text = describe_fmu(path)
+    assert "fmpy simulate net.fmu --start-values inflow_source 1 --show-plot" in text
+    assert "fmpy simulate net.fmu --input-file in.csv --start-values input_extrapolation 1" in text

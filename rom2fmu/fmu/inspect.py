@@ -12,6 +12,20 @@ _CAPABILITIES = ("canHandleVariableCommunicationStepSize", "canInterpolateInputs
                  "canSerializeFMUstate", "canBeInstantiatedOnlyOncePerProcess", "needsExecutionTool")
 
 
+def _commands(path: str | os.PathLike[str], names: set[str]) -> list[str]:
+    """How to drive a rom2fmu FMU with fmpy and plot it: with an input file, and with its own inflow."""
+    name = os.path.basename(str(path))
+    lines = []
+    if "input_extrapolation" in names:
+        lines += ["  drive it with an input file (CSV: a time column, then one column per input) and plot it:",
+                  f"    fmpy simulate {name} --input-file in.csv --start-values input_extrapolation 1 "
+                  f"--output-file out.csv --show-plot"]
+    if "inflow_source" in names:
+        lines += ["  run it on the source network's own inflow and plot it:",
+                  f"    fmpy simulate {name} --start-values inflow_source 1 --show-plot"]
+    return lines
+
+
 def describe_fmu(path: str | os.PathLike[str]) -> str:
     """Model name, description, GUID, capabilities and one line per variable."""
     try:
@@ -31,6 +45,7 @@ def describe_fmu(path: str | os.PathLike[str]) -> str:
     if md.defaultExperiment is not None:
         de = md.defaultExperiment
         lines.append(f"  default experiment: start {de.startTime}, stop {de.stopTime}, step {de.stepSize}")
+    lines += _commands(path, {v.name for v in md.modelVariables})
     groups = (("input", "inputs"), ("output", "outputs"), ("parameter", "parameters"))
     for causality, title in groups:
         variables = [v for v in md.modelVariables if v.causality == causality]

@@ -245,6 +245,12 @@ def build_interface(network: Network, *, inlet_pressure: bool = False, outlets_e
             "inlet flow of the steady initial state (default: mean of the source inflow)",
             ("initial_input", inlet), mean_in)
 
+    table = inlet_cond.values.get("Q")
+    if not inlet_pressure and isinstance(table, (list, tuple)) and len(table) > 1:
+        add("inflow_source", "parameter", "fixed", None,
+            "0: the inlet flow is the input Q_in; 1: the source network's own inflow table, repeated "
+            "(Q_in is then ignored): `fmpy simulate` alone shows the cycle", ("inflow_source", inlet), 0.0,
+            minimum=0.0)
     add("input_extrapolation", "parameter", "fixed", None,
         "1: an input given without derivative is extrapolated over a step from its last two communication "
         "points (for masters that give no derivatives); 0: it is held (set before initialisation)", ("input_extrapolation",),

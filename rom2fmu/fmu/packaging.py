@@ -9,7 +9,8 @@ Layout of a rom2fmu network FMU (FMI 2.0 co-simulation, linux64)::
     resources/<slave>.py          fmu_templates/slave_module.py with the package name filled in: it
                                   names the slave class (network_slave.py) for pythonfmu's binary
     resources/<package>/          rom2fmu's network model and solver, renamed (relative imports),
-                                  and the slave's protocol and state modules (fmu_templates/)
+                                  and the slave (fmu_templates/network_slave.py, slave_protocol.py,
+                                  slave_state.py, slave_values.py)
     resources/pythonfmu/          pythonfmu's Python runtime (base class of the slave)
     resources/network.json        the network the FMU simulates (svZeroDSolver JSON)
     resources/interface.json      every value reference and what it is bound to
@@ -64,7 +65,8 @@ def _templates_dir() -> Path:
 TEMPLATES = _templates_dir()
 SLAVE_TEMPLATE = TEMPLATES / "slave_module.py"
 #: Modules of the slave carried into the FMU's package as they are (they import relatively).
-SLAVE_MODULES = tuple(TEMPLATES / name for name in ("network_slave.py", "slave_protocol.py", "slave_state.py"))
+SLAVE_MODULES = tuple(TEMPLATES / name for name in ("network_slave.py", "slave_protocol.py", "slave_state.py",
+                                                     "slave_values.py"))
 #: The loader's sources and headers (rom2fmu_protocol.h: the struct shared with slave_protocol.py).
 LOADER_SOURCES = tuple(TEMPLATES / name for name in ("fmu_loader.c", "fmu_instance.c", "fmu_values.c", "fmu_states.c"))
 LOADER_HEADERS = tuple(TEMPLATES / name for name in ("fmu_loader.h", "rom2fmu_protocol.h"))
