@@ -361,12 +361,16 @@ FMU_OUTLETS = ("internal", "external")
 
 
 def export_fmu(network: Network | dict[str, Any] | PathLike, path: PathLike, *, inlet_pressure: bool = False,
-               outlets: str = "internal", source: str | None = None, progress: Progress | None = None) -> Path:
+               outlets: str = "internal", input_extrapolation: bool = False, source: str | None = None,
+               progress: Progress | None = None) -> Path:
     """Write the FMI 2.0 co-simulation FMU of a 0D network to ``path`` (``.fmu``, atomically).
 
     ``inlet_pressure``: the inlet is driven by pressure (input ``P_in``, output ``Q_in``) instead
     of flow. ``outlets`` "external": every outlet becomes a port (input ``P_<cap>``, output
-    ``Q_<cap>``) without its own condition. Returns the written path.
+    ``Q_<cap>``) without its own condition. ``input_extrapolation``: inputs a master sets without
+    derivatives are extrapolated from their last two communication points instead of held (the
+    FMU's fixed parameter of that name; masters such as ``fmpy simulate --input-file``).
+    Returns the written path.
     """
     from rom2fmu.fmu.export import build_fmu  # noqa: PLC0415
 
@@ -375,7 +379,8 @@ def export_fmu(network: Network | dict[str, Any] | PathLike, path: PathLike, *, 
     net = as_network(network)
     name = source or (Path(network).name if isinstance(network, (str, os.PathLike)) else "network")
     built = build_fmu(net, path, source=name, inlet_pressure=inlet_pressure,
-                      outlets_external=outlets == "external", progress=progress)
+                      outlets_external=outlets == "external", input_extrapolation=input_extrapolation,
+                      progress=progress)
     log.info("FMU %s written to %s%s; `rom2fmu info %s` lists its variables", built.model_identifier, built.path,
              "" if built.loader_compiled else " (no C compiler: Python hosts only, inputs held over a step)",
              built.path)

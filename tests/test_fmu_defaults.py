@@ -8,7 +8,7 @@ import pytest
 
 from rom2fmu.fmu.export import MASTER_MAX_STEPS, build_fmu
 from rom2fmu.network.svzerod_json import load_network, network_from_dict
-from rom2fmu.network.trees import binary_tree
+from testkit.trees import binary_tree
 from rom2fmu.solver.simulate import run
 
 
@@ -61,7 +61,7 @@ def test_inflow_source_builtin_runs_the_source_inflow_alone(tmp_path):
     cycle of the source's own inflow table, equal to ``rom2fmu simulate`` over the default
     experiment; with the default (inflow_source 0) the input is held at its start: a flat line.
     ``rom2fmu info`` shows both commands."""
-    from rom2fmu.fmu.demo import demo_network
+    from testkit.demo_network import demo_network
     from rom2fmu.fmu.inspect import describe_fmu
 
     net = demo_network(points_per_cycle=201, cycles=2)

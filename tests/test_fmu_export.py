@@ -174,7 +174,10 @@ def test_cli_build_info_and_bad_suffix(tmp_path, capsys):
     assert main(["info", str(tmp_path / "net.fmu")]) == 0
     text = capsys.readouterr().out
     assert "Q_in" in text and "P_RCR_left_iliac" in text and "RCR_right_iliac.Rd" in text and "mL/s" in text
-    assert main(["info", str(net_json)]) == 2
+    assert main(["info", str(net_json)]) == 0  # a network: its size and the solver that runs it
+    assert "3 vessels, 1 junctions, 3 boundary conditions" in capsys.readouterr().out
+    (tmp_path / "fake.fmu").write_text("{}")
+    assert main(["info", str(tmp_path / "fake.fmu")]) == 2
     assert "not a readable FMU" in capsys.readouterr().err
     assert main(["build", str(net_json), "-o", str(tmp_path / "ext.fmu"), "--outlets", "external",
                  "--inlet-pressure", "--quiet"]) == 0

@@ -55,7 +55,7 @@ def test_c_and_python_layouts_agree(tmp_path):
     c = _c_layout(tmp_path, structs)
     for c_name, mirror in structs.items():
         assert int(c[c_name][0]) == ctypes.sizeof(mirror), c_name
-        for field, ctype in mirror._fields_:
+        for field, _ in mirror._fields_:
             descriptor = getattr(mirror, field)
             assert (int(c[f"{c_name}.{field}"][0]), int(c[f"{c_name}.{field}"][1])) == \
                 (descriptor.offset, descriptor.size), f"{c_name}.{field}"

@@ -138,7 +138,7 @@ def _reference_residuals(model, result):
         grad = (-1.0 / h, 1.0 / h)
         for xi in (-1.0 / np.sqrt(3.0), 1.0 / np.sqrt(3.0)):
             shape = ((1.0 - xi) / 2.0, (1.0 + xi) / 2.0)
-            at = lambda v: shape[0] * v[:, left] + shape[1] * v[:, left + 1]  # noqa: E731
+            at = lambda v, shape=shape, left=left: shape[0] * v[:, left] + shape[1] * v[:, left + 1]  # noqa: E731
             s, q = at(s_new), at(q_new)
             ds, dq = (s_new[:, left + 1] - s_new[:, left]) / h, (q_new[:, left + 1] - q_new[:, left]) / h
             u = q / s

@@ -7,6 +7,7 @@ import json
 import numpy as np
 import pytest
 
+from rom2fmu.errors import InputError
 from rom2fmu.network.svzerod_json import load_network, network_from_dict
 from testkit.trees import binary_tree
 from rom2fmu.solver import compiled
@@ -57,7 +58,7 @@ def test_backend_is_chosen_forced_and_reported(monkeypatch):
     assert Simulator(net, backend="numpy").backend == "numpy"
     monkeypatch.setenv("ROM2FMU_SOLVER", "numpy")
     assert Simulator(net).backend == "numpy"
-    with pytest.raises(ValueError, match="unknown solver backend"):
+    with pytest.raises(InputError, match="unknown solver backend"):
         Simulator(net, backend="fortran")
 
 
@@ -66,7 +67,7 @@ def test_large_networks_run_the_numpy_path(monkeypatch):
     monkeypatch.setattr(compiled, "COMPILED_MAX_SIZE", 10)
     assert Simulator(net).backend == "numpy"
     assert "more than the compiled path's 10" in compiled.compiled_unavailable(Simulator(net, backend="numpy").assembly)
-    with pytest.raises(ValueError, match="cannot run this network"):
+    with pytest.raises(InputError, match="cannot run this network"):
         Simulator(net, backend="numba")
 
 

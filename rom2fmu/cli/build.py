@@ -103,7 +103,7 @@ def run(args: argparse.Namespace) -> int:
     options, progress = _build_options(args), progress_display(args)
     if suffix == ".fmu" and Path(args.input).suffix.lower() == ".json" and not args.fidelity:
         pipeline.export_fmu(args.input, args.output, inlet_pressure=args.inlet_pressure, outlets=args.outlets,
-                            progress=progress)
+                            input_extrapolation=args.input_extrapolation, progress=progress)
         return 0
     if suffix == ".vtp" and not args.fidelity:
         from rom2fmu.geometry.centerline_io import write_labelled_centerline
@@ -128,7 +128,8 @@ def run(args: argparse.Namespace) -> int:
         network = pipeline.build_network(tree, options=options, progress=progress)
         if suffix == ".fmu":
             pipeline.export_fmu(network, args.output, inlet_pressure=args.inlet_pressure, outlets=args.outlets,
-                                source=Path(args.input).name, progress=progress)
+                                input_extrapolation=args.input_extrapolation, source=Path(args.input).name,
+                                progress=progress)
         else:
             network.to_json(args.output)
             print(f"rom2fmu: 0D network with {len(network.vessels)} vessels, {len(tree.junctions)} junctions, "
@@ -188,3 +189,6 @@ def add_fmu_options(p: argparse.ArgumentParser) -> None:
     f.add_argument("--outlets", choices=("internal", "external"), default="internal",
                    help="external: every outlet becomes a port (input P_<cap>, output Q_<cap>) without "
                    "its own condition, for coupling external boundary models (default internal)")
+    f.add_argument("--input-extrapolation", action="store_true",
+                   help="extrapolate inputs a master sets without derivatives from their last two communication "
+                   "points (masters such as `fmpy simulate --input-file`); default: hold them over a step")

@@ -62,7 +62,8 @@ def run_demo(args: argparse.Namespace) -> int:
     # its closed loops with a heart need (the sized 1.4 L/min would put 180 mmHg behind a heart)
     network = pipeline.build_network(surface, default_outlets="RCR", cardiac_output_l_min=5.0, progress=progress)
     pipeline.export_fmu(network, args.output, inlet_pressure=args.inlet_pressure, outlets=args.outlets,
-                        source="rom2fmu_builtin_bifurcation", progress=progress)
+                        input_extrapolation=args.input_extrapolation, source="rom2fmu_builtin_bifurcation",
+                        progress=progress)
     return 0
 
 

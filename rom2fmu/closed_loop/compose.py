@@ -167,7 +167,7 @@ def with_outlets(arterial: Network, outlets: dict[str, Network]) -> Network:
 def initialized_state(network: Network, inputs: dict[str, float] | None = None) -> dict[str, float]:
     """Every unknown of ``network`` after initialisation with its FLOW/PRESSURE conditions
     ``inputs`` (name -> value) held: what an FMU of it holds after fmi2ExitInitializationMode."""
-    sim = Simulator(network)
+    sim = Simulator(network, backend="numpy")  # the start of an FMU, which runs numpy
     for bc, value in (inputs or {}).items():
         sim.set_input(bc, value)
     sim.initialize()

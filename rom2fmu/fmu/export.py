@@ -40,7 +40,7 @@ def _cap_values(sim: Simulator, names: list[str]) -> dict[str, tuple[float, floa
 def _steady_start_values(iface: FmuInterface, source_network: Network) -> float:
     """Fill in every start value from steady states of the network; returns the internal dt."""
     caps = [iface.inlet_bc] + iface.outlet_bcs
-    source = Simulator(source_network)
+    source = Simulator(source_network, backend="numpy")  # what the FMU itself runs: no numba compile at export
     if not iface.inlet_pressure or source_network.boundary_condition(iface.inlet_bc).type == "FLOW":
         source.set_input(iface.inlet_bc, iface.mean_inflow)
     source.initialize(steady=True)
@@ -50,7 +50,7 @@ def _steady_start_values(iface: FmuInterface, source_network: Network) -> float:
         if kind in ("input", "initial_input") and var.unit == "dyn/cm2":
             var.start = steady[var.binding[1]][0]
 
-    sim = Simulator(iface.network)
+    sim = Simulator(iface.network, backend="numpy")
     for var in iface.variables:
         if var.binding[0] == "parameter":
             sim.set_parameter(var.binding[1], var.binding[2], var.start)

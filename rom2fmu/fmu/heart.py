@@ -89,7 +89,7 @@ def fill_start_values(iface: FmuInterface, inputs: dict[str, float]) -> float:
     """Every start value but the fixed network values' (set with the interface): the parameters'
     values, the inputs' (``inputs``: condition -> value) and the outputs after initialisation
     with those inputs held; returns the internal time step [s]."""
-    sim = Simulator(iface.network)
+    sim = Simulator(iface.network, backend="numpy")
     for var in iface.variables:
         kind = var.binding[0]
         if kind == "parameter":

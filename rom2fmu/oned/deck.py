@@ -236,12 +236,14 @@ def _link(model: OneDModel, where: Where, lists, raw_joints, segment_lines, opti
             n = len(table.values)
             if n < lo or (hi is not None and n > hi):
                 want = {"RESISTANCE": "R [Pd]", "RCR": "Rp C Rd [Pd]", "PRESSURE": "P",
-                        "PRESSURE_WAVE": "(t, P) rows", "CORONARY": "Ra1 Ra2 Ca Cc Rv1 Pv (time -1) then (t, P_LV) rows"}[seg.outlet]
+                        "PRESSURE_WAVE": "(t, P) rows",
+                        "CORONARY": "Ra1 Ra2 Ca Cc Rv1 Pv (time -1) then (t, P_LV) rows"}[seg.outlet]
                 raise where.error(item, f"table '{table.name}' has {n} rows for {seg.outlet}",
                                   f"give the rows {want}")
             if seg.outlet == "CORONARY" and (any(t >= 0 for t in table.times[:6]) or n < 8):
                 raise where.error(item, f"coronary table '{table.name}' needs 6 parameter rows with negative "
-                                  "times and at least 2 (t, P_LV) rows", "write Ra1 Ra2 Ca Cc Rv1 Pv with time -1, then the P_LV wave")
+                                  "times and at least 2 (t, P_LV) rows",
+                                  "write Ra1 Ra2 Ca Cc Rv1 Pv with time -1, then the P_LV wave")
         if seg.loss == "STENOSIS" and seg.upstream_segment not in ids:
             raise where.error(item, f"upstream segment {seg.upstream_segment} does not exist",
                               "give the id of the segment upstream of the stenosis")

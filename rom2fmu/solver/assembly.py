@@ -174,9 +174,12 @@ class Assembly:
                 if g.constant:
                     for rows, cols, dE, dF in self._derivatives(g, zeros, zeros, ctx):
                         r_.append(rows), c_.append(cols), e_.append(dE), f_.append(dF)
-            cat = (lambda xs: np.concatenate(xs) if xs else np.zeros(0))
+            def cat(xs: list) -> np.ndarray:
+                return np.concatenate(xs) if xs else np.zeros(0)
+
             rows, cols, dE, dF = cat(r_).astype(np.int64), cat(c_).astype(np.int64), cat(e_), cat(f_)
-            ef = sp.csr_matrix((np.concatenate([dE, dF]), (np.concatenate([rows, rows]), np.concatenate([cols, cols + self.size]))),
+            ef = sp.csr_matrix((np.concatenate([dE, dF]),
+                                (np.concatenate([rows, rows]), np.concatenate([cols, cols + self.size]))),
                                shape=(self.size, 2 * self.size))
             part = _Linear(ef.toarray() if self.size <= DENSE_SIZE else ef, (rows, cols, dE, dF))
             self._linear[steady] = part

@@ -8,8 +8,8 @@ same refactorisation rule, same post-solve zeroing), so both paths give the same
 Packed network (arrays built by ``compiled.py``); per group g a row of ``meta``:
 ``n, n_local, n_eq, tape_start, tape_len, const_start, cols_start, rows_start, outs_start,
 zero_start, n_zero, param_start, offset`` (offset 1: a constant group whose additive terms
-vary, evaluated once per step at y = ydot = 0 into c; 0: evaluated at every iterate); ``tapes`` (op, a, b, c) rows; ``consts[const_start + k n + i]``
-and ``params[param_start + k n + i]`` constant and value k of instance i;
+vary, evaluated once per step at y = ydot = 0 into c; 0: evaluated at every iterate); ``tapes``
+(op, a, b, c) rows; ``consts[const_start + k n + i]`` and ``params[param_start + k n + i]`` constant and value k of instance i;
 ``cols[cols_start + j n + i]`` the global unknown of local j of instance i;
 ``eq_rows[rows_start + k n + i]`` the global equation; ``outs[outs_start + k]`` the register
 of equation k; ``zeros[zero_start + 2 z]`` a local unknown zeroed after each linear solve
@@ -350,7 +350,8 @@ def newton_step(y_n, ydot_n, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, 
 
 @njit(cache=True, error_model="numpy")
 def factorise(y_af, ydot_am, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF,
-              meta, tapes, consts, params, cols, eq_rows, outs, zeros, max_regs, max_local, c_rate, c_value, lu, piv, pat_ptr, pat_idx):
+              meta, tapes, consts, params, cols, eq_rows, outs, zeros, max_regs, max_local, c_rate, c_value, lu, piv,
+              pat_ptr, pat_idx):
     """The LU of the Jacobian at (y_af, ydot_am) (to restore a saved factorisation)."""
     n = y_af.size
     c = _with_offsets(c, meta, tapes, consts, params, cols, eq_rows, outs, zeros, max_regs, max_local)
