@@ -1,0 +1,129 @@
+"""``ensemble(network, samples)``: every row of a sample table simulated, in chunks of copies.
+
+Rows that cannot run (a NaN, a negative resistance) are marked without running; the others are
+solved ``chunk_size`` at a time by ``batch.run_chunk`` (memory stays bounded: a chunk keeps the
+last cycle's states of its copies only). Every row runs the same fixed number of cycles
+(``batch.fixed_cycles``): svZeroDSolver's cycle-to-cycle stopping would give each row its own.
+"""
+from __future__ import annotations
+
+import os
+import time
+from dataclasses import dataclass, field
+from typing import Any, Union
+
+import numpy as np
+import pandas as pd
+
+from ..errors import InputError
+from ..network.model import Network
+from ..progress import Progress
+from .batch import check_replicable, fixed_cycles, run_chunk
+from .design import Design
+from .samples import SampleInput, Samples, resolve_samples
+from .summaries import caps, summary_columns
+
+NetworkInput = Union[Network, dict, str, "os.PathLike[str]"]
+#: rows solved together by default; at most as many as ``MEMORY_BYTES`` of kept states allow
+CHUNK_SIZE = 128
+MEMORY_BYTES = 512 * 2**20
+
+
+@dataclass
+class EnsembleResult:
+    """What an ensemble gives: per row its parameters (``samples``), its cap summaries
+    (``summaries``: (rows, len(columns)), NaN where the row failed) and why a row failed
+    (``errors``: None where it ran); ``waveforms``: (rows, time points, caps) pressure and flow
+    over the last cycle at ``times`` [s], when asked for."""
+
+    network: Network
+    samples: Samples
+    columns: list[str]
+    summaries: np.ndarray
+    errors: list[str | None]
+    settings: dict[str, Any] = field(default_factory=dict)
+    design: Design | None = None
+    waveforms: np.ndarray | None = None
+    cap_names: list[str] = field(default_factory=list)
+
+    def frame(self) -> pd.DataFrame:
+        """One row per sample: ``row``, the sample's columns, the summaries and ``error`` ("" when it ran)."""
+        parts = [pd.DataFrame({"row": np.arange(len(self.errors), dtype=np.int64)}), self.samples.frame()]
+        if self.design is not None:
+            parts.append(self.design.factors.add_prefix("factor:"))
+        parts.append(pd.DataFrame(self.summaries, columns=self.columns))
+        parts.append(pd.DataFrame({"error": [e or "" for e in self.errors]}))
+        return pd.concat(parts, axis=1)
+
+    @property
+    def failed(self) -> list[int]:
+        return [i for i, e in enumerate(self.errors) if e is not None]
+
+    def write(self, path: str | os.PathLike[str], waveforms: bool | None = None):
+        """Write the Parquet table and its JSON beside it (``output.write_ensemble``)."""
+        from .output import write_ensemble  # noqa: PLC0415
+
+        return write_ensemble(self, path, waveforms=self.waveforms is not None if waveforms is None else waveforms)
+
+
+def _network(network: NetworkInput) -> Network:
+    from ..pipeline import as_network  # noqa: PLC0415 - the pipeline imports geometry lazily
+
+    return as_network(network)
+
+
+def chunk_rows(network: Network, chunk_size: int) -> int:
+    """Rows per chunk: ``chunk_size``, fewer when the kept states of that many copies would
+    exceed ``MEMORY_BYTES`` (y and ydot over the last cycle, and their list while stepping)."""
+    if chunk_size < 1:
+        raise InputError(f"chunk_size={chunk_size}: give at least 1 row per chunk", option="chunk_size")
+    from ..solver.assembly import Assembly  # noqa: PLC0415
+
+    unknowns = Assembly(network, 1.0).size
+    pts = network.simulation_parameters.number_of_time_pts_per_cardiac_cycle or 1
+    per_row = 4 * 8 * pts * unknowns
+    return int(max(1, min(chunk_size, MEMORY_BYTES // per_row)))
+
+
+def ensemble(network: NetworkInput, samples: SampleInput | Design, *, cycles: int | None = None,
+             chunk_size: int = CHUNK_SIZE, waveforms: bool = False, progress: Progress | None = None) -> EnsembleResult:
+    """Simulate ``network`` once per row of ``samples``, rows solved together in chunks.
+
+    ``samples``: a DataFrame, a CSV path (columns: parameter paths, ``rom2fmu.ensemble.paths``;
+    values in the network's units) or a ``Design`` (``rom2fmu.ensemble.design``). ``cycles``:
+    cardiac cycles every row runs (default the network's ``number_of_cardiac_cycles``).
+    ``waveforms``: also keep the last cycle's cap pressures and flows. A row that fails is
+    marked in ``errors`` with its reason; the others go on. Bad columns raise ``InputError``.
+    """
+    net = _network(network)
+    check_replicable(net)
+    net = fixed_cycles(net, cycles)
+    design = samples if isinstance(samples, Design) else None
+    table = resolve_samples(net, design.samples if design is not None else samples)
+    cap_list = caps(net)
+    columns = summary_columns(cap_list)
+    n = len(table)
+    summaries = np.full((n, len(columns)), np.nan)
+    errors: list[str | None] = [table.problem(i) for i in range(n)]
+    pts = net.simulation_parameters.number_of_time_pts_per_cardiac_cycle
+    wave = np.full((n, pts, 2 * len(cap_list)), np.nan) if waveforms else None
+    todo = [i for i in range(n) if errors[i] is None]
+    per_chunk = chunk_rows(net, chunk_size)
+    progress = progress or Progress.silent()
+    progress.stage(f"ensemble: {len(todo)} rows in chunks of {per_chunk}")
+    start = time.perf_counter()
+    for begin in range(0, len(todo), per_chunk):
+        ids = todo[begin:begin + per_chunk]
+        result = run_chunk(net, [table.row(i) for i in ids], waveforms)
+        summaries[ids] = result.summaries
+        for i, why in zip(ids, result.errors):
+            errors[i] = why
+        if wave is not None:
+            wave[ids] = result.waveforms
+        progress.update((begin + len(ids)) / max(len(todo), 1))
+    progress.done()
+    elapsed = time.perf_counter() - start
+    settings = {"cycles": net.simulation_parameters.number_of_cardiac_cycles, "rows_per_chunk": per_chunk,
+                "time_pts_per_cycle": pts, "seconds": elapsed,
+                "rows_per_second": len(todo) / elapsed if elapsed > 0 else None}
+    return EnsembleResult(net, table, columns, summaries, errors, settings, design, wave, [c.name for c in cap_list])
