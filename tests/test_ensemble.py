@@ -12,9 +12,16 @@ import pytest
 
 import rom2fmu
 import rom2fmu.ensemble as ens
+from rom2fmu.ensemble.summaries import summaries_of_table
+from rom2fmu.pipeline import as_network
 from testkit.trees import binary_tree
 
 RULE = 1e-7
+
+
+def cap_summaries(config: dict, table) -> dict[str, float]:
+    """A single run's cap summaries, read from its vessel-based table (not from the unknowns, as the ensemble does)."""
+    return summaries_of_table(as_network(config), table)
 
 
 def tree(seed: int = 4) -> dict:
@@ -33,22 +40,6 @@ def with_row(config: dict, row: dict[str, float]) -> dict:
             block[field]["Q"] = [q * value for q in block[field]["Q"]]
         else:
             block[field][key] = value
-    return out
-
-
-def cap_summaries(config: dict, table) -> dict[str, float]:
-    """P_/Q_<cap>_min/mean/max from an svZeroDSolver-style result table (vessel-based columns)."""
-    out = {}
-    for v in config["vessels"]:
-        for side, end in (("inlet", "in"), ("outlet", "out")):
-            cap = v.get("boundary_conditions", {}).get(side)
-            if cap is None:
-                continue
-            rows = np.asarray(table["name"]) == v["vessel_name"]
-            for q, column in (("P", f"pressure_{end}"), ("Q", f"flow_{end}")):
-                series = np.asarray(table[column], dtype=float)[rows]
-                out.update({f"{q}_{cap}_min": series.min(), f"{q}_{cap}_mean": series.mean(),
-                            f"{q}_{cap}_max": series.max()})
     return out
 
 

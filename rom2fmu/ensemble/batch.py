@@ -25,7 +25,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..network.model import BoundaryCondition, Chamber, Junction, Network, Valve, Vessel
-from ..solver.simulate import run
+from ..solver.simulator import Simulator
 from .paths import ParameterRef, apply
 from .summaries import Cap, caps, summarise
 
@@ -115,19 +115,36 @@ class ChunkResult:
     waveforms: np.ndarray | None = None
 
 
+def last_cycle(sim: Simulator, columns: np.ndarray) -> np.ndarray:
+    """Simulate the simulator's network (cycles fixed) and return the unknowns ``columns`` (any
+    shape of indices) at the time points of the last cycle: (points, *columns.shape). Steps as
+    ``solver.simulate.run`` does (its steady start, its clock), keeping only these unknowns."""
+    sp = sim.network.simulation_parameters
+    pts = sp.number_of_time_pts_per_cardiac_cycle
+    num_steps = (pts - 1) * sp.number_of_cardiac_cycles + 1
+    start_last = num_steps - pts
+    kept = np.empty((pts,) + columns.shape)
+    sim.initialize()
+    if start_last == 0:
+        kept[0] = sim.y[columns]
+    for i in range(1, num_steps):
+        sim.t = sim.dt * (i - 1)  # the reference passes its own clock to each step
+        sim.step()
+        if i >= start_last:
+            kept[i - start_last] = sim.y[columns]
+    return kept
+
+
 def _solve(network: Network, rows: list[dict[ParameterRef, float]], cap_list: list[Cap], waveforms: bool):
     """Run the copies together; summaries (and waveforms) of every row. Raises on failure."""
     combined = replicate(network, rows)
+    sim = Simulator(combined)
+    cols = np.array([[[sim.index(c.pressure), sim.index(c.flow)] for c in caps(network, lambda n, k=k: f"{n}{COPY_SEPARATOR}{k}")]
+                     for k in range(len(rows))], dtype=np.int64)  # rows, caps, (P, Q)
     with np.errstate(all="ignore"):
-        sim, _t, ys, _yds = run(combined)
-    index = sim.assembly.index
-
-    def columns(attr: str) -> np.ndarray:
-        return np.array([[index[getattr(c, attr)] for c in caps(network, lambda n, k=k: f"{n}{COPY_SEPARATOR}{k}")]
-                         for k in range(len(rows))], dtype=np.int64)
-
-    pressure, flow = ys[:, columns("pressure")], ys[:, columns("flow")]  # (time points, rows, caps)
-    if not (np.isfinite(pressure).all() and np.isfinite(flow).all()):
+        kept = last_cycle(sim, cols)
+    pressure, flow = kept[..., 0], kept[..., 1]  # (time points, rows, caps)
+    if not np.isfinite(kept).all():
         raise ArithmeticError("non-finite pressure or flow")
     wave = np.concatenate([pressure, flow], axis=2).transpose(1, 0, 2) if waveforms else None
     return summarise(pressure, flow), wave

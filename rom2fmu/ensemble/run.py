@@ -1,8 +1,8 @@
 """``ensemble(network, samples)``: every row of a sample table simulated, in chunks of copies.
 
 Rows that cannot run (a NaN, a negative resistance) are marked without running; the others are
-solved ``chunk_size`` at a time by ``batch.run_chunk`` (memory stays bounded: a chunk keeps the
-last cycle's states of its copies only). Every row runs the same fixed number of cycles
+solved ``chunk_size`` at a time by ``batch.run_chunk`` (memory stays bounded: a chunk keeps its
+copies' cap pressures and flows over the last cycle only). Every row runs the same fixed number of cycles
 (``batch.fixed_cycles``): svZeroDSolver's cycle-to-cycle stopping would give each row its own.
 """
 from __future__ import annotations
@@ -73,15 +73,12 @@ def _network(network: NetworkInput) -> Network:
 
 
 def chunk_rows(network: Network, chunk_size: int) -> int:
-    """Rows per chunk: ``chunk_size``, fewer when the kept states of that many copies would
-    exceed ``MEMORY_BYTES`` (y and ydot over the last cycle, and their list while stepping)."""
+    """Rows per chunk: ``chunk_size``, fewer when the cap states of that many copies over the
+    last cycle (what a chunk keeps) would exceed ``MEMORY_BYTES``."""
     if chunk_size < 1:
         raise InputError(f"chunk_size={chunk_size}: give at least 1 row per chunk", option="chunk_size")
-    from ..solver.assembly import Assembly  # noqa: PLC0415
-
-    unknowns = Assembly(network, 1.0).size
     pts = network.simulation_parameters.number_of_time_pts_per_cardiac_cycle or 1
-    per_row = 4 * 8 * pts * unknowns
+    per_row = 8 * pts * 2 * max(len(caps(network)), 1)
     return int(max(1, min(chunk_size, MEMORY_BYTES // per_row)))
 
 

@@ -56,3 +56,24 @@ def summarise(pressure: np.ndarray, flow: np.ndarray) -> np.ndarray:
         stats = np.stack([series.min(axis=0), series.mean(axis=0), series.max(axis=0)], axis=-1)  # rows, caps, 3
         parts.append(stats.reshape(stats.shape[0], -1))
     return np.concatenate(parts, axis=1)
+
+
+def summaries_of_table(network: Network, table) -> dict[str, float]:
+    """The same summaries from a vessel-based result table of one run (``rom2fmu.simulate``'s
+    ``ResultTable`` or svzerod's DataFrame: ``name`` and ``pressure_in``... columns), read from
+    the cap vessels' columns: what a single run says, to compare an ensemble's row with."""
+    names = np.asarray(table["name"])
+    out: dict[str, float] = {}
+    found: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    for v in network.vessels:
+        rows = names == v.name
+        for cap, end in ((v.inlet_bc, "in"), (v.outlet_bc, "out")):
+            if cap is not None:
+                found[cap] = (np.asarray(table[f"pressure_{end}"], dtype=float)[rows],
+                              np.asarray(table[f"flow_{end}"], dtype=float)[rows])
+    for q, k in zip(QUANTITIES, (0, 1)):
+        for cap, series in found.items():
+            values = series[k]
+            out.update({f"{q}_{cap}_min": float(values.min()), f"{q}_{cap}_mean": float(values.mean()),
+                        f"{q}_{cap}_max": float(values.max())})
+    return out
