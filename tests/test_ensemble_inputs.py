@@ -138,3 +138,31 @@ def test_junction_list_entries_by_index(shared_data):
         ens.resolve(net, "J0.R_poiseuille")
     with pytest.raises(InputError, match="has 3 entries; index from 0 to 2"):
         ens.resolve(net, "J0.R_poiseuille[3]")
+
+
+def test_ensemble_draws_a_design_from_vary_specs(net):
+    result = ens.ensemble(net, vary=["RCR_*.Rd=lognormal(0,0.2)"], n=3, design="lhs", seed=4)
+    direct = ens.ensemble(net, ens.make_design(net, ["RCR_*.Rd=lognormal(0,0.2)"], n=3, kind="lhs", seed=4))
+    np.testing.assert_array_equal(result.summaries, direct.summaries)
+    assert result.design.describe()["vary"] == ["RCR_*.Rd=lognormal(0,0.2)"]
+
+
+@pytest.mark.parametrize("kwargs, said", [
+    ({}, "either samples= .* or vary="),
+    ({"samples": pd.DataFrame({"RCR_0.Rd": [1.0]}), "vary": ["RCR_0.Rd=uniform(0.9,1.1)"]}, "not both"),
+    ({"vary": ["RCR_0.Rd=uniform(0.9,1.1)"]}, "vary= needs n="),
+    ({"samples": pd.DataFrame({"RCR_0.Rd": [1.0]}), "cycles": 0}, "cycles=0"),
+    ({"samples": pd.DataFrame({"RCR_0.Rd": [1.0]}), "chunk_size": 0}, "chunk_size=0"),
+])
+def test_ensemble_refuses_bad_options(net, kwargs, said):
+    with pytest.raises(InputError, match=said):
+        ens.ensemble(net, **kwargs)
+
+
+def test_closed_loop_networks_are_refused():
+    from rom2fmu.network.model import ClosedLoopHeart
+
+    heart = as_network(binary_tree(2, pts_per_cycle=51, cycles=1))
+    heart.closed_loop_heart = ClosedLoopHeart(1.0, [], {})
+    with pytest.raises(InputError, match="closed-loop heart"):
+        ens.ensemble(heart, pd.DataFrame({"RCR_0.Rd": [1.0]}))

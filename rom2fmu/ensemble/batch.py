@@ -104,6 +104,22 @@ def replicate(network: Network, rows: list[dict[ParameterRef, float]]) -> Networ
                    initial_condition=ic, initial_condition_d=icd)
 
 
+def row_network(network: Network, row: dict[ParameterRef, float]) -> Network:
+    """The network of one row alone, block names unchanged (to rerun or export one sample)."""
+    changes = _changes(row)
+
+    def values(block):
+        return apply(block.type, block.values, changes[block.name]) if block.name in changes else block.values
+
+    return dataclasses.replace(
+        network,
+        vessels=[dataclasses.replace(v, values=values(v)) for v in network.vessels],
+        boundary_conditions=[dataclasses.replace(b, values=values(b)) for b in network.boundary_conditions],
+        junctions=[dataclasses.replace(j, values=values(j)) for j in network.junctions],
+        chambers=[dataclasses.replace(c, values=values(c)) for c in network.chambers],
+        valves=[dataclasses.replace(v, values=values(v)) for v in network.valves])
+
+
 @dataclasses.dataclass
 class ChunkResult:
     """Summaries of a chunk's rows ((rows, columns), NaN where a row failed) and the reasons

@@ -19,7 +19,7 @@ from ..errors import InputError
 from ..network.model import Network
 from ..progress import Progress
 from .batch import check_replicable, fixed_cycles, run_chunk
-from .design import Design
+from .design import Design, make_design
 from .samples import SampleInput, Samples, resolve_samples
 from .summaries import caps, summary_columns
 
@@ -82,21 +82,31 @@ def chunk_rows(network: Network, chunk_size: int) -> int:
     return int(max(1, min(chunk_size, MEMORY_BYTES // per_row)))
 
 
-def ensemble(network: NetworkInput, samples: SampleInput | Design, *, cycles: int | None = None,
+def ensemble(network: NetworkInput, samples: SampleInput | Design | None = None, *, vary: list[str] | None = None,
+             n: int | None = None, design: str = "random", seed: int | None = None, cycles: int | None = None,
              chunk_size: int = CHUNK_SIZE, waveforms: bool = False, progress: Progress | None = None) -> EnsembleResult:
     """Simulate ``network`` once per row of ``samples``, rows solved together in chunks.
 
     ``samples``: a DataFrame, a CSV path (columns: parameter paths, ``rom2fmu.ensemble.paths``;
-    values in the network's units) or a ``Design`` (``rom2fmu.ensemble.design``). ``cycles``:
+    values in the network's units) or a ``Design``; or instead ``vary`` specs
+    (``'RCR_*.Rd=lognormal(0,0.2)'``, factors of the network's values) drawn ``n`` times by
+    ``design`` (random, lhs, sobol) with ``seed`` (``rom2fmu.ensemble.design``). ``cycles``:
     cardiac cycles every row runs (default the network's ``number_of_cardiac_cycles``).
     ``waveforms``: also keep the last cycle's cap pressures and flows. A row that fails is
-    marked in ``errors`` with its reason; the others go on. Bad columns raise ``InputError``.
+    marked in ``errors`` with its reason; the others go on. Bad input (a column or spec naming
+    nothing, both or neither of samples and vary) raises ``InputError`` before anything runs.
     """
     net = _network(network)
     check_replicable(net)
     net = fixed_cycles(net, cycles)
-    design = samples if isinstance(samples, Design) else None
-    table = resolve_samples(net, design.samples if design is not None else samples)
+    if (samples is None) == (not vary):
+        raise InputError("give either samples= (a table) or vary= specs with n=, not both or neither", option="samples")
+    if vary:
+        if n is None:
+            raise InputError("vary= needs n=, the number of samples to draw", option="n")
+        samples = make_design(net, list(vary), n, design, seed)
+    drawn = samples if isinstance(samples, Design) else None
+    table = resolve_samples(net, drawn.samples if drawn is not None else samples)
     cap_list = caps(net)
     columns = summary_columns(cap_list)
     n = len(table)
@@ -123,4 +133,4 @@ def ensemble(network: NetworkInput, samples: SampleInput | Design, *, cycles: in
     settings = {"cycles": net.simulation_parameters.number_of_cardiac_cycles, "rows_per_chunk": per_chunk,
                 "time_pts_per_cycle": pts, "seconds": elapsed,
                 "rows_per_second": len(todo) / elapsed if elapsed > 0 else None}
-    return EnsembleResult(net, table, columns, summaries, errors, settings, design, wave, [c.name for c in cap_list])
+    return EnsembleResult(net, table, columns, summaries, errors, settings, drawn, wave, [c.name for c in cap_list])
