@@ -27,7 +27,7 @@ from ..errors import InputError
 from ..network.model import BoundaryCondition, Chamber, Junction, Network, Valve, Vessel
 from ..solver.simulator import Simulator
 from .paths import ParameterRef, apply
-from .summaries import Cap, caps, summarise
+from .summaries import caps, summarise
 
 log = logging.getLogger("rom2fmu")
 
@@ -62,6 +62,11 @@ def fixed_cycles(network: Network, cycles: int | None) -> Network:
     return dataclasses.replace(network, simulation_parameters=fixed)
 
 
+def _copy_name(name: str, k: int) -> str:
+    """The name of block ``name`` in copy ``k``."""
+    return f"{name}{COPY_SEPARATOR}{k}"
+
+
 def _changes(row: dict[ParameterRef, float]) -> dict[str, dict[tuple[str, int | None], float]]:
     out: dict[str, dict[tuple[str, int | None], float]] = {}
     for ref, value in row.items():
@@ -82,7 +87,7 @@ def replicate(network: Network, rows: list[dict[ParameterRef, float]]) -> Networ
     n_vessels = len(network.vessels)
     for k, row in enumerate(rows):
         def rename(name: str, k: int = k) -> str:
-            return f"{name}{COPY_SEPARATOR}{k}"
+            return _copy_name(name, k)
 
         changes = _changes(row)
 
@@ -151,11 +156,11 @@ def last_cycle(sim: Simulator, columns: np.ndarray) -> np.ndarray:
     return kept
 
 
-def _solve(network: Network, rows: list[dict[ParameterRef, float]], cap_list: list[Cap], waveforms: bool):
+def _solve(network: Network, rows: list[dict[ParameterRef, float]], waveforms: bool):
     """Run the copies together; summaries (and waveforms) of every row. Raises on failure."""
     combined = replicate(network, rows)
     sim = Simulator(combined)
-    cols = np.array([[[sim.index(c.pressure), sim.index(c.flow)] for c in caps(network, lambda n, k=k: f"{n}{COPY_SEPARATOR}{k}")]
+    cols = np.array([[[sim.index(c.pressure), sim.index(c.flow)] for c in caps(network, lambda n, k=k: _copy_name(n, k))]
                      for k in range(len(rows))], dtype=np.int64)  # rows, caps, (P, Q)
     with np.errstate(all="ignore"):
         kept = last_cycle(sim, cols)
@@ -171,7 +176,7 @@ def run_chunk(network: Network, rows: list[dict[ParameterRef, float]], waveforms
     splits the chunk in halves until the failing rows are alone (see the module docstring)."""
     cap_list = caps(network)
     try:
-        summaries, wave = _solve(network, rows, cap_list, waveforms)
+        summaries, wave = _solve(network, rows, waveforms)
         return ChunkResult(summaries, [None] * len(rows), wave)
     except _FAILURES as err:
         if len(rows) == 1:

@@ -1,7 +1,8 @@
 """``ensemble(network, samples)``: every row of a sample table simulated, in chunks of copies.
 
 Rows that cannot run (a NaN, a negative resistance) are marked without running; the others are
-solved ``chunk_size`` at a time by ``batch.run_chunk`` (memory stays bounded: a chunk keeps its
+solved ``chunk_size`` at a time by ``batch.run_chunk``, here or as tasks of an executor (a Dask
+client: each chunk one task, whose result does not depend on where it ran) (memory stays bounded: a chunk keeps its
 copies' cap pressures and flows over the last cycle only). Every row runs the same fixed number of cycles
 (``batch.fixed_cycles``): svZeroDSolver's cycle-to-cycle stopping would give each row its own.
 """
@@ -82,9 +83,22 @@ def chunk_rows(network: Network, chunk_size: int) -> int:
     return int(max(1, min(chunk_size, MEMORY_BYTES // per_row)))
 
 
+def _chunk_results(net: Network, table: Samples, chunks: list[list[int]], waveforms: bool, executor: Any):
+    """(row ids, ``ChunkResult``) of each chunk, in order: run here one after the other, or all
+    submitted to ``executor`` at once (each chunk one task) and collected as they come."""
+    if executor is None:
+        for ids in chunks:
+            yield ids, run_chunk(net, [table.row(i) for i in ids], waveforms)
+        return
+    futures = [(ids, executor.submit(run_chunk, net, [table.row(i) for i in ids], waveforms)) for ids in chunks]
+    for ids, future in futures:
+        yield ids, future.result()
+
+
 def ensemble(network: NetworkInput, samples: SampleInput | Design | None = None, *, vary: list[str] | None = None,
              n: int | None = None, design: str = "random", seed: int | None = None, cycles: int | None = None,
-             chunk_size: int = CHUNK_SIZE, waveforms: bool = False, progress: Progress | None = None) -> EnsembleResult:
+             chunk_size: int = CHUNK_SIZE, waveforms: bool = False, executor: Any = None,
+             progress: Progress | None = None) -> EnsembleResult:
     """Simulate ``network`` once per row of ``samples``, rows solved together in chunks.
 
     ``samples``: a DataFrame, a CSV path (columns: parameter paths, ``rom2fmu.ensemble.paths``;
@@ -92,7 +106,10 @@ def ensemble(network: NetworkInput, samples: SampleInput | Design | None = None,
     (``'RCR_*.Rd=lognormal(0,0.2)'``, factors of the network's values) drawn ``n`` times by
     ``design`` (random, lhs, sobol) with ``seed`` (``rom2fmu.ensemble.design``). ``cycles``:
     cardiac cycles every row runs (default the network's ``number_of_cardiac_cycles``).
-    ``waveforms``: also keep the last cycle's cap pressures and flows. A row that fails is
+    ``waveforms``: also keep the last cycle's cap pressures and flows. ``executor``: where the
+    chunks run, anything with ``submit(fn, *args)`` returning a future with ``result()`` (a
+    ``dask.distributed.Client`` for a Dask cluster, a ``concurrent.futures.ProcessPoolExecutor``);
+    default this process, one chunk after the other. A row that fails is
     marked in ``errors`` with its reason; the others go on. Bad input (a column or spec naming
     nothing, both or neither of samples and vary) raises ``InputError`` before anything runs.
     """
@@ -119,15 +136,16 @@ def ensemble(network: NetworkInput, samples: SampleInput | Design | None = None,
     progress = progress or Progress.silent()
     progress.stage(f"ensemble: {len(todo)} rows in chunks of {per_chunk}")
     start = time.perf_counter()
-    for begin in range(0, len(todo), per_chunk):
-        ids = todo[begin:begin + per_chunk]
-        result = run_chunk(net, [table.row(i) for i in ids], waveforms)
+    chunks = [todo[b:b + per_chunk] for b in range(0, len(todo), per_chunk)]
+    done = 0
+    for ids, result in _chunk_results(net, table, chunks, waveforms, executor):
         summaries[ids] = result.summaries
         for i, why in zip(ids, result.errors):
             errors[i] = why
         if wave is not None:
             wave[ids] = result.waveforms
-        progress.update((begin + len(ids)) / max(len(todo), 1))
+        done += len(ids)
+        progress.update(done / max(len(todo), 1))
     progress.done()
     elapsed = time.perf_counter() - start
     settings = {"cycles": net.simulation_parameters.number_of_cardiac_cycles, "rows_per_chunk": per_chunk,
