@@ -71,11 +71,11 @@ def test_pulsatile_one_d_agrees_with_zero_d_at_the_caps_and_along_the_vessel(fig
     assert len(prof["path_cm"]) == 4  # proximal, stenosis and distal segments: four stations
     zero, one = np.diff(prof["zerod_mmhg"]), np.diff(prof["oned_mmhg"])
     # at peak systole (23 mL/s) nearly all of the drop is across the stenosis segment, in both;
-    # the 1D's is 21 % larger (measured 6.21 vs 5.13 mmHg): its stenosis segment keeps the
-    # throat area over the whole 3.9 cm of the reference's cut, where the 0D integrates the
-    # sampled lumen (see the steady tests)
+    # the 1D's is 6 % larger (measured 5.33 vs 5.04 mmHg): its stenosis segment keeps the
+    # throat area over the 1.76 cm of the cut, where the 0D integrates the sampled lumen (see
+    # the steady tests)
     assert zero[1] < -4.5 and abs(zero[1]) > 0.9 * abs(zero.sum())
-    assert 1.1 < one[1] / zero[1] < 1.35
+    assert 1.0 < one[1] / zero[1] < 1.15
 
 
 def test_steady_drops_are_taken_at_steady_flow(figures):
@@ -108,7 +108,9 @@ def test_zero_d_viscous_term_is_the_lubrication_value_of_the_sliced_lumen(figure
     assert [x["name"] for x in segs] == ["branch0_seg0", "branch0_seg1", "branch0_seg2"]
     lengths = [x["length_cm"] for x in segs]
     assert sum(lengths) == pytest.approx(10.0, rel=0.005)
-    assert lengths[1] > 2.0  # the stenosis segment is longer than the narrowing
+    # the stenosis segment spans the 2 cm narrowing to where the lumen is back within 5 % of its
+    # healthy area (measured 1.76 cm)
+    assert 1.5 < lengths[1] < 2.0
     # measured 31.71 against 31.19: the sliced throat is 1.1 % below the implicit function's
     assert s["zerod"]["R_poiseuille"] == pytest.approx(s["analytic"]["R_poiseuille"], rel=0.03)
 
@@ -134,13 +136,13 @@ def test_one_d_drop_is_the_wan_loss_at_its_distended_areas(figures):
         a0, a1 = area["branch0_seg0.outlet"][k], area["branch0_seg1.inlet"][k]
         la = 0.83 * segs["branch0_seg1"]["length_cm"] + 1.64 * math.sqrt(4 * a1 / math.pi)
         dp += 8 * math.pi * MU * la * q / a1**2 + 0.5 * KT_STENOSIS * RHO * (a0 / a1 - 1) ** 2 * q * q / a0**2
-        # measured within 0.03 / 0.09 / 0.31 % at 5 / 10 / 20 mL/s (the rest: convection, as
-        # the pressure drop narrows the lumen along the segment)
-        assert s["oned"]["dp"][k] == pytest.approx(dp, rel=0.005)
+        # measured within 0.55 % at 20 mL/s (the rest: convection, as the pressure drop narrows
+        # the lumen along the segment, and the tapered ends of the proximal and distal segments)
+        assert s["oned"]["dp"][k] == pytest.approx(dp, rel=0.01)
         # distended: the 1D lumen is wider than the 0D's unloaded one
         assert a0 > segs["branch0_seg0"]["area_out_cm2"] and a1 > segs["branch0_seg1"]["area_in_cm2"]
     ratio = np.array(s["oned"]["dp"]) / np.array(s["zerod"]["dp"])
     # so the 1D is above the 0D, most where the viscous term weighs most: its throat area held
-    # over the 3.9 cm segment and La > L; at high flow the distended lumen narrows the gap
-    # (measured 1.93 / 1.54 / 1.27)
-    assert ratio[0] > ratio[1] > ratio[2] > 1.1 and ratio[0] < 2.2
+    # over the 1.76 cm segment and La > L; at high flow the distended lumen narrows the gap
+    # (measured 1.43 / 1.24 / 1.10)
+    assert ratio[0] > ratio[1] > ratio[2] > 1.05 and ratio[0] < 1.6

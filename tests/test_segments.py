@@ -38,9 +38,16 @@ def test_isolated_stenosis_is_found_where_the_reference_pairing_misses_it():
     assert f[0] == pytest.approx(float(stenosis_factor(2.0, 0.5)), rel=1e-9)
     _, f_ref = detect_stenoses(a, reference_pairing=True)
     assert f_ref.size == 0  # one minimum, no interior maximum: the reference drops it
-    (seg,) = automatic_segments(0, s, a)
-    assert seg.stenosis_factor == pytest.approx(2.25, rel=1e-9)
-    assert seg.length_cm == 10.0 and seg.area_in_cm2 == pytest.approx(2.0) and seg.area_out_cm2 == pytest.approx(2.0)
+    # alone in the branch it still gets its own segment, cut where the lumen is back within 5 %
+    # of the healthy area on each side (the dip's ends), so a 1D model gets its stenosis loss
+    prox, sten, dist = automatic_segments(0, s, a)
+    assert [x.stenosis for x in (prox, sten, dist)] == [False, True, False]
+    assert sten.stenosis_factor == pytest.approx(2.25, rel=1e-9) and prox.stenosis_factor == dist.stenosis_factor == 0
+    assert sten.area_in_cm2 == sten.area_out_cm2 == pytest.approx(0.5)
+    for x in (prox, dist):
+        assert 0.95 * 2.0 <= max(x.area_in_cm2, x.area_out_cm2) and min(x.area_in_cm2, x.area_out_cm2) <= 2.0
+    assert prox.length_cm + sten.length_cm + dist.length_cm == pytest.approx(10.0)
+    assert 4.0 < prox.length_cm < 5.0 and sten.start_cm + sten.length_cm / 2 == pytest.approx(5.0, abs=0.01)
 
 
 def test_largest_middle_stenosis_splits_the_branch_in_three():

@@ -185,28 +185,50 @@ def automatic_segments(branch: int, path_cm: np.ndarray, area_cm2: np.ndarray,
                        reference_pairing: bool = False) -> list[Segment]:
     """Cut one branch at its largest stenosis, as the reference's automatic mode does.
 
-    Fewer than three stenoses, or the largest one first or last: one segment with the sum of
-    f. Otherwise proximal, stenosis and distal segments split at the throats next to the
-    largest stenosis, with f = [sum before, largest, sum after]. The stenosis segment carries
-    the throat area at both ends (the reference's choice: it keeps the narrowing's Poiseuille
-    resistance); the proximal and distal segments end at the areas of the neighbouring throats.
+    Proximal, stenosis and distal segments split at the throats next to the largest stenosis,
+    with f = [sum before, largest, sum after]. The stenosis segment carries the throat area at
+    both ends (the reference's choice: it keeps the narrowing's Poiseuille resistance); the
+    proximal and distal segments end at the areas of the cut points. A side of the largest
+    stenosis with no throat before the branch end is cut where the lumen has recovered (the
+    area back within ``STENOSIS_MIN_AREA_REDUCTION`` of the healthy area on that side): the
+    reference cut there at slicing-noise throats, which the noise threshold now drops, and an
+    isolated narrowing keeps its own segment (and its 1D stenosis loss). No stenosis, or none
+    whose narrowing leaves room for a proximal and a distal segment: one segment with the sum of f.
     """
     i_min, f = detect_stenoses(area_cm2, reference_pairing)
     length = path_cm[-1]
     whole = [_segment(branch, 0, 0.0, length, area_cm2[0], area_cm2[-1], f.sum(), path_cm, area_cm2)]
-    if len(f) < 3:
+    if not len(f):
         return whole
     i = int(np.argmax(f))
-    if i == 0 or i == len(f) - 1:
+    throat = int(i_min[i])
+    if reference_pairing or len(i_min) >= 3:
+        if len(f) < 3 or i == 0 or i == len(f) - 1:
+            return whole
+        before, after = int(i_min[i - 1]), int(i_min[i + 1])
+    else:
+        before = int(i_min[i - 1]) if i > 0 else _recovered(area_cm2, throat, -1)
+        after = int(i_min[i + 1]) if i < len(f) - 1 else _recovered(area_cm2, throat, 1)
+    if not 0 < before < throat < after < len(area_cm2) - 1:
         return whole
-    p_before, p_after = path_cm[i_min[i - 1]], path_cm[i_min[i + 1]]
-    throat = area_cm2[i_min[i]]
     return [
-        _segment(branch, 0, 0.0, p_before, area_cm2[0], area_cm2[i_min[i - 1]], f[:i].sum(), path_cm, area_cm2),
-        _segment(branch, 1, p_before, p_after, throat, throat, f[i], path_cm, area_cm2, stenosis=True),
-        _segment(branch, 2, p_after, length, area_cm2[i_min[i + 1]], area_cm2[-1], f[i + 1:].sum(), path_cm,
+        _segment(branch, 0, 0.0, path_cm[before], area_cm2[0], area_cm2[before], f[:i].sum(), path_cm, area_cm2),
+        _segment(branch, 1, path_cm[before], path_cm[after], area_cm2[throat], area_cm2[throat], f[i], path_cm,
+                 area_cm2, stenosis=True),
+        _segment(branch, 2, path_cm[after], length, area_cm2[after], area_cm2[-1], f[i + 1:].sum(), path_cm,
                  area_cm2),
     ]
+
+
+def _recovered(area_cm2: np.ndarray, throat: int, step: int) -> int:
+    """The first sample from ``throat`` in direction ``step`` (-1 or 1) where the area is back
+    within ``STENOSIS_MIN_AREA_REDUCTION`` of the largest area on that side (0 or the last
+    index when it never is)."""
+    side = area_cm2[throat::step] if step > 0 else area_cm2[throat::-1]
+    healthy = side.max()
+    back = np.flatnonzero(side >= (1.0 - STENOSIS_MIN_AREA_REDUCTION) * healthy)
+    k = int(back[0]) if len(back) else len(side) - 1
+    return throat + step * k
 
 
 def fitted_segments(branch: int, path_cm: np.ndarray, area_cm2: np.ndarray, n: int,
