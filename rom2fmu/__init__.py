@@ -31,14 +31,16 @@ _API = {
     "load_network": "rom2fmu.pipeline",
     "simulate": "rom2fmu.pipeline",
     "calibrate": "rom2fmu.calibration",
+    "ensemble": "rom2fmu.ensemble",
     "InputError": "rom2fmu.errors",
 }
 
 __all__ = ["BuildOptions", "InputError", "build_centerline", "build_network", "build_oned", "build_tree",
-           "calibrate", "export_fmu", "load_network", "simulate"]
+           "calibrate", "ensemble", "export_fmu", "load_network", "simulate"]
 
 if TYPE_CHECKING:
     from rom2fmu.calibration import calibrate
+    from rom2fmu.ensemble import ensemble
     from rom2fmu.errors import InputError
     from rom2fmu.pipeline import (BuildOptions, build_centerline, build_network, build_oned, build_tree,
                                   export_fmu, load_network, simulate)

@@ -19,7 +19,8 @@ OTHER_FLAGS = {"outlets": "--outlets", "inlet_pressure": "--inlet-pressure", "ou
                "input_extrapolation": "--input-extrapolation",
                "mean_pressure_mmHg": "--target-pressure", "length_unit": "--units",
                "force": "--force", "backend": "--solver", "network": "--network", "period": "--period", "mapping": "--mapping",
-               "from_results": "--from-results"}
+               "from_results": "--from-results", "samples": "--samples", "vary": "--vary", "n": "-n",
+               "design": "--design", "seed": "--seed", "chunk_size": "--chunk-size"}
 
 
 

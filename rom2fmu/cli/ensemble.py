@@ -1,0 +1,38 @@
+"""``rom2fmu ensemble``: one network run for many parameter sets, solved together in chunks;
+per-row cap summaries as Parquet (``rom2fmu.ensemble``)."""
+from __future__ import annotations
+
+import argparse
+
+from rom2fmu.cli.options import progress_display
+
+
+def add(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "ensemble", help="many parameter sets of one network in one batched run: cap summaries per row (Parquet)",
+        description="Rows from --samples (columns: parameter paths such as RCR_0.Rd, branch3_seg0.stenosis_coefficient, "
+        "INFLOW.scale, RCR_*.Rd) or drawn from --vary specs (a factor of the network's value: "
+        "'RCR_*.Rd=lognormal(0,0.2)', 'INFLOW.scale=uniform(0.8,1.2)').")
+    p.add_argument("network", help="svZeroDSolver network (.json)")
+    p.add_argument("-o", "--output", required=True, help="result table (.parquet), a JSON of the design beside it")
+    p.add_argument("--samples", metavar="CSV", help="parameter sets, one a row (values in the network's units)")
+    p.add_argument("--vary", action="append", metavar="SPEC", help="PATH=dist(args); repeat for several")
+    p.add_argument("-n", type=int, help="rows to draw for --vary")
+    p.add_argument("--design", choices=("random", "lhs", "sobol"), default="random", help="how --vary rows are drawn")
+    p.add_argument("--seed", type=int, help="the same seed gives the same rows")
+    p.add_argument("--cycles", type=int, help="cardiac cycles every row runs (default the network's)")
+    p.add_argument("--chunk-size", type=int, default=128, help="rows solved together (default 128)")
+    p.add_argument("--waveforms", action="store_true", help="also write the last cycle's cap waveforms (.npz)")
+    p.add_argument("--quiet", action="store_true", help="no progress display")
+
+
+def run(args: argparse.Namespace) -> int:
+    from rom2fmu.ensemble import ensemble
+
+    result = ensemble(args.network, args.samples, vary=args.vary, n=args.n, design=args.design, seed=args.seed,
+                      cycles=args.cycles, chunk_size=args.chunk_size, waveforms=args.waveforms,
+                      progress=progress_display(args))
+    paths = result.write(args.output)
+    print(f"rom2fmu: {len(result.errors)} rows, {len(result.failed)} failed (reasons in the error column); "
+          f"written to {', '.join(str(p) for p in paths)}")
+    return 0
