@@ -51,7 +51,7 @@ def test_demo_aorta_same_branches_and_junctions(demo_aorta):
     assert ours.bifurcation_id.max() == theirs.bifurcation_id.max() == 0
     for cap in ours.caps:
         assert _branch_ending_at(ours, cap) == _branch_ending_at(theirs, cap)
-    assert report.inlet == "cap_aorta" and report.inlet_reason == "named by --inlet"
+    assert report.inlet == "cap_aorta" and report.inlet_reason == "named by inlet="
     assert report.cap_names == ["cap_aorta", "cap_right_iliac", "cap_aorta_2"]
     assert set(report.timings_s) == {"read", "caps", "centerlines", "sections", "labelling"}
     _assert_one_tree(ours)

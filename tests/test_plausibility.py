@@ -45,7 +45,7 @@ def test_five_litres_into_a_cerebral_tree_is_flagged_with_its_numbers():
     assert set(found) == {"mean inlet velocity", "mean inlet pressure", "peak inlet pressure"}
     assert found["mean inlet velocity"].value == pytest.approx(83.3 / 0.24, rel=1e-3)
     assert found["mean inlet velocity"].message.startswith("mean inlet velocity 347 cm/s (83.3 mL/s through 0.24 cm^2)")
-    assert "mm^3/s" in found["mean inlet velocity"].message and "--cardiac-output" in found["mean inlet velocity"].message
+    assert "mm^3/s" in found["mean inlet velocity"].message and "cardiac_output_l_min=" in found["mean inlet velocity"].message
     assert found["mean inlet pressure"].value == pytest.approx(471.0, rel=1e-3)
     assert found["peak inlet pressure"].value == pytest.approx(2044.0, rel=1e-3)
 
@@ -54,7 +54,7 @@ def test_too_little_flow_and_low_pressure_name_their_causes():
     t, q = _cycle(0.002, 0.001)  # 2 mL/s taken as mm^3/s: a thousand times too little
     _, p = _cycle(1.0 * MMHG, 0.5 * MMHG)
     found = {f.check: f.message for f in check_result(t, q, p, 1.0)}
-    assert "--flow-units" in found["mean inlet velocity"]
+    assert "flow_unit=" in found["mean inlet velocity"]
     assert found["mean inlet pressure"].startswith("mean inlet pressure 1 mmHg is outside 5-160 mmHg")
 
 

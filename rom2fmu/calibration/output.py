@@ -22,10 +22,17 @@ from .residual import BlockGroup
 CALIBRATION_KEYS = ("y", "dy", "calibration_parameters")
 
 
+#: R, C and L the fit leaves below zero by less than this are rounding of an exact zero (a
+#: junction outlet without resistance), written as 0 so the network stays valid
+ROUNDING_BELOW_ZERO = 1e-12
+
+
 def _block_values(group: BlockGroup, row: np.ndarray) -> dict[str, Any]:
     """One block's parameters from its row of slot values (lists for list parameters)."""
     out: dict[str, Any] = {}
     for slot, value in zip(group.slots, row):
+        if slot.name in ("R_poiseuille", "C", "L") and -ROUNDING_BELOW_ZERO < value < 0.0:
+            value = 0.0
         if slot.column is None:
             out[slot.name] = float(value)
         else:
