@@ -175,8 +175,9 @@ def _refuse_replacing_other_files(folder: Path) -> None:
         return
     if not folder.is_dir():
         raise InputError(f"-o {folder}: is a file; with --fidelity give a folder for the model and its results")
-    ours = {"network.json", "results.csv", "model.in"}
-    other = [p.name for p in folder.iterdir() if p.name not in ours and not p.name.endswith((".dat", "results.csv"))]
+    from rom2fmu.oned.output import is_result_file
+
+    other = [p.name for p in folder.iterdir() if not (is_result_file(p) or p.name == "network.json")]
     if other:
         raise InputError(f"-o {folder}: holds {len(other)} file(s) a build does not write (e.g. {other[0]!r}), which "
                          "replacing the folder would delete; give a new or empty folder")

@@ -89,7 +89,7 @@ def write_results(result: OneDResult, outdir: str | os.PathLike[str]) -> list[Pa
     if outdir.exists() and not outdir.is_dir():
         raise InputError(f"{outdir}: is a file; give a folder for the 1D results (-o OUTDIR)")
     if outdir.is_dir():
-        foreign = [p.name for p in outdir.iterdir() if not _is_result_file(p)]
+        foreign = [p.name for p in outdir.iterdir() if not is_result_file(p)]
         if foreign:
             raise InputError(f"{outdir}: holds {len(foreign)} file(s) that are not 1D results (e.g. {foreign[0]!r}), "
                              "which replacing the folder would delete; give a new or empty folder")
@@ -107,7 +107,8 @@ def write_results(result: OneDResult, outdir: str | os.PathLike[str]) -> list[Pa
     return [outdir / n for n in names]
 
 
-def _is_result_file(path: Path) -> bool:
+def is_result_file(path: Path) -> bool:
+    """Whether ``path`` is a file a 1D run writes into its folder (``.dat``, ``*results.csv``, ``model.in``)."""
     return path.is_file() and (path.suffix == ".dat" or path.name.endswith("results.csv") or path.name == "model.in")
 
 
