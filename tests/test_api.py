@@ -88,3 +88,16 @@ def test_unknown_options_and_bad_values_are_input_errors(demo_tree):
 
 def test_all_lists_exactly_the_lazy_names():
     assert sorted(rom2fmu.__all__) == sorted(rom2fmu._API)
+
+
+def test_every_build_option_has_its_flag():
+    """The CLI builds BuildOptions from its flags: a field without a flag would be unreachable
+    from the command line, and a flag's dest that is no field would fail."""
+    from rom2fmu.cli import build_parser
+    from rom2fmu.cli.options import BUILD_FLAGS
+
+    assert set(BUILD_FLAGS) == {f.name for f in dataclasses.fields(rom2fmu.BuildOptions)}
+    build = build_parser()._subparsers._group_actions[0].choices["build"]
+    dests = {a.dest: a.option_strings for a in build._actions}
+    for field, flag in BUILD_FLAGS.items():
+        assert flag in dests[field], field
