@@ -361,15 +361,16 @@ FMU_OUTLETS = ("internal", "external")
 
 
 def export_fmu(network: Network | dict[str, Any] | PathLike, path: PathLike, *, inlet_pressure: bool = False,
-               outlets: str = "internal", input_extrapolation: bool = False, source: str | None = None,
+               outlets: str = "internal", input_extrapolation: bool = True, source: str | None = None,
                progress: Progress | None = None) -> Path:
     """Write the FMI 2.0 co-simulation FMU of a 0D network to ``path`` (``.fmu``, atomically).
 
     ``inlet_pressure``: the inlet is driven by pressure (input ``P_in``, output ``Q_in``) instead
     of flow. ``outlets`` "external": every outlet becomes a port (input ``P_<cap>``, output
-    ``Q_<cap>``) without its own condition. ``input_extrapolation``: inputs a master sets without
-    derivatives are extrapolated from their last two communication points instead of held (the
-    FMU's fixed parameter of that name; masters such as ``fmpy simulate --input-file``).
+    ``Q_<cap>``) without its own condition. ``input_extrapolation`` (default): inputs a master sets
+    without derivatives are extrapolated from their last two communication points (masters such
+    as ``fmpy simulate --input-file``); False holds them over a step (the FMU's fixed parameter of
+    that name, which a master may also set).
     Returns the written path.
     """
     from rom2fmu.fmu.export import build_fmu  # noqa: PLC0415
@@ -382,6 +383,6 @@ def export_fmu(network: Network | dict[str, Any] | PathLike, path: PathLike, *, 
                       outlets_external=outlets == "external", input_extrapolation=input_extrapolation,
                       progress=progress)
     log.info("FMU %s written to %s%s; `rom2fmu info %s` lists its variables", built.model_identifier, built.path,
-             "" if built.loader_compiled else " (no C compiler: Python hosts only, inputs held over a step)",
+             "" if built.loader_compiled else " (no C compiler: Python hosts only, no input derivatives)",
              built.path)
     return Path(built.path)

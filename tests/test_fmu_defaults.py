@@ -1,8 +1,13 @@
 """A master's defaults give the right answer: the default experiment runs at the model's own
-step, and with ``input_extrapolation`` an input file without derivatives stays within 1 %."""
+step, and an input file without derivatives stays within 1 % (inputs are extrapolated from their
+last two communication points unless ``input_extrapolation`` is 0)."""
 from __future__ import annotations
 
+import subprocess
+import sys
+
 import fmpy
+import fmpy.util
 import numpy as np
 import pytest
 
@@ -30,14 +35,15 @@ def _input_file(network) -> np.ndarray:
 
 @pytest.mark.parametrize("case", ["narrow", "0104_0001"])
 def test_fmpy_defaults_with_an_input_file_match_the_solver(case, shared_data, tmp_path):
-    """``fmpy.simulate_fmu(fmu, input=table)`` with everything else at fmpy's defaults (no input
-    derivatives, its step from the default experiment): P_in within 1 % of its range of the
-    solver's run over the default experiment; holding the input instead is several times off
-    (with 16 ms steps from the former 8-cycle default experiment: 56 % on 0104)."""
+    """An FMU exported with the defaults, ``fmpy simulate net.fmu --input-file in.csv`` with everything
+    else at fmpy's defaults (no input derivatives, its step from the default experiment): P_in
+    within 1 % of its range of the solver's run over the default experiment; holding the input
+    instead (``input_extrapolation`` 0) is several times off (with 16 ms steps from the former
+    8-cycle default experiment: 56 % on 0104)."""
     net = _narrow_bifurcation() if case == "narrow" else load_network(
         shared_data / "vmr_calibrated_0d" / f"{case}_optimal_from_0d.json")
     path = tmp_path / "net.fmu"
-    build_fmu(net, path, input_extrapolation=True)
+    build_fmu(net, path)
     experiment = fmpy.read_model_description(str(path)).defaultExperiment
     net.simulation_parameters.output_all_cycles = True
     sim, t, ys, _ = run(net)
@@ -45,15 +51,23 @@ def test_fmpy_defaults_with_an_input_file_match_the_solver(case, shared_data, tm
     assert float(experiment.stopTime) <= MASTER_MAX_STEPS * sim.dt * (1 + 1e-9)  # fmpy keeps that step
     keep = t <= float(experiment.stopTime) + 1e-9
     reference = ys[keep, sim.bc_node("INFLOW")[0]]
+    inflow = tmp_path / "in.csv"
+    np.savetxt(inflow, _input_file(net).tolist(), delimiter=",", header="time,Q_in", comments="", fmt="%.17g")
     errors = {}
-    for extrapolate in (1.0, 0.0):
-        result = fmpy.simulate_fmu(str(path), input=_input_file(net), output=["P_in"],
-                                   start_values={"input_extrapolation": extrapolate})
+    for extrapolate in ("default", "0"):
+        out = tmp_path / f"out_{extrapolate}.csv"
+        # the command a user types: fmpy simulate net.fmu --input-file in.csv --output-file out.csv
+        command = [sys.executable, "-m", "fmpy", "simulate", str(path), "--input-file", str(inflow),
+                   "--output-file", str(out), "--output-variables", "P_in"]
+        if extrapolate != "default":
+            command += ["--start-values", "input_extrapolation", extrapolate]
+        subprocess.run(command, check=True, capture_output=True, timeout=300)
+        result = fmpy.util.read_csv(str(out))
         assert result["time"][1] - result["time"][0] == pytest.approx(sim.dt, rel=1e-9)
         p_in = np.interp(t[keep], result["time"], result["P_in"])
         errors[extrapolate] = np.abs(p_in - reference).max() / np.ptp(reference)
-    assert errors[1.0] < 0.01, errors
-    assert errors[0.0] > 3 * errors[1.0], errors
+    assert errors["default"] < 0.01, errors
+    assert errors["0"] > 3 * errors["default"], errors
 
 
 def test_inflow_source_builtin_runs_the_source_inflow_alone(tmp_path):
@@ -77,4 +91,4 @@ def test_inflow_source_builtin_runs_the_source_inflow_alone(tmp_path):
     assert np.ptp(held["P_in"]) < 1e-4 * np.ptp(own["P_in"])
     text = describe_fmu(path)
     assert "fmpy simulate net.fmu --start-values inflow_source 1 --show-plot" in text
-    assert "fmpy simulate net.fmu --input-file in.csv --start-values input_extrapolation 1" in text
+    assert "fmpy simulate net.fmu --input-file in.csv --output-file out.csv --show-plot" in text

@@ -170,6 +170,7 @@ def test_external_outlets_closed_by_the_master_reproduce_the_internal_rcr(tmp_pa
 
 def test_tunable_parameter_and_time_step_match_the_solver(demo):
     s = open_slave(demo)
+    s.set(input_extrapolation=0.0)  # inputs held over each step, as the solver's reference holds them
     s.initialize()
     s.set(dt=0.002)
     got = []

@@ -190,6 +190,7 @@ def add_fmu_options(p: argparse.ArgumentParser) -> None:
     f.add_argument("--outlets", choices=("internal", "external"), default="internal",
                    help="external: every outlet becomes a port (input P_<cap>, output Q_<cap>) without "
                    "its own condition, for coupling external boundary models (default internal)")
-    f.add_argument("--input-extrapolation", action="store_true",
-                   help="extrapolate inputs a master sets without derivatives from their last two communication "
-                   "points (masters such as `fmpy simulate --input-file`); default: hold them over a step")
+    f.add_argument("--hold-inputs", dest="input_extrapolation", action="store_false",
+                   help="hold an input a master sets without derivatives constant over a step (start value of "
+                   "the FMU's input_extrapolation: 0); default: extrapolate it from its last two communication "
+                   "points, which keeps masters such as `fmpy simulate --input-file` within 1 %% of the solver")

@@ -16,7 +16,6 @@ BUILD_FLAGS = {
 }
 #: keywords of the other library calls the CLI makes -> their flags
 OTHER_FLAGS = {"outlets": "--outlets", "inlet_pressure": "--inlet-pressure", "output": "-o",
-               "input_extrapolation": "--input-extrapolation",
                "mean_pressure_mmHg": "--target-pressure", "length_unit": "--units",
                "force": "--force", "backend": "--solver", "network": "--network", "period": "--period", "mapping": "--mapping",
                "from_results": "--from-results", "samples": "--samples", "vary": "--vary", "n": "-n",

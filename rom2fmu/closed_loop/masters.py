@@ -51,6 +51,11 @@ class _Unit:
         self.fmu.instantiate()
         self.fmu.setupExperiment(startTime=0.0)
         self.fmu.enterInitializationMode()
+        if "input_extrapolation" in self.vr:
+            # explicit coupling gives each input once per step and means it to be held (it is the
+            # other unit's value at the step's end), implicit coupling gives derivatives: no
+            # extrapolation, which is for masters that sample a signal at the step's start
+            self.fmu.setReal([self.vr["input_extrapolation"]], [0.0])
         for key, value in parameters.items():
             if key not in self.vr:
                 raise InputError(f"{path}: {key}: the {name} FMU has no such parameter; "

@@ -89,7 +89,7 @@ def _default_experiment(network: Network, dt: float) -> dict[str, float]:
 
 
 def build_fmu(network: Network, output: str | os.PathLike[str], *, source: str = "network",
-              inlet_pressure: bool = False, outlets_external: bool = False, input_extrapolation: bool = False,
+              inlet_pressure: bool = False, outlets_external: bool = False, input_extrapolation: bool = True,
               with_loader: bool = True,
               model_name: str | None = None, progress: Progress | None = None) -> BuiltFmu:
     """Write ``network`` as an FMI 2.0 co-simulation FMU to ``output`` (atomically).

@@ -18,8 +18,7 @@ def _commands(path: str | os.PathLike[str], names: set[str]) -> list[str]:
     lines = []
     if "input_extrapolation" in names:
         lines += ["  drive it with an input file (CSV: a time column, then one column per input) and plot it:",
-                  f"    fmpy simulate {name} --input-file in.csv --start-values input_extrapolation 1 "
-                  f"--output-file out.csv --show-plot"]
+                  f"    fmpy simulate {name} --input-file in.csv --output-file out.csv --show-plot"]
     if "inflow_source" in names:
         lines += ["  run it on the source network's own inflow and plot it:",
                   f"    fmpy simulate {name} --start-values inflow_source 1 --show-plot"]

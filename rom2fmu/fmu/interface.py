@@ -169,7 +169,7 @@ def cap_names(network: Network) -> dict[str, str]:
 
 
 def build_interface(network: Network, *, inlet_pressure: bool = False, outlets_external: bool = False,
-                    input_extrapolation: bool = False, source: str = "network") -> FmuInterface:
+                    input_extrapolation: bool = True, source: str = "network") -> FmuInterface:
     """The FMU interface of ``network`` (start values of outputs are filled in later by export).
 
     ``input_extrapolation`` is the start value of the fixed parameter of that name: see
@@ -252,8 +252,9 @@ def build_interface(network: Network, *, inlet_pressure: bool = False, outlets_e
             "(Q_in is then ignored): `fmpy simulate` alone shows the cycle", ("inflow_source", inlet), 0.0,
             minimum=0.0)
     add("input_extrapolation", "parameter", "fixed", None,
-        "1: an input given without derivative is extrapolated over a step from its last two communication "
-        "points (for masters that give no derivatives); 0: it is held (set before initialisation)", ("input_extrapolation",),
+        "1 (default): an input given without derivative is extrapolated over a step from its last two "
+        "communication points (masters that give no derivatives stay within 1 % of the solver); 0: it is "
+        "held over the step (set before initialisation)", ("input_extrapolation",),
         float(input_extrapolation), minimum=0.0)
 
     for var in variables:
