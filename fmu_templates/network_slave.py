@@ -7,8 +7,9 @@ class through ``resources/<slave>.py`` (slave_module.py). Names are unique per F
 Conventions: CGS units (pressure dyn/cm2, flow mL/s). Outputs are the state after the last
 doStep (they do not depend directly on inputs set since). An input derivative (set through
 fmi2SetRealInputDerivatives, which the loader writes into ``_slope``) makes the input
-``u + du * (t - t_step_start)`` over the next step; without one the input is held, or, with
-``input_extrapolation`` = 1, extrapolated from its last two communication points.
+``u + du * (t - t_step_start)`` over the next step; without one the input is
+extrapolated from its last two communication points (``input_extrapolation`` = 1, the default;
+held over the first step), or held with ``input_extrapolation`` = 0.
 Misuse is logged with status error (or discard) and refused; the loader turns a logged status
 into the status of the call. No exception leaves an FMI call (``_guarded``): pythonfmu 0.7
 would drop the instance, and the master's next call would crash the process.
