@@ -11,9 +11,6 @@
 
 #include "fmu_loader.h"
 
-#define MAX_PATH_LEN 4096
-#define MAX_MESSAGE_LEN 4096
-
 static Instance *live_instances;
 static __thread Instance *attaching; /* the instance whose slave is being constructed */
 
@@ -146,7 +143,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
                               fmi2String fmuResourceLocation, const fmi2CallbackFunctions *functions,
                               fmi2Boolean visible, fmi2Boolean loggingOn)
 {
-    char resources[MAX_PATH_LEN], error[MAX_PATH_LEN + 256];
+    char resources[MAX_PATH_LEN], error[4 * MAX_PATH_LEN];
     Instance *in;
     int loaded;
     const char *name = instanceName ? instanceName : "";

@@ -1,13 +1,14 @@
 /*
  * rom2fmu FMU loader: the FMU's binaries/linux64/<modelIdentifier>.so (with fmu_instance.c,
- * fmu_values.c and fmu_states.c).
+ * fmu_values.c, fmu_states.c and fmu_python.c).
  *
  * pythonfmu's binary (kept as resources/pythonfmu_export.so) needs the symbols of libpython
- * at load time and, in hosts that are not Python programs, the exporting environment's
- * site-packages. This library stands in front of it:
- *   - when no interpreter is in the process it loads the libpython recorded at export
- *     (resources/libpython.txt) with RTLD_GLOBAL and starts the interpreter itself with the
- *     exporting environment's home and paths (resources/pythonhome.txt, pythonpath.txt), whatever
+ * at load time and, in hosts that are not Python programs, a Python's site-packages with numpy
+ * and scipy. This library stands in front of it:
+ *   - when no interpreter is in the process it loads the libpython of the Python chosen by
+ *     fmu_python.c (the exporting environment's while it has numpy and scipy, else
+ *     $ROM2FMU_PYTHON's, else the first python3 or python on PATH that has them) with
+ *     RTLD_GLOBAL and starts the interpreter itself with that Python's home and paths, whatever
  *     the host's PYTHONHOME, PYTHONPATH or user site say (see start_python); it
  *     never finalizes it (pythonfmu would, at exit, under numpy's and scipy's feet: that
  *     aborted the process now and then); then it loads the real binary;
@@ -45,9 +46,6 @@
 #include <string.h>
 
 #include "fmu_loader.h"
-
-#define MAX_PATH_LEN 4096
-#define MAX_MESSAGE_LEN 4096
 
 RealBinary real;
 pthread_mutex_t load_lock = PTHREAD_MUTEX_INITIALIZER;
@@ -145,20 +143,19 @@ int read_line(const char *dir, const char *file, char *out, size_t size)
     return out[0] != '\0';
 }
 
-/* Start the interpreter with the exporting environment's PYTHONHOME and PYTHONPATH and without
- * the user's site-packages: a stray PYTHONHOME in the host's environment kills the process at
- * start ("init_fs_encoding"), a stray PYTHONPATH shadows numpy or scipy. The host's variables
- * are given back once the interpreter has read them. */
-static void start_python(const char *resources, void (*initialize)(int))
+/* Start the chosen interpreter with its own PYTHONHOME and PYTHONPATH and without the user's
+ * site-packages: a stray PYTHONHOME in the host's environment kills the process at start
+ * ("init_fs_encoding"), a stray PYTHONPATH shadows numpy or scipy. The host's variables are
+ * given back once the interpreter has read them. */
+static void start_python(const PythonChoice *choice, void (*initialize)(int))
 {
     static const char *names[] = {"PYTHONHOME", "PYTHONPATH", "PYTHONNOUSERSITE"};
-    static const char *files[] = {"pythonhome.txt", "pythonpath.txt", NULL};
-    char *saved[3], line[MAX_PATH_LEN];
+    const char *values[] = {choice->home, choice->path, "1"};
+    char *saved[3];
     for (int i = 0; i < 3; ++i) {
         const char *value = getenv(names[i]);
         saved[i] = value != NULL ? strdup(value) : NULL;
-        if (files[i] == NULL) setenv(names[i], "1", 1);
-        else if (read_line(resources, files[i], line, sizeof line)) setenv(names[i], line, 1);
+        if (values[i][0] != '\0') setenv(names[i], values[i], 1);
         else unsetenv(names[i]);
     }
     initialize(0);  /* 0: leave the host's signal handlers alone */
@@ -179,16 +176,14 @@ static void start_python(const char *resources, void (*initialize)(int))
 /* Load libpython if needed, then the real binary; returns 0 with a message on failure. */
 int load_real(const char *resources, char *error, size_t error_size)
 {
-    char path[MAX_PATH_LEN], line[MAX_PATH_LEN];
+    static PythonChoice choice;  /* under load_lock */
+    char path[MAX_PATH_LEN];
     int start_interpreter = 0;
     if (real_handle != NULL) return 1;
     if (dlsym(RTLD_DEFAULT, "Py_IsInitialized") == NULL) {
-        if (!read_line(resources, "libpython.txt", line, sizeof line)) {
-            snprintf(error, error_size, "no Python in this process and no %s/libpython.txt", resources);
-            return 0;
-        }
-        if (dlopen(line, RTLD_NOW | RTLD_GLOBAL) == NULL) {
-            snprintf(error, error_size, "cannot load libpython %s: %s", line, dlerror());
+        if (!choose_python(resources, &choice, error, error_size)) return 0;
+        if (dlopen(choice.libpython, RTLD_NOW | RTLD_GLOBAL) == NULL) {
+            snprintf(error, error_size, "cannot load libpython %s: %s", choice.libpython, dlerror());
             return 0;
         }
         start_interpreter = 1;
@@ -209,10 +204,10 @@ int load_real(const char *resources, char *error, size_t error_size)
     if (start_interpreter && !py_is_initialized()) {
         void (*initialize)(int) = (void (*)(int))dlsym(RTLD_DEFAULT, "Py_InitializeEx");
         if (initialize == NULL) {
-            snprintf(error, error_size, "libpython %s has no Py_InitializeEx", line);
+            snprintf(error, error_size, "libpython %s has no Py_InitializeEx", choice.libpython);
             return 0;
         }
-        start_python(resources, initialize);
+        start_python(&choice, initialize);
         py_save_thread();  /* release the GIL; this thread keeps its state */
         thread_state_kept = 1;
     }

@@ -13,6 +13,8 @@
 #include "rom2fmu_protocol.h"
 
 #define INSTANCE_MAGIC 0x726f6d32666d7531ull /* "rom2fmu1" */
+#define MAX_PATH_LEN 4096
+#define MAX_MESSAGE_LEN 4096
 
 typedef struct Instance_ {
     uint64_t magic;               /* INSTANCE_MAGIC while alive, 0 once freed */
@@ -71,6 +73,15 @@ void keep_thread_state(void);
 /* fmu_loader.c: libpython (when the process has none) and pythonfmu's binary, once; 0 with a
  * message on failure. */
 int load_real(const char *resources, char *error, size_t error_size);
+/* The interpreter to start in a host without Python: its shared libpython, PYTHONHOME, PYTHONPATH. */
+typedef struct {
+    char libpython[MAX_PATH_LEN];
+    char home[MAX_PATH_LEN];
+    char path[MAX_PATH_LEN];
+} PythonChoice;
+/* fmu_python.c: the exporting environment, $ROM2FMU_PYTHON or python3/python on PATH, the first with
+ * numpy and scipy; 0 with a message saying what to install when none has them. */
+int choose_python(const char *resources, PythonChoice *choice, char *error, size_t error_size);
 /* file:///a/b%20c/ -> /a/b c/; 0 when empty. */
 int uri_to_path(const char *uri, char *out, size_t size);
 /* The first line of dir/file; 0 when missing or empty. */

@@ -7,10 +7,60 @@ the module's namespace that it never took (Py_DECREF of PyModule_GetDict's borro
 So the class is defined once per process in the FMU's package (network_slave.py; defined here,
 every instance would leave a class behind), and each run by findClass gives the reference back,
 without which the namespace would be freed after a few instances.
+
+numpy and scipy come from the process's Python (in a host without Python, the one the loader
+chose: fmu_python.c). A Python host that lacks them borrows them from the exporting
+environment (resources/pythonpath.txt) while it exists and is the same Python version;
+otherwise the import fails with a message saying what to install, and fmi2Instantiate
+answers NULL with it.
 """
 import ctypes
+import importlib
+import os
+import sys
 
-from __ROM2FMU_PACKAGE__.network_slave import Rom2fmuNetworkSlave  # noqa: F401
+
+def _numpy_and_scipy():
+    """Import numpy and scipy, from the exporting environment if this Python has none."""
+    resources = os.path.dirname(os.path.abspath(__file__))
+
+    def read(name):
+        try:
+            with open(os.path.join(resources, name), encoding="utf-8") as f:
+                return f.read().strip()
+        except OSError:
+            return ""
+
+    def missing():
+        lacking = []
+        for name in ("numpy", "scipy"):
+            try:
+                importlib.import_module(name)
+            except ImportError as err:
+                lacking.append(f"{name} ({err})")
+        return lacking
+
+    lacking = missing()
+    if not lacking:
+        return
+    version, paths = read("pythonversion.txt"), [p for p in read("pythonpath.txt").split(os.pathsep) if p]
+    here = f"{sys.version_info.major}.{sys.version_info.minor}"
+    borrowed = [p for p in paths if os.path.isdir(p) and p not in sys.path] if version == here else []
+    if borrowed:
+        sys.path.extend(borrowed)  # after the host's own folders: its packages stay first
+        importlib.invalidate_caches()
+        lacking = missing()
+        if not lacking:
+            return
+    raise ImportError(f"this rom2fmu FMU needs numpy and scipy; the Python running it ({sys.executable}, "
+                      f"Python {here}) lacks {' and '.join(lacking)}, and the exporting environment "
+                      f"(Python {version or '?'}: {os.pathsep.join(paths) or '?'}) "
+                      f"{'did not provide them' if borrowed else 'is gone or another Python version'}; "
+                      f"install them: {sys.executable} -m pip install numpy scipy")
+
+
+_numpy_and_scipy()
+from __ROM2FMU_PACKAGE__.network_slave import Rom2fmuNetworkSlave  # noqa: E402,F401
 
 if locals() is not globals():  # run by findClass, not imported
     ctypes.pythonapi.Py_IncRef(ctypes.py_object(globals()))

@@ -5,6 +5,7 @@ import math
 import os
 import shutil
 import subprocess
+import sys
 import zipfile
 from pathlib import Path
 
@@ -30,7 +31,7 @@ def demo(tmp_path_factory):
 
 
 def _fmpy_run(fmu, inputs: list[float]) -> np.ndarray:
-    """Reference run: input set before each step and held over it (what the other masters do)."""
+    """Reference run: input set before each step, no derivatives (what the other masters do)."""
     s = open_slave(fmu)
     s.set(Q_in=inputs[0])
     s.initialize()
@@ -79,10 +80,12 @@ def _clean_env() -> dict[str, str]:
             if not k.startswith("PYTHON") and k not in ("LD_PRELOAD", "VIRTUAL_ENV", "LD_LIBRARY_PATH")}
 
 
-def _run_c_host(c_host, fmu, tmp_path, inputs, *extra, env=None):
+def _run_c_host(c_host, fmu, tmp_path, inputs, *extra, env=None, exporting_python_gone=False):
     unzipped = tmp_path / "unzipped"
     with zipfile.ZipFile(fmu) as zf:
         zf.extractall(unzipped)
+    if exporting_python_gone:  # as on another machine: the recorded libpython is not there
+        (unzipped / "resources" / "libpython.txt").write_text(str(tmp_path / "gone" / "libpython3.12.so"))
     md = fmpy.read_model_description(str(fmu))
     vr = {v.name: v.valueReference for v in md.modelVariables}
     (tmp_path / "inputs.txt").write_text("\n".join(repr(q) for q in inputs) + "\n")
@@ -120,3 +123,35 @@ def test_c_host_reports_a_refused_step(c_host, demo, tmp_path):
     out = _run_c_host(c_host, demo, tmp_path, [70.0, math.nan, 70.0])
     assert out.returncode == 2
     assert "fmi2SetReal" in out.stderr and "Q_in: input nan is not a finite number" in out.stderr
+
+
+def test_c_host_finds_another_python_when_the_exporting_one_is_gone(c_host, demo, tmp_path):
+    """The exporting environment gone: the loader starts the Python named by ROM2FMU_PYTHON, else
+    the first python3 on PATH with numpy and scipy, isolated from the host's PYTHONPATH and
+    PYTHONHOME; same numbers as fmpy."""
+    inputs = [80.0 + 60.0 * math.sin(2 * math.pi * k / 40) for k in range(10)]
+    reference = _fmpy_run(demo, inputs)
+    python_bin = str(Path(sys.executable).parent)  # a venv with numpy and scipy (python3 in it)
+    stray = {"PYTHONHOME": str(tmp_path / "no-python-here"), "PYTHONPATH": str(tmp_path / "nothing")}
+    for env in ({"ROM2FMU_PYTHON": sys.executable, "PATH": "/usr/bin:/bin", **stray},
+                {"PATH": f"{python_bin}:/usr/bin:/bin", **stray}):
+        out = _run_c_host(c_host, demo, tmp_path, inputs, env=env, exporting_python_gone=True)
+        assert out.returncode == 0, (env, out.stderr[-3000:])
+        np.testing.assert_allclose(np.loadtxt(out.stdout.splitlines())[:, 1:], reference, rtol=1e-12)
+
+
+def test_c_host_without_numpy_and_scipy_says_what_to_install(c_host, demo, tmp_path):
+    """No Python with numpy and scipy anywhere (the exporting one gone, ROM2FMU_PYTHON a Python
+    without them, none on PATH): fmi2Instantiate answers NULL, and its message says what each
+    candidate lacked and what to install."""
+    bare = tmp_path / "bin" / "python3"  # an interpreter that lacks numpy and scipy
+    bare.parent.mkdir()
+    bare.write_text("#!/bin/sh\nexec /usr/bin/env -i " + sys.executable + " -I -S \"$@\"\n")
+    bare.chmod(0o755)
+    out = _run_c_host(c_host, demo, tmp_path, [70.0], exporting_python_gone=True,
+                      env={"ROM2FMU_PYTHON": str(bare), "PATH": str(tmp_path / "empty")})
+    assert out.returncode == 2 and "fmi2Instantiate failed" in out.stderr, out.stderr[-3000:]
+    for expected in ("no Python with numpy and scipy for this FMU", "python3 -m pip install numpy scipy",
+                     "ROM2FMU_PYTHON=/path/to/python", "its libpython", "is gone",
+                     f"ROM2FMU_PYTHON={bare}: lacks numpy (ModuleNotFoundError", "python3 on PATH: cannot run it"):
+        assert expected in out.stderr, (expected, out.stderr[-3000:])
