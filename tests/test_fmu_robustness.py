@@ -1,9 +1,11 @@
 """Every kind of FMU rom2fmu writes, attacked as an FMI tester would: no crash, the right status.
 
-Kinds: the demo network, a calibrated VMR network, external outlets, a pressure inlet, the heart
-and an RCR. Each is driven by a C master with every FMI call in and out of order (its own
-process: a crash is a missing "done", not a dead test run), checked by the FMU Compliance
-Checker and fmpy validate, and, through fmpy's raw fmi2 functions, made to fail inside.
+Kinds: the demo network, a calibrated VMR network, external outlets, a pressure inlet, the heart,
+an RCR and a coupled loop (heart and demo network as one FMU). Each is driven by a C master with
+every FMI call in and out of order (its own process: a crash is a missing "done", not a dead
+test run), checked by the FMU Compliance Checker and fmpy validate, measured by the same master
+for memory over 1000 instantiate/free cycles and 10,000 state saves, and, through fmpy's raw
+fmi2 functions, made to fail inside.
 """
 from __future__ import annotations
 
@@ -19,6 +21,7 @@ import numpy as np
 import pytest
 
 from testkit.demo_network import demo_network
+from rom2fmu.fmu.couple import couple
 from rom2fmu.fmu.export import build_fmu
 from rom2fmu.fmu.heart import build_heart_fmu
 from rom2fmu.fmu.outlet import build_rcr_fmu
@@ -28,7 +31,7 @@ from rom2fmu.network.svzerod_json import load_network
 
 HERE = Path(__file__).resolve().parent
 FMU_CHECK = HERE.parents[1] / "shared" / "tools" / "fmuCheck.linux64"
-KINDS = ["demo", "vmr", "external", "pressure", "heart", "rcr"]
+KINDS = ["demo", "vmr", "external", "pressure", "heart", "rcr", "coupled"]
 
 
 def _demo():
@@ -53,6 +56,8 @@ def fmus(tmp_path_factory):
                 build_fmu(_demo(), path, inlet_pressure=True)
             elif kind == "heart":
                 build_heart_fmu(path)
+            elif kind == "coupled":
+                couple(get("heart"), get("demo"), path, mode="monolithic")
             else:
                 build_rcr_fmu(path)
             built[kind] = path
@@ -92,14 +97,21 @@ EXPECTED = {
 }
 
 
-@pytest.mark.parametrize("kind", KINDS)
-def test_a_c_master_cannot_crash_it(fmus, attack_host, kind, request, tmp_path):
-    path = _fmu(fmus, kind, request)
+def _attack(attack_host, path: Path, tmp_path: Path, *memory: int) -> subprocess.CompletedProcess:
+    """The C master on ``path`` (its checks, or with ``memory`` = (cycles, saves) its memory figures).
+    The value it sets: the first input, or for a loop without inputs the first tunable parameter."""
     md = fmpy.read_model_description(str(path))
     unzipped = fmpy.extract(str(path), unzipdir=str(tmp_path / "x"))
-    first_input = next(v.valueReference for v in md.modelVariables if v.causality == "input")
-    proc = subprocess.run([str(attack_host), unzipped, md.coSimulation.modelIdentifier, md.guid, str(first_input)],
-                          capture_output=True, text=True, timeout=300, env={"PATH": "/usr/bin:/bin"})
+    settable = [v for v in md.modelVariables if v.causality == "input"] or [
+        v for v in md.modelVariables if v.variability == "tunable"]
+    return subprocess.run([str(attack_host), unzipped, md.coSimulation.modelIdentifier, md.guid,
+                           str(settable[0].valueReference), *map(str, memory)],
+                          capture_output=True, text=True, timeout=600, env={"PATH": "/usr/bin:/bin"})
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_a_c_master_cannot_crash_it(fmus, attack_host, kind, request, tmp_path):
+    proc = _attack(attack_host, _fmu(fmus, kind, request), tmp_path)
     lines = proc.stdout.split("\n")
     assert proc.returncode == 0 and "done" in lines, proc.stdout[-2000:] + proc.stderr[-3000:]
     got = {name: int(value) for name, value in (line.split() for line in lines if " " in line)}
@@ -111,6 +123,22 @@ def test_a_c_master_cannot_crash_it(fmus, attack_host, kind, request, tmp_path):
                      "not a rom2fmu FMU state", "fewer bytes than a state's header", "truncated or padded",
                      "a state of another FMU", "past the stop time 0.01", "fmi2Terminate called in terminated"):
         assert expected in proc.stderr, expected
+
+
+@pytest.mark.parametrize("kind", [k if k == "demo" else pytest.param(k, marks=pytest.mark.benchmark_heavy)
+                                  for k in KINDS])
+def test_memory_is_flat_under_a_c_master(fmus, attack_host, kind, request, tmp_path):
+    """1000 instantiate/initialise/step/free cycles beside a live instance, then 10,000 saves into
+    one state slot: the resident set grows by under 2 MB and not at all (the slot is updated in
+    place). Measured: 1.3-1.4 MB per 1000 cycles on the demo, heart and coupled loop (most of it
+    pythonfmu 0.7's fmi2Instantiate, which leaks the repr of each class it inspects and the
+    resources path it puts on sys.path: about 1 KB a call), 0 for the saves; before the fixes,
+    52 KB a cycle and 3.6 KB a save. About 25 s a kind: the demo runs by default, the rest with
+    --run-heavy."""
+    proc = _attack(attack_host, _fmu(fmus, kind, request), tmp_path, 1000, 10000)
+    assert proc.returncode == 0 and "done" in proc.stdout, proc.stdout[-2000:] + proc.stderr[-3000:]
+    got = {name: int(value) for name, value in (line.split() for line in proc.stdout.splitlines() if " " in line)}
+    assert got["cycles_kB"] < 2000 and got["saves_kB"] < 200 and got["same_state"] == 1, got
 
 
 @pytest.mark.parametrize("kind", KINDS)

@@ -3,9 +3,13 @@
  * the process): every call out of order, with undeclared value references, types the FMU does
  * not have, NULL, foreign and freed states, bad serialized bytes, two instances. Prints one
  * "name value" line per check (value: the call's status, or 1/0 for a yes/no), then "done".
+ * With CYCLES and SAVES it measures memory instead: beside a live instance, CYCLES
+ * instantiate/initialise/step/terminate/free cycles, then SAVES fmi2GetFMUstate calls into one
+ * slot, each after 20 of the same to warm up; it prints "cycles_kB", "saves_kB" (growth of the
+ * resident set) and "same_state" (1: the slot kept its state), then "done".
  * Used by tests/test_fmu_robustness.py; a crash shows as a missing "done".
  *
- *   attack_host DIR MODEL_IDENTIFIER GUID INPUT_VR
+ *   attack_host DIR MODEL_IDENTIFIER GUID INPUT_VR [CYCLES SAVES]
  */
 #define _GNU_SOURCE
 #include <dlfcn.h>
@@ -25,10 +29,69 @@ static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status sta
 #define LOAD(name) fmi2##name##TYPE *name = (fmi2##name##TYPE *)dlsym(lib, "fmi2" #name)
 #define SHOW(name, value) printf("%s %d\n", name, (int)(value))
 
+static long resident_kB(void)
+{
+    long pages = 0, resident = 0;
+    FILE *f = fopen("/proc/self/statm", "r");
+    if (f == NULL) return -1;
+    if (fscanf(f, "%ld %ld", &pages, &resident) != 2) resident = -1;
+    fclose(f);
+    return resident * 4;
+}
+
+typedef struct {
+    fmi2InstantiateTYPE *Instantiate;
+    fmi2SetupExperimentTYPE *SetupExperiment;
+    fmi2EnterInitializationModeTYPE *EnterInitializationMode;
+    fmi2ExitInitializationModeTYPE *ExitInitializationMode;
+    fmi2DoStepTYPE *DoStep;
+    fmi2TerminateTYPE *Terminate;
+    fmi2FreeInstanceTYPE *FreeInstance;
+    fmi2GetFMUstateTYPE *GetFMUstate;
+    fmi2FreeFMUstateTYPE *FreeFMUstate;
+} Calls;
+
+static fmi2Component started(const Calls *f, const char *name, const char *guid, const char *uri,
+                             const fmi2CallbackFunctions *cb)
+{
+    fmi2Component c = f->Instantiate(name, fmi2CoSimulation, guid, uri, cb, 0, 0);
+    if (c == NULL || f->SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2False, 0.0) != fmi2OK
+        || f->EnterInitializationMode(c) != fmi2OK || f->ExitInitializationMode(c) != fmi2OK) {
+        fprintf(stderr, "instance %s did not start\n", name);
+        exit(2);
+    }
+    return c;
+}
+
+static int memory(const Calls *f, const char *guid, const char *uri, const fmi2CallbackFunctions *cb,
+                  long cycles, long saves)
+{
+    fmi2Component a = started(f, "a", guid, uri, cb);
+    fmi2FMUstate s = NULL, first = NULL;
+    long before = 0;
+    for (long k = -20; k < cycles; ++k) {
+        if (k == 0) before = resident_kB();
+        fmi2Component c = started(f, "cycle", guid, uri, cb);
+        if (f->DoStep(c, 0.0, 0.001, fmi2True) != fmi2OK || f->Terminate(c) != fmi2OK) return 2;
+        f->FreeInstance(c);
+    }
+    printf("cycles_kB %ld\n", resident_kB() - before);
+    for (long k = -20; k < saves; ++k) {
+        if (k == 0) before = resident_kB();
+        if (f->GetFMUstate(a, &s) != fmi2OK) return 2;
+        if (k == -20) first = s;
+    }
+    printf("saves_kB %ld\nsame_state %d\n", resident_kB() - before, s == first);
+    f->FreeFMUstate(a, &s);
+    f->FreeInstance(a);
+    printf("done\n");
+    return 0;
+}
+
 int main(int argc, char **argv)
 {
-    if (argc != 5) {
-        fprintf(stderr, "usage: attack_host DIR MODEL_IDENTIFIER GUID INPUT_VR\n");
+    if (argc != 5 && argc != 7) {
+        fprintf(stderr, "usage: attack_host DIR MODEL_IDENTIFIER GUID INPUT_VR [CYCLES SAVES]\n");
         return 1;
     }
     char path[4096], uri[4096];
@@ -51,6 +114,11 @@ int main(int argc, char **argv)
     fmi2Integer integer = 0, order = 1;
     fmi2Boolean boolean = 0;
     fmi2String string = NULL;
+    if (argc == 7) {
+        Calls calls = {Instantiate, SetupExperiment, EnterInitializationMode, ExitInitializationMode, DoStep,
+                       Terminate, FreeInstance, GetFMUstate, FreeFMUstate};
+        return memory(&calls, guid, uri, &cb, strtol(argv[5], NULL, 10), strtol(argv[6], NULL, 10));
+    }
 
     SHOW("instantiate_model_exchange_is_null", Instantiate("me", fmi2ModelExchange, guid, uri, &cb, 0, 0) == NULL);
     SHOW("instantiate_wrong_guid_is_null", Instantiate("g", fmi2CoSimulation, "{not-the-guid}", uri, &cb, 0, 0) == NULL);
