@@ -92,3 +92,46 @@ def test_inflow_source_builtin_runs_the_source_inflow_alone(tmp_path):
     text = describe_fmu(path)
     assert "fmpy simulate net.fmu --start-values inflow_source 1 --show-plot" in text
     assert "fmpy simulate net.fmu --input-file in.csv --output-file out.csv --show-plot" in text
+
+
+def test_extrapolated_inputs_replay_bit_identically_from_a_saved_state(tmp_path):
+    """Inputs set without derivatives (extrapolated by default): a replay from a saved state is
+    bit-identical in the same instance and, through serialized bytes, in another one (the last
+    communication point is part of the state); holding them gives other numbers."""
+    from rom2fmu.fmu.fmpy_host import open_slave
+    from testkit.demo_network import demo_network
+
+    path = tmp_path / "net.fmu"
+    build_fmu(demo_network(points_per_cycle=201, cycles=1), path)
+    q = [80.0 + 40.0 * np.sin(k / 3.0) for k in range(40)]
+
+    def steps(s, k0, k1):
+        rows = []
+        for k in range(k0, k1):
+            s.set(Q_in=q[k])
+            s.fmu.doStep(k * 0.005, 0.005)
+            rows.append(s.get(["P_in"]))
+        return np.array(rows)
+
+    a = open_slave(path, instance_name="a")
+    a.initialize()
+    steps(a, 0, 20)
+    saved = a.fmu.getFMUstate()
+    first = steps(a, 20, 40)
+    a.fmu.setFMUstate(saved)
+    assert np.array_equal(steps(a, 20, 40), first)
+    serialized = a.fmu.serializeFMUstate(saved)
+    a.fmu.freeFMUstate(saved)
+    a.free()
+    b = open_slave(path, instance_name="b")
+    b.initialize()
+    restored = b.fmu.deSerializeFMUstate(serialized)
+    b.fmu.setFMUstate(restored)
+    b.fmu.freeFMUstate(restored)
+    assert np.array_equal(steps(b, 20, 40), first)
+    b.free()
+    held = open_slave(path, instance_name="held")
+    held.set(input_extrapolation=0.0)
+    held.initialize()
+    assert np.abs(steps(held, 0, 40)[20:] - first).max() > 1e-3 * np.ptp(first)
+    held.free()

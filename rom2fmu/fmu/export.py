@@ -96,6 +96,9 @@ def build_fmu(network: Network, output: str | os.PathLike[str], *, source: str =
 
     ``source`` names the input (a surface or JSON file) in messages and in the FMU's
     description. ``inlet_pressure`` / ``outlets_external``: see ``rom2fmu.fmu.interface``.
+    ``input_extrapolation`` (default): an input a master sets without derivatives is extrapolated
+    over a step from its last two communication points; False holds it (the start value of the
+    FMU's fixed parameter ``input_extrapolation``; docs/fmu.md).
     ``with_loader=False`` skips the C loader (Python hosts only, no input derivatives).
     """
     progress = progress or Progress.silent()
