@@ -60,6 +60,10 @@ class BuildOptions:
         segments: segments per branch from a piecewise-linear area fit; default automatic
             stenosis detection.
         reference_pairing: pair area minima with maxima exactly as SimVascular's reference does.
+        probes: output points, each (BranchId, distance from the branch's start [cm]): the branch
+            is cut there, so that a segment ends at every probe and the 0D and 1D models have
+            values at that place (``SegmentedTree.probe_end`` names the segment end;
+            ``SegmentedTree.position_of`` finds the branch and distance of a point).
     Boundary conditions (files; docs/boundary-conditions.md):
         bc: rom2fmu's JSON/YAML boundary-condition file.
         inflow, rcrt, resistance, coronary: SimVascular's ``.flow``, ``rcrt.dat``,
@@ -75,6 +79,11 @@ class BuildOptions:
         density: blood density [g/cm^3]; viscosity: blood viscosity [P].
         material: wall law, one of ``network.build.builders.MATERIAL_KINDS``; k1 [dyn/cm^2],
             k2 [1/cm], k3 [dyn/cm^2] of Olufsen's law; ehr: constant Eh/r [dyn/cm^2].
+        branch_ehr: (BranchId, Eh/r [dyn/cm^2]) pairs: those branches' own constant wall
+            (material linear or small_displacement; the others take ehr).
+        velocity_profile: the 1D model's velocity-profile exponent zeta (2: Poiseuille; the
+            Boileau benchmark's 9): momentum correction 1 + 1/(1 + zeta), friction
+            2 pi nu (zeta + 2). The 0D vessels keep Poiseuille's resistance.
         cycles: cardiac cycles to simulate (None: 10 for 0D, 5 for 1D).
         steps_per_cycle: 0D time points per cycle.
         elements_per_cm: 1D finite elements per cm (at least 5 per segment).
@@ -85,6 +94,7 @@ class BuildOptions:
     faces: PathLike | None = None
     segments: int | None = None
     reference_pairing: bool = False
+    probes: tuple[tuple[int, float], ...] = ()
     bc: PathLike | None = None
     inflow: PathLike | None = None
     rcrt: PathLike | None = None
@@ -101,6 +111,8 @@ class BuildOptions:
     k2: float = -20.0
     k3: float = 1.0e7
     ehr: float = 1.0e6
+    branch_ehr: tuple[tuple[int, float], ...] = ()
+    velocity_profile: float = 2.0
     cycles: int | None = None
     steps_per_cycle: int = 1000
     elements_per_cm: float = 10.0
@@ -198,7 +210,8 @@ def _read_centerline(path: PathLike, opts: BuildOptions) -> LabelledCenterline:
 def build_tree(source: SurfaceInput | LabelledCenterline | SegmentedTree, *,
                options: BuildOptions | None = None, progress: Progress | None = None,
                **overrides: Any) -> SegmentedTree:
-    """Branches cut into segments [cm]: at detected stenoses, or ``segments`` pwlf pieces each."""
+    """Branches cut into segments [cm]: at detected stenoses, or ``segments`` pwlf pieces each,
+    and at the ``probes``."""
     from rom2fmu.geometry.segments import SegmentedTree, segment_centerline  # noqa: PLC0415
 
     if isinstance(source, SegmentedTree):
@@ -208,7 +221,8 @@ def build_tree(source: SurfaceInput | LabelledCenterline | SegmentedTree, *,
     cl = _centerline(source, opts, progress)
     n = opts.segments
     progress.stage(f"segments ({f'pwlf, {n} per branch' if n else 'stenosis detection'})")
-    tree = segment_centerline(cl, n, reference_pairing=opts.reference_pairing, progress=progress)
+    tree = segment_centerline(cl, n, reference_pairing=opts.reference_pairing, progress=progress,
+                              probes=tuple(opts.probes))
     progress.done()
     return tree
 
@@ -245,7 +259,8 @@ def _conditions(tree: SegmentedTree, opts: BuildOptions):
 def _blood_and_wall(opts: BuildOptions):
     from rom2fmu.network.build.builders import Blood, Material  # noqa: PLC0415
 
-    return Blood(opts.density, opts.viscosity), Material(opts.material, opts.k1, opts.k2, opts.k3, opts.ehr)
+    return Blood(opts.density, opts.viscosity), Material(opts.material, opts.k1, opts.k2, opts.k3, opts.ehr,
+                                                         tuple((int(b), float(v)) for b, v in opts.branch_ehr))
 
 
 def _model_name(source: object) -> str:
@@ -285,7 +300,8 @@ def build_oned(source: SurfaceInput | LabelledCenterline | SegmentedTree, *,
     bcs = _conditions(tree, opts)
     blood, material = _blood_and_wall(opts)
     return oned_model(tree, bcs, blood=blood, material=material, elements_per_cm=opts.elements_per_cm,
-                      cycles=opts.cycles or 5, model_name=_model_name(source), source=_source_name(source))
+                      cycles=opts.cycles or 5, zeta=opts.velocity_profile, model_name=_model_name(source),
+                      source=_source_name(source))
 
 
 def load_network(path: PathLike) -> Network:

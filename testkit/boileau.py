@@ -154,7 +154,7 @@ def periodic_start_pressure(model: OneDModel, samples: int = 4096) -> float:
     return float(np.sum(weight * (h[:, 0, 0] * q_n).real))
 
 
-def _errors_pct(p1: np.ndarray, q1: np.ndarray, p_ref: np.ndarray, q_ref: np.ndarray) -> tuple[float, float]:
+def rms_errors_pct(p1: np.ndarray, q1: np.ndarray, p_ref: np.ndarray, q_ref: np.ndarray) -> tuple[float, float]:
     """(pressure relative RMS, flow RMS / max |Q_ref|) in %."""
     return (float(np.sqrt(np.mean(((p1 - p_ref) / p_ref) ** 2)) * 100.0),
             float(np.sqrt(np.mean((q1 - q_ref) ** 2)) / np.max(np.abs(q_ref)) * 100.0))
@@ -169,7 +169,7 @@ def _last_cycle(path: Path, period_s: float, phases_s: np.ndarray) -> tuple[np.n
 
 def _best_lag(p: np.ndarray, q: np.ndarray, ref: np.ndarray) -> int:
     """The whole-millisecond shift (within 200 ms) of a cycle that best matches the 3D pressure."""
-    return min(range(-200, 201), key=lambda k: _errors_pct(np.roll(p, k), q, ref[:, 1], ref[:, 2])[0])
+    return min(range(-200, 201), key=lambda k: rms_errors_pct(np.roll(p, k), q, ref[:, 1], ref[:, 2])[0])
 
 
 def run_case(case_dir: str | Path, case: str, dt_s: float = 1e-4, elements_per_cm: float = 10.0,
@@ -205,9 +205,9 @@ def run_case(case_dir: str | Path, case: str, dt_s: float = 1e-4, elements_per_c
     fv_lag = _best_lag(*fvs[0], refs[0]) if case in FIT_LAG else 0
     out = []
     for (label, *_), ref, (p1, q1), (fv_p, fv_q) in zip(locations, refs, series, fvs):
-        vs_fv = _errors_pct(p1, q1, fv_p, fv_q)  # both phase-locked to the inflow
-        fv_3d = _errors_pct(np.roll(fv_p, fv_lag), np.roll(fv_q, fv_lag), ref[:, 1], ref[:, 2])
+        vs_fv = rms_errors_pct(p1, q1, fv_p, fv_q)  # both phase-locked to the inflow
+        fv_3d = rms_errors_pct(np.roll(fv_p, fv_lag), np.roll(fv_q, fv_lag), ref[:, 1], ref[:, 2])
         p1, q1 = np.roll(p1, lag), np.roll(q1, lag)
-        out.append(LocationError(label, *_errors_pct(p1, q1, ref[:, 1], ref[:, 2]), ref[:, 0], p1, q1, ref[:, 1],
+        out.append(LocationError(label, *rms_errors_pct(p1, q1, ref[:, 1], ref[:, 2]), ref[:, 0], p1, q1, ref[:, 1],
                                  ref[:, 2], *vs_fv, *fv_3d, fv_p, fv_q))
     return CaseResult(case, walls, lag, out, result)

@@ -10,6 +10,21 @@ from rom2fmu.cli.options import BUILD_FLAGS, progress_display
 from rom2fmu.errors import InputError
 
 
+class _AppendPair(argparse.Action):
+    """``--flag INT:NUMBER`` (repeated) as the tuple of (int, float) pairs a ``BuildOptions``
+    field takes (``probes``, ``branch_ehr``)."""
+
+    def __call__(self, parser, namespace, value, option_string=None) -> None:
+        first, sep, second = str(value).partition(":")
+        try:
+            pair = (int(first), float(second))
+        except ValueError:
+            pair = None
+        if not sep or pair is None:
+            parser.error(f"argument {option_string}: {value!r} is not {self.metavar}")
+        setattr(namespace, self.dest, (*getattr(namespace, self.dest, ()), pair))
+
+
 def _add_build_options(p: argparse.ArgumentParser) -> None:
     """The flags of ``rom2fmu.BuildOptions``; each flag's dest is the option's keyword."""
     g = p.add_argument_group("geometry")
@@ -24,6 +39,9 @@ def _add_build_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--reference-pairing", action="store_true",
                    help="pair area minima with maxima exactly as SimVascular's reference does "
                    "(it misses an isolated narrowing; default: healthy area from both sides of each throat)")
+    g.add_argument("--probe", dest="probes", action=_AppendPair, default=(), metavar="BRANCH:CM",
+                   help="an output point: cut branch BRANCH (its BranchId) at CM cm from its start, so that the "
+                   "models have values there (repeat for more)")
     b = p.add_argument_group("boundary conditions")
     b.add_argument("--bc", metavar="FILE", help="rom2fmu boundary conditions (.json/.yaml)")
     b.add_argument("--inflow", metavar="FILE", help="inflow 't Q' file (sign convention detected)")
@@ -51,6 +69,12 @@ def _add_build_options(p: argparse.ArgumentParser) -> None:
     m.add_argument("--k2", type=float, default=-20.0, help="Olufsen k2 [1/cm] (default -20)")
     m.add_argument("--k3", type=float, default=1.0e7, help="Olufsen k3 [dyn/cm^2] (default 1e7)")
     m.add_argument("--ehr", type=float, default=1.0e6, help="linear Eh/r [dyn/cm^2] (default 1e6)")
+    m.add_argument("--branch-ehr", dest="branch_ehr", action=_AppendPair, default=(), metavar="BRANCH:EHR",
+                   help="constant Eh/r [dyn/cm^2] of branch BRANCH (its BranchId), with --material linear or "
+                   "small_displacement; the other branches take --ehr (repeat for more)")
+    m.add_argument("--velocity-profile", type=float, default=2.0, metavar="ZETA",
+                   help="1D velocity-profile exponent (2 Poiseuille, default; 9 a flatter profile): momentum "
+                   "correction 1 + 1/(1+ZETA), friction 2 pi nu (ZETA+2); the 0D keeps Poiseuille's resistance")
     m.add_argument("--cycles", type=int, default=None,
                    help="cardiac cycles to simulate (default 10 for 0D, 5 for 1D)")
     m.add_argument("--steps-per-cycle", type=int, default=1000, help="0D time points per cycle (default 1000)")

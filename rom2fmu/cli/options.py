@@ -6,12 +6,13 @@ import argparse
 #: BuildOptions field -> command-line flag (the argparse ``dest`` of each flag is the field)
 BUILD_FLAGS = {
     "units": "--units", "inlet": "--inlet", "faces": "--faces", "segments": "--segments",
-    "reference_pairing": "--reference-pairing", "bc": "--bc", "inflow": "--inflow", "rcrt": "--rcrt",
+    "reference_pairing": "--reference-pairing", "probes": "--probe", "bc": "--bc", "inflow": "--inflow", "rcrt": "--rcrt",
     "resistance": "--resistance", "coronary": "--coronary", "flow_unit": "--flow-units",
     "default_outlets": "--default-outlets",
     "target_pressure_mmHg": "--target-pressure", "cardiac_output_l_min": "--cardiac-output",
     "density": "--density", "viscosity": "--viscosity", "material": "--material", "k1": "--k1", "k2": "--k2",
-    "k3": "--k3", "ehr": "--ehr", "cycles": "--cycles", "steps_per_cycle": "--steps-per-cycle",
+    "k3": "--k3", "ehr": "--ehr", "branch_ehr": "--branch-ehr",
+    "velocity_profile": "--velocity-profile", "cycles": "--cycles", "steps_per_cycle": "--steps-per-cycle",
     "elements_per_cm": "--elements-per-cm",
 }
 #: keywords of the other library calls the CLI makes -> their flags

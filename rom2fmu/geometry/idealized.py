@@ -113,10 +113,13 @@ class IdealizedModel:
     smoothing_cm: float = 0.0  # blend radius of the smooth union at junctions
 
 
-def tube(length_cm: float = 10.0, radius_cm: float = 0.5) -> IdealizedModel:
-    """A straight cylinder along +z: inlet at z = 0, outlet at z = length."""
-    v = Vessel((0.0, 0.0, 0.0), (0.0, 0.0, length_cm), radius_cm)
-    return IdealizedModel([v], [End(0, True, "inlet"), End(0, False, "outlet")], "inlet")
+def tube(length_cm: float = 10.0, radius_cm: float = 0.5, end_radius_cm: float | None = None, *,
+         inlet: str = "inlet", outlet: str = "outlet") -> IdealizedModel:
+    """A straight vessel along +z: cap ``inlet`` at z = 0 with radius ``radius_cm``, cap
+    ``outlet`` at z = length with ``end_radius_cm`` (default the same: a cylinder; otherwise
+    the radius tapers linearly)."""
+    v = Vessel((0.0, 0.0, 0.0), (0.0, 0.0, length_cm), radius_cm, end_radius_cm)
+    return IdealizedModel([v], [End(0, True, inlet), End(0, False, outlet)], inlet)
 
 
 def stenosed_tube(length_cm: float = 10.0, radius_cm: float = 0.5, area_reduction: float = 0.75,
@@ -130,10 +133,14 @@ def stenosed_tube(length_cm: float = 10.0, radius_cm: float = 0.5, area_reductio
 def bifurcation(parent_length_cm: float = 6.0, parent_radius_cm: float = 0.6,
                 daughter_length_cm: float = 5.0, daughter_radius_cm: float = 0.45,
                 half_angle_deg: float = 30.0, stenosis: Stenosis | None = None,
-                blend_cm: float = 0.15) -> IdealizedModel:
-    """A parent vessel along +z splitting symmetrically into two daughters in the x-z plane.
+                blend_cm: float = 0.15, *, inlet: str = "inlet",
+                outlets: tuple[str, str] = ("outlet_1", "outlet_2")) -> IdealizedModel:
+    """A parent vessel along +z splitting symmetrically into two daughters in the x-z plane,
+    each ``half_angle_deg`` off the parent's axis; the daughters start at the parent's end
+    (the fork), so every vessel keeps its full length. Caps: ``inlet`` at the parent's start,
+    ``outlets`` at the +x and -x daughters' ends.
 
-    ``stenosis`` (if given) narrows daughter ``outlet_1`` (the +x one).
+    ``stenosis`` (if given) narrows the first daughter (the +x one).
     """
     a = np.radians(half_angle_deg)
     fork = (0.0, 0.0, parent_length_cm)
@@ -142,8 +149,8 @@ def bifurcation(parent_length_cm: float = 6.0, parent_radius_cm: float = 0.6,
     for k, side in enumerate((1.0, -1.0)):
         tip = (side * daughter_length_cm * np.sin(a), 0.0, parent_length_cm + daughter_length_cm * np.cos(a))
         vessels.append(Vessel(fork, tip, daughter_radius_cm, stenosis=stenosis if k == 0 else None))
-        ends.append(End(k + 1, False, f"outlet_{k + 1}"))
-    return IdealizedModel(vessels, [End(0, True, "inlet"), *ends], "inlet", smoothing_cm=blend_cm)
+        ends.append(End(k + 1, False, outlets[k]))
+    return IdealizedModel(vessels, [End(0, True, inlet), *ends], inlet, smoothing_cm=blend_cm)
 
 
 def demo_model() -> IdealizedModel:

@@ -160,6 +160,38 @@ class SegmentedTree:
         seg = self.cap_segment(cap)
         return seg.area_in_cm2 if self.caps[cap].end == "inlet" else seg.area_out_cm2
 
+    def probe_end(self, branch: int, s_cm: float) -> tuple[Segment, str]:
+        """The segment end at path position ``s_cm`` of ``branch`` [cm] and which end it is
+        (``"inlet"`` or ``"outlet"``): where a model's values at that place are read. A probe
+        cut the branch there; the branch's ends need no cut. ``InputError`` (naming
+        ``probes=``) when no segment end lies within ``PROBE_TOLERANCE_CM``."""
+        br = self.branches.get(branch)
+        if br is None:
+            raise InputError(f"probes=({branch}, {s_cm:g}): no branch {branch}; branches are "
+                             f"{', '.join(map(str, self.branches))}", option="probes")
+        for seg in br.segments:
+            if abs(seg.start_cm - s_cm) <= PROBE_TOLERANCE_CM:
+                return seg, "inlet"
+        last = br.segments[-1]
+        if abs(last.end_cm - s_cm) <= PROBE_TOLERANCE_CM:
+            return last, "outlet"
+        raise InputError(f"branch {branch} at {s_cm:g} cm: no segment ends there; build with probes=({branch}, "
+                         f"{s_cm:g}) to cut the branch there", option="probes")
+
+    def position_of(self, point_cm: np.ndarray) -> tuple[int, float]:
+        """The branch and path position [cm] on it nearest to ``point_cm`` (on the polyline of
+        the branches' samples): where to put a probe for a point of the 3D model."""
+        best = (np.inf, -1, 0.0)
+        p = np.asarray(point_cm, dtype=float)
+        for b in self.branches.values():
+            a, d = b.points_cm[:-1], np.diff(b.points_cm, axis=0)
+            t = np.clip(np.einsum("ij,ij->i", p - a, d) / np.maximum(np.einsum("ij,ij->i", d, d), 1e-300), 0.0, 1.0)
+            dist = np.linalg.norm(a + t[:, None] * d - p, axis=1)
+            k = int(np.argmin(dist))
+            if dist[k] < best[0]:
+                best = (float(dist[k]), b.id, float(b.path_cm[k] + t[k] * (b.path_cm[k + 1] - b.path_cm[k])))
+        return best[1], best[2]
+
 
 def poiseuille_integral(path_cm: np.ndarray, area_cm2: np.ndarray, start: float, end: float) -> float:
     """The integral of ds / A^2 from ``start`` to ``end`` [1/cm^3], the area linear between samples.
@@ -311,6 +343,40 @@ def _junctions(cl: LabelledCenterline) -> list[Junction]:
     return junctions
 
 
+#: A probe this close to an existing segment end [cm] is read there instead of cutting a
+#: sliver of a segment.
+PROBE_TOLERANCE_CM = 1e-6
+
+
+def cut_at(segments: list[Segment], at_cm: list[float], path_cm: np.ndarray,
+           area_cm2: np.ndarray) -> list[Segment]:
+    """The branch's segments cut at the path positions ``at_cm`` (probes) [cm], renumbered.
+
+    Each piece gets the sampled area at its new ends and its own Poiseuille integral. A cut
+    segment's stenosis (factor and flag) stays with the piece holding its narrowest sample;
+    the other pieces are healthy (the cut is a place to read values, not a change of the
+    lumen's loss). Positions within ``PROBE_TOLERANCE_CM`` of an existing end cut nothing.
+    """
+    out: list[Segment] = []
+    for seg in segments:
+        cuts = sorted(x for x in at_cm if seg.start_cm + PROBE_TOLERANCE_CM < x < seg.end_cm - PROBE_TOLERANCE_CM)
+        if not cuts:
+            out.append(seg)
+            continue
+        ends = [seg.start_cm, *cuts, seg.end_cm]
+        inside = (path_cm >= seg.start_cm) & (path_cm <= seg.end_cm)
+        throat = float(path_cm[inside][np.argmin(area_cm2[inside])]) if inside.any() else seg.start_cm
+        areas = np.interp(ends, path_cm, area_cm2)
+        areas[0], areas[-1] = seg.area_in_cm2, seg.area_out_cm2
+        narrowest = min(int(np.searchsorted(ends, throat, side="right")) - 1, len(cuts))
+        for k, (a, b) in enumerate(zip(ends[:-1], ends[1:])):
+            out.append(_segment(seg.branch, 0, a, b, areas[k], areas[k + 1],
+                                seg.stenosis_factor if k == narrowest else 0.0, path_cm, area_cm2,
+                                seg.stenosis and k == narrowest))
+    return [Segment(s.branch, k, s.start_cm, s.length_cm, s.area_in_cm2, s.area_out_cm2, s.stenosis_factor,
+                    s.poiseuille_integral_per_cm3, s.stenosis) for k, s in enumerate(out)]
+
+
 #: Most pwlf segments per branch: the global fit's cost grows steeply with the count (minutes
 #: for 50 on a long branch), and a 0D segment shorter than a few radii models nothing more.
 MAX_SEGMENTS = 50
@@ -318,7 +384,8 @@ MAX_SEGMENTS = 50
 
 def segment_centerline(cl: LabelledCenterline, n_segments: int | None = None,
                        seed: int = 0, reference_pairing: bool = False,
-                       progress: Progress | None = None) -> SegmentedTree:
+                       progress: Progress | None = None,
+                       probes: tuple[tuple[int, float], ...] = ()) -> SegmentedTree:
     """Sample every branch of ``cl`` and cut it into segments.
 
     Args:
@@ -327,9 +394,12 @@ def segment_centerline(cl: LabelledCenterline, n_segments: int | None = None,
         seed: seed of pwlf's stochastic fit (only with ``n_segments``).
         reference_pairing: pair throats with maxima as the reference does (automatic mode).
         progress: reports the fraction of branches done (the pwlf fits take a while).
+        probes: (BranchId, path position from the branch's start [cm]) where a segment must
+            end (``cut_at``), so that the models have values there (``SegmentedTree.probe_end``).
     Raises:
         InputError: a branch that is not one chain, a junction without inlet or outlet, a cap
-            not at a branch end, or a branch end that is neither a cap nor a junction.
+            not at a branch end, or a branch end that is neither a cap nor a junction; a probe
+            on no branch or outside its branch.
     """
     if n_segments is not None and not 1 <= n_segments <= MAX_SEGMENTS:
         raise InputError(f"segments={n_segments}: must be 1 to {MAX_SEGMENTS}; give a number in that range "
@@ -337,6 +407,10 @@ def segment_centerline(cl: LabelledCenterline, n_segments: int | None = None,
     branch_ids = sorted(int(b) for b in np.unique(cl.branch_id) if b >= 0)
     if not branch_ids:
         raise InputError("centerline: no branch points (all BranchId < 0); check the labelling")
+    unknown = sorted({int(pb) for pb, _ in probes} - set(branch_ids))
+    if unknown:
+        raise InputError(f"probes=({unknown[0]}, ...): no branch {unknown[0]}; branches are "
+                         f"{', '.join(map(str, branch_ids))}", option="probes")
     progress = progress or Progress.silent()
     branches: dict[int, Branch] = {}
     for k, b in enumerate(branch_ids):
@@ -355,6 +429,12 @@ def segment_centerline(cl: LabelledCenterline, n_segments: int | None = None,
                              "non-finite values; recompute the cross-sections")
         segs = (automatic_segments(b, path, area, reference_pairing) if n_segments is None
                 else fitted_segments(b, path, area, n_segments, seed))
+        at = [float(s) for pb, s in probes if int(pb) == b]
+        for s in at:
+            if not -PROBE_TOLERANCE_CM <= s <= path[-1] + PROBE_TOLERANCE_CM:
+                raise InputError(f"probes=({b}, {s:g}): outside branch {b} (0 to {path[-1]:.6g} cm); "
+                                 "give a distance from the branch's start within its length", option="probes")
+        segs = cut_at(segs, at, path, area) if at else segs
         branches[b] = Branch(b, pts, path, area, cl.points_cm[pts], segs, cl.area_from_misr[pts])
 
     caps: dict[str, CapEnd] = {}

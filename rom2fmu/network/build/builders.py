@@ -59,7 +59,8 @@ class Material:
     """Wall stiffness Eh/r [dyn/cm^2] as a function of the radius.
 
     ``kind`` "olufsen": Eh/r = k1 exp(k2 r) + k3 (k1, k3 in dyn/cm^2, k2 in 1/cm; defaults are
-    the paper's 1e7, -20, 1e7); ``kind`` "linear": Eh/r = ``ehr`` everywhere;
+    the paper's 1e7, -20, 1e7); ``kind`` "linear": Eh/r = ``ehr``, on the branches that
+    ``branch_ehr`` lists (BranchId, Eh/r) their own value;
     "small_displacement": the same wall, in 1D with the area linear in pressure and the fluid
     on the reference section (the kinematics of a coupled-momentum 3D FSI; in 0D the same as
     "linear", whose capacitor is that law's compliance).
@@ -70,6 +71,7 @@ class Material:
     k2: float = -20.0
     k3: float = 1.0e7
     ehr: float = 1.0e6
+    branch_ehr: tuple[tuple[int, float], ...] = ()
 
     def __post_init__(self) -> None:
         if self.kind not in MATERIAL_KINDS:
@@ -79,13 +81,20 @@ class Material:
             if not math.isfinite(getattr(self, name)):
                 raise InputError(f"{name}={getattr(self, name)}: must be finite", option=name)
         check_positive("ehr", self.ehr)
+        for _, value in self.branch_ehr:
+            check_positive("branch_ehr", value)
+        if self.branch_ehr and self.kind == "olufsen":
+            raise InputError("branch_ehr= sets a constant Eh/r per branch: give material=linear or "
+                             "material=small_displacement with it (Olufsen's Eh/r follows the radius)",
+                             option="branch_ehr")
         if self.kind == "olufsen" and (self.k1 < 0 or self.k3 <= 0):
             raise InputError(f"k1={self.k1:g}, k3={self.k3:g}: Olufsen's wall needs k1 >= 0 and k3 > 0 "
                              "(Eh/r = k1 exp(k2 r) + k3 stays positive)", option="k3" if self.k3 <= 0 else "k1")
 
-    def eh_over_r(self, r_cm: float) -> float:
+    def eh_over_r(self, r_cm: float, branch: int | None = None) -> float:
+        """Eh/r [dyn/cm^2] at radius ``r_cm`` [cm] on ``branch`` (``branch_ehr`` where it names it)."""
         if self.kind != "olufsen":
-            return self.ehr
+            return dict(self.branch_ehr).get(branch, self.ehr)
         return physics.olufsen_eh_over_r(r_cm, self.k1, self.k2, self.k3)
 
 
@@ -101,7 +110,7 @@ def vessel_values(seg: Segment, blood: Blood, material: Material) -> dict[str, f
     return {
         # integrated along the sampled lumen (see segments.poiseuille_integral), not 8 mu l / (pi r^4)
         "R_poiseuille": 8.0 * math.pi * blood.viscosity * seg.poiseuille_integral_per_cm3,
-        "C": physics.capacitance(length, r, material.eh_over_r(r)),
+        "C": physics.capacitance(length, r, material.eh_over_r(r, seg.branch)),
         "L": physics.inductance(blood.density, length, r),
         "stenosis_coefficient": physics.stenosis_coefficient(blood.density, seg.stenosis_factor),
     }

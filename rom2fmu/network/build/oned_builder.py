@@ -46,31 +46,37 @@ def _outlet_table(cap: str, bc: OutletBC) -> tuple[str, DataTable]:
     return "CORONARY", DataTable(name, (-1.0,) * 6 + tuple(map(float, bc.t)), head + tuple(map(float, bc.Pim)))
 
 
-def _material(blood: Blood, material: Material, pressure_ref: float) -> OneDMaterial:
-    """The deck's MAT1; LINEAR's (and SMALL_DISPLACEMENT's) k1 is 4/3 Eh/r, which gives the
-    0D model's compliance."""
+def _materials(blood: Blood, material: Material, pressure_ref: float, zeta: float) -> dict[int | None, OneDMaterial]:
+    """The deck's materials: ``MAT1`` (key None) and ``MAT_B<b>`` for each branch of
+    ``material.branch_ehr``; LINEAR's (and SMALL_DISPLACEMENT's) k1 is 4/3 Eh/r, which gives
+    the 0D model's compliance."""
     if material.kind == "olufsen":
-        return OneDMaterial("MAT1", "OLUFSEN", blood.density, blood.viscosity, pressure_ref, ZETA,
-                            material.k1, material.k2, material.k3)
-    return OneDMaterial("MAT1", material.kind.upper(), blood.density, blood.viscosity, pressure_ref, ZETA,
-                        4.0 / 3.0 * material.ehr)
+        return {None: OneDMaterial("MAT1", "OLUFSEN", blood.density, blood.viscosity, pressure_ref, zeta,
+                                   material.k1, material.k2, material.k3)}
+    out = {None: OneDMaterial("MAT1", material.kind.upper(), blood.density, blood.viscosity, pressure_ref, zeta,
+                              4.0 / 3.0 * material.ehr)}
+    for branch, ehr in material.branch_ehr:
+        out[int(branch)] = OneDMaterial(f"MAT_B{int(branch)}", material.kind.upper(), blood.density,
+                                        blood.viscosity, pressure_ref, zeta, 4.0 / 3.0 * ehr)
+    return out
 
 
 def oned_model(tree: SegmentedTree, bcs: BoundaryConditions, *, blood: Blood = Blood(),
                material: Material = Material(), elements_per_cm: float = 10.0, min_elements: int = 5,
                dt_s: float = 1e-3, cycles: int = 5, save_interval: int = 10, pressure_ref: float = 0.0,
-               model_name: str = "rom2fmu", source: str = "") -> OneDModel:
+               zeta: float = ZETA, model_name: str = "rom2fmu", source: str = "") -> OneDModel:
     """The 1D model of the tree with its boundary conditions (CGS).
 
     ``elements_per_cm`` elements per cm and at least ``min_elements`` per segment (the paper
     uses about 100 per cm). The stenosis segment of an automatically cut branch gets loss type
     STENOSIS with its proximal segment upstream. The time step is ``dt_s`` adjusted to divide
     the inflow period; ``cycles`` periods are run. The material's reference pressure is
-    ``pressure_ref`` [dyn/cm^2]. ``comments`` record where each cap is (``cap <name>: <end> of
+    ``pressure_ref`` [dyn/cm^2], its velocity-profile exponent ``zeta`` (momentum correction
+    1 + 1/(1 + zeta), friction 2 pi nu (zeta + 2)). ``comments`` record where each cap is (``cap <name>: <end> of
     <segment>``); outlet tables are named ``<cap>_BC``.
     """
     for keyword, value in (("elements_per_cm", elements_per_cm), ("dt_s", dt_s), ("min_elements", min_elements),
-                           ("cycles", cycles), ("save_interval", save_interval)):
+                           ("cycles", cycles), ("save_interval", save_interval), ("velocity_profile", zeta)):
         check_positive(keyword, value)
     inflow = check_conditions(tree, bcs)
     period = inflow.period_s if inflow.period_s > 0 else 1.0
@@ -107,6 +113,7 @@ def oned_model(tree: SegmentedTree, bcs: BoundaryConditions, *, blood: Blood = B
             node_xyz.append(tree.branches[s.branch].point_at(s.end_cm))
     used = sorted(set(node_of_start.values()) | set(node_of_end.values()))
 
+    materials = _materials(blood, material, pressure_ref, zeta)
     outlet_of = {tree.cap_segment(c).name: c for c in tree.outlets}
     tables: dict[str, DataTable] = {}
     out_segments: list[Segment] = []
@@ -120,7 +127,8 @@ def oned_model(tree: SegmentedTree, bcs: BoundaryConditions, *, blood: Blood = B
             tables[data.name], table = data, data.name
         out_segments.append(Segment(
             s.name, ids[s.name], s.length_cm, element_count(s, elements_per_cm, min_elements),
-            str(node_of_start[s.name]), str(node_of_end[s.name]), s.area_in_cm2, s.area_out_cm2, 0.0, "MAT1",
+            str(node_of_start[s.name]), str(node_of_end[s.name]), s.area_in_cm2, s.area_out_cm2, 0.0,
+            materials.get(s.branch, materials[None]).name,
             loss=loss, upstream_segment=upstream, outlet=kind, outlet_table=table))
     tables[INFLOW_NAME] = DataTable(INFLOW_NAME, tuple(map(float, inflow.t_s)), tuple(map(float, inflow.q_ml_s)))
     comments = [f"svOneDSolver deck written by rom2fmu from {source or 'a segmented centerline'} "
@@ -132,7 +140,7 @@ def oned_model(tree: SegmentedTree, bcs: BoundaryConditions, *, blood: Blood = B
         joints=joints,
         segments=out_segments,
         tables=tables,
-        materials={"MAT1": _material(blood, material, pressure_ref)},
+        materials={m.name: m for m in materials.values()},
         options=SolverOptions(period / steps_per_cycle, int(save_interval), int(cycles * steps_per_cycle), 2,
                               INFLOW_NAME, "FLOW", NEWTON_TOL),
         source=source or "<segmented tree>",
