@@ -11,9 +11,11 @@ in 0D that is a constant compliance per vessel. Blood and the velocity profile (
 openBF file's. The 1D model built from the parameters with the same walls and solver settings
 (``testkit.boileau.run_case``) is run beside them.
 
-Both 1D models run with BDF2, the implicit RCR, the same time step, saving every 1 ms, from
-the same kind of periodic lumped start; the 0D runs ``ZEROD_CYCLES`` cycles from rest (its
-slow mode, 1.1-1.5 s, is then below 1e-6 of the pressure). The cca 3D series is out of phase
+Both 1D models run with the same solver settings: BDF2, the implicit RCR, the same time step,
+no GLS stabilisation (a built deck switches it on, as svOneDSolver's decks do; at 1 mm
+elements and 0.5 ms steps it wrecks the solution, docs/oned.md), saving every 1 ms, from the
+same kind of periodic lumped start; the 0D runs ``ZEROD_CYCLES`` cycles from rest (its
+slow mode, 1.1-1.5 s, is then below 1e-8 of the pressure). The cca 3D series is out of phase
 with the inflow file: every model of cca is shifted by the one lag fitted to the 1D model
 from the parameters.
 """
@@ -34,7 +36,7 @@ from testkit.boileau import BENCHMARK_WALLS, CASES, KPA, REFERENCE_DIR, periodic
 from testkit.boileau import run_case as run_parameters
 from testkit.boileau_surfaces import benchmark_surface, locations
 
-#: 0D cycles from rest
+#: 0D cycles from rest (the slow mode's time constant is 1.1-1.5 s, the period about 1 s)
 ZEROD_CYCLES = 30
 
 
@@ -100,8 +102,10 @@ def benchmark_options(case_dir: Path, case: str, bc: Path, tree=None, **override
 
 
 def run_fidelity(case_dir: str | Path, case: str, work: str | Path, dt_s: float = 5e-4,
-                 elements_per_cm: float = 10.0, cycles: int = 10) -> FidelityResult:
-    """The case's surface -> 0D and -> 1D, and the 1D from the parameters, against 3D."""
+                 elements_per_cm: float = 10.0, cycles: int = 10, zerod_cycles: int = ZEROD_CYCLES) -> FidelityResult:
+    """The case's surface -> 0D and -> 1D, and the 1D from the parameters, against 3D: the 1D
+    models ``cycles`` cycles at ``dt_s`` with ``elements_per_cm``, the 0D ``zerod_cycles``
+    from rest at 1000 time points per cycle."""
     case_dir, work = Path(case_dir), Path(work)
     work.mkdir(parents=True, exist_ok=True)
     vtp = work / f"{case}.vtp"
@@ -116,8 +120,7 @@ def run_fidelity(case_dir: str | Path, case: str, work: str | Path, dt_s: float 
     opts = benchmark_options(case_dir, case, bc, plain, probes=tuple(probes), elements_per_cm=elements_per_cm)
     tree = pipeline.build_tree(cl, options=opts)
 
-    network = pipeline.build_network(tree, options=opts, cycles=ZEROD_CYCLES,
-                                     steps_per_cycle=1000)
+    network = pipeline.build_network(tree, options=opts, cycles=zerod_cycles, steps_per_cycle=1000)
     table = pipeline.simulate(network)
 
     oned = pipeline.build_oned(tree, options=opts, cycles=cycles)
@@ -125,7 +128,7 @@ def run_fidelity(case_dir: str | Path, case: str, work: str | Path, dt_s: float 
     steps = round(period / dt_s)
     save = max(1, round(1e-3 / (period / steps)))
     oned = dataclasses.replace(oned, options=dataclasses.replace(
-        oned.options, dt_s=period / steps, save_every=save, n_steps=cycles * steps))
+        oned.options, dt_s=period / steps, save_every=save, n_steps=cycles * steps, stabilization=False))
     result = solve(oned, initial_pressure_barye=periodic_start_pressure(oned), time_scheme="bdf2",
                    rcr_scheme="implicit")
 
