@@ -27,7 +27,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # testkit/ is at t
 
 ROOT = Path(__file__).resolve().parents[1]
 MODELS = {"0d": ("0D from surface", "C0-"), "1d": ("1D from surface", "C3--"),
-          "1d_from_parameters": ("1D from parameters", "C2:")}
+          "1d_from_parameters": ("1D from parameters", "C2:"),
+          "0d_extended": ("0D, vessels to the junction centre", "C9-."),
+          "1d_extended": ("1D, vessels to the junction centre", "C1-.")}
 
 
 def plot(case: str, result, path: Path) -> None:
@@ -42,13 +44,18 @@ def plot(case: str, result, path: Path) -> None:
         ax_p.plot(loc.time_s, loc.p_3d_kpa, "k-", lw=2, label="3D FSI (Boileau 2015)")
         ax_q.plot(loc.time_s, loc.q_3d_ml_s, "k-", lw=2)
         for key, (label, style) in MODELS.items():
+            if key not in loc.series:
+                continue
             s = loc.series[key]
             ax_p.plot(loc.time_s, s.p_kpa, style, label=label)
             ax_q.plot(loc.time_s, s.q_ml_s, style)
-        e = {key: loc.series[key].errors for key in MODELS}
+        e = {key: s.errors for key, s in loc.series.items()}
         ax_p.set_title(f"{case} {loc.label}: P / Q avg error %\n0D {e['0d']['P']:.2f} / {e['0d']['Q']:.2f}, "
                        f"1D {e['1d']['P']:.2f} / {e['1d']['Q']:.2f}, params {e['1d_from_parameters']['P']:.2f} / "
-                       f"{e['1d_from_parameters']['Q']:.2f}", fontsize=9)
+                       f"{e['1d_from_parameters']['Q']:.2f}"
+                       + (f"\nto junction centre: 0D {e['0d_extended']['P']:.2f} / {e['0d_extended']['Q']:.2f}, "
+                          f"1D {e['1d_extended']['P']:.2f} / {e['1d_extended']['Q']:.2f}" if "1d_extended" in e else ""),
+                       fontsize=9)
         ax_p.set_ylabel("pressure [kPa]")
         ax_q.set_ylabel("flow [mL/s]")
         ax_q.set_xlabel("time in cycle [s]")
@@ -78,10 +85,10 @@ def main() -> int:
     import tempfile
 
     out: dict = {}
-    lines = ["| case | location | 0D P % | 0D Q % | 1D P % | 1D Q % | 1D params P % | 1D params Q % "
-             "| svOneDSolver P % (RMS) | svOneDSolver Q % (RMS) |", "|---|---|---|---|---|---|---|---|---|---|"]
-    rms = ["| case | location | 0D P % | 0D Q % | 1D P % | 1D Q % | 1D params P % | 1D params Q % |",
-           "|---|---|---|---|---|---|---|---|"]
+    head = ("| case | location | 0D P % | 0D Q % | 1D P % | 1D Q % | 1D params P % | 1D params Q % "
+            "| 0D to centre P % | 0D to centre Q % | 1D to centre P % | 1D to centre Q % |")
+    lines = [head + " svOneDSolver P % (RMS) | svOneDSolver Q % (RMS) |", "|---" * 14 + "|"]
+    rms = [head, "|---" * 12 + "|"]
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(args.work or tmp)
         for case in args.cases:
@@ -91,15 +98,16 @@ def main() -> int:
             print(f"{case}: {time.perf_counter() - t0:.0f} s; probes {res.probes}; lag {res.lag_ms} ms", flush=True)
             entry = {}
             for loc in res.locations:
-                e = {key: loc.series[key].errors for key in MODELS}
+                e = {key: s.errors for key, s in loc.series.items()}
                 entry[loc.label] = e
                 print(f"  {loc.label}: " + "; ".join(f"{k} P {v['P']:.2f} Q {v['Q']:.2f} (RMS {v['P_rms']:.2f} / "
                                                       f"{v['Q_rms']:.2f})" for k, v in e.items()), flush=True)
                 sv = SVONED_ERRORS_PCT[case]
                 lines.append(f"| {case} | {loc.label} | " + " | ".join(
-                    f"{e[k]['P']:.2f} | {e[k]['Q']:.2f}" for k in MODELS) + f" | {sv[0]} | {sv[1]} |")
+                    f"{e[k]['P']:.2f} | {e[k]['Q']:.2f}" if k in e else "- | -" for k in MODELS)
+                    + f" | {sv[0]} | {sv[1]} |")
                 rms.append(f"| {case} | {loc.label} | " + " | ".join(
-                    f"{e[k]['P_rms']:.2f} | {e[k]['Q_rms']:.2f}" for k in MODELS) + " |")
+                    f"{e[k]['P_rms']:.2f} | {e[k]['Q_rms']:.2f}" if k in e else "- | -" for k in MODELS) + " |")
             out[case] = entry if len(entry) > 1 else next(iter(entry.values()))
             plot(case, res, Path(args.plots) / f"fidelity_{case}.png")
     print("\npaper's average errors (svOneDSolver: the benchmark's RMS metric)\n" + "\n".join(lines))

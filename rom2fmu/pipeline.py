@@ -64,6 +64,10 @@ class BuildOptions:
             is cut there, so that a segment ends at every probe and the 0D and 1D models have
             values at that place (``SegmentedTree.probe_end`` names the segment end;
             ``SegmentedTree.position_of`` finds the branch and distance of a point).
+        extend_into_junctions: carry each branch on to the centre of its junctions (the fork
+            of the centerlines), so that the vessels keep the junction region's length,
+            volume and compliance; default False, the paper's point junctions at the region's
+            border (``geometry.segments.extended_into_junctions``).
     Boundary conditions (files; docs/boundary-conditions.md):
         bc: rom2fmu's JSON/YAML boundary-condition file.
         inflow, rcrt, resistance, coronary: SimVascular's ``.flow``, ``rcrt.dat``,
@@ -95,6 +99,7 @@ class BuildOptions:
     segments: int | None = None
     reference_pairing: bool = False
     probes: tuple[tuple[int, float], ...] = ()
+    extend_into_junctions: bool = False
     bc: PathLike | None = None
     inflow: PathLike | None = None
     rcrt: PathLike | None = None
@@ -222,7 +227,7 @@ def build_tree(source: SurfaceInput | LabelledCenterline | SegmentedTree, *,
     n = opts.segments
     progress.stage(f"segments ({f'pwlf, {n} per branch' if n else 'stenosis detection'})")
     tree = segment_centerline(cl, n, reference_pairing=opts.reference_pairing, progress=progress,
-                              probes=tuple(opts.probes))
+                              probes=tuple(opts.probes), extend_into_junctions=opts.extend_into_junctions)
     progress.done()
     return tree
 

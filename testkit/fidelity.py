@@ -101,11 +101,43 @@ def benchmark_options(case_dir: Path, case: str, bc: Path, tree=None, **override
         velocity_profile=float(spec["network"][0].get("gamma_profile", 2)), **overrides)
 
 
+def _surface_models(cl, opts: pipeline.BuildOptions, probes: list[tuple[int, float]], phases: np.ndarray,
+                    dt_s: float, cycles: int, zerod_cycles: int) -> tuple[dict, dict]:
+    """0D and 1D of the centerline with ``opts``: {"0d", "1d"} -> [(P kPa, Q mL/s) per probe]
+    over the last cycle at ``phases``, and {"tree", "network", "oned"}."""
+    tree = pipeline.build_tree(cl, options=opts)
+    network = pipeline.build_network(tree, options=opts, cycles=zerod_cycles, steps_per_cycle=1000)
+    table = pipeline.simulate(network)
+    oned = pipeline.build_oned(tree, options=opts, cycles=cycles)
+    inflow = oned.tables[oned.options.inlet_table]
+    period = inflow.times[-1] - inflow.times[0]
+    steps = round(period / dt_s)
+    save = max(1, round(1e-3 / (period / steps)))
+    oned = dataclasses.replace(oned, options=dataclasses.replace(
+        oned.options, dt_s=period / steps, save_every=save, n_steps=cycles * steps, stabilization=False))
+    result = solve(oned, initial_pressure_barye=periodic_start_pressure(oned), time_scheme="bdf2",
+                   rcr_scheme="implicit")
+    index = {s.name: k for k, s in enumerate(oned.segments)}
+    out: dict[str, list] = {"0d": [], "1d": []}
+    for probe in probes:
+        seg, end = tree.probe_end(*probe)
+        rows = table.where(seg.name)
+        side = "in" if end == "inlet" else "out"
+        out["0d"].append((last_cycle(rows["time"], rows[f"pressure_{side}"], period, phases) / KPA,
+                          last_cycle(rows["time"], rows[f"flow_{side}"], period, phases)))
+        f = result.segment(index[seg.name])
+        node = 0 if end == "inlet" else -1
+        out["1d"].append((last_cycle(result.times_s, f["pressure"][node], period, phases) / KPA,
+                          last_cycle(result.times_s, f["flow"][node], period, phases)))
+    return out, {"tree": tree, "network": network, "oned": oned}
+
+
 def run_fidelity(case_dir: str | Path, case: str, work: str | Path, dt_s: float = 5e-4,
                  elements_per_cm: float = 10.0, cycles: int = 10, zerod_cycles: int = ZEROD_CYCLES) -> FidelityResult:
     """The case's surface -> 0D and -> 1D, and the 1D from the parameters, against 3D: the 1D
     models ``cycles`` cycles at ``dt_s`` with ``elements_per_cm``, the 0D ``zerod_cycles``
-    from rest at 1000 time points per cycle."""
+    from rest at 1000 time points per cycle. A case with a junction is also built with
+    ``extend_into_junctions`` (series "0d_extended", "1d_extended")."""
     case_dir, work = Path(case_dir), Path(work)
     work.mkdir(parents=True, exist_ok=True)
     vtp = work / f"{case}.vtp"
@@ -115,43 +147,25 @@ def run_fidelity(case_dir: str | Path, case: str, work: str | Path, dt_s: float 
     opts = benchmark_options(case_dir, case, bc)
     cl = pipeline.build_centerline(vtp, options=opts)
     plain = pipeline.build_tree(cl, options=opts)
-    locs = locations(case_dir, case)
-    probes = [plain.position_of(np.array(loc.point_cm)) for loc in locs]
+    probes = [plain.position_of(np.array(loc.point_cm)) for loc in locations(case_dir, case)]
     opts = benchmark_options(case_dir, case, bc, plain, probes=tuple(probes), elements_per_cm=elements_per_cm)
-    tree = pipeline.build_tree(cl, options=opts)
-
-    network = pipeline.build_network(tree, options=opts, cycles=zerod_cycles, steps_per_cycle=1000)
-    table = pipeline.simulate(network)
-
-    oned = pipeline.build_oned(tree, options=opts, cycles=cycles)
-    period = oned.tables[oned.options.inlet_table].times[-1] - oned.tables[oned.options.inlet_table].times[0]
-    steps = round(period / dt_s)
-    save = max(1, round(1e-3 / (period / steps)))
-    oned = dataclasses.replace(oned, options=dataclasses.replace(
-        oned.options, dt_s=period / steps, save_every=save, n_steps=cycles * steps, stabilization=False))
-    result = solve(oned, initial_pressure_barye=periodic_start_pressure(oned), time_scheme="bdf2",
-                   rcr_scheme="implicit")
+    refs = [np.loadtxt(case_dir / REFERENCE_DIR / loc[1]) for loc in CASES[case][1]]
+    phases = refs[0][:, 0]
+    models, built = _surface_models(cl, opts, probes, phases, dt_s, cycles, zerod_cycles)
+    if plain.junctions:
+        extended, _ = _surface_models(cl, dataclasses.replace(opts, extend_into_junctions=True), probes, phases,
+                                      dt_s, cycles, zerod_cycles)
+        models.update({f"{k}_extended": v for k, v in extended.items()})
 
     params = run_parameters(case_dir, case, dt_s=dt_s, elements_per_cm=elements_per_cm, cycles=cycles,
                             walls="small_displacement")
     lag = params.lag_ms
-    index = {s.name: k for k, s in enumerate(oned.segments)}
     out = []
-    for (label, ref_file, *_), probe, par in zip(CASES[case][1], probes, params.locations):
-        ref = np.loadtxt(case_dir / REFERENCE_DIR / ref_file)
-        phases, p3, q3 = ref[:, 0], ref[:, 1], ref[:, 2]
-        seg, end = tree.probe_end(*probe)
-        rows = table.where(seg.name)
-        side = "in" if end == "inlet" else "out"
-        p0 = last_cycle(rows["time"], rows[f"pressure_{side}"], period, phases) / KPA
-        q0 = last_cycle(rows["time"], rows[f"flow_{side}"], period, phases)
-        f = result.segment(index[seg.name])
-        node = 0 if end == "inlet" else -1
-        p1 = last_cycle(result.times_s, f["pressure"][node], period, phases) / KPA
-        q1 = last_cycle(result.times_s, f["flow"][node], period, phases)
-        series = {"0d": Series(np.roll(p0, lag), np.roll(q0, lag)), "1d": Series(np.roll(p1, lag), np.roll(q1, lag)),
-                  "1d_from_parameters": Series(par.p_1d_kpa, par.q_1d_ml_s)}
+    for k, ((label, *_), ref, par) in enumerate(zip(CASES[case][1], refs, params.locations)):
+        p3, q3 = ref[:, 1], ref[:, 2]
+        series = {key: Series(np.roll(v[k][0], lag), np.roll(v[k][1], lag)) for key, v in models.items()}
+        series["1d_from_parameters"] = Series(par.p_1d_kpa, par.q_1d_ml_s)
         for s in series.values():
             s.errors = errors_pct(s.p_kpa, s.q_ml_s, p3, q3)
         out.append(FidelityLocation(label, phases, p3, q3, series))
-    return FidelityResult(case, lag, probes, out, tree, network, oned)
+    return FidelityResult(case, lag, probes, out, built["tree"], built["network"], built["oned"])

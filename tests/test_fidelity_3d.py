@@ -190,3 +190,23 @@ def test_carotid_from_its_surface_matches_3d_and_the_model_from_its_parameters(b
     # the pipeline loses nothing the parameters had: within 0.2 percentage points (here 0.02)
     for metric in ("P", "Q", "P_rms", "Q_rms"):
         assert abs(e["1d"][metric] - e["1d_from_parameters"][metric]) < 0.05, metric
+
+
+def test_branches_extended_to_the_junction_centre_keep_its_length():
+    """y_centerline: the centerlines part at branch 0's last point; each daughter starts after
+    three junction points 0.5099 cm apart and a step of 0.8602 cm (sqrt(0.26), sqrt(0.74))."""
+    from tests.test_segments import y_centerline
+
+    cl = y_centerline()
+    plain = segment_centerline(cl)
+    tree = segment_centerline(cl, extend_into_junctions=True)
+    reach = 3.0 * math.sqrt(0.26) + math.sqrt(0.74)
+    s0, s1, s2 = (tree.branches[b].segments[0] for b in (0, 1, 2))
+    assert s0 == plain.branches[0].segments[0]  # the fork is at its end: nothing to add
+    for new, old in ((s1, plain.branches[1].segments[0]), (s2, plain.branches[2].segments[0])):
+        assert new.length_cm == pytest.approx(old.length_cm + reach, rel=1e-12)
+        assert new.start_cm == pytest.approx(-reach, rel=1e-12)
+        assert new.area_in_cm2 == old.area_in_cm2
+        # the added length at the end's area: resistance 8 pi mu (l + reach) / A^2 of a uniform branch
+        assert new.poiseuille_integral_per_cm3 == pytest.approx(new.length_cm / new.area_in_cm2 ** 2, rel=1e-12)
+    assert tree.probe_end(1, 0.0) == (s1, "inlet")

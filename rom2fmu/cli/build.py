@@ -42,6 +42,10 @@ def _add_build_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--probe", dest="probes", action=_AppendPair, default=(), metavar="BRANCH:CM",
                    help="an output point: cut branch BRANCH (its BranchId) at CM cm from its start, so that the "
                    "models have values there (repeat for more)")
+    g.add_argument("--extend-into-junctions", action="store_true",
+                   help="carry each branch on to the centre of its junctions, so that the vessels keep the junction "
+                   "region's length, volume and compliance (default: point junctions where the region starts, "
+                   "as the paper)")
     b = p.add_argument_group("boundary conditions")
     b.add_argument("--bc", metavar="FILE", help="rom2fmu boundary conditions (.json/.yaml)")
     b.add_argument("--inflow", metavar="FILE", help="inflow 't Q' file (sign convention detected)")

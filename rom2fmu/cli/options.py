@@ -6,7 +6,8 @@ import argparse
 #: BuildOptions field -> command-line flag (the argparse ``dest`` of each flag is the field)
 BUILD_FLAGS = {
     "units": "--units", "inlet": "--inlet", "faces": "--faces", "segments": "--segments",
-    "reference_pairing": "--reference-pairing", "probes": "--probe", "bc": "--bc", "inflow": "--inflow", "rcrt": "--rcrt",
+    "reference_pairing": "--reference-pairing", "probes": "--probe",
+    "extend_into_junctions": "--extend-into-junctions", "bc": "--bc", "inflow": "--inflow", "rcrt": "--rcrt",
     "resistance": "--resistance", "coronary": "--coronary", "flow_unit": "--flow-units",
     "default_outlets": "--default-outlets",
     "target_pressure_mmHg": "--target-pressure", "cardiac_output_l_min": "--cardiac-output",

@@ -37,7 +37,8 @@ class Segment:
     Attributes:
         branch: ``BranchId`` of the branch it belongs to.
         index: position within the branch, 0 at the upstream end.
-        start_cm: path position of its upstream end, from the start of the branch [cm].
+        start_cm: path position of its upstream end, from the branch's first sample [cm]
+            (negative for a first segment carried back into its junction).
         length_cm: length along the centerline [cm].
         area_in_cm2, area_out_cm2: lumen areas at its upstream and downstream ends [cm^2].
         stenosis_factor: f = (a_0/a_s - 1)^2 / a_0^2 [1/cm^4]; 0 without a stenosis.
@@ -169,11 +170,13 @@ class SegmentedTree:
         if br is None:
             raise InputError(f"probes=({branch}, {s_cm:g}): no branch {branch}; branches are "
                              f"{', '.join(map(str, self.branches))}", option="probes")
+        if abs(s_cm) <= PROBE_TOLERANCE_CM:  # the branch's start (its first segment may reach back further)
+            return br.segments[0], "inlet"
         for seg in br.segments:
             if abs(seg.start_cm - s_cm) <= PROBE_TOLERANCE_CM:
                 return seg, "inlet"
         last = br.segments[-1]
-        if abs(last.end_cm - s_cm) <= PROBE_TOLERANCE_CM:
+        if min(abs(last.end_cm - s_cm), abs(br.length_cm - s_cm)) <= PROBE_TOLERANCE_CM:
             return last, "outlet"
         raise InputError(f"branch {branch} at {s_cm:g} cm: no segment ends there; build with probes=({branch}, "
                          f"{s_cm:g}) to cut the branch there", option="probes")
@@ -377,6 +380,78 @@ def cut_at(segments: list[Segment], at_cm: list[float], path_cm: np.ndarray,
                     s.poiseuille_integral_per_cm3, s.stenosis) for k, s in enumerate(out)]
 
 
+def junction_reaches(cl: LabelledCenterline, junctions: list[Junction],
+                     branches: dict[int, Branch]) -> dict[tuple[int, str], float]:
+    """(BranchId, "outlet" or "inlet") -> centerline length [cm] from that branch end to the
+    centre of its junction: the junction's fork point nearest the inlet (where the centerlines
+    part). Junctions without a fork (two branches touching) reach 0."""
+    n = cl.n_points
+    e = cl.edges
+    parent = np.full(n, -1)
+    parent[e[:, 1]] = e[:, 0]
+    step = np.zeros(n)
+    step[e[:, 1]] = np.linalg.norm(cl.points_cm[e[:, 1]] - cl.points_cm[e[:, 0]], axis=1)
+    children = np.bincount(e[:, 0], minlength=n)
+
+    def up(descendant: int, ancestor: int) -> float:
+        """Length of the downstream chain from ``ancestor`` to ``descendant`` (0 if not on it)."""
+        length, k = 0.0, descendant
+        while k != ancestor:
+            if parent[k] < 0:
+                return 0.0
+            length += step[k]
+            k = int(parent[k])
+        return length
+
+    def depth(k: int) -> int:
+        d = 0
+        while parent[k] >= 0:
+            k, d = int(parent[k]), d + 1
+        return d
+
+    out: dict[tuple[int, str], float] = {}
+    for j in junctions:
+        members = np.flatnonzero((cl.bifurcation_id == j.id) & (cl.branch_id < 0)) if j.id >= 0 else []
+        # the fork lies in the junction region, or (in a coarse labelling) at the inlet branch's end
+        candidates = [*members, *(int(branches[b].point_ids[-1]) for b in j.inlets)]
+        forks = [int(k) for k in candidates if children[k] > 1]
+        if not forks:
+            continue
+        centre = min(forks, key=depth)
+        for b in j.inlets:
+            out[(b, "outlet")] = float(up(centre, int(branches[b].point_ids[-1])))
+        for b in j.outlets:
+            out[(b, "inlet")] = float(up(int(branches[b].point_ids[0]), centre))
+    return out
+
+
+def extended_into_junctions(tree: SegmentedTree, cl: LabelledCenterline) -> SegmentedTree:
+    """The tree with every branch end at a junction carried on to the junction's centre
+    (``junction_reaches``): the last segment of a junction's inlet branch and the first of each
+    outlet branch longer by that reach, at the area of their end there (the junction region's
+    sections cross more than one vessel and are no vessel's lumen). The vessels then keep the
+    length, and so the volume, compliance, resistance and inertance, that a point junction drops
+    (for the Boileau aortic bifurcation 0.4 cm of the aorta and 1.2 cm of each iliac, 9 % of
+    the vessels' compliance). An outlet branch's first segment then starts at a negative path
+    position (before the branch's first sample)."""
+    reach = junction_reaches(cl, tree.junctions, tree.branches)
+    for b, br in tree.branches.items():
+        segs = list(br.segments)
+        d_in, d_out = reach.get((b, "inlet"), 0.0), reach.get((b, "outlet"), 0.0)
+        if d_in > 0:
+            s = segs[0]
+            segs[0] = Segment(s.branch, s.index, s.start_cm - d_in, s.length_cm + d_in, s.area_in_cm2,
+                              s.area_out_cm2, s.stenosis_factor,
+                              float(s.poiseuille_integral_per_cm3 + d_in / s.area_in_cm2 ** 2), s.stenosis)
+        if d_out > 0:
+            s = segs[-1]
+            segs[-1] = Segment(s.branch, s.index, s.start_cm, s.length_cm + d_out, s.area_in_cm2,
+                               s.area_out_cm2, s.stenosis_factor,
+                               float(s.poiseuille_integral_per_cm3 + d_out / s.area_out_cm2 ** 2), s.stenosis)
+        br.segments = segs
+    return tree
+
+
 #: Most pwlf segments per branch: the global fit's cost grows steeply with the count (minutes
 #: for 50 on a long branch), and a 0D segment shorter than a few radii models nothing more.
 MAX_SEGMENTS = 50
@@ -385,7 +460,8 @@ MAX_SEGMENTS = 50
 def segment_centerline(cl: LabelledCenterline, n_segments: int | None = None,
                        seed: int = 0, reference_pairing: bool = False,
                        progress: Progress | None = None,
-                       probes: tuple[tuple[int, float], ...] = ()) -> SegmentedTree:
+                       probes: tuple[tuple[int, float], ...] = (),
+                       extend_into_junctions: bool = False) -> SegmentedTree:
     """Sample every branch of ``cl`` and cut it into segments.
 
     Args:
@@ -396,6 +472,8 @@ def segment_centerline(cl: LabelledCenterline, n_segments: int | None = None,
         progress: reports the fraction of branches done (the pwlf fits take a while).
         probes: (BranchId, path position from the branch's start [cm]) where a segment must
             end (``cut_at``), so that the models have values there (``SegmentedTree.probe_end``).
+        extend_into_junctions: carry the branches on to their junctions' centres
+            (``extended_into_junctions``) instead of ending them where the junction region starts.
     Raises:
         InputError: a branch that is not one chain, a junction without inlet or outlet, a cap
             not at a branch end, or a branch end that is neither a cap nor a junction; a probe
@@ -467,4 +545,5 @@ def segment_centerline(cl: LabelledCenterline, n_segments: int | None = None,
             raise InputError(f"centerline: branch {b}: its downstream end is neither a cap nor a "
                              "junction; check the labelling or the caps")
     mode = "automatic" if n_segments is None else f"pwlf {n_segments}"
-    return SegmentedTree(branches, junctions, caps, cl.inlet, mode, cl.source_unit)
+    tree = SegmentedTree(branches, junctions, caps, cl.inlet, mode, cl.source_unit)
+    return extended_into_junctions(tree, cl) if extend_into_junctions else tree
