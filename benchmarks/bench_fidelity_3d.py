@@ -61,7 +61,7 @@ def plot(case: str, result, path: Path) -> None:
         ax_q.set_xlabel("time in cycle [s]")
         ax_p.grid(alpha=0.3)
         ax_q.grid(alpha=0.3)
-    axes[0, 0].legend(loc="best", fontsize=8)
+    axes[0, -1].legend(loc="upper right", fontsize=7)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)

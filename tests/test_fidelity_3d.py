@@ -210,3 +210,25 @@ def test_branches_extended_to_the_junction_centre_keep_its_length():
         # the added length at the end's area: resistance 8 pi mu (l + reach) / A^2 of a uniform branch
         assert new.poiseuille_integral_per_cm3 == pytest.approx(new.length_cm / new.area_in_cm2 ** 2, rel=1e-12)
     assert tree.probe_end(1, 0.0) == (s1, "inlet")
+
+
+@pytest.mark.benchmark_heavy
+def test_thoracic_aorta_and_bifurcation_from_their_surfaces(boileau, tmp_path):
+    """uta and ibif at the benchmark's settings (dt 0.5 ms, 10 elements/cm, 10 cycles; about
+    3 min). Measured (paper's average errors, %): uta 0D P 1.92, Q 2.32 (two vessels for
+    24 cm: no wave travel, docs/validation.md); 1D 0.74 / 0.57 against the parameters'
+    0.75 / 0.58. ibif with point junctions 1D P 0.75-0.86 against 0.12-0.13 (the junction
+    region's 9 % of the vessels' compliance dropped); carried on to the junction centre
+    within 0.07 points of the parameters everywhere."""
+    from testkit.fidelity import run_fidelity
+
+    uta = _errors(run_fidelity(boileau / "uta", "uta", tmp_path / "uta"))["mid"]
+    assert uta["0d"]["P"] == pytest.approx(1.92, abs=0.05) and uta["0d"]["Q"] == pytest.approx(2.32, abs=0.05)
+    for metric in ("P", "Q", "P_rms", "Q_rms"):
+        assert abs(uta["1d"][metric] - uta["1d_from_parameters"][metric]) < 0.05, metric
+    ibif = _errors(run_fidelity(boileau / "ibif", "ibif", tmp_path / "ibif"))
+    for label, e in ibif.items():
+        assert e["1d"]["P"] - e["1d_from_parameters"]["P"] > 0.5, label  # the point junctions' loss
+        for metric in ("P", "Q", "P_rms", "Q_rms"):
+            assert abs(e["1d_extended"][metric] - e["1d_from_parameters"][metric]) < 0.1, (label, metric)
+        assert e["0d_extended"]["P"] < 0.25 and e["0d_extended"]["Q"] < 0.5, label
