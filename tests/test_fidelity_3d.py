@@ -232,3 +232,43 @@ def test_thoracic_aorta_and_bifurcation_from_their_surfaces(boileau, tmp_path):
         for metric in ("P", "Q", "P_rms", "Q_rms"):
             assert abs(e["1d_extended"][metric] - e["1d_from_parameters"][metric]) < 0.1, (label, metric)
         assert e["0d_extended"]["P"] < 0.25 and e["0d_extended"]["Q"] < 0.5, label
+
+
+def test_compare_reads_the_model_at_its_probes(tmp_path):
+    """A network built with a probe records where it is (``_rom2fmu_probes``); ``rom2fmu compare``
+    reads the model there and pairs it with the reference's series of that name (or by
+    --mapping). The reference here is the model's own value at branch 1, 3 cm: 0 error there,
+    and the same series given as the cap's own is not 0 (the probe is not read at the cap)."""
+    import json
+
+    import rom2fmu
+    from rom2fmu.cli import main
+    from tests.test_segments import y_centerline
+
+    tree = segment_centerline(y_centerline(), probes=((1, 3.0),))
+    net = rom2fmu.build_network(tree, default_outlets="RCR", cardiac_output_l_min=0.3, cycles=3, steps_per_cycle=101)
+    net_path = tmp_path / "net.json"
+    net.to_json(net_path)
+    assert json.loads(net_path.read_text())["_rom2fmu_probes"] == {"branch1_at_3cm": {"vessel": "branch1_seg1",
+                                                                                       "end": "inlet"}}
+    table = rom2fmu.simulate(net)
+    table.write_csv(tmp_path / "results.csv")
+    rows = table.where("branch1_seg1")
+    start = rows["time"][-1] - 1.0  # the last cycle, its phases from 0 (the period is 1 s)
+    last = (rows["time"] > start + 1e-9) & (rows["time"] < rows["time"][-1] - 1e-9)  # no cycle-end sample
+    t = (rows["time"][last] - start).tolist()
+    inlet = table.where("branch0_seg0")
+    ref = {"time_s": t, "inlet": "in", "flow_sign": "downstream",
+           "pressure": {"in": inlet["pressure_in"][last].tolist(), "mid": rows["pressure_in"][last].tolist()},
+           "flow": {"in": inlet["flow_in"][last].tolist(), "mid": rows["flow_in"][last].tolist()}}
+    (tmp_path / "ref.json").write_text(json.dumps(ref))
+    (tmp_path / "map.json").write_text(json.dumps({"branch1_at_3cm": "mid", "in": "in"}))
+    assert main(["compare", str(tmp_path / "results.csv"), "--reference", str(tmp_path / "ref.json"), "--network",
+                 str(net_path), "--mapping", str(tmp_path / "map.json"), "-o", str(tmp_path / "report")]) == 0
+    metrics = json.loads((tmp_path / "report" / "metrics.json").read_text())
+    assert metrics["caps"]["mid"]["pressure_avg"] < 1e-9 and metrics["caps"]["mid"]["flow_avg"] < 1e-9
+    (tmp_path / "map.json").write_text(json.dumps({"right": "mid", "in": "in"}))
+    assert main(["compare", str(tmp_path / "results.csv"), "--reference", str(tmp_path / "ref.json"), "--network",
+                 str(net_path), "--mapping", str(tmp_path / "map.json"), "-o", str(tmp_path / "report2")]) == 0
+    metrics = json.loads((tmp_path / "report2" / "metrics.json").read_text())
+    assert metrics["caps"]["mid"]["pressure_avg"] > 1e-4

@@ -51,12 +51,15 @@ class NetworkCaps:
         branches: branch name -> [(vessel_name, vessel_length_cm), ...] in flow order, for
             vessels named ``branch<B>_seg<S>`` (SimVascular's and rom2fmu's naming).
         source: the network file, for messages.
+        probes: output points inside branches (``_rom2fmu_probes`` of a network built with
+            probes: name -> vessel end), compared like caps where the reference names them.
     """
 
     caps: tuple[CapEnd, ...]
     period_s: float | None
     branches: dict[str, list[tuple[str, float]]]
     source: str
+    probes: tuple[CapEnd, ...] = ()
 
     @property
     def inlet(self) -> CapEnd:
@@ -111,7 +114,14 @@ def network_caps(config: Mapping[str, Any], source: str = "network") -> NetworkC
         )
     t = inlets[0].bc_values.get("t")
     period = float(t[-1] - t[0]) if isinstance(t, list) and len(t) > 1 else None
-    return NetworkCaps(tuple(inlets + outlets), period, _branches(config["vessels"]), source)
+    names = {v.get("vessel_name") for v in config["vessels"]}
+    probes = []
+    for name, at in (config.get("_rom2fmu_probes") or {}).items():
+        if not isinstance(at, Mapping) or at.get("vessel") not in names or at.get("end") not in ("inlet", "outlet"):
+            raise InputError(f"{source}: _rom2fmu_probes: {name!r}: needs the 'vessel' (a vessel_name) and its "
+                             "'end' (inlet or outlet); rebuild the network or remove the entry")
+        probes.append(CapEnd(str(name), str(name), at["vessel"], at["end"], "PROBE", {}))
+    return NetworkCaps(tuple(inlets + outlets), period, _branches(config["vessels"]), source, tuple(probes))
 
 
 def deck_caps(model: Any, source: str = "deck") -> NetworkCaps:

@@ -122,14 +122,16 @@ def waveforms_from_oned_table(
 
 
 def _cap_waveforms(get, network: NetworkCaps, source: str, period: float, *, branches: bool) -> CapWaveforms:
-    """The last cycle at every cap (and along every branch) of a result read by ``get``.
+    """The last cycle at every cap and probe (and along every branch) of a result read by ``get``.
 
     ``get(vessel, end, bc_name) -> (time, pressure, flow)`` reads one vessel end.
     """
     time_s = None
     pressure: dict[str, np.ndarray] = {}
     flow: dict[str, np.ndarray] = {}
-    for cap in network.caps:
+    # probes are vessel ends inside branches: readable wherever any vessel end is (not from the
+    # variable-based table, which names only the nodes of conditions and junctions)
+    for cap in network.caps + (network.probes if branches else ()):
         t, p, q = get(cap.vessel, cap.end, cap.bc_name)
         if time_s is None:
             time_s, idx = t, last_cycle(t, period, source)

@@ -131,6 +131,7 @@ class SegmentedTree:
         inlet: the inlet cap's name.
         mode: ``"automatic"`` or ``"pwlf N"``, for reports.
         source_unit: the length unit of the model's files (``LabelledCenterline.source_unit``).
+        probes: the (BranchId, path position [cm]) where the tree was cut for output points.
     """
 
     branches: dict[int, Branch]
@@ -139,6 +140,12 @@ class SegmentedTree:
     inlet: str
     mode: str
     source_unit: str = "cm"
+    probes: tuple[tuple[int, float], ...] = ()
+
+    def probe_names(self) -> dict[str, tuple[Segment, str]]:
+        """Every probe by its name ``branch<B>_at_<s>cm`` (4 significant digits) -> the segment
+        end where it is read (``probe_end``)."""
+        return {f"branch{int(b)}_at_{float(s):.4g}cm": self.probe_end(int(b), float(s)) for b, s in self.probes}
 
     @property
     def outlets(self) -> list[str]:
@@ -545,5 +552,6 @@ def segment_centerline(cl: LabelledCenterline, n_segments: int | None = None,
             raise InputError(f"centerline: branch {b}: its downstream end is neither a cap nor a "
                              "junction; check the labelling or the caps")
     mode = "automatic" if n_segments is None else f"pwlf {n_segments}"
-    tree = SegmentedTree(branches, junctions, caps, cl.inlet, mode, cl.source_unit)
+    tree = SegmentedTree(branches, junctions, caps, cl.inlet, mode, cl.source_unit,
+                         tuple((int(b), float(x)) for b, x in probes))
     return extended_into_junctions(tree, cl) if extend_into_junctions else tree

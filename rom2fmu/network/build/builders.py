@@ -150,7 +150,9 @@ def zerod_network(tree: SegmentedTree, bcs: BoundaryConditions, *, blood: Blood 
 
     Vessels ``branch{B}_seg{s}`` (ids in that order), junctions ``J{k}``: first the real
     junctions (all inlet and outlet vessels), then the 1-to-1 joints between consecutive
-    segments. ``_rom2fmu_caps`` maps cap name -> {"vessel", "end", "bc_name", "area_cm2"}.
+    segments. ``_rom2fmu_caps`` maps cap name -> {"vessel", "end", "bc_name", "area_cm2"};
+    ``_rom2fmu_probes`` (when the tree has probes) probe name -> {"vessel", "end"}, where
+    ``rom2fmu compare`` reads the probe.
     """
     inflow = check_conditions(tree, bcs)
     if cycles < 1 or steps_per_cycle < 2:
@@ -193,10 +195,12 @@ def zerod_network(tree: SegmentedTree, bcs: BoundaryConditions, *, blood: Blood 
     caps = {c: {"vessel": tree.cap_segment(c).name, "end": e.end,
                 "bc_name": INFLOW_NAME if c == tree.inlet else c, "area_cm2": tree.cap_area_cm2(c)}
             for c, e in tree.caps.items()}
+    probes = {name: {"vessel": seg.name, "end": end} for name, (seg, end) in tree.probe_names().items()}
     return {
         "_rom2fmu": {"source": source, "segments": tree.mode, "inlet": tree.inlet,
                      "material": material.__dict__, "notes": list(bcs.notes)},
         "_rom2fmu_caps": caps,
+        **({"_rom2fmu_probes": probes} if probes else {}),
         "simulation_parameters": {
             "density": blood.density, "viscosity": blood.viscosity, "model_name": model_name,
             "number_of_cardiac_cycles": int(cycles),
