@@ -52,6 +52,9 @@ class Series:
 
 @dataclass
 class FidelityLocation:
+    """One 3D series' location: its cycle (phases [s], P [kPa], Q [mL/s]) and each model's
+    ("0d", "1d", "1d_from_parameters", for cases with junctions "0d_extended", "1d_extended")."""
+
     label: str
     time_s: np.ndarray
     p_3d_kpa: np.ndarray
@@ -61,13 +64,12 @@ class FidelityLocation:
 
 @dataclass
 class FidelityResult:
+    """A case's comparison: the lag applied (cca), the probes (BranchId, cm) and every location."""
+
     case: str
     lag_ms: int
     probes: list[tuple[int, float]]
     locations: list[FidelityLocation]
-    tree: object
-    network: object
-    oned: object
 
 
 def errors_pct(p: np.ndarray, q: np.ndarray, p_ref: np.ndarray, q_ref: np.ndarray) -> dict[str, float]:
@@ -102,9 +104,9 @@ def benchmark_options(case_dir: Path, case: str, bc: Path, tree=None, **override
 
 
 def _surface_models(cl, opts: pipeline.BuildOptions, probes: list[tuple[int, float]], phases: np.ndarray,
-                    dt_s: float, cycles: int, zerod_cycles: int) -> tuple[dict, dict]:
+                    dt_s: float, cycles: int, zerod_cycles: int) -> dict[str, list]:
     """0D and 1D of the centerline with ``opts``: {"0d", "1d"} -> [(P kPa, Q mL/s) per probe]
-    over the last cycle at ``phases``, and {"tree", "network", "oned"}."""
+    over the last cycle at ``phases``."""
     tree = pipeline.build_tree(cl, options=opts)
     network = pipeline.build_network(tree, options=opts, cycles=zerod_cycles, steps_per_cycle=1000)
     table = pipeline.simulate(network)
@@ -129,7 +131,7 @@ def _surface_models(cl, opts: pipeline.BuildOptions, probes: list[tuple[int, flo
         node = 0 if end == "inlet" else -1
         out["1d"].append((last_cycle(result.times_s, f["pressure"][node], period, phases) / KPA,
                           last_cycle(result.times_s, f["flow"][node], period, phases)))
-    return out, {"tree": tree, "network": network, "oned": oned}
+    return out
 
 
 def run_fidelity(case_dir: str | Path, case: str, work: str | Path, dt_s: float = 5e-4,
@@ -151,9 +153,9 @@ def run_fidelity(case_dir: str | Path, case: str, work: str | Path, dt_s: float 
     opts = benchmark_options(case_dir, case, bc, plain, probes=tuple(probes), elements_per_cm=elements_per_cm)
     refs = [np.loadtxt(case_dir / REFERENCE_DIR / loc[1]) for loc in CASES[case][1]]
     phases = refs[0][:, 0]
-    models, built = _surface_models(cl, opts, probes, phases, dt_s, cycles, zerod_cycles)
+    models = _surface_models(cl, opts, probes, phases, dt_s, cycles, zerod_cycles)
     if plain.junctions:
-        extended, _ = _surface_models(cl, dataclasses.replace(opts, extend_into_junctions=True), probes, phases,
+        extended = _surface_models(cl, dataclasses.replace(opts, extend_into_junctions=True), probes, phases,
                                       dt_s, cycles, zerod_cycles)
         models.update({f"{k}_extended": v for k, v in extended.items()})
 
@@ -168,4 +170,4 @@ def run_fidelity(case_dir: str | Path, case: str, work: str | Path, dt_s: float 
         for s in series.values():
             s.errors = errors_pct(s.p_kpa, s.q_ml_s, p3, q3)
         out.append(FidelityLocation(label, phases, p3, q3, series))
-    return FidelityResult(case, lag, probes, out, built["tree"], built["network"], built["oned"])
+    return FidelityResult(case, lag, probes, out)

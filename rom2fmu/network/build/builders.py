@@ -198,7 +198,8 @@ def zerod_network(tree: SegmentedTree, bcs: BoundaryConditions, *, blood: Blood 
     probes = {name: {"vessel": seg.name, "end": end} for name, (seg, end) in tree.probe_names().items()}
     return {
         "_rom2fmu": {"source": source, "segments": tree.mode, "inlet": tree.inlet,
-                     "material": material.__dict__, "notes": list(bcs.notes)},
+                     "material": {**material.__dict__, "branch_ehr": [list(p) for p in material.branch_ehr]},
+                     "notes": list(bcs.notes)},
         "_rom2fmu_caps": caps,
         **({"_rom2fmu_probes": probes} if probes else {}),
         "simulation_parameters": {
