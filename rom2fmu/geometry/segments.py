@@ -37,7 +37,8 @@ class Segment:
     Attributes:
         branch: ``BranchId`` of the branch it belongs to.
         index: position within the branch, 0 at the upstream end.
-        start_cm: path position of its upstream end, from the start of the branch [cm].
+        start_cm: path position of its upstream end, from the branch's first sample [cm]
+            (negative for a first segment carried back into its junction).
         length_cm: length along the centerline [cm].
         area_in_cm2, area_out_cm2: lumen areas at its upstream and downstream ends [cm^2].
         stenosis_factor: f = (a_0/a_s - 1)^2 / a_0^2 [1/cm^4]; 0 without a stenosis.
@@ -130,6 +131,7 @@ class SegmentedTree:
         inlet: the inlet cap's name.
         mode: ``"automatic"`` or ``"pwlf N"``, for reports.
         source_unit: the length unit of the model's files (``LabelledCenterline.source_unit``).
+        probes: the (BranchId, path position [cm]) where the tree was cut for output points.
     """
 
     branches: dict[int, Branch]
@@ -138,6 +140,12 @@ class SegmentedTree:
     inlet: str
     mode: str
     source_unit: str = "cm"
+    probes: tuple[tuple[int, float], ...] = ()
+
+    def probe_names(self) -> dict[str, tuple[Segment, str]]:
+        """Every probe by its name ``branch<B>_at_<s>cm`` (4 significant digits) -> the segment
+        end where it is read (``probe_end``)."""
+        return {f"branch{int(b)}_at_{float(s):.4g}cm": self.probe_end(int(b), float(s)) for b, s in self.probes}
 
     @property
     def outlets(self) -> list[str]:
@@ -159,6 +167,40 @@ class SegmentedTree:
         """Lumen area at the cap [cm^2] (the end area of its segment)."""
         seg = self.cap_segment(cap)
         return seg.area_in_cm2 if self.caps[cap].end == "inlet" else seg.area_out_cm2
+
+    def probe_end(self, branch: int, s_cm: float) -> tuple[Segment, str]:
+        """The segment end at path position ``s_cm`` of ``branch`` [cm] and which end it is
+        (``"inlet"`` or ``"outlet"``): where a model's values at that place are read. A probe
+        cut the branch there; the branch's ends need no cut. ``InputError`` (naming
+        ``probes=``) when no segment end lies within ``PROBE_TOLERANCE_CM``."""
+        br = self.branches.get(branch)
+        if br is None:
+            raise InputError(f"probes=({branch}, {s_cm:g}): no branch {branch}; branches are "
+                             f"{', '.join(map(str, self.branches))}", option="probes")
+        if abs(s_cm) <= PROBE_TOLERANCE_CM:  # the branch's start (its first segment may reach back further)
+            return br.segments[0], "inlet"
+        for seg in br.segments:
+            if abs(seg.start_cm - s_cm) <= PROBE_TOLERANCE_CM:
+                return seg, "inlet"
+        last = br.segments[-1]
+        if min(abs(last.end_cm - s_cm), abs(br.length_cm - s_cm)) <= PROBE_TOLERANCE_CM:
+            return last, "outlet"
+        raise InputError(f"branch {branch} at {s_cm:g} cm: no segment ends there; build with probes=({branch}, "
+                         f"{s_cm:g}) to cut the branch there", option="probes")
+
+    def position_of(self, point_cm: np.ndarray) -> tuple[int, float]:
+        """The branch and path position [cm] on it nearest to ``point_cm`` (on the polyline of
+        the branches' samples): where to put a probe for a point of the 3D model."""
+        best = (np.inf, -1, 0.0)
+        p = np.asarray(point_cm, dtype=float)
+        for b in self.branches.values():
+            a, d = b.points_cm[:-1], np.diff(b.points_cm, axis=0)
+            t = np.clip(np.einsum("ij,ij->i", p - a, d) / np.maximum(np.einsum("ij,ij->i", d, d), 1e-300), 0.0, 1.0)
+            dist = np.linalg.norm(a + t[:, None] * d - p, axis=1)
+            k = int(np.argmin(dist))
+            if dist[k] < best[0]:
+                best = (float(dist[k]), b.id, float(b.path_cm[k] + t[k] * (b.path_cm[k + 1] - b.path_cm[k])))
+        return best[1], best[2]
 
 
 def poiseuille_integral(path_cm: np.ndarray, area_cm2: np.ndarray, start: float, end: float) -> float:
@@ -311,6 +353,112 @@ def _junctions(cl: LabelledCenterline) -> list[Junction]:
     return junctions
 
 
+#: A probe this close to an existing segment end [cm] is read there instead of cutting a
+#: sliver of a segment.
+PROBE_TOLERANCE_CM = 1e-6
+
+
+def cut_at(segments: list[Segment], at_cm: list[float], path_cm: np.ndarray,
+           area_cm2: np.ndarray) -> list[Segment]:
+    """The branch's segments cut at the path positions ``at_cm`` (probes) [cm], renumbered.
+
+    Each piece gets the sampled area at its new ends and its own Poiseuille integral. A cut
+    segment's stenosis (factor and flag) stays with the piece holding its narrowest sample;
+    the other pieces are healthy (the cut is a place to read values, not a change of the
+    lumen's loss). Positions within ``PROBE_TOLERANCE_CM`` of an existing end cut nothing.
+    """
+    out: list[Segment] = []
+    for seg in segments:
+        cuts = sorted(x for x in at_cm if seg.start_cm + PROBE_TOLERANCE_CM < x < seg.end_cm - PROBE_TOLERANCE_CM)
+        if not cuts:
+            out.append(seg)
+            continue
+        ends = [seg.start_cm, *cuts, seg.end_cm]
+        inside = (path_cm >= seg.start_cm) & (path_cm <= seg.end_cm)
+        throat = float(path_cm[inside][np.argmin(area_cm2[inside])]) if inside.any() else seg.start_cm
+        areas = np.interp(ends, path_cm, area_cm2)
+        areas[0], areas[-1] = seg.area_in_cm2, seg.area_out_cm2
+        narrowest = min(int(np.searchsorted(ends, throat, side="right")) - 1, len(cuts))
+        for k, (a, b) in enumerate(zip(ends[:-1], ends[1:])):
+            out.append(_segment(seg.branch, 0, a, b, areas[k], areas[k + 1],
+                                seg.stenosis_factor if k == narrowest else 0.0, path_cm, area_cm2,
+                                seg.stenosis and k == narrowest))
+    return [Segment(s.branch, k, s.start_cm, s.length_cm, s.area_in_cm2, s.area_out_cm2, s.stenosis_factor,
+                    s.poiseuille_integral_per_cm3, s.stenosis) for k, s in enumerate(out)]
+
+
+def junction_reaches(cl: LabelledCenterline, junctions: list[Junction],
+                     branches: dict[int, Branch]) -> dict[tuple[int, str], float]:
+    """(BranchId, "outlet" or "inlet") -> centerline length [cm] from that branch end to the
+    centre of its junction: the junction's fork point nearest the inlet (where the centerlines
+    part). Junctions without a fork (two branches touching) reach 0."""
+    n = cl.n_points
+    e = cl.edges
+    parent = np.full(n, -1)
+    parent[e[:, 1]] = e[:, 0]
+    step = np.zeros(n)
+    step[e[:, 1]] = np.linalg.norm(cl.points_cm[e[:, 1]] - cl.points_cm[e[:, 0]], axis=1)
+    children = np.bincount(e[:, 0], minlength=n)
+
+    def up(descendant: int, ancestor: int) -> float:
+        """Length of the downstream chain from ``ancestor`` to ``descendant`` (0 if not on it)."""
+        length, k = 0.0, descendant
+        while k != ancestor:
+            if parent[k] < 0:
+                return 0.0
+            length += step[k]
+            k = int(parent[k])
+        return length
+
+    def depth(k: int) -> int:
+        d = 0
+        while parent[k] >= 0:
+            k, d = int(parent[k]), d + 1
+        return d
+
+    out: dict[tuple[int, str], float] = {}
+    for j in junctions:
+        members = np.flatnonzero((cl.bifurcation_id == j.id) & (cl.branch_id < 0)) if j.id >= 0 else []
+        # the fork lies in the junction region, or (in a coarse labelling) at the inlet branch's end
+        candidates = [*members, *(int(branches[b].point_ids[-1]) for b in j.inlets)]
+        forks = [int(k) for k in candidates if children[k] > 1]
+        if not forks:
+            continue
+        centre = min(forks, key=depth)
+        for b in j.inlets:
+            out[(b, "outlet")] = float(up(centre, int(branches[b].point_ids[-1])))
+        for b in j.outlets:
+            out[(b, "inlet")] = float(up(int(branches[b].point_ids[0]), centre))
+    return out
+
+
+def extended_into_junctions(tree: SegmentedTree, cl: LabelledCenterline) -> SegmentedTree:
+    """The tree with every branch end at a junction carried on to the junction's centre
+    (``junction_reaches``): the last segment of a junction's inlet branch and the first of each
+    outlet branch longer by that reach, at the area of their end there (the junction region's
+    sections cross more than one vessel and are no vessel's lumen). The vessels then keep the
+    length, and so the volume, compliance, resistance and inertance, that a point junction drops
+    (for the Boileau aortic bifurcation 0.4 cm of the aorta and 1.2 cm of each iliac, 9 % of
+    the vessels' compliance). An outlet branch's first segment then starts at a negative path
+    position (before the branch's first sample)."""
+    reach = junction_reaches(cl, tree.junctions, tree.branches)
+    for b, br in tree.branches.items():
+        segs = list(br.segments)
+        d_in, d_out = reach.get((b, "inlet"), 0.0), reach.get((b, "outlet"), 0.0)
+        if d_in > 0:
+            s = segs[0]
+            segs[0] = Segment(s.branch, s.index, s.start_cm - d_in, s.length_cm + d_in, s.area_in_cm2,
+                              s.area_out_cm2, s.stenosis_factor,
+                              float(s.poiseuille_integral_per_cm3 + d_in / s.area_in_cm2 ** 2), s.stenosis)
+        if d_out > 0:
+            s = segs[-1]
+            segs[-1] = Segment(s.branch, s.index, s.start_cm, s.length_cm + d_out, s.area_in_cm2,
+                               s.area_out_cm2, s.stenosis_factor,
+                               float(s.poiseuille_integral_per_cm3 + d_out / s.area_out_cm2 ** 2), s.stenosis)
+        br.segments = segs
+    return tree
+
+
 #: Most pwlf segments per branch: the global fit's cost grows steeply with the count (minutes
 #: for 50 on a long branch), and a 0D segment shorter than a few radii models nothing more.
 MAX_SEGMENTS = 50
@@ -318,7 +466,9 @@ MAX_SEGMENTS = 50
 
 def segment_centerline(cl: LabelledCenterline, n_segments: int | None = None,
                        seed: int = 0, reference_pairing: bool = False,
-                       progress: Progress | None = None) -> SegmentedTree:
+                       progress: Progress | None = None,
+                       probes: tuple[tuple[int, float], ...] = (),
+                       extend_into_junctions: bool = False) -> SegmentedTree:
     """Sample every branch of ``cl`` and cut it into segments.
 
     Args:
@@ -327,9 +477,14 @@ def segment_centerline(cl: LabelledCenterline, n_segments: int | None = None,
         seed: seed of pwlf's stochastic fit (only with ``n_segments``).
         reference_pairing: pair throats with maxima as the reference does (automatic mode).
         progress: reports the fraction of branches done (the pwlf fits take a while).
+        probes: (BranchId, path position from the branch's start [cm]) where a segment must
+            end (``cut_at``), so that the models have values there (``SegmentedTree.probe_end``).
+        extend_into_junctions: carry the branches on to their junctions' centres
+            (``extended_into_junctions``) instead of ending them where the junction region starts.
     Raises:
         InputError: a branch that is not one chain, a junction without inlet or outlet, a cap
-            not at a branch end, or a branch end that is neither a cap nor a junction.
+            not at a branch end, or a branch end that is neither a cap nor a junction; a probe
+            on no branch or outside its branch.
     """
     if n_segments is not None and not 1 <= n_segments <= MAX_SEGMENTS:
         raise InputError(f"segments={n_segments}: must be 1 to {MAX_SEGMENTS}; give a number in that range "
@@ -337,6 +492,10 @@ def segment_centerline(cl: LabelledCenterline, n_segments: int | None = None,
     branch_ids = sorted(int(b) for b in np.unique(cl.branch_id) if b >= 0)
     if not branch_ids:
         raise InputError("centerline: no branch points (all BranchId < 0); check the labelling")
+    unknown = sorted({int(pb) for pb, _ in probes} - set(branch_ids))
+    if unknown:
+        raise InputError(f"probes=({unknown[0]}, ...): no branch {unknown[0]}; branches are "
+                         f"{', '.join(map(str, branch_ids))}", option="probes")
     progress = progress or Progress.silent()
     branches: dict[int, Branch] = {}
     for k, b in enumerate(branch_ids):
@@ -355,6 +514,12 @@ def segment_centerline(cl: LabelledCenterline, n_segments: int | None = None,
                              "non-finite values; recompute the cross-sections")
         segs = (automatic_segments(b, path, area, reference_pairing) if n_segments is None
                 else fitted_segments(b, path, area, n_segments, seed))
+        at = [float(s) for pb, s in probes if int(pb) == b]
+        for s in at:
+            if not -PROBE_TOLERANCE_CM <= s <= path[-1] + PROBE_TOLERANCE_CM:
+                raise InputError(f"probes=({b}, {s:g}): outside branch {b} (0 to {path[-1]:.6g} cm); "
+                                 "give a distance from the branch's start within its length", option="probes")
+        segs = cut_at(segs, at, path, area) if at else segs
         branches[b] = Branch(b, pts, path, area, cl.points_cm[pts], segs, cl.area_from_misr[pts])
 
     caps: dict[str, CapEnd] = {}
@@ -387,4 +552,6 @@ def segment_centerline(cl: LabelledCenterline, n_segments: int | None = None,
             raise InputError(f"centerline: branch {b}: its downstream end is neither a cap nor a "
                              "junction; check the labelling or the caps")
     mode = "automatic" if n_segments is None else f"pwlf {n_segments}"
-    return SegmentedTree(branches, junctions, caps, cl.inlet, mode, cl.source_unit)
+    tree = SegmentedTree(branches, junctions, caps, cl.inlet, mode, cl.source_unit,
+                         tuple((int(b), float(x)) for b, x in probes))
+    return extended_into_junctions(tree, cl) if extend_into_junctions else tree
