@@ -10,6 +10,7 @@ removes every temporary whose process no longer runs.
 from __future__ import annotations
 
 import contextlib
+import errno
 import logging
 import os
 import shutil
@@ -18,6 +19,8 @@ import tempfile
 import threading
 from pathlib import Path
 from typing import Iterator
+
+from rom2fmu.errors import InputError
 
 _LOG = logging.getLogger("rom2fmu")
 #: temporaries of this process that are not yet renamed (removed by the signal handler)
@@ -38,25 +41,52 @@ def atomic_path(target: str | os.PathLike[str]) -> Iterator[Path]:
     so the final ``os.replace`` is atomic; a directory replaces an earlier one as a whole
     (the old one is moved aside, then removed). On any exception, and on a fatal signal,
     it is removed and ``target`` is left untouched. Stale temporaries of ``target`` left by
-    killed runs are removed first.
+    killed runs are removed first. A target that cannot be written (an empty path, a folder
+    where a file goes, no permission, a full disk) is one ``InputError`` naming it.
     """
-    target = Path(target)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    remove_stale_parts(target)
-    _install_signal_handlers()
-    tmp_path = _new_part(target)
+    target = output_path(target)
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        remove_stale_parts(target)
+        _install_signal_handlers()
+        tmp_path = _new_part(target)
+    except OSError as err:
+        raise _unwritable(target, err) from None
     _LIVE.add(tmp_path)
     try:
         yield tmp_path
         if target.is_dir() and tmp_path.is_dir():
             _swap_directories(tmp_path, target)
+        elif target.is_dir():
+            raise InputError(f"{target}: is a folder; name a file (inside it, or elsewhere)", option="output")
         else:
             os.replace(tmp_path, target)
+    except OSError as err:
+        _remove(tmp_path)
+        raise _unwritable(target, err) from None
     except BaseException:
         _remove(tmp_path)
         raise
     finally:
         _LIVE.discard(tmp_path)
+
+
+def output_path(target: str | os.PathLike[str]) -> Path:
+    """``target`` as a ``Path``; an empty one (``-o ''``, which ``Path`` would read as the
+    current folder) is an ``InputError``."""
+    if not os.fspath(target):
+        raise InputError("output=: the path is empty; name the file or folder to write", option="output")
+    return Path(target)
+
+
+def _unwritable(target: Path, err: OSError) -> InputError:
+    """The one line for an ``OSError`` while writing ``target``, with the fix its cause needs."""
+    fix = {errno.ENOSPC: "free some space or write elsewhere", errno.EFBIG: "free some space or write elsewhere "
+           "(a file-size limit was reached)", errno.EDQUOT: "free some of your quota or write elsewhere",
+           errno.EACCES: "choose a folder you may write to", errno.EPERM: "choose a folder you may write to",
+           errno.EROFS: "choose a folder on a writable disk", errno.ENOTDIR: "a part of the path is a file: "
+           "choose another path"}.get(err.errno, "choose a writable folder with free space")
+    return InputError(f"{target}: cannot write ({err.strerror or err}); {fix}", option="output")
 
 
 def _swap_directories(new: Path, target: Path) -> None:

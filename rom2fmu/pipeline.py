@@ -60,6 +60,9 @@ class BuildOptions:
         segments: segments per branch from a piecewise-linear area fit; default automatic
             stenosis detection.
         reference_pairing: pair area minima with maxima exactly as SimVascular's reference does.
+        timeout_s: give up on VMTK's centerline step after this many seconds [s] (it then runs in
+            a child process, about 1 s to start; ``geometry.vmtk_child``) with an InputError
+            naming the surface; None runs it in this process, unbounded.
     Boundary conditions (files; docs/boundary-conditions.md):
         bc: rom2fmu's JSON/YAML boundary-condition file.
         inflow, rcrt, resistance, coronary: SimVascular's ``.flow``, ``rcrt.dat``,
@@ -85,6 +88,7 @@ class BuildOptions:
     faces: PathLike | None = None
     segments: int | None = None
     reference_pairing: bool = False
+    timeout_s: float | None = None
     bc: PathLike | None = None
     inflow: PathLike | None = None
     rcrt: PathLike | None = None
@@ -154,7 +158,8 @@ def _centerline(surface: SurfaceInput | LabelledCenterline, opts: BuildOptions,
     if isinstance(surface, TriSurface):
         from rom2fmu.geometry.pipeline import centerline_from_trisurface  # noqa: PLC0415
 
-        cl, report = centerline_from_trisurface(surface, inlet=opts.inlet, units=opts.units or "cm", progress=progress)
+        cl, report = centerline_from_trisurface(surface, inlet=opts.inlet, units=opts.units or "cm", progress=progress,
+                                                timeout_s=opts.timeout_s)
     elif isinstance(surface, (str, os.PathLike)):
         from rom2fmu.geometry import centerline_io  # noqa: PLC0415
 
@@ -163,12 +168,12 @@ def _centerline(surface: SurfaceInput | LabelledCenterline, opts: BuildOptions,
         from rom2fmu.geometry.pipeline import centerline_from_surface  # noqa: PLC0415
 
         cl, report = centerline_from_surface(surface, units=opts.units, inlet=opts.inlet,
-                                             faces_mdl=opts.faces, progress=progress)
+                                             faces_mdl=opts.faces, progress=progress, timeout_s=opts.timeout_s)
     else:
         from rom2fmu.geometry.pipeline import centerline_from_polydata  # noqa: PLC0415
 
         cl, report = centerline_from_polydata(surface, units=opts.units, inlet=opts.inlet,
-                                              faces_mdl=opts.faces, progress=progress)
+                                              faces_mdl=opts.faces, progress=progress, timeout_s=opts.timeout_s)
     for line in (report.units_line, report.faces_from):
         if line:
             log.info("%s", line)

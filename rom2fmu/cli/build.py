@@ -24,6 +24,9 @@ def _add_build_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--reference-pairing", action="store_true",
                    help="pair area minima with maxima exactly as SimVascular's reference does "
                    "(it misses an isolated narrowing; default: healthy area from both sides of each throat)")
+    g.add_argument("--timeout", dest="timeout_s", type=float, metavar="SECONDS",
+                   help="give up on VMTK's centerline step after SECONDS (it then runs in a child process, "
+                   "about 1 s more; default: no limit)")
     b = p.add_argument_group("boundary conditions")
     b.add_argument("--bc", metavar="FILE", help="rom2fmu boundary conditions (.json/.yaml)")
     b.add_argument("--inflow", metavar="FILE", help="inflow 't Q' file (sign convention detected)")
@@ -73,6 +76,8 @@ def add(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--fidelity", choices=("0d", "1d"),
                    help="build the model and simulate it: -o is then a folder for the model (network.json or "
                    "model.in) and its results (0d: results.csv; 1d: svOneDSolver's .dat files and the tidy CSV)")
+    p.add_argument("--force", action="store_true",
+                   help="with --fidelity: run a simulation estimated at over an hour (or, 1D, 4 GB of saved states) anyway")
     _add_build_options(p)
     add_fmu_options(p)
     p.add_argument("--quiet", action="store_true", help="no progress display")
@@ -152,14 +157,14 @@ def _build_and_simulate(args: argparse.Namespace, tree, options, progress) -> in
         from rom2fmu.oned import solve, write_deck, write_results
 
         model = pipeline.build_oned(tree, options=options, progress=progress)
-        result = solve(model, progress=progress)
+        result = solve(model, progress=progress, force=args.force)
         with atomic_path(args.output) as tmp:
             write_results(result, tmp)
             (Path(tmp) / "model.in").write_text(write_deck(model))
         print(f"rom2fmu: 1D model ({len(tree.segments)} segments) and its results written to {args.output}/")
         return 0
     network = pipeline.build_network(tree, options=options, progress=progress)
-    table = pipeline.simulate(network, progress=progress)
+    table = pipeline.simulate(network, progress=progress, force=args.force)
     with atomic_path(args.output) as tmp:
         tmp.mkdir()
         network.to_json(tmp / "network.json")

@@ -6,7 +6,7 @@ import argparse
 #: BuildOptions field -> command-line flag (the argparse ``dest`` of each flag is the field)
 BUILD_FLAGS = {
     "units": "--units", "inlet": "--inlet", "faces": "--faces", "segments": "--segments",
-    "reference_pairing": "--reference-pairing", "bc": "--bc", "inflow": "--inflow", "rcrt": "--rcrt",
+    "reference_pairing": "--reference-pairing", "timeout_s": "--timeout", "bc": "--bc", "inflow": "--inflow", "rcrt": "--rcrt",
     "resistance": "--resistance", "coronary": "--coronary", "flow_unit": "--flow-units",
     "default_outlets": "--default-outlets",
     "target_pressure_mmHg": "--target-pressure", "cardiac_output_l_min": "--cardiac-output",

@@ -16,7 +16,8 @@ def add(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--rcr-scheme", choices=("convolution", "implicit"),
                    help="1D RCR outlets: convolution (svOneDSolver's, the default with its backward Euler) or "
                    "implicit (the capacitor pressure integrated with the time scheme)")
-    p.add_argument("--force", action="store_true", help="run a 0D simulation estimated at over an hour anyway")
+    p.add_argument("--force", action="store_true",
+                   help="run a simulation estimated at over an hour (or, 1D, 4 GB of saved states) anyway")
     p.add_argument("--solver", choices=("auto", "numba", "numpy"), default="auto",
                    help="0D Newton step: compiled with numba (the default for networks with stenoses, valves or "
                    "chambers when numba is installed) or pure numpy; `rom2fmu info NETWORK.json` says which runs")
@@ -27,7 +28,8 @@ def run(args: argparse.Namespace) -> int:
     if str(args.input).lower().endswith(".in"):
         from rom2fmu.oned import read_deck, solve, write_results
 
-        result = solve(read_deck(args.input), progress=progress_display(args), rcr_scheme=args.rcr_scheme)
+        result = solve(read_deck(args.input), progress=progress_display(args), rcr_scheme=args.rcr_scheme,
+                       force=args.force)
         write_results(result, args.output)
         return 0
     import rom2fmu

@@ -110,19 +110,33 @@ def seed_ids(capped: CappedSurface) -> dict[str, int]:
     return {c.name: int(tree.query(c.centroid_cm)[1]) for c in capped.caps}
 
 
-def vmtk_centerlines(capped: CappedSurface, inlet: str) -> vtk.vtkPolyData:
-    """Run ``vtkvmtkPolyDataCenterlines`` from the inlet seed to every outlet seed."""
+def vmtk_centerlines(capped: CappedSurface, inlet: str, timeout_s: float | None = None) -> vtk.vtkPolyData:
+    """Run ``vtkvmtkPolyDataCenterlines`` from the inlet seed to every outlet seed.
+
+    ``timeout_s``: run it in a child process (``vmtk_child``) and give up after that many
+    seconds with an ``InputError`` naming the surface; None runs it in this process, unbounded.
+    """
+    seeds = seed_ids(capped)
+    targets = [seeds[c.name] for c in capped.caps if c.name != inlet]
+    if timeout_s is not None:
+        from rom2fmu.geometry.vmtk_child import centerlines_in_child  # noqa: PLC0415 - only with a time limit
+
+        return centerlines_in_child(capped.surface, seeds[inlet], targets, timeout_s)
+    return run_centerline_filter(to_polydata(capped.surface), seeds[inlet], targets)
+
+
+def run_centerline_filter(surface: vtk.vtkPolyData, source_id: int, target_ids: list[int]) -> vtk.vtkPolyData:
+    """``vtkvmtkPolyDataCenterlines`` on ``surface`` (cm) from point ``source_id`` to each of
+    ``target_ids``, with SimVascular's settings (module docstring)."""
     from vmtk import vtkvmtkComputationalGeometryPython as vmtkcg
 
     silence_vtk_messages()
-    seeds = seed_ids(capped)
     source, targets = vtk.vtkIdList(), vtk.vtkIdList()
-    source.InsertNextId(seeds[inlet])
-    for cap in capped.caps:
-        if cap.name != inlet:
-            targets.InsertNextId(seeds[cap.name])
+    source.InsertNextId(int(source_id))
+    for t in target_ids:
+        targets.InsertNextId(int(t))
     filt = vmtkcg.vtkvmtkPolyDataCenterlines()
-    filt.SetInputData(to_polydata(capped.surface))
+    filt.SetInputData(surface)
     filt.SetSourceSeedIds(source)
     filt.SetTargetSeedIds(targets)
     filt.SetRadiusArrayName(RADIUS_ARRAY)
@@ -287,11 +301,12 @@ def tangents(tree: CenterlineTree, capped: CappedSurface) -> np.ndarray:
     return t / np.maximum(np.linalg.norm(t, axis=1, keepdims=True), 1e-300)
 
 
-def compute_centerline_tree(capped: CappedSurface, inlet: str,
-                            progress: Progress | None = None) -> CenterlineTree:
-    """VMTK centerlines from ``inlet`` to every other cap, merged into one smoothed tree."""
+def compute_centerline_tree(capped: CappedSurface, inlet: str, progress: Progress | None = None,
+                            timeout_s: float | None = None) -> CenterlineTree:
+    """VMTK centerlines from ``inlet`` to every other cap, merged into one smoothed tree;
+    ``timeout_s`` bounds VMTK's run (``vmtk_centerlines``)."""
     progress = progress or Progress.silent()
-    raw = vmtk_centerlines(capped, inlet)
+    raw = vmtk_centerlines(capped, inlet, timeout_s)
     if raw.GetNumberOfPoints() == 0:
         raise InputError(f"{capped.surface.source}: VMTK found no centerline; check that the surface is closed "
                          "and the caps are at vessel ends")

@@ -19,6 +19,7 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 
 from rom2fmu.errors import InputError
+from rom2fmu.textfile import read_text
 
 FaceNames = dict[int, tuple[str, str]]
 
@@ -32,10 +33,7 @@ FACE_TYPES = {"wall": "wall", "cap": "cap", "inlet": "cap", "outlet": "cap", "":
 
 
 def _read_text(path: Path) -> str:
-    try:
-        return path.read_text(encoding="utf-8")
-    except UnicodeDecodeError as err:
-        raise InputError(f"{path}: not UTF-8 text (byte {err.start}); save the face-name file as UTF-8") from None
+    return read_text(path, "the face-name file", "a SimVascular .mdl, .facenames or ModelFaceID,name,type CSV file")
 
 
 def _read_csv(path: Path) -> FaceNames:

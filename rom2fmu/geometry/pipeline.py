@@ -133,12 +133,13 @@ def labelled_centerline_from_tree(tree: CenterlineTree, capped: CappedSurface, s
 
 
 def centerline_from_capped(capped: CappedSurface, *, inlet: str | int | None = None,
-                           progress: Progress | None = None,
-                           report: PipelineReport | None = None) -> tuple[LabelledCenterline, PipelineReport]:
+                           progress: Progress | None = None, report: PipelineReport | None = None,
+                           timeout_s: float | None = None) -> tuple[LabelledCenterline, PipelineReport]:
     """The stages after the caps (``capped`` in cm): inlet, centerlines, sections, labelling.
 
     The work is done on a copy moved to the origin (its bounding-box centre at 0); the
-    centerline is moved back.
+    centerline is moved back. ``timeout_s``: VMTK runs in a child process given up on after
+    that many seconds (``InputError``); None: in this process, unbounded.
     """
     progress = progress or Progress.silent()
     report = report or PipelineReport()
@@ -150,7 +151,7 @@ def centerline_from_capped(capped: CappedSurface, *, inlet: str | int | None = N
     origin = 0.5 * (pts.min(axis=0) + pts.max(axis=0))
     centred = capped.moved(origin, 1.0)
     stages.start("centerlines", "centerlines (VMTK)")
-    tree = compute_centerline_tree(centred, report.inlet, progress)
+    tree = compute_centerline_tree(centred, report.inlet, progress, timeout_s)
     stages.start("sections", "cross-sections")
     cl = labelled_centerline_from_tree(tree, centred, stages, progress)
     cl = dataclasses.replace(cl, points_cm=cl.points_cm + origin)
@@ -172,6 +173,7 @@ def centerline_from_surface(
     inlet: str | int | None = None,
     faces_mdl: str | os.PathLike[str] | None = None,
     progress: Progress | None = None,
+    timeout_s: float | None = None,
 ) -> tuple[LabelledCenterline, PipelineReport]:
     """Labelled centerline (cm) of a vascular surface, and a report of what was done.
 
@@ -184,6 +186,7 @@ def centerline_from_surface(
         faces_mdl: SimVascular .mdl, legacy .facenames or ``ModelFaceID,name,type`` CSV with
             face names; default: one found beside the surface (the report's ``faces_from``).
         progress: progress display for the long stages.
+        timeout_s: give up on VMTK after this many seconds (``centerline_from_capped``).
     """
     progress = progress or Progress.silent()
     report = PipelineReport()
@@ -191,7 +194,8 @@ def centerline_from_surface(
     stages.start("read", f"reading {Path(path).name}")
     surface: TriSurface = read_surface(path, units=None, faces=faces_mdl)
     stages.stop()
-    return centerline_from_trisurface(surface, inlet=inlet, units=units, progress=progress, report=report)
+    return centerline_from_trisurface(surface, inlet=inlet, units=units, progress=progress, report=report,
+                                      timeout_s=timeout_s)
 
 
 def capped_in_cm(surface: TriSurface, units: str | None) -> tuple[CappedSurface, LengthUnit, list[str]]:
@@ -214,6 +218,7 @@ def centerline_from_trisurface(
     units: str | None = "cm",
     progress: Progress | None = None,
     report: PipelineReport | None = None,
+    timeout_s: float | None = None,
 ) -> tuple[LabelledCenterline, PipelineReport]:
     """Labelled centerline of a surface already in memory (e.g. ``idealized.demo_surface()``,
     in cm) whose coordinates are in ``units`` (None: inferred, as ``centerline_from_surface``)."""
@@ -228,7 +233,7 @@ def centerline_from_trisurface(
     report.warnings.extend(warnings)
     stages.stop()
     try:
-        return centerline_from_capped(capped, inlet=inlet, progress=progress, report=report)
+        return centerline_from_capped(capped, inlet=inlet, progress=progress, report=report, timeout_s=timeout_s)
     except InputError as err:
         if not warnings:
             raise
@@ -243,11 +248,12 @@ def centerline_from_polydata(
     inlet: str | int | None = None,
     faces_mdl: str | os.PathLike[str] | None = None,
     progress: Progress | None = None,
+    timeout_s: float | None = None,
 ) -> tuple[LabelledCenterline, PipelineReport]:
     """Labelled centerline (cm) of a surface given as a ``vtkPolyData`` whose coordinates are in
     ``units`` (None: inferred); otherwise as ``centerline_from_surface``."""
     surface = surface_in_memory(poly, units=None, faces=faces_mdl)
-    return centerline_from_trisurface(surface, inlet=inlet, units=units, progress=progress)
+    return centerline_from_trisurface(surface, inlet=inlet, units=units, progress=progress, timeout_s=timeout_s)
 
 
 def cap_centroids(

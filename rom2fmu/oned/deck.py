@@ -8,9 +8,7 @@ from __future__ import annotations
 
 import math
 import os
-from pathlib import Path
 
-from rom2fmu.errors import InputError
 from rom2fmu.oned.deck_checks import (
     Where,
     check_file_part,
@@ -28,6 +26,7 @@ from rom2fmu.oned.model import (
     Segment,
     SolverOptions,
 )
+from rom2fmu.textfile import read_text
 
 # card name -> (field names, parser per field); the card's name is not a field
 _SEGMENT_FIELDS = (
@@ -90,13 +89,8 @@ def read_deck(path_or_text: str | os.PathLike[str]) -> OneDModel:
     if isinstance(path_or_text, str) and "\n" in path_or_text:
         text, source = path_or_text, "<deck text>"
     else:
-        path = Path(path_or_text)
-        source = str(path)
-        try:
-            text = path.read_text()
-        except (OSError, UnicodeDecodeError) as err:
-            raise InputError(f"{source}: cannot read the deck ({err}); give the path of a "
-                             "readable svOneDSolver .in file") from None
+        source = str(path_or_text)
+        text = read_text(path_or_text, "the deck", "an svOneDSolver .in file")
     return _read_text(text, source)
 
 

@@ -15,7 +15,7 @@ from typing import Iterator
 
 import numpy as np
 
-from rom2fmu.atomic import atomic_path
+from rom2fmu.atomic import atomic_path, output_path
 from rom2fmu.errors import InputError
 from rom2fmu.oned.deck_checks import SAFE_NAME_FIX, is_safe_file_part
 from rom2fmu.oned.model import OneDModel
@@ -42,7 +42,7 @@ def _dat_texts(result: OneDResult) -> Iterator[tuple[str, str]]:
 def write_dat(result: OneDResult, outdir: str | os.PathLike[str]) -> list[Path]:
     """Write the five ``.dat`` files of every segment into ``outdir``, each atomically;
     return their paths."""
-    outdir = Path(outdir)
+    outdir = output_path(outdir)
     _check_names(result.model)
     outdir.mkdir(parents=True, exist_ok=True)
     paths = []
@@ -84,7 +84,7 @@ def write_results(result: OneDResult, outdir: str | os.PathLike[str]) -> list[Pa
     run stays beside the new ones. An existing ``outdir`` is replaced only when it holds
     nothing but such results (``.dat``, ``*results.csv``, ``model.in``); anything else is an
     ``InputError`` (it would be deleted). Every file name is checked to stay inside ``outdir``."""
-    outdir = Path(outdir)
+    outdir = output_path(outdir)
     _check_names(result.model)
     if outdir.exists() and not outdir.is_dir():
         raise InputError(f"{outdir}: is a file; give a folder for the 1D results (-o OUTDIR)")

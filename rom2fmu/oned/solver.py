@@ -26,6 +26,7 @@ from rom2fmu.oned.kernels import add_element_residuals, element_jacobians
 from rom2fmu.oned.mesh import Mesh, build_mesh, initial_state
 from rom2fmu.oned.model import OneDModel
 from rom2fmu.oned.sparse_lu import SparseLU
+from rom2fmu.oned.work import check_work
 from rom2fmu.progress import Progress
 
 #: outlet RCR discretisations of :func:`solve`
@@ -120,7 +121,8 @@ class _Assembler:
 
 
 def solve(model: OneDModel, progress: Progress | None = None, rcr_scheme: str | None = None,
-          initial_pressure_barye: float | None = None, time_scheme: str = "euler") -> OneDResult:
+          initial_pressure_barye: float | None = None, time_scheme: str = "euler",
+          force: bool = False) -> OneDResult:
     """Run the deck's time integration; return the saved states.
 
     ``time_scheme``: "euler" (backward Euler, svOneDSolver's scheme, default) or "bdf2"
@@ -137,12 +139,16 @@ def solve(model: OneDModel, progress: Progress | None = None, rcr_scheme: str | 
     "implicit" with BDF2 (the convolution has no BDF2 form). The two differ by about 1 %
     where an outlet time constant spans few steps (bifurcation_RCR: 24 ms, 22 steps).
     ``stats["rcr_scheme"]`` of the result says which ran.
-    Raises ``InputError`` (naming the deck) when Newton fails or an area turns negative.
+    Raises ``InputError`` (naming the deck) when Newton fails or an area turns negative, and
+    before any work for a run estimated at over an hour or 4 GB of saved states
+    (``rom2fmu.oned.work``) unless ``force``.
     """
     progress = progress or Progress.silent()
     opts = model.options
     if opts is None:
         raise InputError(f"{model.source}: SOLVEROPTIONS: missing; add the card")
+    if not force:
+        check_work(model)
     if rcr_scheme is None:
         rcr_scheme = "convolution" if time_scheme == "euler" else "implicit"
     if rcr_scheme not in RCR_SCHEMES or time_scheme not in ("euler", "bdf2"):

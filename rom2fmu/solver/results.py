@@ -68,7 +68,9 @@ class ResultTable:
 
     def write(self, path: str | os.PathLike[str]) -> Path:
         """Write the table atomically in the format its suffix names (:data:`SUFFIXES`)."""
-        path = Path(path)
+        from ..atomic import output_path  # noqa: PLC0415 - not part of an FMU's solver copy
+
+        path = output_path(path)
         suffix = path.suffix.lower()
         _refuse_folder(path)
         if suffix == ".csv":
