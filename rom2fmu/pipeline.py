@@ -19,6 +19,8 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import math
+import numbers
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -108,6 +110,22 @@ class BuildOptions:
     cycles: int | None = None
     steps_per_cycle: int = 1000
     elements_per_cm: float = 10.0
+
+    def __post_init__(self) -> None:
+        """The options no stage checks later: ``cycles`` (a 0 must not mean the default) and
+        ``timeout_s``; the others are checked where they are used, with their context."""
+        if self.cycles is not None and (isinstance(self.cycles, bool) or not isinstance(self.cycles, numbers.Integral)
+                                        or self.cycles < 1):
+            raise InputError(f"cycles={self.cycles!r}: must be a whole number of cardiac cycles, at least 1; "
+                             "leave it out for the default (10 for 0D, 5 for 1D)", option="cycles")
+        if self.timeout_s is not None:
+            try:
+                ok = not isinstance(self.timeout_s, bool) and math.isfinite(self.timeout_s) and self.timeout_s > 0
+            except TypeError:
+                ok = False
+            if not ok:
+                raise InputError(f"timeout_s={self.timeout_s!r}: must be a positive number of seconds; leave it out "
+                                 "for no limit", option="timeout_s")
 
 
 def build_options(options: BuildOptions | None = None, **overrides: Any) -> BuildOptions:
@@ -312,9 +330,13 @@ def as_network(network: Network | dict[str, Any] | PathLike) -> Network:
     return load_network(network)
 
 
-#: block-steps a simulation may take without ``force``: about an hour at 1 us per block and step
-#: (the solver's cost on stenosed trees; linear networks run faster)
-WORK_LIMIT_BLOCK_STEPS = 3.6e9
+#: seconds a 0D time step costs, whatever the size (Newton's bookkeeping, the output row): a
+#: measured 74 us on the numpy path and 31 us compiled, for a one-vessel tree
+SECONDS_PER_STEP = 1e-4
+#: seconds per block and time step on top (measured 0.6 us compiled, 1.8 us numpy, on 64 blocks)
+SECONDS_PER_BLOCK_STEP = 1e-6
+#: estimated run time [s] past which a simulation needs ``force``: an hour
+WORK_LIMIT_S = 3600.0
 
 
 def _check_work(net: Network, where: str) -> None:
@@ -326,10 +348,12 @@ def _check_work(net: Network, where: str) -> None:
         steps = float(sim.number_of_cardiac_cycles or 0) * float(sim.number_of_time_pts_per_cardiac_cycle or 0)
     blocks = (len(net.vessels) + len(net.junctions) + len(net.boundary_conditions) + len(net.chambers)
               + len(net.valves) + 1)
-    if steps * blocks > WORK_LIMIT_BLOCK_STEPS:
+    seconds = steps * (SECONDS_PER_STEP + blocks * SECONDS_PER_BLOCK_STEP)
+    if seconds > WORK_LIMIT_S:
         raise InputError(f"{where}: simulation_parameters: {steps:.3g} time steps of {blocks} blocks would take "
-                         f"about {steps * blocks * 1e-6 / 3600:.2g} h; lower number_of_cardiac_cycles or "
-                         "number_of_time_pts_per_cardiac_cycle, or give force=True to run it anyway", option="force")
+                         f"about {seconds / 3600:.2g} h (limit {WORK_LIMIT_S / 3600:g} h); lower "
+                         "number_of_cardiac_cycles or number_of_time_pts_per_cardiac_cycle, or give force=True to "
+                         "run it anyway", option="force")
 
 
 def simulate(network: Network | dict[str, Any] | PathLike, progress: Progress | None = None, *,
@@ -339,7 +363,8 @@ def simulate(network: Network | dict[str, Any] | PathLike, progress: Progress | 
     ``InputError`` naming the network and the block. A result of a network built by rom2fmu that
     is implausible for a human circulation (``rom2fmu.plausibility``: inlet velocity, inlet
     pressures, negative cap pressures, flow split) is logged as a warning naming the likely cause.
-    A run estimated at over an hour (``WORK_LIMIT_BLOCK_STEPS``) is refused unless ``force``.
+    A run estimated at over an hour (``WORK_LIMIT_S``: ``SECONDS_PER_STEP`` plus
+    ``SECONDS_PER_BLOCK_STEP`` per block, each time step) is refused unless ``force``.
     ``backend``: the Newton step compiled with numba ("numba") or in numpy ("numpy"); None
     chooses (``rom2fmu.solver.compiled.backend_for``; the ``ROM2FMU_SOLVER`` variable overrides).
     """

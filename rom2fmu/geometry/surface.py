@@ -103,7 +103,14 @@ def _without_zero_area_triangles(poly: vtk.vtkPolyData) -> tuple[vtk.vtkPolyData
 
 def surface_from_polydata(poly: vtk.vtkPolyData, scale_to_cm: float, source: str) -> TriSurface:
     """The triangles of ``poly`` as a ``TriSurface`` (coordinates times ``scale_to_cm``): zero-area
-    triangles dropped (with a warning), coincident points merged, unused points removed."""
+    triangles dropped (with a warning), coincident points merged, unused points removed. A
+    coordinate that is NaN or infinite is an ``InputError`` naming the first such point."""
+    if poly.GetPoints() is not None and poly.GetNumberOfPoints():
+        raw = vtk_to_numpy(poly.GetPoints().GetData())
+        bad = np.flatnonzero(~np.isfinite(raw).all(axis=1))
+        if bad.size:
+            raise InputError(f"{source}: {bad.size} point(s) with a coordinate that is not finite (point {bad[0]}: "
+                             f"{', '.join(f'{x:g}' for x in raw[bad[0]])}); repair or re-export the surface")
     poly, dropped = _without_zero_area_triangles(poly)
     poly = triangulate(poly)
     if poly.GetNumberOfPolys() == 0:

@@ -40,9 +40,9 @@ def centerlines_in_child(surface: TriSurface, source_id: int, target_ids: list[i
     try:
         out, err = child.communicate(sent.getvalue(), timeout=timeout_s)
     except subprocess.TimeoutExpired:
-        raise InputError(f"{surface.source}: centerlines: VMTK gave no result within timeout={timeout_s:g} s "
+        raise InputError(f"{surface.source}: centerlines: VMTK gave no result within timeout_s={timeout_s:g} s "
                          "(stopped); check the surface (closed, no degenerate or self-intersecting triangles: "
-                         "remesh it), or give a larger timeout=") from None
+                         "remesh it), or give a larger timeout_s=") from None
     finally:
         if child.poll() is None:
             child.kill()
