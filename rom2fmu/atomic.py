@@ -81,6 +81,10 @@ def output_path(target: str | os.PathLike[str]) -> Path:
 
 def _unwritable(target: Path, err: OSError) -> InputError:
     """The one line for an ``OSError`` while writing ``target``, with the fix its cause needs."""
+    file_on_path = next((p for p in target.parents if p.exists() and not p.is_dir()), None)
+    if file_on_path is not None:
+        return InputError(f"{target}: cannot write ({file_on_path} is a file, not a folder); choose another path",
+                          option="output")
     fix = {errno.ENOSPC: "free some space or write elsewhere", errno.EFBIG: "free some space or write elsewhere "
            "(a file-size limit was reached)", errno.EDQUOT: "free some of your quota or write elsewhere",
            errno.EACCES: "choose a folder you may write to", errno.EPERM: "choose a folder you may write to",

@@ -19,6 +19,7 @@ import pytest
 
 from rom2fmu.geometry.centerline_data import LabelledCenterline
 from rom2fmu.geometry.centerline_io import write_labelled_centerline
+from rom2fmu.cli import main
 from testkit.cli_run import files, refused, run, write
 from testkit.trees import binary_tree
 
@@ -285,3 +286,12 @@ def test_a_good_cort_dat_builds_a_network_that_simulates(tmp_path, capsys):
     pressure = np.genfromtxt(tmp_path / "r.csv", delimiter=",", names=True)["pressure_in"]
     assert pressure.size and np.all(np.isfinite(pressure))
     assert files(tmp_path) == {Path(p) for p in ("tube.vtp", "cort.dat", "net.json", "r.csv")}
+
+
+@pytest.mark.parametrize("argv", [["simulate"], ["simulate", "net.json"], ["build", "x.vtp", "--segments", "many"],
+                                  ["build", "x.vtp", "--units", "furlong"], ["no-such-command", "--x"]], ids=" ".join)
+def test_usage_errors_are_one_line_with_the_help_hint(tmp_path, capsys, argv):
+    with pytest.raises(SystemExit) as stop:
+        main(argv)
+    err = capsys.readouterr().err.strip().splitlines()
+    assert stop.value.code == 2 and len(err) == 1 and "--help" in err[0], err

@@ -107,5 +107,5 @@ def test_an_output_folder_with_other_files_is_not_replaced(tmp_path):
     (tmp_path / "file").write_text("")
     with pytest.raises(InputError, match="is a file; give a folder"):
         write_results(solve(read_deck(TUBE)), tmp_path / "file")
-    with pytest.raises(InputError, match="cannot write the 1D results"):
+    with pytest.raises(InputError, match=r"out: cannot write \(.*file is a file, not a folder\)"):
         write_results(solve(read_deck(TUBE)), tmp_path / "file" / "out")

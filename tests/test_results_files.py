@@ -131,7 +131,7 @@ def test_unwritable_targets_are_one_input_error(tmp_path):
     with pytest.raises(InputError, match="is a folder"):
         table.write(tmp_path)
     (tmp_path / "file").write_text("")
-    with pytest.raises(InputError, match="cannot write the results"):
+    with pytest.raises(InputError, match=r"r\.csv: cannot write \(.*file is a file, not a folder\)"):
         table.write(tmp_path / "file" / "r.csv")
     assert [p.name for p in tmp_path.iterdir()] == ["file"]
 
@@ -140,7 +140,7 @@ def test_a_full_disk_is_one_input_error_and_leaves_no_file(tmp_path, monkeypatch
     def full(x):
         raise OSError(errno.ENOSPC, "No space left on device")
     monkeypatch.setattr(results, "format_e16", full)
-    with pytest.raises(InputError, match=r"r\.csv: cannot write the results \(No space left on device\); choose"):
+    with pytest.raises(InputError, match=r"r\.csv: cannot write \(No space left on device\); free some space"):
         ResultTable(_awkward_table(n=10)).write(tmp_path / "r.csv")
     assert list(tmp_path.iterdir()) == []
 

@@ -93,17 +93,13 @@ def write_results(result: OneDResult, outdir: str | os.PathLike[str]) -> list[Pa
         if foreign:
             raise InputError(f"{outdir}: holds {len(foreign)} file(s) that are not 1D results (e.g. {foreign[0]!r}), "
                              "which replacing the folder would delete; give a new or empty folder")
-    try:
-        with atomic_path(outdir) as tmp:
-            tmp.mkdir()
-            names = []
-            for name, text in _dat_texts(result):   # a fresh folder: no file needs its own rename
-                (tmp / name).write_text(text)
-                names.append(name)
-            names.append(write_csv(result, tmp / f"{result.model.name}results.csv").name)
-    except OSError as err:
-        raise InputError(f"{outdir}: cannot write the 1D results ({err.strerror or err}); "
-                         "choose a writable folder with free space") from None
+    with atomic_path(outdir) as tmp:   # a target that cannot be written: one InputError
+        tmp.mkdir()
+        names = []
+        for name, text in _dat_texts(result):   # a fresh folder: no file needs its own rename
+            (tmp / name).write_text(text)
+            names.append(name)
+        names.append(write_csv(result, tmp / f"{result.model.name}results.csv").name)
     return [outdir / n for n in names]
 
 

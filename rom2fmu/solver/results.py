@@ -186,13 +186,10 @@ def _refuse_folder(path: Path) -> None:
 
 def _write_atomic(path: Path, write: Callable[[IO[bytes]], None]) -> None:
     """Open a temporary file beside ``path``, let ``write`` fill it, rename it onto ``path``;
-    a target that cannot be written (a folder, no permission, a full disk) is one ``InputError``."""
+    a target that cannot be written (a folder, no permission, a full disk) is one ``InputError``
+    (``rom2fmu.atomic``)."""
     from ..atomic import atomic_path  # noqa: PLC0415 - not part of an FMU's solver copy
 
     _refuse_folder(path)
-    try:
-        with atomic_path(path) as tmp, open(tmp, "wb") as f:
-            write(f)
-    except OSError as err:
-        raise InputError(f"{path}: cannot write the results ({err.strerror or err}); "
-                         "choose a writable folder with free space") from None
+    with atomic_path(path) as tmp, open(tmp, "wb") as f:
+        write(f)
