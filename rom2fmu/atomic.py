@@ -20,7 +20,7 @@ import threading
 from pathlib import Path
 from typing import Iterator
 
-from rom2fmu.errors import InputError
+from .errors import InputError
 
 _LOG = logging.getLogger("rom2fmu")
 #: temporaries of this process that are not yet renamed (removed by the signal handler)

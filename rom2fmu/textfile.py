@@ -2,14 +2,14 @@
 
 Every text input (networks, boundary-condition files, decks, face names) is read here, so
 each says the same thing about a file that is missing, a folder, or not UTF-8. Standard
-library only.
+library and relative imports only: an FMU carries this module (through the network reader).
 """
 from __future__ import annotations
 
 import os
 from pathlib import Path
 
-from rom2fmu.errors import InputError
+from .errors import InputError
 
 
 def read_text(path: str | os.PathLike[str], what: str, expected: str) -> str:
