@@ -7,7 +7,8 @@ import argparse
 BUILD_FLAGS = {
     "units": "--units", "inlet": "--inlet", "faces": "--faces", "segments": "--segments",
     "reference_pairing": "--reference-pairing", "probes": "--probe",
-    "extend_into_junctions": "--extend-into-junctions", "bc": "--bc", "inflow": "--inflow", "rcrt": "--rcrt",
+    "extend_into_junctions": "--extend-into-junctions", "timeout_s": "--timeout",
+    "bc": "--bc", "inflow": "--inflow", "rcrt": "--rcrt",
     "resistance": "--resistance", "coronary": "--coronary", "flow_unit": "--flow-units",
     "default_outlets": "--default-outlets",
     "target_pressure_mmHg": "--target-pressure", "cardiac_output_l_min": "--cardiac-output",
