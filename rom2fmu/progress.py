@@ -6,6 +6,9 @@ import time
 from dataclasses import dataclass, field
 from typing import TextIO
 
+#: erase to the end of the line (what a longer progress line left), on the terminals this writes to
+_CLEAR = "\033[K"
+
 
 @dataclass
 class Progress:
@@ -47,9 +50,21 @@ class Progress:
         self.stream.write(f"\r{self._label} ... {100.0 * fraction:5.1f} %")
         self.stream.flush()
 
+    def rate(self, done: int, total: int, unit: str) -> None:
+        """Report ``done`` of ``total`` items (``unit``: "rows") with the items per second since
+        the stage began (rate-limited to 10 Hz, like ``update``)."""
+        now = time.perf_counter()
+        if not self.enabled or (now - self._last < 0.1 and done < total):
+            return
+        self._last = now
+        per_second = done / (now - self._t0) if now > self._t0 else 0.0
+        self.stream.write(f"\r{self._label} ... {done}/{total} {unit} ({100.0 * done / max(total, 1):5.1f} %), "
+                          f"{per_second:.3g} {unit}/s{_CLEAR}")
+        self.stream.flush()
+
     def done(self) -> None:
         """Close the current stage, printing its wall time."""
         if self.enabled and self._label:
-            self.stream.write(f"\r{self._label} ... done ({time.perf_counter() - self._t0:.2f} s)\n")
+            self.stream.write(f"\r{self._label} ... done ({time.perf_counter() - self._t0:.2f} s){_CLEAR}\n")
             self.stream.flush()
         self._label = ""

@@ -1,5 +1,5 @@
-"""Chunks as tasks of an executor (a process pool; a Dask cluster when dask is installed): the
-same rows give the same results wherever their chunks run."""
+"""Chunks as tasks of a process pool: the same rows give the same results wherever their chunks
+run (a Dask cluster: test_ensemble_dask.py)."""
 from __future__ import annotations
 
 from concurrent.futures import ProcessPoolExecutor
@@ -28,13 +28,3 @@ def test_a_process_pool_gives_the_same_rows():
     np.testing.assert_array_equal(here.summaries, there.summaries)
     assert here.errors == there.errors and there.failed == [2]
 
-
-@pytest.mark.benchmark_heavy  # a local cluster takes tens of seconds to start on a loaded machine
-def test_a_dask_cluster_gives_the_same_rows():
-    distributed = pytest.importorskip("distributed")
-    config, table = rows()
-    here = ens.ensemble(config, table, chunk_size=2)
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
-            distributed.Client(cluster) as client:
-        there = ens.ensemble(config, table, chunk_size=2, executor=client)
-    np.testing.assert_array_equal(here.summaries, there.summaries)

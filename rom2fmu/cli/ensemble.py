@@ -14,7 +14,9 @@ def add(sub: argparse._SubParsersAction) -> None:
         "INFLOW.scale, RCR_*.Rd) or drawn from --vary specs (a factor of the network's value: "
         "'RCR_*.Rd=lognormal(0,0.2)', 'INFLOW.scale=uniform(0.8,1.2)').")
     p.add_argument("network", help="svZeroDSolver network (.json)")
-    p.add_argument("-o", "--output", required=True, help="result table (.parquet), a JSON of the design beside it")
+    p.add_argument("-o", "--output", required=True,
+                   help="OUT.parquet: one result table, a JSON of the design beside it; a folder (no .parquet): a "
+                   "Parquet dataset, one part file per chunk written as it finishes, its record in _ensemble.json")
     p.add_argument("--samples", metavar="CSV", help="parameter sets, one a row (values in the network's units)")
     p.add_argument("--vary", action="append", metavar="SPEC", help="PATH=dist(args); repeat for several")
     p.add_argument("-n", type=int, help="rows to draw for --vary")
@@ -23,16 +25,29 @@ def add(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--cycles", type=int, help="cardiac cycles every row runs (default the network's)")
     p.add_argument("--chunk-size", type=int, default=128, help="rows solved together (default 128)")
     p.add_argument("--waveforms", action="store_true", help="also write the last cycle's cap waveforms (.npz)")
+    p.add_argument("--scheduler", default="local", metavar="ADDRESS",
+                   help="where chunks run: local (default: a local Dask cluster, one worker per core, when Dask is "
+                   "installed and there is more than one chunk), none (this process) or a Dask scheduler tcp://HOST:8786")
+    p.add_argument("--scheduler-file", metavar="FILE", help="the scheduler file of a running Dask cluster")
+    p.add_argument("--workers", type=int, help="worker processes of the local cluster (default the cores)")
+    p.add_argument("--resume", action="store_true",
+                   help="continue the run whose dataset folder -o names: its finished chunks are kept")
     p.add_argument("--quiet", action="store_true", help="no progress display")
 
 
 def run(args: argparse.Namespace) -> int:
     from rom2fmu.ensemble import ensemble
+    from rom2fmu.errors import InputError
 
+    streamed = not args.output.endswith(".parquet")
+    if args.resume and not streamed:
+        raise InputError(f"--resume continues a dataset folder; -o {args.output} names one file (drop .parquet)")
     result = ensemble(args.network, args.samples, vary=args.vary, n=args.n, design=args.design, seed=args.seed,
                       cycles=args.cycles, chunk_size=args.chunk_size, waveforms=args.waveforms,
+                      scheduler=None if args.scheduler_file else args.scheduler, scheduler_file=args.scheduler_file,
+                      workers=args.workers, dataset=args.output if streamed else None, resume=args.resume,
                       progress=progress_display(args))
-    paths = result.write(args.output)
+    paths = [args.output] if streamed else result.write(args.output)
     print(f"rom2fmu: {len(result.errors)} rows, {len(result.failed)} failed (reasons in the error column); "
           f"written to {', '.join(str(p) for p in paths)}")
     return 0

@@ -20,7 +20,9 @@ OTHER_FLAGS = {"outlets": "--outlets", "inlet_pressure": "--inlet-pressure", "ou
                "mean_pressure_mmHg": "--target-pressure", "length_unit": "--units",
                "force": "--force", "backend": "--solver", "network": "--network", "period": "--period", "mapping": "--mapping",
                "from_results": "--from-results", "samples": "--samples", "vary": "--vary", "n": "-n",
-               "design": "--design", "seed": "--seed", "chunk_size": "--chunk-size"}
+               "design": "--design", "seed": "--seed", "chunk_size": "--chunk-size",
+               "scheduler": "--scheduler", "scheduler_file": "--scheduler-file", "workers": "--workers",
+               "resume": "--resume"}
 
 
 

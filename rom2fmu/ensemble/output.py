@@ -5,7 +5,8 @@
 ``error`` ("" when the row ran). ``OUT.json`` records the network's hash (SHA-256 of its
 svZeroDSolver JSON with sorted keys), the sample design, the run's settings, the units and the
 versions. With waveforms, ``OUT.waveforms.npz`` holds ``time`` [s] and per cap ``P_<cap>`` /
-``Q_<cap>`` arrays (rows, time points) over the last cycle. Every file is written atomically.
+``Q_<cap>`` arrays (rows, time points) over the last cycle, and ``rows``. Every file is written
+atomically. A streamed run writes the same table as a folder of part files (``dataset``).
 """
 from __future__ import annotations
 
@@ -79,7 +80,7 @@ def write_ensemble(result: EnsembleResult, path: str | os.PathLike[str], wavefor
     record = sidecar(target, ".json")
     written = []
     if waveforms and result.waveforms is not None:
-        written.append(_write_waveforms(result, sidecar(target, ".waveforms.npz")))
+        written.append(write_waveforms(result, sidecar(target, ".waveforms.npz"), list(range(len(result.errors)))))
     with atomic_path(target) as tmp:
         pq.write_table(table, tmp)
     written.append(target)
@@ -88,15 +89,17 @@ def write_ensemble(result: EnsembleResult, path: str | os.PathLike[str], wavefor
     return written
 
 
-def _write_waveforms(result: EnsembleResult, path: Path) -> Path:
+def write_waveforms(result: EnsembleResult, path: Path, ids: list[int]) -> Path:
+    """The waveforms of rows ``ids`` as ``path`` (.npz): ``time`` [s], ``rows`` and per cap
+    ``P_<cap>`` / ``Q_<cap>`` (len(ids), time points)."""
     pts = result.waveforms.shape[1]
     from ..solver.simulator import cardiac_period  # noqa: PLC0415
 
-    arrays = {"time": np.linspace(0.0, cardiac_period(result.network), pts)}
+    arrays = {"time": np.linspace(0.0, cardiac_period(result.network), pts), "rows": np.asarray(ids, dtype=np.int64)}
     n_caps = len(result.cap_names)
     for k, cap in enumerate(result.cap_names):
-        arrays[f"P_{cap}"] = result.waveforms[:, :, k]
-        arrays[f"Q_{cap}"] = result.waveforms[:, :, n_caps + k]
+        arrays[f"P_{cap}"] = result.waveforms[ids, :, k]
+        arrays[f"Q_{cap}"] = result.waveforms[ids, :, n_caps + k]
     buffer = io.BytesIO()
     np.savez(buffer, **arrays)
     with atomic_path(path) as tmp:
