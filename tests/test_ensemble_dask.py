@@ -16,6 +16,7 @@ import pytest
 
 import rom2fmu.ensemble as ens
 from rom2fmu.cli import main
+from rom2fmu.ensemble.cluster import executor_for
 from testkit.trees import binary_tree
 
 distributed = pytest.importorskip("distributed")
@@ -96,6 +97,15 @@ def test_the_command_reaches_a_cluster_by_address_and_by_file(client, tmp_path):
     b, c = pd.read_parquet(tmp_path / "b.parquet"), pd.read_parquet(tmp_path / "c.parquet")
     pd.testing.assert_frame_equal(a, c)
     pd.testing.assert_frame_equal(b, c)
+
+
+def test_the_default_local_cluster_starts_only_for_more_than_one_chunk():
+    with executor_for("local", workers=2, chunks=1) as none, executor_for("none") as also_none:
+        assert none is None and also_none is None
+    with executor_for("local", workers=2, chunks=5) as local:
+        assert isinstance(local, distributed.Client) and len(local.scheduler_info()["workers"]) == 2
+        result = ens.ensemble(config(), rows(4), chunk_size=2, executor=local)
+    assert same(result.summaries, ens.ensemble(config(), rows(4)).summaries) <= SAME
 
 
 def test_a_scheduler_that_does_not_answer_exits_2_and_writes_nothing(tmp_path, capsys, monkeypatch):

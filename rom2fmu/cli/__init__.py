@@ -1,7 +1,7 @@
 """The ``rom2fmu`` command line: a shell over the library (``rom2fmu.pipeline`` and friends).
 
-Each subcommand is a pair in its module (``build``, ``simulate``, ``compare``, ``fmu``, ``calibrate``, ``ensemble``):
-``add(subparsers)`` declares its options and ``run(args) -> int`` makes one library call plus
+Each subcommand is a pair in its module (``build``, ``simulate``, ``compare``, ``fmu``, ``calibrate``, ``ensemble``,
+``sensitivity``): ``add(subparsers)`` declares its options and ``run(args) -> int`` makes one library call plus
 the file output and messages; ``COMMANDS`` lists them. A first argument that is not a subcommand name is a model to build
 (``rom2fmu model.vtp -o net.fmu``). Every ``InputError`` becomes one line on stderr and exit
 status 2, with the library's option keywords replaced by their flags. Only argparse and the
@@ -14,7 +14,7 @@ import logging
 import sys
 from typing import Callable
 
-from rom2fmu.cli import build, calibrate, compare, ensemble, fmu, simulate
+from rom2fmu.cli import build, calibrate, compare, ensemble, fmu, sensitivity, simulate
 from rom2fmu.cli.options import with_flags
 from rom2fmu.errors import InputError
 
@@ -29,6 +29,7 @@ COMMANDS: dict[str, tuple[Callable, Callable]] = {
     "couple": (fmu.add_couple, fmu.run_couple),
     "calibrate": (calibrate.add, calibrate.run),
     "ensemble": (ensemble.add, ensemble.run),
+    "sensitivity": (sensitivity.add, sensitivity.run),
 }
 
 

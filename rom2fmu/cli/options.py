@@ -22,7 +22,7 @@ OTHER_FLAGS = {"outlets": "--outlets", "inlet_pressure": "--inlet-pressure", "ou
                "from_results": "--from-results", "samples": "--samples", "vary": "--vary", "n": "-n",
                "design": "--design", "seed": "--seed", "chunk_size": "--chunk-size",
                "scheduler": "--scheduler", "scheduler_file": "--scheduler-file", "workers": "--workers",
-               "resume": "--resume"}
+               "resume": "--resume", "plot": "--plot", "conf_level": "--conf-level"}
 
 
 

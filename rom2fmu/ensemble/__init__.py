@@ -5,13 +5,17 @@
     design = ens.make_design(net, ["RCR_*.Rd=lognormal(0,0.2)", "INFLOW.scale=uniform(0.8,1.2)"],
                              n=1000, kind="sobol", seed=1)
     ens.ensemble(net, design).write("out.parquet")        # out.parquet + out.json
+    ens.ensemble(net, design, scheduler="local", dataset="out/")   # Dask tasks, streamed parts
+    ens.sensitivity(net, ["RCR_*.Rd=lognormal(0,0.2)", "INFLOW.scale=uniform(0.8,1.2)"], n=256).write("sobol/")
 
 The package itself is callable, ``rom2fmu.ensemble(network, samples, ...)`` being
 ``rom2fmu.ensemble.ensemble``, so the public name and the package can be one.
 
 Modules, one idea each: ``paths`` (parameter paths and patterns), ``samples`` (the sample
 table), ``design`` (``--vary`` specs and designs), ``batch`` (the batched run), ``summaries``
-(cap summaries), ``output`` (the files), ``run`` (the whole run).
+(cap summaries), ``output`` (the files), ``run`` (the whole run), ``cluster`` (where chunks run:
+Dask), ``dataset`` (a streamed, resumable folder of parts), ``sobol_indices`` (Sobol sensitivity
+indices by SALib) and ``sobol_files`` (their table, JSON and chart).
 """
 from __future__ import annotations
 
@@ -23,9 +27,10 @@ from .output import network_hash, write_ensemble
 from .paths import ParameterRef, resolve
 from .run import EnsembleResult, ensemble
 from .samples import Samples, resolve_samples
+from .sobol_indices import SensitivityResult, sensitivity
 
-__all__ = ["DESIGNS", "Design", "EnsembleResult", "ParameterRef", "Samples", "VarySpec", "ensemble", "make_design",
-           "network_hash", "parse_vary", "resolve", "resolve_samples", "write_ensemble"]
+__all__ = ["DESIGNS", "Design", "EnsembleResult", "ParameterRef", "Samples", "SensitivityResult", "VarySpec", "ensemble",
+           "make_design", "network_hash", "parse_vary", "resolve", "resolve_samples", "sensitivity", "write_ensemble"]
 
 
 class _CallableModule(types.ModuleType):

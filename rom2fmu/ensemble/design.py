@@ -90,7 +90,7 @@ def parse_vary(spec: str) -> VarySpec:
 
 
 def unit_points(kind: str, n: int, d: int, seed: int | None) -> np.ndarray:
-    """(n, d) points in (0, 1) of design ``kind`` (``DESIGNS``)."""
+    """(n, d) points in [0, 1) of design ``kind`` (``DESIGNS``)."""
     if kind not in DESIGNS:
         raise InputError(f"design='{kind}' unknown; use one of {', '.join(DESIGNS)}", option="design")
     if n < 1:
@@ -107,8 +107,7 @@ def unit_points(kind: str, n: int, d: int, seed: int | None) -> np.ndarray:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", UserWarning)  # the balance warning, said above in our words
             u = _engine(qmc.Sobol, d, rng).random(n)
-    # an inverse CDF is infinite at 0 and 1: keep the points strictly inside
-    return np.clip(u, np.finfo(float).tiny, 1.0 - np.finfo(float).eps)
+    return u
 
 
 def _engine(cls, d: int, rng: np.random.Generator):
@@ -141,6 +140,13 @@ def make_design(network: Network, vary: list[str] | list[VarySpec], n: int, kind
     """``n`` rows of factors for the ``vary`` specs, drawn by design ``kind``, and their sample
     table; ``InputError`` naming the spec for a bad spec, a path naming nothing, two specs
     naming one parameter, or a negative resistance (capacitance, inductance, scale) drawn."""
+    specs, refs = resolve_specs(network, vary)
+    return design_from_points(network, specs, refs, unit_points(kind, n, len(specs), seed), kind, seed)
+
+
+def resolve_specs(network: Network, vary: list[str] | list[VarySpec]) -> tuple[list[VarySpec], list[list[ParameterRef]]]:
+    """The specs of ``vary`` and, per spec, the parameters it names; ``InputError`` naming the
+    spec for a bad spec, a path naming nothing or two specs naming one parameter."""
     specs = [s if isinstance(s, VarySpec) else parse_vary(s) for s in vary]
     if not specs:
         raise InputError("vary=: give at least one spec, e.g. RCR_*.Rd=lognormal(0,0.2)", option="vary")
@@ -154,7 +160,15 @@ def make_design(network: Network, vary: list[str] | list[VarySpec], n: int, kind
                                  "narrow one pattern or drop one spec", option="vary")
             owner[ref] = spec.text
         refs.append(found)
-    u = unit_points(kind, n, len(specs), seed)
+    return specs, refs
+
+
+def design_from_points(network: Network, specs: list[VarySpec], refs: list[list[ParameterRef]], u: np.ndarray,
+                       kind: str, seed: int | None) -> Design:
+    """The design of (n, specs) points ``u`` in [0, 1]: each spec's factor by its inverse CDF;
+    ``InputError`` naming the spec when a factor makes a resistance (capacitance, ...) negative."""
+    # an inverse CDF is infinite at 0 and 1: keep the points strictly inside
+    u = np.clip(u, np.finfo(float).tiny, 1.0 - np.finfo(float).eps)
     factors = np.column_stack([spec.frozen().ppf(u[:, j]) for j, spec in enumerate(specs)])
     columns: dict[str, np.ndarray] = {}
     for j, (spec, found) in enumerate(zip(specs, refs)):

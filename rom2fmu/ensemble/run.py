@@ -72,7 +72,8 @@ class EnsembleResult:
         return write_ensemble(self, path, waveforms=self.waveforms is not None if waveforms is None else waveforms)
 
 
-def _network(network: NetworkInput) -> Network:
+def network_of(network: NetworkInput) -> Network:
+    """The ``Network`` of a network, a svZeroDSolver dict or a JSON path."""
     from ..pipeline import as_network  # noqa: PLC0415 - the pipeline imports geometry lazily
 
     return as_network(network)
@@ -136,7 +137,7 @@ def ensemble(network: NetworkInput, samples: SampleInput | Design | None = None,
     others go on. Bad input (a column or spec naming nothing, both or neither of samples and
     vary, a folder of another run) raises ``InputError`` before anything runs.
     """
-    net = _network(network)
+    net = network_of(network)
     check_replicable(net)
     net = fixed_cycles(net, cycles)
     if (samples is None) == (not vary):
