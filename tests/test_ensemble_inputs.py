@@ -166,3 +166,54 @@ def test_closed_loop_networks_are_refused():
     heart.closed_loop_heart = ClosedLoopHeart(1.0, [], {})
     with pytest.raises(InputError, match="closed-loop heart"):
         ens.ensemble(heart, pd.DataFrame({"RCR_0.Rd": [1.0]}))
+
+
+BAD_COMMANDS = [
+    (["--samples", "S.csv"], "S.csv: column 'RCR_9.Rd': 'RCR_9' matches no block of the network (did you mean"),
+    (["--samples", "missing.csv"], "missing.csv: no such sample file"),
+    (["--vary", "RCX_*.Rd=lognormal(0,0.2)", "-n", "4"], "the pattern 'RCX_*' matches no block"),
+    (["--vary", "RCR_*.Rd=gamma(1,2)", "-n", "4"], "--vary 'RCR_*.Rd=gamma(1,2)': unknown distribution 'gamma'"),
+    (["--vary", "RCR_*.Rd=normal(1,1)", "-n", "200", "--seed", "1"], "is negative (a resistance, capacitance or inductance"),
+    (["--vary", "RCR_*.Rd=lognormal(0,0.2)"], "--vary needs -n"),
+]
+
+
+@pytest.mark.parametrize("args, said, output", [(*case, out) for case in BAD_COMMANDS for out in ("out.parquet", "out")]
+                         + [(["--vary", "RCR_*.Rd=lognormal(0,0.2)", "-n", "4", "--resume"],
+                             "--resume continues a dataset folder", "out.parquet")])
+def test_the_command_exits_2_naming_the_item_and_writes_nothing(tmp_path, capsys, args, said, output):
+    import json
+
+    from rom2fmu.cli import main
+    from rom2fmu.network.svzerod_json import network_to_dict
+
+    network = tmp_path / "net.json"
+    network.write_text(json.dumps(network_to_dict(as_network(binary_tree(2, pts_per_cycle=21, cycles=1)))))
+    (tmp_path / "S.csv").write_text("RCR_9.Rd\n1000\n")
+    before = sorted(p.name for p in tmp_path.iterdir())
+    argv = ["ensemble", str(network), *[str(tmp_path / a) if a.endswith(".csv") else a for a in args],
+            "-o", str(tmp_path / output), "--quiet", "--scheduler", "none"]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert said in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+    assert sorted(p.name for p in tmp_path.iterdir()) == before
+
+
+def test_resuming_a_folder_of_another_run_exits_2_and_changes_nothing(tmp_path, capsys):
+    import json
+
+    from rom2fmu.cli import main
+    from rom2fmu.network.svzerod_json import network_to_dict
+
+    network = tmp_path / "net.json"
+    network.write_text(json.dumps(network_to_dict(as_network(binary_tree(2, pts_per_cycle=21, cycles=1)))))
+    base = ["ensemble", str(network), "--vary", "RCR_*.Rd=lognormal(0,0.2)", "-n", "4", "--chunk-size", "2",
+            "--scheduler", "none", "-o", str(tmp_path / "run"), "--quiet"]
+    assert main([*base, "--seed", "1"]) == 0
+    files = {p.name: p.read_bytes() for p in (tmp_path / "run").iterdir()}
+    assert main([*base, "--seed", "1"]) == 2 and "--resume to continue it" in capsys.readouterr().err
+    assert main([*base, "--seed", "2", "--resume"]) == 2
+    assert "made by another run (its samples_sha256 differ)" in capsys.readouterr().err
+    assert {p.name: p.read_bytes() for p in (tmp_path / "run").iterdir()} == files
+    assert main([*base, "--seed", "1", "--resume"]) == 0
+    assert "resuming" in capsys.readouterr().out

@@ -62,3 +62,22 @@ def test_waveforms_file_and_failed_rows(tmp_path):
     table = pq.read_table(tmp_path / "w.parquet").to_pandas()
     assert "negative" in table["error"][1] and table["error"][0] == ""
     assert json.loads((tmp_path / "w.json").read_text())["failed_rows"] == [1]
+
+
+def test_progress_shows_rows_per_second_on_a_terminal_only():
+    import io
+
+    from rom2fmu.progress import Progress
+
+    class Terminal(io.StringIO):
+        def isatty(self) -> bool:
+            return True
+
+    rows = pd.DataFrame({"RCR_0.Rd": [5000.0, 6000.0, 7000.0]})
+    shown, piped = Terminal(), io.StringIO()
+    ens.ensemble(config(), rows, chunk_size=1, progress=Progress(stream=shown))
+    ens.ensemble(config(), rows, chunk_size=1, progress=Progress(stream=piped))
+    text = shown.getvalue()
+    assert "ensemble: 3 rows in chunks of 1" in text and "3/3 rows (100.0 %)" in text and "rows/s" in text
+    assert "done (" in text.splitlines()[-1]
+    assert piped.getvalue() == ""
