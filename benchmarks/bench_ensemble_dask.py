@@ -74,8 +74,8 @@ def main() -> None:
             if workers == 1:
                 table = pd.DataFrame({"V0.R_poiseuille": np.linspace(5.0, 15.0, args.overhead_chunks)})
                 ens.ensemble(tiny(), table.iloc[:4], chunk_size=1, executor=client)  # warm
-                _, t_dask = timed(lambda c=client: ens.ensemble(tiny(), table, chunk_size=1, executor=c))
-                _, t_local = timed(lambda: ens.ensemble(tiny(), table, chunk_size=1))
+                _, t_dask = timed(lambda c=client, t=table: ens.ensemble(tiny(), t, chunk_size=1, executor=c))
+                _, t_local = timed(lambda t=table: ens.ensemble(tiny(), t, chunk_size=1))
     for workers, res in results.items():
         err = np.max(np.abs(res.summaries - here.summaries) / (1.0 + np.abs(here.summaries)))
         assert err <= 1e-12, (workers, err)

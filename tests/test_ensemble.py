@@ -148,3 +148,28 @@ def test_waveforms_are_the_last_cycle():
     ref = np.asarray(single["pressure_in"], dtype=float)[inlet]
     assert result.waveforms.shape == (2, 101, 2 * len(result.cap_names))
     assert np.max(np.abs(result.waveforms[1, :, k] - ref) / (1 + np.abs(ref))) <= RULE
+
+
+def test_copies_share_one_evaluation_of_their_series():
+    """A chunk's copies of the inflow evaluate the original table once per time, times their scale;
+    the coronary's intramyocardial pressure Pim (a series too, not scaled) is shared with factor 1."""
+    from rom2fmu.ensemble.batch import COPY_SEPARATOR, replicate
+    from rom2fmu.ensemble.paths import ParameterRef
+    from rom2fmu.ensemble.shared_series import SharedSeries, share_series
+    from rom2fmu.solver.parameters import Series
+    from rom2fmu.solver.simulator import Simulator
+
+    net = as_network(tree())
+    rows = [{ParameterRef("INFLOW", "scale"): s} for s in (0.8, 1.0, 1.3)]
+    sim = Simulator(replicate(net, rows))
+    assert share_series(sim, net, [{"INFLOW": 0.8}, {"INFLOW": 1.0}, {"INFLOW": 1.3}], COPY_SEPARATOR) == 6
+    assert sim.series_parameters(f"CORONARY_2{COPY_SEPARATOR}2")["Pim"].factor == 1.0
+    original = sim.series_parameters(f"INFLOW{COPY_SEPARATOR}0")["Q"]
+    assert isinstance(original, SharedSeries) and original.factor == 0.8
+    for k, scale in enumerate((0.8, 1.0, 1.3)):
+        shared = sim.series_parameters(f"INFLOW{COPY_SEPARATOR}{k}")["Q"]
+        assert shared.factor == scale
+        own = Series(shared.times, shared.values, shared.periodic)  # what the solver would interpolate
+        for t in np.linspace(0.0, 2.0, 37):
+            assert abs(shared.at(t) - own.at(t)) <= 1e-14 * (1.0 + abs(own.at(t)))
+        assert shared.mean == own.mean

@@ -26,7 +26,8 @@ import numpy as np
 from ..errors import InputError
 from ..network.model import BoundaryCondition, Chamber, Junction, Network, Valve, Vessel
 from ..solver.simulator import Simulator
-from .paths import ParameterRef, apply
+from .paths import SCALE_KEY, ParameterRef, apply
+from .shared_series import share_series
 from .summaries import caps, summarise
 
 log = logging.getLogger("rom2fmu")
@@ -160,6 +161,7 @@ def _solve(network: Network, rows: list[dict[ParameterRef, float]], waveforms: b
     """Run the copies together; summaries (and waveforms) of every row. Raises on failure."""
     combined = replicate(network, rows)
     sim = Simulator(combined)
+    share_series(sim, network, [{r.block: v for r, v in row.items() if r.key == SCALE_KEY} for row in rows], COPY_SEPARATOR)
     cols = np.array([[[sim.index(c.pressure), sim.index(c.flow)] for c in caps(network, lambda n, k=k: _copy_name(n, k))]
                      for k in range(len(rows))], dtype=np.int64)  # rows, caps, (P, Q)
     with np.errstate(all="ignore"):
