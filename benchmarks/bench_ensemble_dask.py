@@ -66,7 +66,7 @@ def main() -> None:
     walls, results = {}, {}
     for workers in (1, 2):
         with distributed.LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                      dashboard_address=None) as cluster, distributed.Client(cluster) as client:
+                                      dashboard_address=":0") as cluster, distributed.Client(cluster) as client:
             warm = ens.make_design(net, ["INFLOW.scale=uniform(0.8,1.2)"], n=workers * args.chunk, seed=2)
             ens.ensemble(net, warm, chunk_size=args.chunk, executor=client)
             results[workers], walls[workers] = timed(lambda c=client: ens.ensemble(net, design, chunk_size=args.chunk,

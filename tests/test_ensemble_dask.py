@@ -26,7 +26,7 @@ SAME = 1e-12
 
 @pytest.fixture(scope="module")
 def client():
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0") as cluster, \
             distributed.Client(cluster) as c:
         yield c
 
@@ -90,7 +90,9 @@ def test_the_command_reaches_a_cluster_by_address_and_by_file(client, tmp_path):
     args = ["ensemble", str(net), "--vary", "RCR_*.Rd=lognormal(0,0.2)", "-n", "4", "--seed", "2", "--chunk-size", "2",
             "--quiet"]
     assert main([*args, "--scheduler", client.scheduler.address, "-o", str(tmp_path / "a")]) == 0
-    client.write_scheduler_file(str(tmp_path / "scheduler.json"))
+    # the file `dask scheduler --scheduler-file` writes; by hand, since Client.write_scheduler_file dumps the whole
+    # scheduler_info, which JSON refuses once a worker has been restarted (tuple keys in its metrics)
+    (tmp_path / "scheduler.json").write_text(json.dumps({"type": "Scheduler", "address": client.scheduler.address}))
     assert main([*args, "--scheduler-file", str(tmp_path / "scheduler.json"), "-o", str(tmp_path / "b.parquet")]) == 0
     assert main([*args, "--scheduler", "none", "-o", str(tmp_path / "c.parquet")]) == 0
     a = pd.read_parquet(tmp_path / "a").sort_values("row").reset_index(drop=True)

@@ -84,7 +84,7 @@ def executor_for(scheduler: str | None = "local", scheduler_file: str | os.PathL
     n_workers = min(n_workers, chunks) if chunks else n_workers
     log.info("ensemble: a local Dask cluster of %d worker processes", n_workers)
     with distributed.LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
-                                  dashboard_address=None) as cluster, distributed.Client(cluster) as client:
+                                  dashboard_address=":0") as cluster, distributed.Client(cluster) as client:
         yield client
 
 

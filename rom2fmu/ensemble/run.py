@@ -164,13 +164,13 @@ def ensemble(network: NetworkInput, samples: SampleInput | Design | None = None,
     stream, finished = (None, set()) if dataset is None else Dataset.open(dataset, result, resume)
     todo = [i for i in range(n) if result.errors[i] is None and i not in finished]
     progress = progress or Progress.silent()
-    progress.stage(f"ensemble: {len(todo)} rows in chunks of {per_chunk}")
-    start = time.perf_counter()
     chunks = [todo[b:b + per_chunk] for b in range(0, len(todo), per_chunk)]
     done = 0
     opened = contextlib.nullcontext(executor) if executor is not None or (scheduler is None and scheduler_file is None) \
         else executor_for(scheduler, scheduler_file, workers, len(chunks))
     with opened as where:
+        progress.stage(f"ensemble: {len(todo)} rows in chunks of {per_chunk}")
+        start = time.perf_counter()  # the rate leaves out a cluster's start
         if stream is not None:
             stream.start(result, [i for i in range(n) if result.errors[i] is not None and i not in finished])
         for ids, chunk in _chunk_results(net, table, chunks, waveforms, where):
@@ -183,8 +183,8 @@ def ensemble(network: NetworkInput, samples: SampleInput | Design | None = None,
                 stream.write_part(result, ids)
             done += len(ids)
             progress.rate(done, len(todo), "rows")
-    progress.done()
-    elapsed = time.perf_counter() - start
+        elapsed = time.perf_counter() - start  # nor its closing
+        progress.done()
     result.settings.update({"cycles": net.simulation_parameters.number_of_cardiac_cycles, "rows_per_chunk": per_chunk,
                             "time_pts_per_cycle": pts, "rows_run": len(todo), "rows_resumed": len(finished),
                             "seconds": elapsed, "rows_per_second": len(todo) / elapsed if elapsed > 0 else None})
