@@ -26,8 +26,8 @@ SAME = 1e-12
 
 @pytest.fixture(scope="module")
 def client():
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0") as cluster, \
-            distributed.Client(cluster) as c:
+    """The cluster ``--scheduler local --workers 2`` starts: 2 worker processes, one thread each."""
+    with executor_for("local", workers=2, chunks=8) as c:
         yield c
 
 
@@ -101,13 +101,13 @@ def test_the_command_reaches_a_cluster_by_address_and_by_file(client, tmp_path):
     pd.testing.assert_frame_equal(b, c)
 
 
-def test_the_default_local_cluster_starts_only_for_more_than_one_chunk():
+def test_the_default_local_cluster_starts_only_for_more_than_one_chunk(client):
     with executor_for("local", workers=2, chunks=1) as none, executor_for("none") as also_none:
         assert none is None and also_none is None
-    with executor_for("local", workers=2, chunks=5) as local:
-        assert isinstance(local, distributed.Client) and len(local.scheduler_info()["workers"]) == 2
-        result = ens.ensemble(config(), rows(4), chunk_size=2, executor=local)
-    assert same(result.summaries, ens.ensemble(config(), rows(4)).summaries) <= SAME
+    assert isinstance(client, distributed.Client)
+    workers = client.scheduler_info()["workers"].values()
+    assert len(workers) == 2 and all(w["nthreads"] == 1 for w in workers)
+    assert set(client.run(lambda: os.environ.get("OMP_NUM_THREADS")).values()) == {"1"}
 
 
 def test_a_scheduler_that_does_not_answer_exits_2_and_writes_nothing(tmp_path, capsys, monkeypatch):
