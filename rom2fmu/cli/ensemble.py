@@ -22,17 +22,29 @@ def add(sub: argparse._SubParsersAction) -> None:
     p.add_argument("-n", type=int, help="rows to draw for --vary")
     p.add_argument("--design", choices=("random", "lhs", "sobol"), default="random", help="how --vary rows are drawn")
     p.add_argument("--seed", type=int, help="the same seed gives the same rows")
+    p.add_argument("--waveforms", action="store_true", help="also write the last cycle's cap waveforms (.npz)")
+    p.add_argument("--resume", action="store_true",
+                   help="continue the run whose dataset folder -o names: its finished chunks are kept")
+    add_run_options(p)
+
+
+def add_run_options(p: argparse.ArgumentParser) -> None:
+    """How the rows run (``ensemble`` and ``sensitivity``): cycles, chunks, where, progress."""
     p.add_argument("--cycles", type=int, help="cardiac cycles every row runs (default the network's)")
     p.add_argument("--chunk-size", type=int, default=128, help="rows solved together (default 128)")
-    p.add_argument("--waveforms", action="store_true", help="also write the last cycle's cap waveforms (.npz)")
     p.add_argument("--scheduler", default="local", metavar="ADDRESS",
                    help="where chunks run: local (default: a local Dask cluster, one worker per core, when Dask is "
                    "installed and there is more than one chunk), none (this process) or a Dask scheduler tcp://HOST:8786")
     p.add_argument("--scheduler-file", metavar="FILE", help="the scheduler file of a running Dask cluster")
     p.add_argument("--workers", type=int, help="worker processes of the local cluster (default the cores)")
-    p.add_argument("--resume", action="store_true",
-                   help="continue the run whose dataset folder -o names: its finished chunks are kept")
     p.add_argument("--quiet", action="store_true", help="no progress display")
+
+
+def run_options(args: argparse.Namespace) -> dict:
+    """The ``ensemble`` keywords of ``add_run_options``' flags."""
+    return {"cycles": args.cycles, "chunk_size": args.chunk_size, "workers": args.workers,
+            "scheduler": None if args.scheduler_file else args.scheduler, "scheduler_file": args.scheduler_file,
+            "progress": progress_display(args)}
 
 
 def run(args: argparse.Namespace) -> int:
@@ -43,10 +55,8 @@ def run(args: argparse.Namespace) -> int:
     if args.resume and not streamed:
         raise InputError(f"--resume continues a dataset folder; -o {args.output} names one file (drop .parquet)")
     result = ensemble(args.network, args.samples, vary=args.vary, n=args.n, design=args.design, seed=args.seed,
-                      cycles=args.cycles, chunk_size=args.chunk_size, waveforms=args.waveforms,
-                      scheduler=None if args.scheduler_file else args.scheduler, scheduler_file=args.scheduler_file,
-                      workers=args.workers, dataset=args.output if streamed else None, resume=args.resume,
-                      progress=progress_display(args))
+                      waveforms=args.waveforms, dataset=args.output if streamed else None, resume=args.resume,
+                      **run_options(args))
     paths = [args.output] if streamed else result.write(args.output)
     print(f"rom2fmu: {len(result.errors)} rows, {len(result.failed)} failed (reasons in the error column); "
           f"written to {', '.join(str(p) for p in paths)}")

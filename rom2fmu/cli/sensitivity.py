@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from rom2fmu.cli.options import progress_display
+from rom2fmu.cli.ensemble import add_run_options, run_options
 
 
 def add(sub: argparse._SubParsersAction) -> None:
@@ -22,23 +22,14 @@ def add(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--conf-level", type=float, default=0.95, help="of the bootstrap intervals (default 0.95)")
     p.add_argument("--plot", action="append", metavar="PATTERN",
                    help="outputs the chart draws, e.g. 'P_*_mean' (the default) or 'P_RCR_0_*'; repeat for several")
-    p.add_argument("--cycles", type=int, help="cardiac cycles every row runs (default the network's)")
-    p.add_argument("--chunk-size", type=int, default=128, help="rows solved together (default 128)")
-    p.add_argument("--scheduler", default="local", metavar="ADDRESS",
-                   help="local (default: a local Dask cluster when installed and there is more than one chunk), "
-                   "none, or tcp://HOST:8786")
-    p.add_argument("--scheduler-file", metavar="FILE", help="the scheduler file of a running Dask cluster")
-    p.add_argument("--workers", type=int, help="worker processes of the local cluster (default the cores)")
-    p.add_argument("--quiet", action="store_true", help="no progress display")
+    add_run_options(p)
 
 
 def run(args: argparse.Namespace) -> int:
     from rom2fmu.ensemble import sensitivity
 
     result = sensitivity(args.network, args.vary, args.n, seed=args.seed, conf_level=args.conf_level,
-                         cycles=args.cycles, chunk_size=args.chunk_size,
-                         scheduler=None if args.scheduler_file else args.scheduler, scheduler_file=args.scheduler_file,
-                         workers=args.workers, progress=progress_display(args))
+                         **run_options(args))
     folder = result.write(args.output, plot_outputs=args.plot)
     varying = len(result.table["output"].unique()) - len(result.constant)
     print(f"rom2fmu: Sobol indices of {varying} outputs to {len(result.specs)} factors from "
