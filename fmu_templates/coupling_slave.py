@@ -33,16 +33,34 @@ import numpy
 from fmpy import calloc, free
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, \
     fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2False, fmi2True
-from fmpy.logging import addLoggerProxy
 from pythonfmu import Fmi2Slave
 from pythonfmu.enums import Fmi2Status
 
 from .coupling_scheme import InterfaceNewton, NotConverged
 from .slave_protocol import ERROR, INITIALIZATION, INSTANTIATED, MODE_NAMES, STEPPING, TERMINATED, Shared, attach
 
+#: The guess of a coupled step's inputs: the polynomial through this many past points and the current one.
+EXTRAPOLATION_ORDER = 2
+
+
+def _extrapolated(points, t):
+    """Lagrange's polynomial through ``points`` ((time, values), the current one last) at ``t``."""
+    guess = 0.0
+    for i, (ti, ui) in enumerate(points):
+        weight = 1.0
+        for j, (tj, _) in enumerate(points):
+            if j != i:
+                weight *= (t - tj) / (ti - tj)
+        guess = guess + weight * ui
+    return numpy.array(guess, dtype=float)
+
+
 class _Messages:
     """The parts' log messages since the last drain: (part, status, text). Kept apart from the
-    slave so the parts' callbacks hold no reference back to it."""
+    slave so the parts' callbacks hold no reference back to it. Not through fmpy's logger proxy,
+    which formats printf-style arguments but keeps one target per process (the host's own
+    messages would arrive here): a third-party part's message arrives with its format unfilled
+    (rom2fmu's parts send plain text)."""
 
     def __init__(self):
         self.items = []
@@ -72,7 +90,6 @@ class _Part:
         self.callbacks.logger = messages.callback(self.name)
         self.callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         self.callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        addLoggerProxy(ctypes.byref(self.callbacks))  # formats the parts' printf-style messages
         self.fmu = FMU2Slave(guid=spec["guid"], unzipDirectory=os.path.join(resources, "parts", self.name),
                              modelIdentifier=spec["model_identifier"], instanceName=f"{instance_name}.{self.name}")
         self.alive = False
@@ -116,8 +133,7 @@ class _SavedState:
         self.part_states = [p.call("fmi2GetFMUstate", p.fmu.getFMUstate) for p in self.parts]
         self.values, self.time, self.t0, self.stop = slave._v.copy(), slave._time, slave._t0, slave._stop
         self.mode, self.u, self.y, self.scale = slave._mode, slave._u.copy(), slave._y.copy(), slave._scale.copy()
-        self.previous = None if slave._previous is None else slave._previous.copy()
-        self.last_h = slave._last_h
+        self.past = [(t, u.copy()) for t, u in slave._past]
         self.jacobian = None if slave._newton.jacobian is None else slave._newton.jacobian.copy()
 
     def __del__(self):
@@ -189,8 +205,7 @@ class Rom2fmuCouplingSlave(Fmi2Slave):
         self._newton = InterfaceNewton(m)
         self._u = numpy.zeros(m)  # the coupled inputs at the current time
         self._y = numpy.zeros(m)  # the outputs feeding them at the current time
-        self._previous = None  # the coupled inputs a step back (the guess extrapolates)
-        self._last_h = None  # that step [s]
+        self._past = []  # (t, coupled inputs) at the last coupled steps' ends, the guess extrapolates them
         self._scale = self._nominal.copy()  # each coupled input's largest magnitude so far, at least its nominal
         self._progress = (0, math.nan)  # passes and mismatch of the coupled step under way
         self._shared.mode = INSTANTIATED
@@ -270,7 +285,7 @@ class Rom2fmuCouplingSlave(Fmi2Slave):
             return
         self._u[:] = self._y
         self._scale = numpy.maximum(numpy.abs(self._y), self._nominal)
-        self._previous = None
+        self._past = [(self._t0, self._u.copy())]
         self._v[self._own["iterations"]] = 0.0
         self._v[self._own["mismatch"]] = 0.0
         self._enter(STEPPING)
@@ -455,12 +470,12 @@ class Rom2fmuCouplingSlave(Fmi2Slave):
             self._progress = (passes[0], float(numpy.max(numpy.abs((y - u) / self._scale), initial=0.0)))
             return y
 
-        guess = self._u if self._previous is None else self._u + (self._u - self._previous) * (h / self._last_h)
+        guess = _extrapolated(self._past, t + h)
         self._progress = (0, math.nan)
         u, y, count, mismatch = self._newton.solve(evaluate, guess, self._scale,
                                                    float(self._v[self._own["tolerance"]]),
                                                    int(self._v[self._own["max_iterations"]]))
-        self._accept(u, y, h, count, mismatch)
+        self._accept(u, t + h, count, mismatch)
 
     def _explicit_step(self, t, h):
         """Gauss-Seidel: each part in turn, its inputs held at the relaxed latest outputs."""
@@ -472,11 +487,11 @@ class Rom2fmuCouplingSlave(Fmi2Slave):
                 u[k] = self._u[k] + omega * (y[k] - self._u[k])
             for k, value in self._step_part(i, t, h, u, ramp=False).items():
                 y[k] = value
-        self._accept(u, y, h, 1, float(numpy.max(numpy.abs((y - u) / self._scale), initial=0.0)))
+        self._accept(u, t + h, 1, float(numpy.max(numpy.abs((y - u) / self._scale), initial=0.0)))
 
-    def _accept(self, u, y, h, passes, mismatch):
-        self._previous, self._last_h = self._u.copy(), h
+    def _accept(self, u, t_end, passes, mismatch):
         self._u[:] = u
+        self._past = self._past[-EXTRAPOLATION_ORDER:] + [(t_end, self._u.copy())]
         self._read_outputs()
         numpy.maximum(self._scale, numpy.abs(self._y), out=self._scale)
         self._v[self._own["iterations"]] = passes
@@ -515,8 +530,7 @@ class Rom2fmuCouplingSlave(Fmi2Slave):
         self._v[:] = state.values
         self._time, self._t0, self._stop = state.time, state.t0, state.stop
         self._u[:], self._y[:], self._scale[:] = state.u, state.y, state.scale
-        self._previous = None if state.previous is None else state.previous.copy()
-        self._last_h = state.last_h
+        self._past = [(t, u.copy()) for t, u in state.past]
         self._newton.jacobian = None if state.jacobian is None else state.jacobian.copy()
         self._enter(state.mode)
 

@@ -107,13 +107,22 @@ def add_couple(sub: argparse._SubParsersAction) -> None:
     p.add_argument("-o", "--output", default="loop.fmu", help="FMU to write (default loop.fmu)")
     p.add_argument("--outlet", action="append", default=[], metavar="CAP=FMU",
                    help="outlet FMU for the external outlet CAP (network exported with --outlets external)")
-    p.add_argument("--mode", choices=("auto", "monolithic", "explicit"), default="auto",
+    p.add_argument("--mode", choices=("auto", "monolithic", "implicit", "explicit"), default="auto",
                    help="monolithic: the parts' networks merged into one network FMU, the same equations solved at "
-                   "once (every part must be rom2fmu's); explicit: fmpy's container, explicit Gauss-Seidel at --step, "
-                   "stable only while the network's inlet is not much stiffer than the heart's port; auto (default): "
-                   "monolithic where it can be")
-    p.add_argument("--step", type=float, default=1e-3, help="communication step of the explicit container in s "
-                   "(default 0.001)")
+                   "once (every part must be rom2fmu's); implicit: the parts (any FMI 2.0 FMUs) inside one FMU whose "
+                   "doStep iterates each coupled step to agreement from their saved states (a part that cannot save "
+                   "its state: explicit, with a warning); explicit: fmpy's container, explicit Gauss-Seidel at "
+                   "--step, stable only while the network's inlet is not much stiffer than the heart's port; auto "
+                   "(default): monolithic where it can be, else implicit")
+    p.add_argument("--step", type=float, default=1e-3, help="coupled step in s: the explicit container's fixed step, "
+                   "the implicit FMU's longest step (its coupling.max_step; default 0.001)")
+    p.add_argument("--tolerance", type=float, default=1e-5, help="implicit: largest relative mismatch between an "
+                   "output and the input it feeds at a step's end (coupling.tolerance; default 1e-5)")
+    p.add_argument("--max-iterations", type=int, default=30, help="implicit: most passes of the parts per coupled "
+                   "step (coupling.max_iterations; default 30)")
+    p.add_argument("--relaxation", type=float, default=1.0, help="implicit FMU with a part that cannot save its "
+                   "state (coupled explicitly): under-relaxation of the exchanged inputs in (0, 1] "
+                   "(coupling.relaxation; default 1: none)")
     p.add_argument("--quiet", action="store_true", help="no progress display")
 
 
@@ -127,6 +136,7 @@ def run_couple(args: argparse.Namespace) -> int:
             raise InputError(f"--outlet {item}: expected CAP=FMU; e.g. --outlet RCR_1=rcr1.fmu")
         outlets[cap] = path
     path = couple(args.heart, args.network, args.output, outlets=outlets, mode=args.mode, step=args.step,
+                  tolerance=args.tolerance, max_iterations=args.max_iterations, relaxation=args.relaxation,
                   progress=progress_display(args))
     print(f"rom2fmu: closed-loop FMU written to {path}; `rom2fmu info {path}` lists its variables")
     return 0

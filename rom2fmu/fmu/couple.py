@@ -1,7 +1,9 @@
 """One FMU for a closed loop: ``rom2fmu couple heart.fmu net.fmu -o loop.fmu``.
 
 ``couple`` writes the monolithic FMU (``rom2fmu.fmu.monolithic``: the parts merged into one
-network) where every part is rom2fmu's, else ``container_fmu``'s. The container is
+network) where every part is rom2fmu's, else the coupling FMU (``rom2fmu.fmu.coupling_fmu``:
+the parts coupled implicitly inside its doStep, or explicitly where a part cannot save its
+state); ``mode="explicit"`` writes ``container_fmu``'s. The container is
 built with fmpy's container FMU (``fmpy.container_fmu``): the two FMUs travel unchanged in
 ``resources/``, fmpy's prebuilt container binary instantiates and steps them, and
 ``resources/container.json`` lists the connections
@@ -39,6 +41,7 @@ from fmpy.model_description import CoSimulation, DefaultExperiment, ModelDescrip
 
 from rom2fmu.atomic import atomic_path
 from rom2fmu.errors import InputError
+from rom2fmu.fmu.coupling_fmu import coupling_fmu
 from rom2fmu.fmu.monolithic import is_rom2fmu_fmu, monolithic_fmu
 from rom2fmu.progress import Progress
 
@@ -73,13 +76,13 @@ def _variable(component: Component, name: str, causality: str) -> ModelVariable:
                      f"output P_in; outlets: input Q_in, output P_in)")
 
 
-MODES = ("auto", "monolithic", "explicit")
+MODES = ("auto", "monolithic", "implicit", "explicit")
 
 
 def couple(heart_fmu: str | os.PathLike[str], network_fmu: str | os.PathLike[str],
            output: str | os.PathLike[str], *, outlets: dict[str, str | os.PathLike[str]] | None = None,
-           mode: str = "auto", step: float = 1e-3, stop_time: float | None = None,
-           progress: Progress | None = None) -> Path:
+           mode: str = "auto", step: float = 1e-3, stop_time: float | None = None, tolerance: float = 1e-5,
+           max_iterations: int = 30, relaxation: float = 1.0, progress: Progress | None = None) -> Path:
     """Write one FMU of the closed loop of a heart FMU, a network FMU and outlet FMUs (``outlets``:
     cap -> FMU, for a network exported with external outlets) to ``output``.
 
@@ -87,21 +90,35 @@ def couple(heart_fmu: str | os.PathLike[str], network_fmu: str | os.PathLike[str
     and one FMU (``rom2fmu.fmu.monolithic``): the same equations solved at once, stable at any
     step. ``mode="explicit"``: fmpy's container FMU, explicit Gauss-Seidel at the communication
     step ``step`` [s] (stable only while the network's inlet is not much stiffer than the
-    heart's port: step x inlet elastance below the heart's root resistance). ``mode="auto"``
-    (default): monolithic where every part is rom2fmu's, else explicit, with a warning naming
-    the parts that are not.
+    heart's port: step x inlet elastance below the heart's root resistance). ``mode="implicit"``: the coupling
+    FMU (``rom2fmu.fmu.coupling_fmu``), any FMI 2.0 parts: each coupled step of at most ``step``
+    iterated to agreement (``tolerance``: relative mismatch, at most ``max_iterations`` passes) from
+    the parts' saved states; a part that cannot save its state makes it couple explicitly, with a
+    warning naming the part, its inputs under-relaxed by ``relaxation``. ``mode="auto"``
+    (default): monolithic where every part is rom2fmu's, else implicit, with a warning naming
+    the parts that are not rom2fmu's.
     """
     if mode not in MODES:
         raise InputError(f"{output}: mode: {mode!r} is not one of {', '.join(MODES)}; give one of them")
     parts = [Path(heart_fmu), Path(network_fmu)] + [Path(p) for p in (outlets or {}).values()]
     if mode == "auto":
         foreign = [str(p) for p in parts if p.is_file() and not is_rom2fmu_fmu(p)]
-        mode = "explicit" if foreign else "monolithic"
+        mode = "implicit" if foreign else "monolithic"
         if foreign:
-            log.warning("%s: not written by rom2fmu, so the loop cannot be one network; coupling explicitly at "
-                        "%g ms (fmpy's container)", ", ".join(foreign), step * 1e3)
+            log.warning("%s: not written by rom2fmu, so the loop cannot be one network; coupling the parts inside one "
+                        "FMU instead", ", ".join(foreign))
+    if relaxation != 1.0 and mode != "implicit":
+        raise InputError(f"{output}: relaxation={relaxation}: only the coupling FMU under-relaxes (its explicit "
+                         f"scheme, for parts that cannot save their state); give mode='implicit' or no relaxation")
     if mode == "monolithic":
         return monolithic_fmu(Path(heart_fmu), Path(network_fmu), output, outlets=outlets, progress=progress).path
+    if mode == "implicit":
+        parts = {HEART: heart_fmu, NETWORK: network_fmu, **(outlets or {})}
+        connections = [(HEART, "Q_ao", NETWORK, "Q_in"), (NETWORK, "P_in", HEART, "P_ao")]
+        for cap in outlets or {}:
+            connections += [(NETWORK, f"Q_{cap}", cap, "Q_in"), (cap, "P_in", NETWORK, f"P_{cap}")]
+        return coupling_fmu(parts, connections, output, tolerance=tolerance, max_iterations=max_iterations,
+                            relaxation=relaxation, max_step=step, stop_time=stop_time, progress=progress)
     return container_fmu(heart_fmu, network_fmu, output, outlets=outlets, step=step, stop_time=stop_time,
                          progress=progress)
 

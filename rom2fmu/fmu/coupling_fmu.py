@@ -188,7 +188,7 @@ def _model_description(variables: list[dict], parts: list[Part], *, model_name: 
 
 
 def coupling_fmu(parts: dict[str, str | os.PathLike[str]], connections: list[tuple[str, str, str, str]],
-                 output: str | os.PathLike[str], *, scheme: str = "auto", tolerance: float = 1e-6,
+                 output: str | os.PathLike[str], *, scheme: str = "auto", tolerance: float = 1e-5,
                  max_iterations: int = 30, relaxation: float = 1.0, max_step: float = 1e-3,
                  stop_time: float | None = None, progress: Progress | None = None) -> Path:
     """Write a coupling FMU of ``parts`` (name -> FMU file, stepped in this order) to ``output``.
