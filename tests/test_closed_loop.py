@@ -156,7 +156,9 @@ def test_coupled_fmu_runs_in_fmpy_and_libcosimpy(fmus, tmp_path, mode):
     np.testing.assert_allclose(got, r["network.P_RCR_left_iliac"][100::100], rtol=1e-9)
 
 
-@pytest.mark.parametrize("mode, message", [("explicit", "not connected"), ("monolithic", "are external")])
+@pytest.mark.parametrize("mode, message", [("explicit", "not connected"), ("implicit", "input network.P_RCR_"
+                                                                                      "left_iliac is not connected"),
+                                           ("monolithic", "are external")])
 def test_couple_refuses_unconnected_external_outlets(fmus, tmp_path, mode, message):
     with pytest.raises(InputError, match=message):
         couple(fmus / "heart.fmu", fmus / "netx.fmu", tmp_path / "loop.fmu", mode=mode)

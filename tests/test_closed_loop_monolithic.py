@@ -159,9 +159,9 @@ def test_coupled_fmu_declares_what_it_does(heart, tmp_path):
         assert np.max(np.abs(got - expected)) / MMHG < (1e-6 if h <= 1e-3 else 1.0), h
 
 
-def test_auto_mode_couples_a_foreign_part_explicitly(heart, tmp_path, caplog):
-    """A part rom2fmu did not write cannot be merged: ``couple`` falls back to the explicit
-    container and warns, naming the part."""
+def test_auto_mode_couples_a_foreign_part_implicitly(heart, tmp_path, caplog):
+    """A part rom2fmu did not write cannot be merged: ``couple`` falls back to the implicit
+    coupling FMU (the part can save its state) and warns, naming the part."""
     build_fmu(demo_network(), tmp_path / "net.fmu")
     foreign = tmp_path / "foreign.fmu"
     with zipfile.ZipFile(tmp_path / "net.fmu") as src, zipfile.ZipFile(foreign, "w") as dst:
@@ -173,6 +173,8 @@ def test_auto_mode_couples_a_foreign_part_explicitly(heart, tmp_path, caplog):
     with caplog.at_level(logging.WARNING, logger="rom2fmu"):
         loop = couple(heart, foreign, tmp_path / "loop.fmu")
     assert "foreign.fmu: not written by rom2fmu, so the loop cannot be one network" in caplog.text
-    assert fmpy.read_model_description(str(loop)).coSimulation.modelIdentifier == "container_fmu"
+    md = fmpy.read_model_description(str(loop))
+    assert md.generationTool == "rom2fmu couple" and md.coSimulation.canGetAndSetFMUstate
+    assert "implicit (quasi-Newton from saved states)" in md.description
     with pytest.raises(InputError, match="foreign.fmu: network FMU: not written by rom2fmu"):
         couple(heart, foreign, tmp_path / "whole.fmu", mode="monolithic")

@@ -102,7 +102,7 @@ def couple(heart_fmu: str | os.PathLike[str], network_fmu: str | os.PathLike[str
         raise InputError(f"{output}: mode: {mode!r} is not one of {', '.join(MODES)}; give one of them")
     parts = [Path(heart_fmu), Path(network_fmu)] + [Path(p) for p in (outlets or {}).values()]
     if mode == "auto":
-        foreign = [str(p) for p in parts if p.is_file() and not is_rom2fmu_fmu(p)]
+        foreign = list(dict.fromkeys(str(p) for p in parts if p.is_file() and not is_rom2fmu_fmu(p)))
         mode = "implicit" if foreign else "monolithic"
         if foreign:
             log.warning("%s: not written by rom2fmu, so the loop cannot be one network; coupling the parts inside one "

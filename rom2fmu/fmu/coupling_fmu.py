@@ -133,7 +133,7 @@ def _model_description(variables: list[dict], parts: list[Part], *, model_name: 
         "fmiVersion": "2.0", "modelName": model_name, "guid": guid, "description": description,
         "generationTool": "rom2fmu couple", "variableNamingConvention": "flat", "numberOfEventIndicators": "0"})
     ET.SubElement(root, "CoSimulation", {
-        "modelIdentifier": model_identifier, "needsExecutionTool": "false",
+        "modelIdentifier": model_identifier, "needsExecutionTool": str(any(c.needsExecutionTool for c in cs)).lower(),
         "canHandleVariableCommunicationStepSize": str(all(c.canHandleVariableCommunicationStepSize for c in cs)).lower(),
         "canInterpolateInputs": "false", "maxOutputDerivativeOrder": "0", "canRunAsynchronuously": "false",
         "canBeInstantiatedOnlyOncePerProcess": str(any(c.canBeInstantiatedOnlyOncePerProcess for c in cs)).lower(),
@@ -234,10 +234,12 @@ def coupling_fmu(parts: dict[str, str | os.PathLike[str]], connections: list[tup
                          f"relaxation < 1 if it oscillates)")
     implicit = scheme == "implicit" or (scheme == "auto" and not stateless)
     if scheme == "auto" and stateless:
-        log.warning("%s: %s cannot save its state (canGetAndSetFMUstate=\"false\"): the parts are coupled "
-                    "explicitly (Gauss-Seidel at steps of at most %g ms, relaxation %g), stable only while no port is "
-                    "much stiffer than the part that drives it", ", ".join(str(p.path) for p in stateless),
-                    " and ".join(p.name for p in stateless), max_step * 1e3, relaxation)
+        which = (f"part {stateless[0].name} cannot save its state" if len(stateless) == 1 else
+                 f"parts {', '.join(p.name for p in stateless)} cannot save their state")
+        log.warning("%s: %s (canGetAndSetFMUstate=\"false\"): the parts are coupled explicitly (Gauss-Seidel at "
+                    "steps of at most %g ms, relaxation %g), stable only while no port is much stiffer than the part "
+                    "that drives it", ", ".join(dict.fromkeys(str(p.path) for p in stateless)), which, max_step * 1e3,
+                    relaxation)
     variables = _own_variables(tolerance, max_iterations, relaxation, max_step)
     for i, part in enumerate(read):
         variables += _part_variables(i, part, {inp for b, inp in fed if b == part.name})
