@@ -11,8 +11,9 @@
    monolithic model (0.125 ms: the error a user sees).
 2. Speed (the built-in bifurcation, `rom2fmu demo` (the surface pipeline's FMU) and the calibrated
    VMR 0104_0001): 10 beats at 1 ms through fmpy with the master (explicit, implicit), as the
-   container FMU (`couple(..., mode="explicit")`, fmpy's simulate_fmu) and as the monolithic FMU
-   (`couple(..., mode="monolithic")`, the default), side by side with the same closed loop as one
+   container FMU (`couple(..., mode="explicit")`, fmpy's simulate_fmu), as the implicit coupling
+   FMU (`couple(..., mode="implicit")`: the parts iterated inside its doStep) and as the
+   monolithic FMU (`couple(..., mode="monolithic")`, the default), side by side with the same closed loop as one
    network in rom2fmu's solver and in svZeroDSolver (svzerod) over the same 10 beats at 1 ms,
    in the same run; seconds and beats per second.
 """
@@ -113,6 +114,8 @@ def speed(work: Path, label: str, network_fmu: Path) -> dict:
     out["explicit_fmpy_s"] = _timed_or_unstable(lambda: gauss_seidel(heart, network_fmu, t_end=t_end, step=1e-3))
     loop = couple(heart, network_fmu, work / f"loop_{network_fmu.stem}.fmu", mode="explicit")
     out["container_fmpy_s"] = _timed_or_unstable(lambda: _simulate(loop, t_end))
+    coupled = couple(heart, network_fmu, work / f"implicit_{network_fmu.stem}.fmu", mode="implicit")
+    out["implicit_fmu_fmpy_s"] = _timed_or_unstable(lambda: _simulate(coupled, t_end, out))
     whole = couple(heart, network_fmu, work / f"whole_{network_fmu.stem}.fmu", mode="monolithic")
     out["monolithic_fmu_fmpy_s"] = _timed_or_unstable(lambda: _simulate(whole, t_end))
     mono = closed_loop_network(network, p, initial_condition=cosimulation_start(network, p))
@@ -139,10 +142,14 @@ def speed(work: Path, label: str, network_fmu: Path) -> dict:
     return out
 
 
-def _simulate(loop: Path, t_end: float) -> None:
-    result = fmpy.simulate_fmu(str(loop), stop_time=t_end, output_interval=1e-3, output=["network.P_in"])
-    if not np.all(np.abs(result["network.P_in"]) < 1e3 * MMHG):
-        raise FloatingPointError("pressures beyond 1000 mmHg")
+def _simulate(loop: Path, t_end: float, out: dict | None = None) -> None:
+    """``loop`` through fmpy to ``t_end`` at 1 ms; a coupling FMU's mean passes per step into ``out``."""
+    names = ["network.P_in"] + (["coupling.iterations"] if out is not None else [])
+    result = fmpy.simulate_fmu(str(loop), stop_time=t_end, output_interval=1e-3, output=names)
+    if not np.all(np.abs(result["network.P_in"]) < 1e3 * MMHG) or result["time"][-1] < t_end - 1e-6:
+        raise FloatingPointError("pressures beyond 1000 mmHg, or the run stopped early")
+    if out is not None:
+        out["implicit_fmu_passes_per_step"] = float(result["coupling.iterations"][1:].mean())
 
 
 def main() -> None:

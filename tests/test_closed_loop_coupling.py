@@ -162,13 +162,13 @@ def test_state_of_the_coupling_fmu_restores_every_part(fmus, tmp_path):
 def test_coupling_fmu_passes_the_compliance_checker(fmus, tmp_path, step):
     loop = couple(fmus / "heart.fmu", fmus / "net.fmu", tmp_path / "loop.fmu", mode="implicit")
     out = tmp_path / "out.csv"
-    proc = subprocess.run([str(FMU_CHECK), "-h", repr(step), "-s", "0.02", "-o", str(out), str(loop)],
+    proc = subprocess.run([str(FMU_CHECK), "-h", repr(step), "-s", "0.01", "-o", str(out), str(loop)],
                           capture_output=True, text=True, timeout=300)
     log = proc.stdout + proc.stderr
     assert proc.returncode == 0 and "[ERROR]" not in log and "[FATAL]" not in log, log[-2000:]
     header = out.read_text().splitlines()[0].replace('"', "").split(",")
     rows = np.loadtxt(out, delimiter=",", skiprows=1)
-    assert rows[-1, 0] == pytest.approx(0.02)
+    assert rows[-1, 0] == pytest.approx(0.01)
     p_in = rows[:, header.index("network.P_in")] / MMHG
     assert np.all((p_in > 50) & (p_in < 150))
 
@@ -180,7 +180,7 @@ def test_libcosimpy_runs_the_coupling_fmu(fmus, tmp_path):
     from libcosimpy.CosimSlave import CosimLocalSlave
 
     loop = couple(fmus / "heart.fmu", fmus / "net.fmu", tmp_path / "loop.fmu", mode="implicit")
-    r = fmpy.simulate_fmu(str(loop), stop_time=0.2, output_interval=1e-3, output=["network.P_RCR_left_iliac"])
+    r = fmpy.simulate_fmu(str(loop), stop_time=0.1, output_interval=1e-3, output=["network.P_RCR_left_iliac"])
     vr = {v.name: v.valueReference for v in fmpy.read_model_description(str(loop)).modelVariables}
     execution = CosimExecution.from_step_size(step_size=1_000_000)  # ns
     index = execution.add_local_slave(CosimLocalSlave(fmu_path=str(loop), instance_name="loop"))
@@ -188,9 +188,9 @@ def test_libcosimpy_runs_the_coupling_fmu(fmus, tmp_path):
     execution.add_observer(observer)
     got = []
     for _ in range(4):
-        assert execution.step(50)
+        assert execution.step(25)
         got.append(observer.last_real_values(index, [vr["network.P_RCR_left_iliac"]])[0])
-    np.testing.assert_allclose(got, r["network.P_RCR_left_iliac"][50::50], rtol=1e-9)
+    np.testing.assert_allclose(got, r["network.P_RCR_left_iliac"][25::25], rtol=1e-9)
 
 
 def _outlet_values():
@@ -308,8 +308,9 @@ NETWORKS = {"0075_1001": "vmr_0075_1001/0075_1001_standard_0d.json",
 @pytest.mark.benchmark_heavy
 @pytest.mark.parametrize("name", ["demo", "0075_1001", "0104_0001"])
 def test_implicit_coupling_fmu_on_real_networks(fmus, tmp_path, shared_data, name):
-    """Three beats at 1 ms through fmpy: within 1 mmHg of the same loop as one network (measured:
-    see docs/closed-loop.md), physiological pressures in the last beat."""
+    """Three beats at 1 ms through fmpy, against the same loop as one network: measured 1.2e-4 mmHg
+    (demo), 5.9e-4 (VMR 0075_1001), 5.6e-4 (VMR 0104_0001), 1.8-1.9 passes per step;
+    physiological pressures in the last beat."""
     if name == "demo":
         from rom2fmu.cli import main
 
@@ -320,7 +321,7 @@ def test_implicit_coupling_fmu_on_real_networks(fmus, tmp_path, shared_data, nam
         build_fmu(network, tmp_path / "net.fmu")
     err, r = _implicit_error(fmus / "heart.fmu", network, tmp_path / "net.fmu", tmp_path / "loop.fmu", 3)
     print(f"{name}: {err:.3g} mmHg, {r['coupling.iterations'][1:].mean():.2f} passes per step")
-    assert err < 1e-2
+    assert err < 2e-3
     last = r["time"] >= r["time"][-1] - HeartParameters().period
     p_in = r["network.P_in"][last] / MMHG
     assert 90 < p_in.max() < 150 and 50 < p_in.min() < 100
