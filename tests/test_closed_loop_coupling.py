@@ -83,6 +83,31 @@ def fmus(tmp_path_factory):
     return d
 
 
+@pytest.fixture(scope="module")
+def loop(fmus):
+    """The implicit coupling FMU of the heart and the built-in network."""
+    return couple(fmus / "heart.fmu", fmus / "net.fmu", fmus / "loop.fmu", mode="implicit")
+
+
+@pytest.fixture(scope="module")
+def windkessel_loops(fmus):
+    """flavour -> (the coupling FMU of the heart, the network with external outlets and the pythonfmu
+    Windkessel of that flavour on each outlet, the warnings its writing logged)."""
+    loops = {}
+    for flavour in ("plain", "stateful"):
+        records: list[logging.LogRecord] = []
+        handler = logging.Handler(logging.WARNING)
+        handler.emit = records.append
+        logging.getLogger("rom2fmu").addHandler(handler)
+        try:
+            outlets = {cap: fmus / flavour / "Windkessel.fmu" for cap in CAPS}
+            path = couple(fmus / "heart.fmu", fmus / "netx.fmu", fmus / f"{flavour}.fmu", outlets=outlets)
+        finally:
+            logging.getLogger("rom2fmu").removeHandler(handler)
+        loops[flavour] = path, "\n".join(r.getMessage() for r in records)
+    return loops
+
+
 def _reference(network, t_end, names):
     p = HeartParameters()
     mono = closed_loop_network(network, p, initial_condition=cosimulation_start(network, p))
@@ -91,10 +116,9 @@ def _reference(network, t_end, names):
     return tm, {k: ref[n] for k, n in nodes.items() if k in names or not names}
 
 
-def _implicit_error(heart, network, net_fmu, loop, beats):
+def _implicit_error(network, loop, beats):
     """Largest cap pressure difference [mmHg] over ``beats`` beats at 1 ms between the implicit
-    coupling FMU run by fmpy and the monolithic reference; and the run."""
-    couple(heart, net_fmu, loop, mode="implicit")
+    coupling FMU ``loop`` run by fmpy and the monolithic reference; and the run."""
     t_end = beats * HeartParameters().period
     tm, ref = _reference(network, t_end, [])
     r = fmpy.simulate_fmu(str(loop), stop_time=t_end, output_interval=1e-3,
@@ -104,11 +128,10 @@ def _implicit_error(heart, network, net_fmu, loop, beats):
     return err, r
 
 
-def test_implicit_coupling_fmu_is_the_monolithic_model(fmus, tmp_path):
+def test_implicit_coupling_fmu_is_the_monolithic_model(loop):
     """Built-in bifurcation, one beat at 1 ms: 2.3e-4 mmHg from the reference at the default
     tolerance 1e-5; every step converged within it; what it declares is what it does."""
-    loop = tmp_path / "loop.fmu"
-    err, r = _implicit_error(fmus / "heart.fmu", demo_network(), fmus / "net.fmu", loop, 1)
+    err, r = _implicit_error(demo_network(), loop, 1)
     assert err < 1e-3
     passes = r["coupling.iterations"][1:]
     assert passes.min() >= 1 and passes.max() <= 30 and passes.mean() < 3.0
@@ -126,9 +149,8 @@ def test_implicit_coupling_fmu_is_the_monolithic_model(fmus, tmp_path):
     assert fmpy.validation.validate_fmu(str(loop)) == []
 
 
-def test_state_of_the_coupling_fmu_restores_every_part(fmus, tmp_path):
+def test_state_of_the_coupling_fmu_restores_every_part(loop, tmp_path):
     """canGetAndSetFMUstate="true" is true: ten steps after a restored state are the same ten steps."""
-    loop = couple(fmus / "heart.fmu", fmus / "net.fmu", tmp_path / "loop.fmu", mode="implicit")
     md = fmpy.read_model_description(str(loop))
     vr = {v.name: v.valueReference for v in md.modelVariables}
     fmu = FMU2Slave(guid=md.guid, unzipDirectory=fmpy.extract(str(loop), unzipdir=str(tmp_path / "x")),
@@ -159,8 +181,7 @@ def test_state_of_the_coupling_fmu_restores_every_part(fmus, tmp_path):
 
 @pytest.mark.skipif(not FMU_CHECK.is_file(), reason="../shared/tools/fmuCheck.linux64 not present")
 @pytest.mark.parametrize("step", [5e-4, 1e-3, 2.5e-3])
-def test_coupling_fmu_passes_the_compliance_checker(fmus, tmp_path, step):
-    loop = couple(fmus / "heart.fmu", fmus / "net.fmu", tmp_path / "loop.fmu", mode="implicit")
+def test_coupling_fmu_passes_the_compliance_checker(loop, tmp_path, step):
     out = tmp_path / "out.csv"
     proc = subprocess.run([str(FMU_CHECK), "-h", repr(step), "-s", "0.01", "-o", str(out), str(loop)],
                           capture_output=True, text=True, timeout=300)
@@ -173,13 +194,12 @@ def test_coupling_fmu_passes_the_compliance_checker(fmus, tmp_path, step):
     assert np.all((p_in > 50) & (p_in < 150))
 
 
-def test_libcosimpy_runs_the_coupling_fmu(fmus, tmp_path):
+def test_libcosimpy_runs_the_coupling_fmu(loop):
     """OSP's libcosim (its own FMI loader) gives fmpy's values."""
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimObserver import CosimObserver
     from libcosimpy.CosimSlave import CosimLocalSlave
 
-    loop = couple(fmus / "heart.fmu", fmus / "net.fmu", tmp_path / "loop.fmu", mode="implicit")
     r = fmpy.simulate_fmu(str(loop), stop_time=0.1, output_interval=1e-3, output=["network.P_RCR_left_iliac"])
     vr = {v.name: v.valueReference for v in fmpy.read_model_description(str(loop)).modelVariables}
     execution = CosimExecution.from_step_size(step_size=1_000_000)  # ns
@@ -208,31 +228,26 @@ def _outlet_values():
     return out
 
 
-def _windkessel_loop(fmus, tmp_path, flavour, **options):
-    outlets = {cap: fmus / flavour / "Windkessel.fmu" for cap in CAPS}
-    return couple(fmus / "heart.fmu", fmus / "netx.fmu", tmp_path / f"{flavour}.fmu", outlets=outlets, **options)
-
-
 def _run(loop, t_end, extra=None):
     values = {f"{cap}.{k}": x for cap, v in _outlet_values().items() for k, x in v.items()}
     return fmpy.simulate_fmu(str(loop), stop_time=t_end, output_interval=1e-3, start_values={**values, **(extra or {})},
                              output=[f"{c}.P_in" for c in CAPS] + ["coupling.iterations", "coupling.mismatch"])
 
 
-def test_third_party_part_without_state_is_coupled_explicitly(fmus, tmp_path, caplog):
+def test_third_party_part_without_state_is_coupled_explicitly(fmus, tmp_path, windkessel_loops):
     """A pythonfmu Windkessel with canGetAndSetFMUstate="false" on each outlet: explicit
     Gauss-Seidel with a warning naming the part, against the same Windkessel that can save its
     state coupled implicitly: 0.61 mmHg apart at 1 ms over half a beat, 0.97 mmHg with
     relaxation 0.5 (measured: relaxation adds lag to a loop that is stable without it); the FMU
     says it cannot save its state."""
-    with caplog.at_level(logging.WARNING, logger="rom2fmu"):
-        plain = _windkessel_loop(fmus, tmp_path, "plain")
-    assert "parts RCR_left_iliac, RCR_right_iliac cannot save their state" in caplog.text
-    assert "plain/Windkessel.fmu" in caplog.text and "coupled explicitly" in caplog.text
+    plain, warnings = windkessel_loops["plain"]
+    assert "parts RCR_left_iliac, RCR_right_iliac cannot save their state" in warnings
+    assert "plain/Windkessel.fmu" in warnings and "coupled explicitly" in warnings
+    assert "cannot save" not in windkessel_loops["stateful"][1]
     md = fmpy.read_model_description(str(plain))
     assert not md.coSimulation.canGetAndSetFMUstate
     assert "explicit Gauss-Seidel" in md.description
-    implicit = _windkessel_loop(fmus, tmp_path, "stateful")
+    implicit = windkessel_loops["stateful"][0]
     assert fmpy.read_model_description(str(implicit)).coSimulation.canGetAndSetFMUstate
     t_end = 0.4
     ref = _run(implicit, t_end)
@@ -278,8 +293,9 @@ def _step_until_failure(loop, tmp_path, start_values, capfd):
 
 
 @pytest.mark.parametrize("flavour", ["stateful", "plain"])
-def test_a_failing_part_is_named_with_the_time_the_coupling_state_and_the_fixes(fmus, tmp_path, capfd, flavour):
-    loop = _windkessel_loop(fmus, tmp_path, flavour)
+def test_a_failing_part_is_named_with_the_time_the_coupling_state_and_the_fixes(windkessel_loops, tmp_path, capfd,
+                                                                               flavour):
+    loop = windkessel_loops[flavour][0]
     message, failed_at = _step_until_failure(loop, tmp_path, {"RCR_right_iliac.t_fail": 0.0305}, capfd)
     assert failed_at == pytest.approx(0.03)
     assert "fmi2DoStep at t=0.03" in message and "part RCR_right_iliac could not take its step" in message
@@ -292,8 +308,8 @@ def test_a_failing_part_is_named_with_the_time_the_coupling_state_and_the_fixes(
         assert "couple implicitly" in message and "the FMU is in the error state" in message
 
 
-def test_a_step_that_does_not_converge_says_where(fmus, tmp_path, capfd):
-    loop = _windkessel_loop(fmus, tmp_path, "stateful")
+def test_a_step_that_does_not_converge_says_where(windkessel_loops, tmp_path, capfd):
+    loop = windkessel_loops["stateful"][0]
     message, failed_at = _step_until_failure(loop, tmp_path, {"coupling.max_iterations": 1.0}, capfd)
     assert failed_at == 0.0
     assert "the implicit coupling did not converge in 1 passes" in message
@@ -319,7 +335,8 @@ def test_implicit_coupling_fmu_on_real_networks(fmus, tmp_path, shared_data, nam
     else:
         network = load_network(shared_data / NETWORKS[name])
         build_fmu(network, tmp_path / "net.fmu")
-    err, r = _implicit_error(fmus / "heart.fmu", network, tmp_path / "net.fmu", tmp_path / "loop.fmu", 3)
+    loop = couple(fmus / "heart.fmu", tmp_path / "net.fmu", tmp_path / "loop.fmu", mode="implicit")
+    err, r = _implicit_error(network, loop, 3)
     print(f"{name}: {err:.3g} mmHg, {r['coupling.iterations'][1:].mean():.2f} passes per step")
     assert err < 2e-3
     last = r["time"] >= r["time"][-1] - HeartParameters().period
