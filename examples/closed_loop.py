@@ -1,7 +1,7 @@
 """A closed loop through fmpy: a heart FMU drives a network FMU, Gauss-Seidel; PNG plots.
 
     .venv/bin/python examples/closed_loop.py [NET.fmu] [--step 0.001] [--cycles 10] [--heart-rate 75]
-        [--implicit | --monolithic] [-o OUTDIR]
+        [--implicit | --monolithic | --coupled] [-o OUTDIR]
 
 Without a network FMU it exports the hand-sized aorto-iliac bifurcation of testkit/ (input Q_in,
 output P_in: any network FMU rom2fmu writes). The heart is ``rom2fmu heart`` with its
@@ -11,7 +11,9 @@ the network's last inlet pressure, then the network with the heart's new aortic 
 communication step ``--step``; ``--implicit`` repeats each step until heart and network agree
 (needed for networks with a stiff inlet, such as the FMU of ``rom2fmu demo``); ``--monolithic``
 writes the loop as one network FMU (``rom2fmu.fmu.couple.couple``'s default) and runs it with
-``fmpy.simulate_fmu`` instead of a master. Writes OUTDIR/cap_pressures.png (every cap's pressure over the
+``fmpy.simulate_fmu`` instead of a master; ``--coupled`` writes the coupling FMU
+(``couple(..., mode="implicit")``: the two FMUs inside one FMU that iterates every step to
+agreement) and runs it the same way. Writes OUTDIR/cap_pressures.png (every cap's pressure over the
 run) and OUTDIR/pv_loop.png (the ventricle's pressure-volume loop of the last cycle; the volume
 is the initial volume plus the integral of mitral inflow minus aortic outflow).
 """
@@ -50,6 +52,8 @@ def main() -> None:
     mode = parser.add_mutually_exclusive_group()
     mode.add_argument("--implicit", action="store_true", help="iterate every step to agreement (stable for any network)")
     mode.add_argument("--monolithic", action="store_true", help="one network FMU of the whole loop, run by fmpy")
+    mode.add_argument("--coupled", action="store_true", help="the coupling FMU (heart and network iterated to "
+                      "agreement inside its doStep), run by fmpy")
     args = parser.parse_args()
 
     outdir = Path(args.outdir)
@@ -63,14 +67,16 @@ def main() -> None:
         build_fmu(demo_network(), network)
 
     t_end = args.cycles * heart_params.period
-    if args.monolithic:
-        loop = couple(heart, network, outdir / "loop.fmu", mode="monolithic")
+    if args.monolithic or args.coupled:
+        loop = couple(heart, network, outdir / "loop.fmu", mode="monolithic" if args.monolithic else "implicit",
+                      step=min(args.step, 1e-3))
         start = time.perf_counter()
         r = fmpy.simulate_fmu(str(loop), stop_time=t_end, output_interval=args.step,
                               start_values={"heart.period": heart_params.period})
         wall = time.perf_counter() - start
         t, v = r["time"], {name: r[name] for name in r.dtype.names}
-        print(f"{args.cycles} beats as one network FMU, output every {args.step * 1e3:g} ms: {wall:.1f} s wall time")
+        kind = "one network FMU" if args.monolithic else "the coupling FMU"
+        print(f"{args.cycles} beats as {kind}, output every {args.step * 1e3:g} ms: {wall:.1f} s wall time")
     else:
         result = gauss_seidel(heart, network, t_end=t_end, step=args.step, implicit=args.implicit,
                               parameters={"heart": {"period": heart_params.period}})
