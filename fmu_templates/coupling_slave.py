@@ -374,20 +374,23 @@ class Rom2fmuCouplingSlave(Fmi2Slave):
                 (self._implicit_step if implicit else self._explicit_step)(current_time + k * h, h)
         except (PartFailure, NotConverged) as err:
             message, status = self._explain(err, current_time, step_size, h), Fmi2Status.discard
-            try:
-                if start is not None:
-                    self._restore(start)
-                elif implicit:
-                    for part in self._parts:
-                        part.restore()
-                else:  # explicit: the parts before the failing one have stepped, none can go back
-                    raise PartFailure(err.part if isinstance(err, PartFailure) else "?", "fmi2SetFMUstate",
-                                      "an explicitly coupled part cannot save its state")
-            except PartFailure as again:
+            if not implicit:  # the parts before the failing one have stepped and cannot go back
                 self._enter(ERROR)
-                message += (f"; the parts cannot go back to t={current_time!r} ({again.said}): the FMU is in the "
+                message += (f"; explicitly coupled parts cannot go back to t={current_time!r}: the FMU is in the "
                             f"error state")
                 status = Fmi2Status.error
+            else:
+                try:
+                    if start is not None:
+                        self._restore(start)
+                    else:
+                        for part in self._parts:
+                            part.restore()
+                except PartFailure as again:
+                    self._enter(ERROR)
+                    message += (f"; part {again.part} cannot go back to t={current_time!r} ({again.said}): the FMU "
+                                f"is in the error state")
+                    status = Fmi2Status.error
             self._messages.items.clear()
             self._failure = (current_time, step_size, message, status)
             return False

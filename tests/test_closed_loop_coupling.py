@@ -342,3 +342,26 @@ def test_implicit_coupling_fmu_on_real_networks(fmus, tmp_path, shared_data, nam
     last = r["time"] >= r["time"][-1] - HeartParameters().period
     p_in = r["network.P_in"][last] / MMHG
     assert 90 < p_in.max() < 150 and 50 < p_in.min() < 100
+
+
+def test_interface_newton_converges_where_fixed_point_iteration_diverges():
+    """The coupling FMU's scheme on a linear 2-port coupling with a stiff port (gain 50 around the
+    loop: fixed-point iteration multiplies the error by 50 per pass): the finite-difference
+    Jacobian makes the first step converge after its 2 difference passes and one correction, and
+    Broyden's carried Jacobian every later step in one correction."""
+    import importlib.util
+
+    from rom2fmu.fmu.packaging import TEMPLATES
+
+    spec = importlib.util.spec_from_file_location("coupling_scheme", TEMPLATES / "coupling_scheme.py")
+    scheme = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(scheme)
+    a = np.array([[0.0, -50.0], [-1.0, 0.0]])  # y1 = -50 u2 + b1, y2 = -u1 + b2
+    newton = scheme.InterfaceNewton(2)
+    for k, b in enumerate((np.array([1.0, 2.0]), np.array([1.5, 2.5]))):
+        u, y, passes, mismatch = newton.solve(lambda u: a @ u + b, np.zeros(2), np.ones(2), 1e-8, 10)
+        np.testing.assert_allclose(u, np.linalg.solve(np.eye(2) - a, b), rtol=1e-9)
+        assert passes == (4 if k == 0 else 2) and mismatch <= 1e-8
+    with pytest.raises(scheme.NotConverged) as failed:
+        scheme.InterfaceNewton(2).solve(lambda u: a @ u + b, np.zeros(2), np.ones(2), 1e-8, 2)
+    assert failed.value.iterations == 1 and failed.value.worst == 1 and failed.value.mismatch == 2.5
