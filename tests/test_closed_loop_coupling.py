@@ -359,7 +359,7 @@ def test_interface_newton_converges_where_fixed_point_iteration_diverges():
     a = np.array([[0.0, -50.0], [-1.0, 0.0]])  # y1 = -50 u2 + b1, y2 = -u1 + b2
     newton = scheme.InterfaceNewton(2)
     for k, b in enumerate((np.array([1.0, 2.0]), np.array([1.5, 2.5]))):
-        u, y, passes, mismatch = newton.solve(lambda u: a @ u + b, np.zeros(2), np.ones(2), 1e-8, 10)
+        u, y, passes, mismatch = newton.solve(lambda u, b=b: a @ u + b, np.zeros(2), np.ones(2), 1e-8, 10)
         np.testing.assert_allclose(u, np.linalg.solve(np.eye(2) - a, b), rtol=1e-9)
         assert passes == (4 if k == 0 else 2) and mismatch <= 1e-8
     with pytest.raises(scheme.NotConverged) as failed:
