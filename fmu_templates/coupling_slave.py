@@ -37,7 +37,8 @@ from pythonfmu import Fmi2Slave
 from pythonfmu.enums import Fmi2Status
 
 from .coupling_scheme import InterfaceNewton, NotConverged
-from .slave_protocol import ERROR, INITIALIZATION, INSTANTIATED, MODE_NAMES, STEPPING, TERMINATED, Shared, attach
+from .slave_protocol import ERROR, INITIALIZATION, INSTANTIATED, STEPPING, TERMINATED, Shared, attach
+from .slave_calls import SlaveCalls, guarded, step_refusal
 
 #: The guess of a coupled step's inputs: the polynomial through this many past points and the current one.
 EXTRAPOLATION_ORDER = 2
@@ -145,7 +146,7 @@ class _SavedState:
                     pass
 
 
-class Rom2fmuCouplingSlave(Fmi2Slave):
+class Rom2fmuCouplingSlave(SlaveCalls, Fmi2Slave):
     """One coupling FMU instance: its parts, their connections, the values of every variable."""
 
     def __init__(self, **kwargs):
@@ -211,10 +212,6 @@ class Rom2fmuCouplingSlave(Fmi2Slave):
         self._shared.mode = INSTANTIATED
 
     # ---- the plumbing every call shares ------------------------------------------------------
-    def _refuse(self, message, status=Fmi2Status.error):
-        self.log(f"{self.instance_name}: {message}", status)
-        return False
-
     def _drain(self):
         """The parts' warnings as this FMU's, prefixed with the part's name."""
         for part, status, text in self._messages.items:
@@ -224,11 +221,6 @@ class Rom2fmuCouplingSlave(Fmi2Slave):
 
     def _enter(self, mode):
         self._mode = self._shared.mode = mode
-
-    def _in_mode(self, call, *allowed):
-        if self._mode in allowed:
-            return True
-        return self._refuse(f"{call} called in {MODE_NAMES[self._mode]}; not allowed there, ignored")
 
     def _each_part(self, what, function):
         """``function(part)`` for every part; a refusal names the part and puts this FMU in error."""
@@ -249,16 +241,7 @@ class Rom2fmuCouplingSlave(Fmi2Slave):
         self.free_parts()
 
     # ---- the FMI calls -------------------------------------------------------------------------
-    def setup_experiment(self, start_time, stop_time=None, tolerance=None):
-        if not self._in_mode("fmi2SetupExperiment", INSTANTIATED):
-            return
-        stop = float(self._shared.stop_time)  # the loader's: pythonfmu passes on the start time only
-        if not stop > start_time:
-            self._refuse(f"fmi2SetupExperiment: stopTime {stop!r} is not after startTime {start_time!r}; ignored")
-            return
-        self._t0 = self._time = float(start_time)
-        self._stop = stop
-
+    @guarded(None)
     def enter_initialization_mode(self):
         if not self._in_mode("fmi2EnterInitializationMode", INSTANTIATED):
             return
@@ -271,6 +254,7 @@ class Rom2fmuCouplingSlave(Fmi2Slave):
             self._set_part_parameter(vr, float(self._v[vr]))
         self._changed.clear()
 
+    @guarded(None)
     def exit_initialization_mode(self):
         if not self._in_mode("fmi2ExitInitializationMode", INITIALIZATION):
             return
@@ -290,11 +274,13 @@ class Rom2fmuCouplingSlave(Fmi2Slave):
         self._v[self._own["mismatch"]] = 0.0
         self._enter(STEPPING)
 
+    @guarded(None)
     def terminate(self):
         if self._in_mode("fmi2Terminate", STEPPING):
             self._each_part("fmi2Terminate", lambda p: p.call("fmi2Terminate", p.fmu.terminate))
             self._enter(TERMINATED)
 
+    @guarded(lambda vrs: [math.nan] * len(vrs))
     def get_real(self, vrs):
         """Without the loader only (the loader serves fmi2GetReal itself)."""
         if vrs and not 0 <= min(vrs) <= max(vrs) < self._n:
@@ -302,6 +288,7 @@ class Rom2fmuCouplingSlave(Fmi2Slave):
             return [math.nan] * len(vrs)
         return self._v[list(vrs)].tolist()
 
+    @guarded(None)
     def set_real(self, vrs, values):
         if not self._in_mode("fmi2SetReal", INSTANTIATED, INITIALIZATION, STEPPING):
             return
@@ -340,6 +327,7 @@ class Rom2fmuCouplingSlave(Fmi2Slave):
         return True
 
     # ---- stepping ------------------------------------------------------------------------------
+    @guarded(lambda current_time, step_size: False)
     def do_step(self, current_time, step_size):
         """pythonfmu's doStep: with the loader only when _plain_step declined (then ``_failure``
         says why), without it always."""
@@ -353,9 +341,9 @@ class Rom2fmuCouplingSlave(Fmi2Slave):
     def _plain_step(self, current_time, step_size):
         """doStep: True when taken; False with ``_failure`` = (t, h, message, status) and every
         part as it was at ``current_time`` when not."""
-        refusal = self._step_refusal(current_time, step_size)
+        refusal = step_refusal(self._mode, self._time, self._stop, current_time, step_size)
         if refusal is not None:
-            self._failure = (current_time, step_size, *refusal)
+            self._failure = (current_time, step_size, refusal, Fmi2Status.error)
             return False
         max_step = float(self._v[self._own["max_step"]])
         count = max(1, math.ceil(step_size / max_step * (1.0 - 1e-9)))
@@ -372,7 +360,7 @@ class Rom2fmuCouplingSlave(Fmi2Slave):
         try:
             for k in range(count):
                 (self._implicit_step if implicit else self._explicit_step)(current_time + k * h, h)
-        except (PartFailure, NotConverged) as err:
+        except Exception as err:  # a part's refusal, no convergence, or anything unexpected: nothing escapes
             message, status = self._explain(err, current_time, step_size, h), Fmi2Status.discard
             if not implicit:  # the parts before the failing one have stepped and cannot go back
                 self._enter(ERROR)
@@ -398,21 +386,6 @@ class Rom2fmuCouplingSlave(Fmi2Slave):
         self._time = current_time + step_size
         return True
 
-    def _step_refusal(self, current_time, step_size):
-        mode, now, stop = self._mode, self._time, self._stop
-        if mode != STEPPING:
-            return (f"fmi2DoStep called in {MODE_NAMES[mode]}"
-                    + ("; call fmi2ExitInitializationMode first" if mode < STEPPING else ""), Fmi2Status.error)
-        if not 0.0 < step_size < math.inf:
-            return f"fmi2DoStep: communication step {step_size!r} must be > 0", Fmi2Status.error
-        if abs(current_time - now) > 1e-9 * max(1.0, abs(now)):
-            return (f"fmi2DoStep: currentCommunicationPoint {current_time!r} is not the FMU's time {now!r}; "
-                    f"restore a saved state to go back", Fmi2Status.error)
-        if current_time + step_size > stop + 1e-9 * max(1.0, abs(stop)):
-            return (f"fmi2DoStep: the step would end at {current_time + step_size!r}, past the stop time {stop!r} "
-                    f"given to fmi2SetupExperiment", Fmi2Status.error)
-        return None
-
     def _explain(self, err, current_time, step_size, h):
         """The message of a step that failed: the part, the time, the coupling state, the fixes."""
         it, mismatch = self._progress
@@ -428,6 +401,8 @@ class Rom2fmuCouplingSlave(Fmi2Slave):
                  + ", or merge rom2fmu parts into one network (rom2fmu couple --mode monolithic)")
         if isinstance(err, PartFailure):
             return f"{where}: part {err.part} could not take its step ({err.call}: {err.said}); {state}; {fixes}"
+        if not isinstance(err, NotConverged):
+            return f"{where}: the coupling failed unexpectedly ({type(err).__name__}: {err}); {state}; {fixes}"
         return (f"{where}: the implicit coupling did not converge in {err.iterations} passes (largest relative "
                 f"mismatch {err.mismatch:.3g}, at {self._connection_names[err.worst]}; tolerance "
                 f"{self._v[self._own['tolerance']]:g}); raise coupling.max_iterations, {fixes}")
@@ -510,6 +485,7 @@ class Rom2fmuCouplingSlave(Fmi2Slave):
             self._y[k] = part.call("fmi2GetReal", part.fmu.getReal, [a_vr])[0]
 
     # ---- full state ------------------------------------------------------------------------------
+    @guarded(None)
     def _get_fmu_state(self):
         try:
             return _SavedState(self)
@@ -517,6 +493,7 @@ class Rom2fmuCouplingSlave(Fmi2Slave):
             self._refuse(f"fmi2GetFMUstate: part {err.part} refused {err.call}: {err.said}")
             return None
 
+    @guarded(None)
     def _set_fmu_state(self, state):
         if not isinstance(state, _SavedState) or state.parts is not self._parts:
             self._refuse("fmi2SetFMUstate: not a state of this FMU instance; refused")

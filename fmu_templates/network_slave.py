@@ -31,13 +31,14 @@ from pythonfmu import Fmi2Slave
 from pythonfmu.enums import Fmi2Status
 
 from .network.svzerod_json import network_from_dict
-from .slave_protocol import (ERROR, INITIALIZATION, INSTANTIATED, MODE_NAMES, STEPPING,
+from .slave_protocol import (ERROR, INITIALIZATION, INSTANTIATED, STEPPING,
                                                 TERMINATED, Shared, attach)
-from .slave_state import SavedState, edited_network, guarded, read_files
+from .slave_state import SavedState, edited_network, read_files
+from .slave_calls import SlaveCalls, guarded, step_refusal
 from .slave_values import ValueSetters
 from .solver.simulator import Simulator
 
-class Rom2fmuNetworkSlave(Fmi2Slave, ValueSetters):
+class Rom2fmuNetworkSlave(SlaveCalls, Fmi2Slave, ValueSetters):
     """One instance of the network: a Simulator plus the values of every FMI variable."""
 
     def __init__(self, **kwargs):
@@ -128,31 +129,6 @@ class Rom2fmuNetworkSlave(Fmi2Slave, ValueSetters):
         if mode < TERMINATED:
             self._settable[[vr for vr, _ in self._inputs]] = 1
 
-    def _refuse(self, message, status=Fmi2Status.error):
-        self.log(f"{self.instance_name}: {message}", status)
-        return False
-
-    def _fail(self, call, err):
-        self._enter(ERROR)
-        self._refuse(f"{call} failed unexpectedly ({type(err).__name__}: {err}); the instance is in the error "
-                     f"state: only fmi2Get*, fmi2Reset and fmi2FreeInstance are accepted")
-
-    def _in_mode(self, call, *allowed):
-        if self._mode in allowed:
-            return True
-        return self._refuse(f"{call} called in {MODE_NAMES[self._mode]}; not allowed there, ignored")
-
-    @guarded(None)
-    def setup_experiment(self, start_time, stop_time=None, tolerance=None):
-        if not self._in_mode("fmi2SetupExperiment", INSTANTIATED):
-            return
-        stop = float(self._shared.stop_time)  # the loader's: pythonfmu passes on the start time only
-        if not stop > start_time:
-            self._refuse(f"fmi2SetupExperiment: stopTime {stop!r} is not after startTime {start_time!r}; ignored")
-            return
-        self._t0 = self._time = float(start_time)
-        self._stop = stop
-
     @guarded(None)
     def enter_initialization_mode(self):
         if self._in_mode("fmi2EnterInitializationMode", INSTANTIATED):
@@ -230,18 +206,9 @@ class Rom2fmuNetworkSlave(Fmi2Slave, ValueSetters):
     def _step_refusal(self, current_time, step_size):
         """Why doStep(current_time, step_size) cannot be taken now, as (message, status), or
         None: the one place that decides."""
-        mode, now, stop = self._mode, self._time, self._stop
-        if mode != STEPPING:
-            return (f"fmi2DoStep called in {MODE_NAMES[mode]}"
-                    + ("; call fmi2ExitInitializationMode first" if mode < STEPPING else ""), Fmi2Status.error)
-        if not 0.0 < step_size < math.inf:
-            return f"fmi2DoStep: communication step {step_size!r} must be > 0", Fmi2Status.error
-        if abs(current_time - now) > 1e-9 * max(1.0, abs(now)):
-            return (f"fmi2DoStep: currentCommunicationPoint {current_time!r} is not the FMU's time {now!r}; "
-                    f"restore a saved state to go back", Fmi2Status.error)
-        if current_time + step_size > stop + 1e-9 * max(1.0, abs(stop)):
-            return (f"fmi2DoStep: the step would end at {current_time + step_size!r}, past the stop time {stop!r} "
-                    f"given to fmi2SetupExperiment", Fmi2Status.error)
+        message = step_refusal(self._mode, self._time, self._stop, current_time, step_size)
+        if message is not None:
+            return message, Fmi2Status.error
         if self._flags[self._n]:
             bad = numpy.flatnonzero(self._invalid[:self._n])
             if len(bad):

@@ -1,8 +1,7 @@
-"""What a rom2fmu network slave keeps beside its class: its files, its FMU states and the guard
-of its FMI calls. Travels in the FMU as ``resources/<package>/slave_state.py``.
+"""What a rom2fmu network slave keeps beside its class: its files and its FMU states. Travels in
+the FMU as ``resources/<package>/slave_state.py``.
 """
 import copy
-import functools
 import json
 import os
 
@@ -36,22 +35,6 @@ def edited_network(data, paths_of_values, values):
                 target = target[key]
             target[path[-1]] = value
     return data
-
-
-def guarded(fallback):
-    """An FMI call that never raises: an unexpected exception is logged with status error, puts
-    the instance in the error state (only get, reset and free are then accepted) and the call
-    answers ``fallback(*args)``."""
-    def wrap(method):
-        @functools.wraps(method)
-        def guarded(self, *args):
-            try:
-                return method(self, *args)
-            except Exception as err:
-                self._fail(method.__name__, err)
-                return fallback(*args) if fallback is not None else None
-        return guarded
-    return wrap
 
 
 class SavedState:

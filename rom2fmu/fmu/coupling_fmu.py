@@ -37,13 +37,14 @@ from fmpy.model_description import ModelDescription, ModelVariable
 
 from rom2fmu.atomic import atomic_path
 from rom2fmu.errors import InputError
-from rom2fmu.fmu.packaging import TEMPLATES, add_runtime, compile_loader, entry_module, seal, write_archive
+from rom2fmu.fmu.packaging import TEMPLATES, add_log_categories, add_runtime, compile_loader, entry_module, seal, write_archive
 from rom2fmu.progress import Progress
 
 log = logging.getLogger("rom2fmu")
 
 #: The slave's modules, carried into the FMU's package as they are.
-SLAVE_MODULES = tuple(TEMPLATES / name for name in ("coupling_slave.py", "coupling_scheme.py", "slave_protocol.py"))
+SLAVE_MODULES = tuple(TEMPLATES / name for name in ("coupling_slave.py", "coupling_scheme.py", "slave_protocol.py",
+                                                     "slave_calls.py"))
 SCHEMES = ("auto", "implicit", "explicit")
 
 
@@ -156,12 +157,7 @@ def _model_description(variables: list[dict], parts: list[Part], *, model_name: 
                          if getattr(base, k)}
                 attrs.update(factor=repr(float(base.factor)), offset=repr(float(base.offset)))
                 ET.SubElement(unit, "BaseUnit", attrs)
-    categories = ET.SubElement(root, "LogCategories")
-    for name, text in (("logStatusWarning", "messages with status warning"),
-                       ("logStatusDiscard", "refused steps (status discard)"),
-                       ("logStatusError", "refused calls (status error)"),
-                       ("logStatusFatal", "fatal errors"), ("logAll", "all messages")):
-        ET.SubElement(categories, "Category", {"name": name, "description": text})
+    add_log_categories(root)
     ET.SubElement(root, "DefaultExperiment", {k: repr(float(v)) for k, v in default_experiment.items()})
     element = ET.SubElement(root, "ModelVariables")
     for v in variables:

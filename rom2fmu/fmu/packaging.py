@@ -10,7 +10,7 @@ Layout of a rom2fmu network FMU (FMI 2.0 co-simulation, linux64)::
                                   names the slave class (network_slave.py) for pythonfmu's binary
     resources/<package>/          rom2fmu's network model and solver, renamed (relative imports),
                                   and the slave (fmu_templates/network_slave.py, slave_protocol.py,
-                                  slave_state.py, slave_values.py)
+                                  slave_state.py, slave_calls.py, slave_values.py)
     resources/pythonfmu/          pythonfmu's Python runtime (base class of the slave)
     resources/network.json        the network the FMU simulates (svZeroDSolver JSON)
     resources/interface.json      every value reference and what it is bound to
@@ -66,7 +66,7 @@ TEMPLATES = _templates_dir()
 SLAVE_TEMPLATE = TEMPLATES / "slave_module.py"
 #: Modules of the slave carried into the FMU's package as they are (they import relatively).
 SLAVE_MODULES = tuple(TEMPLATES / name for name in ("network_slave.py", "slave_protocol.py", "slave_state.py",
-                                                     "slave_values.py"))
+                                                     "slave_calls.py", "slave_values.py"))
 #: The loader's sources and headers (rom2fmu_protocol.h: the struct shared with slave_protocol.py).
 LOADER_SOURCES = tuple(TEMPLATES / name for name in ("fmu_loader.c", "fmu_instance.c", "fmu_values.c", "fmu_states.c"))
 LOADER_HEADERS = tuple(TEMPLATES / name for name in ("fmu_loader.h", "rom2fmu_protocol.h"))
@@ -179,6 +179,16 @@ def compile_loader(target: Path) -> str | None:
     return None
 
 
+def add_log_categories(root: ET.Element) -> None:
+    """The model description's LogCategories: the statuses the slaves log with."""
+    categories = ET.SubElement(root, "LogCategories")
+    for name, text in (("logStatusWarning", "messages with status warning"),
+                       ("logStatusDiscard", "refused steps (status discard)"),
+                       ("logStatusError", "refused calls (status error)"),
+                       ("logStatusFatal", "fatal errors"), ("logAll", "all messages")):
+        ET.SubElement(categories, "Category", {"name": name, "description": text})
+
+
 def _model_description(iface: FmuInterface, *, model_name: str, model_identifier: str, guid: str,
                        description: str, generation_tool: str, can_interpolate: bool,
                        default_experiment: dict[str, float], timestamp: str | None) -> bytes:
@@ -208,12 +218,7 @@ def _model_description(iface: FmuInterface, *, model_name: str, model_identifier
             exponents, factor = UNITS[name]
             unit = ET.SubElement(units, "Unit", {"name": name})
             ET.SubElement(unit, "BaseUnit", {**{k: str(e) for k, e in exponents.items()}, "factor": repr(factor)})
-    categories = ET.SubElement(root, "LogCategories")
-    for name, text in (("logStatusWarning", "messages with status warning"),
-                       ("logStatusDiscard", "refused steps (status discard)"),
-                       ("logStatusError", "refused calls (status error)"),
-                       ("logStatusFatal", "fatal errors"), ("logAll", "all messages")):
-        ET.SubElement(categories, "Category", {"name": name, "description": text})
+    add_log_categories(root)
     ET.SubElement(root, "DefaultExperiment", {k: repr(float(v)) for k, v in default_experiment.items()})
     variables = ET.SubElement(root, "ModelVariables")
     for var in iface.variables:
