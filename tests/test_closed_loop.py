@@ -15,6 +15,7 @@ from rom2fmu.closed_loop.masters import gauss_seidel
 from rom2fmu.closed_loop.reference import run_monolithic
 from rom2fmu.fmu.couple import couple
 from testkit.demo_network import demo_network
+from testkit.libcosim import libcosim_values
 from rom2fmu.fmu.export import build_fmu
 from rom2fmu.fmu.heart import build_heart_fmu
 from rom2fmu.fmu.outlet import build_rcr_fmu, rcr_network
@@ -140,19 +141,7 @@ def test_coupled_fmu_runs_in_fmpy_and_libcosimpy(fmus, tmp_path, mode):
     assert np.max(np.abs(expected - r["network.P_RCR_left_iliac"])) / MMHG < tolerance
     assert np.ptp(r["network.P_in"][r["time"] > 0.8]) / MMHG > 40
     # OSP's libcosim, an independent master with its own FMI loader, runs the same FMU
-    from libcosimpy.CosimExecution import CosimExecution
-    from libcosimpy.CosimObserver import CosimObserver
-    from libcosimpy.CosimSlave import CosimLocalSlave
-
-    vr = {v.name: v.valueReference for v in md.modelVariables}
-    execution = CosimExecution.from_step_size(step_size=1_000_000)  # ns
-    index = execution.add_local_slave(CosimLocalSlave(fmu_path=str(loop), instance_name="loop"))
-    observer = CosimObserver.create_last_value()
-    execution.add_observer(observer)
-    got = []
-    for _ in range(16):
-        assert execution.step(100)
-        got.append(observer.last_real_values(index, [vr["network.P_RCR_left_iliac"]])[0])
+    got = libcosim_values(loop, "network.P_RCR_left_iliac", step=1e-3, every=100, count=16)
     np.testing.assert_allclose(got, r["network.P_RCR_left_iliac"][100::100], rtol=1e-9)
 
 

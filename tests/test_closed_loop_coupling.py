@@ -29,6 +29,7 @@ from rom2fmu.fmu.heart import build_heart_fmu
 from rom2fmu.network.svzerod_json import load_network, network_from_dict
 from rom2fmu.physics import MMHG
 from testkit.demo_network import demo_network
+from testkit.libcosim import libcosim_values
 
 CAPS = ["RCR_left_iliac", "RCR_right_iliac"]
 FMU_CHECK = Path(__file__).resolve().parents[2] / "shared/tools/fmuCheck.linux64"
@@ -196,20 +197,8 @@ def test_coupling_fmu_passes_the_compliance_checker(loop, tmp_path, step):
 
 def test_libcosimpy_runs_the_coupling_fmu(loop):
     """OSP's libcosim (its own FMI loader) gives fmpy's values."""
-    from libcosimpy.CosimExecution import CosimExecution
-    from libcosimpy.CosimObserver import CosimObserver
-    from libcosimpy.CosimSlave import CosimLocalSlave
-
     r = fmpy.simulate_fmu(str(loop), stop_time=0.1, output_interval=1e-3, output=["network.P_RCR_left_iliac"])
-    vr = {v.name: v.valueReference for v in fmpy.read_model_description(str(loop)).modelVariables}
-    execution = CosimExecution.from_step_size(step_size=1_000_000)  # ns
-    index = execution.add_local_slave(CosimLocalSlave(fmu_path=str(loop), instance_name="loop"))
-    observer = CosimObserver.create_last_value()
-    execution.add_observer(observer)
-    got = []
-    for _ in range(4):
-        assert execution.step(25)
-        got.append(observer.last_real_values(index, [vr["network.P_RCR_left_iliac"]])[0])
+    got = libcosim_values(loop, "network.P_RCR_left_iliac", step=1e-3, every=25, count=4)
     np.testing.assert_allclose(got, r["network.P_RCR_left_iliac"][25::25], rtol=1e-9)
 
 
