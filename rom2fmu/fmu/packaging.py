@@ -10,7 +10,7 @@ Layout of a rom2fmu network FMU (FMI 2.0 co-simulation, linux64)::
                                   names the slave class (network_slave.py) for pythonfmu's binary
     resources/<package>/          rom2fmu's network model and solver, renamed (relative imports),
                                   and the slave (fmu_templates/network_slave.py, slave_protocol.py,
-                                  slave_state.py, slave_values.py)
+                                  slave_state.py, slave_calls.py, slave_values.py)
     resources/pythonfmu/          pythonfmu's Python runtime (base class of the slave)
     resources/network.json        the network the FMU simulates (svZeroDSolver JSON)
     resources/interface.json      every value reference and what it is bound to
@@ -72,7 +72,7 @@ TEMPLATES = _templates_dir()
 SLAVE_TEMPLATE = TEMPLATES / "slave_module.py"
 #: Modules of the slave carried into the FMU's package as they are (they import relatively).
 SLAVE_MODULES = tuple(TEMPLATES / name for name in ("network_slave.py", "slave_protocol.py", "slave_state.py",
-                                                     "slave_values.py"))
+                                                     "slave_calls.py", "slave_values.py"))
 #: The loader's sources and headers (rom2fmu_protocol.h: the struct shared with slave_protocol.py).
 LOADER_SOURCES = tuple(TEMPLATES / name for name in ("fmu_loader.c", "fmu_instance.c", "fmu_values.c", "fmu_states.c",
                                                      "fmu_python.c"))
@@ -193,6 +193,16 @@ def compile_loader(target: Path) -> str | None:
     return None
 
 
+def add_log_categories(root: ET.Element) -> None:
+    """The model description's LogCategories: the statuses the slaves log with."""
+    categories = ET.SubElement(root, "LogCategories")
+    for name, text in (("logStatusWarning", "messages with status warning"),
+                       ("logStatusDiscard", "refused steps (status discard)"),
+                       ("logStatusError", "refused calls (status error)"),
+                       ("logStatusFatal", "fatal errors"), ("logAll", "all messages")):
+        ET.SubElement(categories, "Category", {"name": name, "description": text})
+
+
 def _model_description(iface: FmuInterface, *, model_name: str, model_identifier: str, guid: str,
                        description: str, generation_tool: str, can_interpolate: bool,
                        default_experiment: dict[str, float], timestamp: str | None) -> bytes:
@@ -222,12 +232,7 @@ def _model_description(iface: FmuInterface, *, model_name: str, model_identifier
             exponents, factor = UNITS[name]
             unit = ET.SubElement(units, "Unit", {"name": name})
             ET.SubElement(unit, "BaseUnit", {**{k: str(e) for k, e in exponents.items()}, "factor": repr(factor)})
-    categories = ET.SubElement(root, "LogCategories")
-    for name, text in (("logStatusWarning", "messages with status warning"),
-                       ("logStatusDiscard", "refused steps (status discard)"),
-                       ("logStatusError", "refused calls (status error)"),
-                       ("logStatusFatal", "fatal errors"), ("logAll", "all messages")):
-        ET.SubElement(categories, "Category", {"name": name, "description": text})
+    add_log_categories(root)
     ET.SubElement(root, "DefaultExperiment", {k: repr(float(v)) for k, v in default_experiment.items()})
     variables = ET.SubElement(root, "ModelVariables")
     for var in iface.variables:
@@ -265,7 +270,6 @@ def write_fmu(target: Path, iface: FmuInterface, network_dict: dict, *, model_na
                            f"reinstall rom2fmu (pip install .) from a complete source tree")
     sources = carried_sources()
     network_json = json.dumps(network_dict, indent=1, sort_keys=True)
-    template = SLAVE_TEMPLATE.read_text(encoding="utf-8")
     content = hashlib.sha256()
     for part in [version, network_json, *(path.read_text(encoding="utf-8") for path in templates),
                  json.dumps(iface.to_json_dict(), sort_keys=True), repr(dt), model_name, description]:
@@ -285,7 +289,7 @@ def write_fmu(target: Path, iface: FmuInterface, network_dict: dict, *, model_na
         has_loader = why_not is None
         files: dict[str, bytes] = {
             "resources/slavemodule.txt": slave.encode(),
-            f"resources/{slave}.py": template.replace(PACKAGE_PLACEHOLDER, package).encode(),
+            f"resources/{slave}.py": entry_module(package, "network_slave", "Rom2fmuNetworkSlave"),
             "resources/network.json": network_json.encode(),
             "resources/interface.json": json.dumps(spec, indent=1).encode(),
             f"resources/{package}/__init__.py": f'"""rom2fmu {version}: network model and solver."""\n'.encode(),
@@ -294,42 +298,69 @@ def write_fmu(target: Path, iface: FmuInterface, network_dict: dict, *, model_na
             files[f"resources/{package}/{rel.as_posix()}"] = (PACKAGE_ROOT / rel).read_bytes()
         for module in SLAVE_MODULES:
             files[f"resources/{package}/{module.name}"] = module.read_bytes()
-        for py in sorted(PYTHONFMU_DIR.glob("*.py")):
-            files[f"resources/pythonfmu/{py.name}"] = py.read_bytes()
-        binary = f"binaries/linux64/{model_identifier}.so"
-        if has_loader:
-            files[binary] = loader.read_bytes()
-            files["resources/pythonfmu_export.so"] = PYTHONFMU_BINARY.read_bytes()
-            libpython = _python_library()
-            if libpython:
-                files["resources/libpython.txt"] = libpython.encode()
-            files["resources/pythonhome.txt"] = sys.base_prefix.encode()
-        else:
-            files[binary] = PYTHONFMU_BINARY.read_bytes()
-        files["resources/pythonpath.txt"] = _numpy_and_scipy_paths().encode()
-        files["resources/pythonversion.txt"] = f"{sys.version_info.major}.{sys.version_info.minor}".encode()
+        add_runtime(files, model_identifier, loader if has_loader else None)
         files["documentation/rom2fmu.txt"] = (
             f"{description}\n\nGenerated by rom2fmu {version} with pythonfmu {pythonfmu.__version__}.\n"
             + ("Loader: compiled (input derivatives, C hosts).\n" if has_loader
                else f"Loader: not compiled ({why_not}); Python hosts only, no input derivatives.\n")).encode()
 
-        guid_hash = hashlib.sha256()
-        for name in sorted(files):
-            guid_hash.update(name.encode() + b"\0" + files[name])
-        guid = "{" + str(_uuid_from(guid_hash.digest())) + "}"
-        files["resources/guid.txt"] = guid.encode()  # the loader checks fmi2Instantiate's against it
+        guid = seal(files)
         timestamp = datetime.now(timezone.utc).isoformat(timespec="seconds").replace("+00:00", "Z")
         files["modelDescription.xml"] = _model_description(
             iface, model_name=model_name, model_identifier=model_identifier, guid=guid, description=description,
             generation_tool=f"rom2fmu {version} (pythonfmu {pythonfmu.__version__})", can_interpolate=has_loader,
             default_experiment=default_experiment, timestamp=timestamp)
-        with zipfile.ZipFile(target, "w", compression=zipfile.ZIP_DEFLATED) as zf:
-            for name in sorted(files):
-                info = zipfile.ZipInfo(name, date_time=(2020, 1, 1, 0, 0, 0))
-                info.compress_type = zipfile.ZIP_DEFLATED
-                info.external_attr = (0o755 if name.endswith(".so") else 0o644) << 16
-                zf.writestr(info, files[name])
+        write_archive(target, files)
     return BuiltFmu(target, model_identifier, guid, slave, package, has_loader)
+
+
+def entry_module(package: str, module: str, cls: str) -> bytes:
+    """``resources/<slave>.py``: fmu_templates/slave_module.py naming the slave class ``cls`` of
+    ``<package>.<module>`` for pythonfmu's binary."""
+    text = SLAVE_TEMPLATE.read_text(encoding="utf-8").replace(PACKAGE_PLACEHOLDER, package)
+    return text.replace("__ROM2FMU_SLAVE_MODULE__", module).replace("__ROM2FMU_SLAVE_CLASS__", cls).encode()
+
+
+def add_runtime(files: dict[str, bytes], model_identifier: str, loader: Path | None) -> None:
+    """Add an FMU's binary and Python runtime to ``files`` (archive name -> content): the compiled
+    ``loader`` in front of pythonfmu's binary with the exporting interpreter's paths, or, without
+    a loader, pythonfmu's binary itself; pythonfmu's Python files either way."""
+    for py in sorted(PYTHONFMU_DIR.glob("*.py")):
+        files[f"resources/pythonfmu/{py.name}"] = py.read_bytes()
+    binary = f"binaries/linux64/{model_identifier}.so"
+    # where numpy and scipy were imported from: the C loader's first choice, a Python host's loan
+    files["resources/pythonpath.txt"] = _numpy_and_scipy_paths().encode()
+    files["resources/pythonversion.txt"] = f"{sys.version_info.major}.{sys.version_info.minor}".encode()
+    if loader is None:
+        files[binary] = PYTHONFMU_BINARY.read_bytes()
+        return
+    files[binary] = loader.read_bytes()
+    files["resources/pythonfmu_export.so"] = PYTHONFMU_BINARY.read_bytes()
+    libpython = _python_library()
+    if libpython:
+        files["resources/libpython.txt"] = libpython.encode()
+    files["resources/pythonhome.txt"] = sys.base_prefix.encode()
+
+
+def seal(files: dict[str, bytes]) -> str:
+    """The GUID of an FMU's content (every file but the model description), also written to
+    ``resources/guid.txt``, against which the loader checks fmi2Instantiate's."""
+    guid_hash = hashlib.sha256()
+    for name in sorted(files):
+        guid_hash.update(name.encode() + b"\0" + files[name])
+    guid = "{" + str(_uuid_from(guid_hash.digest())) + "}"
+    files["resources/guid.txt"] = guid.encode()
+    return guid
+
+
+def write_archive(target: Path, files: dict[str, bytes]) -> None:
+    """Zip ``files`` to ``target`` with fixed dates (the same content gives the same archive)."""
+    with zipfile.ZipFile(target, "w", compression=zipfile.ZIP_DEFLATED) as zf:
+        for name in sorted(files):
+            info = zipfile.ZipInfo(name, date_time=(2020, 1, 1, 0, 0, 0))
+            info.compress_type = zipfile.ZIP_DEFLATED
+            info.external_attr = (0o755 if name.endswith(".so") else 0o644) << 16
+            zf.writestr(info, files[name])
 
 
 def _uuid_from(digest: bytes) -> uuid.UUID:
