@@ -68,17 +68,25 @@ def run_demo(args: argparse.Namespace) -> int:
 
 
 def add_heart(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("heart", help="a left-heart FMU for closed loops (input P_ao, output Q_ao)")
+    p = sub.add_parser("heart", help="a heart FMU for closed loops: the left heart (input P_ao, output Q_ao) or "
+                       "the whole circulation's heart (--model closed-loop)")
     p.add_argument("-o", "--output", default="heart.fmu", help="FMU to write (default heart.fmu)")
+    p.add_argument("--model", choices=("left", "closed-loop"), default="left",
+                   help="left (default): a left ventricle between a fixed pulmonary venous pressure and the aortic "
+                   "port; closed-loop: svZeroDSolver's ClosedLoopHeartAndPulmonary (four chambers, valves, pulmonary "
+                   "circulation) with a venous return port (input Q_ven, output P_ven), into which `rom2fmu couple` "
+                   "drains the network's outlets")
     p.add_argument("--period", type=float, default=0.8, help="heart period in s (default 0.8)")
     p.add_argument("--quiet", action="store_true", help="no progress display")
 
 
 def run_heart(args: argparse.Namespace) -> int:
+    from rom2fmu.closed_loop.circulation import CirculationParameters
     from rom2fmu.closed_loop.heart import HeartParameters
     from rom2fmu.fmu.heart import build_heart_fmu
 
-    params = HeartParameters(period=args.period, points_per_cycle=int(round(args.period / 1e-3)) + 1)
+    kind = CirculationParameters if args.model == "closed-loop" else HeartParameters
+    params = kind(period=args.period, points_per_cycle=int(round(args.period / 1e-3)) + 1)
     build_heart_fmu(args.output, params, progress=progress_display(args))
     return 0
 

@@ -28,6 +28,10 @@ from pathlib import Path
 from typing import Any
 
 from rom2fmu.atomic import atomic_path
+from rom2fmu.closed_loop.circulation import AORTA as CIRCULATION_AORTA
+from rom2fmu.closed_loop.circulation import ROOT as CIRCULATION_ROOT
+from rom2fmu.closed_loop.circulation import CORONARY_ONLY, PARAMETERS, VEN, CirculationParameters, \
+    circulation_heart_network, is_circulation_heart
 from rom2fmu.closed_loop.heart import AORTA, LV, TUNABLE, VENOUS, HeartParameters, heart_network
 from rom2fmu.errors import InputError
 from rom2fmu.fmu.export import rom2fmu_version
@@ -35,6 +39,7 @@ from rom2fmu.fmu.interface import FmuInterface, FmuVariable, parameter_unit
 from rom2fmu.fmu.packaging import BuiltFmu, write_fmu
 from rom2fmu.network.model import Network
 from rom2fmu.network.svzerod_json import network_to_dict
+from rom2fmu.network.topology import HEART_NAME
 from rom2fmu.physics import MMHG
 from rom2fmu.progress import Progress
 from rom2fmu.solver.simulator import Simulator
@@ -45,16 +50,22 @@ _UNIT_OF_KEY = {"Impedance": "dyn.s2/cm5"}
 def heart_timing(data: dict[str, Any]) -> dict[str, tuple[list[list[Any]], float, str]]:
     """The heart's timing as fixed FMU parameters: name -> (the places in the network's JSON that
     hold it, its value there, description). The period is the cardiac period and the end of the
-    heart's two constant tables; the ventricle's contraction is its activation function's.
+    heart's two constant tables; the left ventricle's contraction is its activation function's
+    (the closed-loop heart's timing within the beat is in fractions of the period: tunable).
     ``data`` is the heart's network or a network holding it (a closed loop)."""
-    chamber = next(i for i, c in enumerate(data["chambers"]) if c["name"] == LV)
-    activation = data["chambers"][chamber]["activation_function"]
+    closed_loop = bool(data.get("closed_loop_blocks"))
+    tables = (VEN, CIRCULATION_AORTA) if closed_loop else (VENOUS, AORTA)
     period = [["simulation_parameters", "cardiac_period"]] + [
         ["boundary_conditions", i, "bc_values", "t", len(bc["bc_values"]["t"]) - 1]
-        for i, bc in enumerate(data["boundary_conditions"]) if bc["bc_name"] in (VENOUS, AORTA)]
+        for i, bc in enumerate(data["boundary_conditions"]) if bc["bc_name"] in tables]
+    description = "heart period [s] (60 / heart rate)"
+    if closed_loop:
+        return {"period": (period + [["closed_loop_blocks", 0, "cardiac_cycle_period"]],
+                           float(data["closed_loop_blocks"][0]["cardiac_cycle_period"]), description)}
+    chamber = next(i for i, c in enumerate(data["chambers"]) if c["name"] == LV)
+    activation = data["chambers"][chamber]["activation_function"]
     return {
-        "period": (period, float(data["simulation_parameters"]["cardiac_period"]),
-                   "heart period [s] (60 / heart rate)"),
+        "period": (period, float(data["simulation_parameters"]["cardiac_period"]), description),
         "LV.t_active": ([["chambers", chamber, "activation_function", "t_active"]], float(activation["t_active"]),
                         "start of the ventricle's contraction in the cycle [s]"),
         "LV.t_twitch": ([["chambers", chamber, "activation_function", "t_twitch"]], float(activation["t_twitch"]),
@@ -85,6 +96,41 @@ def heart_interface(network: Network) -> FmuInterface:
     return FmuInterface(variables, network, AORTA, [], [AORTA])
 
 
+def circulation_interface(network: Network) -> FmuInterface:
+    """The closed-loop heart FMU's variables: inputs P_ao, Q_ven; outputs Q_ao, P_ven; every
+    ClosedLoopHeartAndPulmonary parameter but the coronary scales as a tunable parameter; the
+    fixed period; dt."""
+    variables: list[FmuVariable] = []
+
+    def add(name: str, causality: str, variability: str, unit: str | None, description: str,
+            binding: tuple, start: float = 0.0, minimum: float | None = None) -> None:
+        variables.append(FmuVariable(name, len(variables), causality, variability, unit, description, binding,
+                                     start, None, minimum))
+
+    add("P_ao", "input", "continuous", "dyn/cm2", "aortic pressure (connect a network's P_in)",
+        ("input", CIRCULATION_AORTA))
+    add("Q_ven", "input", "continuous", "mL/s", "systemic venous return into the right atrium (the sum of a "
+        "network's outlet flows)", ("input", VEN))
+    add("Q_ao", "output", "continuous", "mL/s", "aortic flow out of the heart (connect a network's Q_in)",
+        ("output_flow", CIRCULATION_AORTA))
+    add("P_ven", "output", "continuous", "dyn/cm2", "right-atrial pressure: the venous pressure the systemic "
+        "outlets drain to", ("output_pressure", HEART_NAME))
+    for key, (unit, _, description) in PARAMETERS.items():
+        if key not in CORONARY_ONLY:
+            add(key, "parameter", "tunable", unit, description, ("parameter", HEART_NAME, key), minimum=0.0)
+    add("root.R", "parameter", "tunable", "dyn.s/cm5", "aortic root resistance between the heart's aortic compliance "
+        "Cpa and the port", ("parameter", CIRCULATION_ROOT, "R_poiseuille"))
+    for name, (paths, value, description) in heart_timing(network_to_dict(network)).items():
+        add(name, "parameter", "fixed", "s", description, ("network_value", paths), value)
+    add("dt", "parameter", "tunable", "s", "internal time step of the generalized-alpha solver", ("time_step",))
+    return FmuInterface(variables, network, CIRCULATION_AORTA, [], [CIRCULATION_AORTA, VEN])
+
+
+def interface_of(heart: Network) -> FmuInterface:
+    """The heart FMU's interface of either heart network (left heart or closed-loop heart)."""
+    return circulation_interface(heart) if is_circulation_heart(heart) else heart_interface(heart)
+
+
 def fill_start_values(iface: FmuInterface, inputs: dict[str, float]) -> float:
     """Every start value but the fixed network values' (set with the interface): the parameters'
     values, the inputs' (``inputs``: condition -> value) and the outputs after initialisation
@@ -112,11 +158,13 @@ def fill_start_values(iface: FmuInterface, inputs: dict[str, float]) -> float:
 def write_loop_fmu(output: Path, iface: FmuInterface, description: str, *, period: float, with_loader: bool,
                    progress: Progress) -> BuiltFmu:
     """Write an FMU of ``iface`` (its start values filled in here, its network's initialisation
-    with the heart's port held at the heart's ``ao`` pressure if it has that port) atomically;
+    with its inputs held at their conditions' first values: a heart's ``ao`` pressure) atomically;
     its default experiment is 10 beats of ``period`` [s] at 1 ms."""
-    port = AORTA if any(v.binding == ("input", AORTA) for v in iface.variables) else None
-    p_ao = iface.network.boundary_condition(AORTA).values["P"][0] if port else 0.0
-    dt = fill_start_values(iface, {AORTA: p_ao} if port else {})
+    inputs = {}
+    for var in iface.of_causality("input"):
+        bc = iface.network.boundary_condition(var.binding[1])
+        inputs[bc.name] = float(bc.values["P" if bc.type == "PRESSURE" else "Q"][0])
+    dt = fill_start_values(iface, inputs)
     ver = rom2fmu_version()
     progress.stage(f"writing {output}")
     with atomic_path(output) as tmp:
@@ -129,15 +177,22 @@ def write_loop_fmu(output: Path, iface: FmuInterface, description: str, *, perio
     return built
 
 
-def build_heart_fmu(output: str | os.PathLike[str], p: HeartParameters | None = None, *,
+def build_heart_fmu(output: str | os.PathLike[str], p: HeartParameters | CirculationParameters | None = None, *,
                     with_loader: bool = True, progress: Progress | None = None) -> BuiltFmu:
-    """Write the heart FMU to ``output`` (atomically)."""
+    """Write the heart FMU to ``output`` (atomically): the left heart (``HeartParameters``, the
+    default) or the closed-loop heart (``CirculationParameters``)."""
     p = p or HeartParameters()
     output = Path(output)
     if output.suffix.lower() != ".fmu":
         raise InputError(f"{output}: output: an FMU file must end in .fmu; name it e.g. heart.fmu")
-    iface = heart_interface(heart_network(p))
-    description = (f"Left heart (time-varying elastance ventricle, mitral and aortic ValveTanh, venous pressure "
-                   f"{p.P_venous / MMHG:.1f} mmHg), period {p.period} s; input P_ao, output Q_ao")
+    if isinstance(p, CirculationParameters):
+        iface = circulation_interface(circulation_heart_network(p))
+        description = (f"Closed-loop heart (svZeroDSolver's ClosedLoopHeartAndPulmonary: four chambers, valves, "
+                       f"pulmonary circulation), period {p.period} s; inputs P_ao, Q_ven (venous return), "
+                       f"outputs Q_ao, P_ven")
+    else:
+        iface = heart_interface(heart_network(p))
+        description = (f"Left heart (time-varying elastance ventricle, mitral and aortic ValveTanh, venous pressure "
+                       f"{p.P_venous / MMHG:.1f} mmHg), period {p.period} s; input P_ao, output Q_ao")
     return write_loop_fmu(output, iface, description, period=p.period, with_loader=with_loader,
                           progress=progress or Progress.silent())

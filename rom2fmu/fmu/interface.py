@@ -38,11 +38,12 @@ UNITS: dict[str, tuple[dict[str, int], float]] = {
     "dyn.s2/cm5": ({"kg": 1, "m": -4}, 1e5),
     "dyn/cm5": ({"kg": 1, "m": -4, "s": -2}, 1e5),
     "mL": ({"m": 3}, 1e-6),
+    "1/mL": ({"m": -3}, 1e6),
 }
 
 #: Units of values that are never negative (resistances, compliances, inertances, elastances,
 #: volumes, times): such parameters get ``min="0"`` and the FMU refuses values below it.
-NONNEGATIVE_UNITS = frozenset({"dyn.s/cm5", "cm5/dyn", "dyn.s2/cm5", "dyn/cm5", "mL", "s"})
+NONNEGATIVE_UNITS = frozenset({"dyn.s/cm5", "cm5/dyn", "dyn.s2/cm5", "dyn/cm5", "mL", "1/mL", "s"})
 
 _KIND_OF_FIRST_LETTER = {"R": "dyn.s/cm5", "C": "cm5/dyn", "P": "dyn/cm2", "L": "dyn.s2/cm5",
                          "T": "s", "Q": "mL/s", "E": "dyn/cm5", "V": "mL"}

@@ -29,11 +29,13 @@ from pathlib import Path
 
 from fmpy import read_model_description
 
+from rom2fmu.closed_loop.circulation import CirculationParameters, circulation_heart_network, circulation_network, \
+    is_circulation_heart
 from rom2fmu.closed_loop.compose import closed_loop_network, cosimulation_start, inlet_condition, port_vessel, \
     with_outlets
 from rom2fmu.closed_loop.heart import AORTA, HeartParameters, heart_network
 from rom2fmu.errors import InputError
-from rom2fmu.fmu.heart import heart_interface, heart_timing, write_loop_fmu
+from rom2fmu.fmu.heart import heart_timing, interface_of, write_loop_fmu
 from rom2fmu.fmu.interface import FmuInterface, FmuVariable, build_interface, cap_names
 from rom2fmu.fmu.packaging import BuiltFmu
 from rom2fmu.network.model import Network
@@ -105,10 +107,20 @@ def _cap_bcs(network: Network, outlets: dict[str, Part]) -> dict[str, Part]:
     return keyed
 
 
-def monolithic_fmu(heart: HeartParameters | Part | None, network: Part, output: str | os.PathLike[str], *,
+def _is_in(loop: Network, var: FmuVariable) -> bool:
+    """Whether a parameter's condition value is still in the merged network (an outlet draining
+    into the closed-loop heart has no Pd); other variables always are."""
+    if var.binding[0] != "parameter":
+        return True
+    bcs = {bc.name: bc for bc in loop.boundary_conditions}
+    return var.binding[1] not in bcs or var.binding[2] in bcs[var.binding[1]].values
+
+
+def monolithic_fmu(heart: HeartParameters | CirculationParameters | Part | None, network: Part, output: str | os.PathLike[str], *,
                    outlets: dict[str, Part] | None = None, with_loader: bool = True,
                    progress: Progress | None = None) -> BuiltFmu:
-    """Write the closed loop of ``heart`` (a heart FMU, its network, or ``HeartParameters``),
+    """Write the closed loop of ``heart`` (a heart FMU, its network, ``HeartParameters`` or
+    ``CirculationParameters``: the closed-loop heart, into whose right atrium the outlets drain),
     ``network`` (a network FMU or network) and outlet models (``outlets``: cap -> outlet FMU or
     network, for outlets a network FMU takes from outside) as ONE network FMU to ``output``."""
     progress = progress or Progress.silent()
@@ -116,8 +128,12 @@ def monolithic_fmu(heart: HeartParameters | Part | None, network: Part, output: 
     if output.suffix.lower() != ".fmu":
         raise InputError(f"{output}: output: an FMU file must end in .fmu; name it e.g. loop.fmu")
     progress.stage("merging the parts into one network")
-    heart_net = heart_network(heart) if heart is None or isinstance(heart, HeartParameters) else \
-        _network_of(heart, "heart")[0]
+    if isinstance(heart, CirculationParameters):
+        heart_net = circulation_heart_network(heart)
+    elif heart is None or isinstance(heart, HeartParameters):
+        heart_net = heart_network(heart)
+    else:
+        heart_net = _network_of(heart, "heart")[0]
     arterial, external = _network_of(network, "network")
     models = {bc: _network_of(m, f"outlet {bc}")[0] for bc, m in _cap_bcs(arterial, outlets or {}).items()}
     caps = cap_names(arterial)
@@ -127,18 +143,22 @@ def monolithic_fmu(heart: HeartParameters | Part | None, network: Part, output: 
         raise InputError(f"{network}: outlets {', '.join(missing)} are external (the FMU takes their pressure); "
                          f"give an outlet model for each (outlets={{cap: 'out.fmu'}})")
     full = with_outlets(arterial, models)
-    loop = closed_loop_network(full, heart_net, initial_condition=cosimulation_start(full, heart_net))
+    if is_circulation_heart(heart_net):
+        loop = circulation_network(full, heart_net)
+    else:
+        loop = closed_loop_network(full, heart_net, initial_condition=cosimulation_start(full, heart_net))
 
     inlet = inlet_condition(arterial)
     inlet_vessel = port_vessel(full, inlet, "network")[0]
     net_blocks = {inlet: inlet_vessel}
-    variables = _part_variables("heart", heart_interface(heart_net), {AORTA: inlet_vessel}, set())
+    variables = _part_variables("heart", interface_of(heart_net), {AORTA: inlet_vessel}, set())
     for bc, model in models.items():
         model_inlet = inlet_condition(model, f"outlet model {bc}")
         net_blocks[bc] = f"{bc}.{port_vessel(model, model_inlet)[0]}"
         renames = {b.name: f"{bc}.{b.name}" for b in model.boundary_conditions} | {model_inlet: net_blocks[bc]}
         variables += _part_variables(caps.get(bc, bc), build_interface(model), renames, set())
     variables = _part_variables("network", build_interface(arterial), net_blocks, set(models)) + variables
+    variables = [v for v in variables if _is_in(loop, v)]
     variables.sort(key=lambda v: v.causality != "output")  # outputs first: the slave wants them contiguous
     data = network_to_dict(loop)
     for name, (paths, value, description) in heart_timing(data).items():
@@ -148,7 +168,8 @@ def monolithic_fmu(heart: HeartParameters | Part | None, network: Part, output: 
                                  "internal time step of the generalized-alpha solver", ("time_step",), 0.0, "exact"))
     variables = [replace(v, value_reference=k) for k, v in enumerate(variables)]
     iface = FmuInterface(variables, loop, inlet, [], [])
-    description = (f"closed loop solved as one network: heart, {len(arterial.vessels)}-vessel network"
+    heart_kind = "closed-loop heart" if loop.closed_loop_heart is not None else "heart"
+    description = (f"closed loop solved as one network: {heart_kind}, {len(arterial.vessels)}-vessel network"
                    f"{f', outlet models {chr(44).join(models)}' if models else ''}; no inputs")
     return write_loop_fmu(output, iface, description, period=float(loop.simulation_parameters.cardiac_period),
                           with_loader=with_loader, progress=progress)
