@@ -16,18 +16,19 @@ sits right on the valve, and the pulse pressure goes to 80-95 mmHg (systolic 160
 VMR networks, seen while building this).
 
 Joined to an arterial network (``circulation_network``), the heart's root feeds the network's
-inlet vessel through the junction ``J_heart_aorta`` and every outlet of the network drains into the right atrium: an RCR outlet becomes
-a ``ClosedLoopRCR`` with the same Rp, C, Rd whose distal pressure is the right-atrial pressure
-instead of its ``Pd``, a RESISTANCE outlet a ``ClosedLoopRCR`` with Rp = R and no C or Rd. That
-is how svZeroDSolver closes a loop, and the joined network is plain svZeroDSolver input (the
-check against svzerod is exact). The systemic veins are the outlets' distal resistances and
-compliances; the blood volume is what the start holds: the network at the steady state with
-about ``P_ao_initial`` at its inlet, the chambers at ``V_RA``... and the pulmonary bed at ``P_pul``.
+inlet vessel through the junction ``J_heart_aorta`` and every outlet of the network drains into
+the right atrium: an RCR outlet becomes a ``ClosedLoopRCR`` with the same Rp, C, Rd whose
+distal pressure is the right-atrial pressure instead of its ``Pd``, a RESISTANCE outlet a
+``ClosedLoopRCR`` with Rp = R and no C or Rd. That is how svZeroDSolver closes a loop, and the
+joined network is plain svZeroDSolver input (tests/test_circulation.py solves it with svzerod).
+The systemic veins are the outlets' distal resistances and compliances. The blood volume is
+what the start holds: the network at the steady state with about ``P_ao_initial`` at its
+inlet, the chambers at ``V_RA``..., the pulmonary bed at ``P_pul``.
 
 Parameters are in CGS (dyn/cm2, mL, s) as in every rom2fmu network; ``PARAMETERS`` lists them
 with their units and the reference's values (svZeroDSolver's test case, in mmHg and mL), and
 the defaults give, into a typical systemic load (Rp 0.05 mmHg s/mL, C 1.6 mL/mmHg, Rd 1.05 mmHg
-s/mL), a cardiac output of about 5 L/min and an aortic pressure of about 120/75 mmHg
+s/mL), a cardiac output of 4.9 L/min and an aortic pressure of 112/81 mmHg
 (tests/test_circulation.py).
 """
 from __future__ import annotations
@@ -285,7 +286,8 @@ def circulation_network(arterial: Network, heart: CirculationParameters | Networ
     for bc in outlets:
         start[f"pressure:{bc}:{HEART_INLET}"] = heart_start[f"pressure:{HEART_INLET}:{HEART_NAME}"]
         start[f"flow:{bc}:{HEART_INLET}"] = steady.get(f"flow:{port_vessel(arterial, bc, source)[0]}:{bc}", 0.0)
+    root = Junction(ROOT_JUNCTION, "NORMAL_JUNCTION", [ROOT], [inlet_vessel])
     return Network(simulation_parameters=_simulation(p), boundary_conditions=bcs, vessels=vessels,
-                   junctions=arterial.junctions + [Junction(ROOT_JUNCTION, "NORMAL_JUNCTION", [ROOT], [inlet_vessel])],
-                   chambers=list(arterial.chambers), valves=list(arterial.valves), closed_loop_heart=_heart_block(p, ROOT), initial_condition={**start, **heart_start},
-                   extra=arterial.extra)
+                   junctions=arterial.junctions + [root], chambers=list(arterial.chambers),
+                   valves=list(arterial.valves), closed_loop_heart=_heart_block(p, ROOT),
+                   initial_condition={**start, **heart_start}, extra=arterial.extra)
