@@ -15,6 +15,11 @@
    (`couple(..., mode="monolithic")`, the default), side by side with the same closed loop as one
    network in rom2fmu's solver and in svZeroDSolver (svzerod) over the same 10 beats at 1 ms,
    in the same run; seconds and beats per second.
+3. The closed-loop heart (`rom2fmu heart --model closed-loop`, `--circulation-only` for these
+   rows alone): its loop FMU with each network (`couple`'s default, one network) through fmpy,
+   side by side with the same loop as one network in rom2fmu's solver and in svZeroDSolver, 10
+   beats at 1 ms; beats per second, cardiac output, aortic and cap pressures, and the FMU's
+   largest cap pressure difference from the one network.
 """
 from __future__ import annotations
 
@@ -33,6 +38,7 @@ import fmpy
 import numpy as np
 
 from testkit.demo_network import demo_network  # noqa: E402
+from rom2fmu.closed_loop.circulation import CirculationParameters, circulation_network
 from rom2fmu.closed_loop.compose import closed_loop_network, cosimulation_start
 from rom2fmu.closed_loop.heart import HeartParameters
 from rom2fmu.closed_loop.masters import gauss_seidel
@@ -45,6 +51,9 @@ from rom2fmu.network.svzerod_json import load_network, network_from_dict, networ
 
 BEATS = 10
 VMR_0104 = Path(__file__).resolve().parents[2] / "shared/data/vmr_calibrated_0d/0104_0001_optimal_from_0d.json"
+#: the closed-loop heart's networks (``circulation_rows``)
+VMR = {"0075_1001": VMR_0104.parents[1] / "vmr_0075_1001/0075_1001_standard_0d.json",
+       "0104_0001": VMR_0104, "0140_2001": VMR_0104.parent / "0140_2001_optimal_from_0d.json"}
 
 
 def _cap_nodes(network) -> dict[str, str]:
@@ -139,10 +148,72 @@ def speed(work: Path, label: str, network_fmu: Path) -> dict:
     return out
 
 
+def circulation(work: Path, label: str, network_fmu: Path) -> dict:
+    """The closed-loop heart (``rom2fmu heart --model closed-loop``) and a network FMU, 10 beats
+    at 1 ms: the loop FMU of ``couple`` (one network) through fmpy, side by side with the same
+    loop as one network in rom2fmu's solver and in svZeroDSolver; seconds, beats per second,
+    and the loop's figures (cardiac output, aortic and cap pressures, the FMU's largest cap
+    pressure difference from the one network solved by rom2fmu's solver with the FMU's backend)."""
+    p = CirculationParameters()
+    t_end = BEATS * p.period
+    heart = work / "circulation_heart.fmu"
+    if not heart.exists():
+        build_heart_fmu(heart, p)
+    network = network_from_dict(json.loads(zipfile.ZipFile(network_fmu).read("resources/network.json")))
+    caps = {f"network.P_{cap}": node for cap, node in _cap_nodes(network).items()}
+    out: dict = {"network": label, "vessels": len(network.vessels)}
+    loop = couple(heart, network_fmu, work / f"circulation_{network_fmu.stem}.fmu")
+    start = time.perf_counter()
+    result = fmpy.simulate_fmu(str(loop), stop_time=t_end, output_interval=1e-3,
+                               output=list(caps) + ["heart.Q_ao", "network.P_in"])
+    out["circulation_fmu_fmpy_s"] = time.perf_counter() - start
+    one = circulation_network(network, p)
+    start = time.perf_counter()
+    run_monolithic(one, t_end, 1e-3, list(caps.values()))
+    out["circulation_rom2fmu_s"] = time.perf_counter() - start
+    _, ref = run_monolithic(one, t_end, 1e-3, list(caps.values()), backend="numpy")
+    try:
+        import svzerod
+    except ImportError:
+        out["circulation_svzerod_s"] = None
+    else:
+        config = network_to_dict(one)
+        config["simulation_parameters"]["output_all_cycles"] = True
+        start = time.perf_counter()
+        svzerod.simulate(config)
+        out["circulation_svzerod_s"] = time.perf_counter() - start
+    for key in [k for k, v in out.items() if k.endswith("_s") and isinstance(v, float)]:
+        out[key.removesuffix("_s") + "_beats_per_s"] = BEATS / out[key]
+    last = result["time"] >= t_end - p.period - 1e-9
+    out["cardiac_output_L_min"] = float(result["heart.Q_ao"][last].mean() * 0.06)
+    p_in = result["network.P_in"][last] / MMHG
+    out["aortic_pressure_mmHg"] = [float(p_in.max()), float(p_in.min())]
+    out["cap_systolic_mmHg"] = [min(float(result[c][last].max()) / MMHG for c in caps),
+                                max(float(result[c][last].max()) / MMHG for c in caps)]
+    out["cap_diastolic_mmHg"] = [min(float(result[c][last].min()) / MMHG for c in caps),
+                                 max(float(result[c][last].min()) / MMHG for c in caps)]
+    out["fmu_vs_one_network_mmHg"] = max(float(np.max(np.abs(result[c] - ref[n]))) for c, n in caps.items()) / MMHG
+    print(json.dumps(out), flush=True)
+    return out
+
+
 def _simulate(loop: Path, t_end: float) -> None:
     result = fmpy.simulate_fmu(str(loop), stop_time=t_end, output_interval=1e-3, output=["network.P_in"])
     if not np.all(np.abs(result["network.P_in"]) < 1e3 * MMHG):
         raise FloatingPointError("pressures beyond 1000 mmHg")
+
+
+def circulation_rows(work: Path) -> list[dict]:
+    """``circulation`` on the built-in bifurcation, `rom2fmu demo` and three VMR networks."""
+    build_fmu(demo_network(), work / "builtin.fmu")
+    subprocess.run([str(Path(sys.executable).with_name("rom2fmu")), "demo", "-o", str(work / "demo.fmu"),
+                    "--quiet"], check=True, capture_output=True)
+    rows = [circulation(work, "built-in bifurcation (testkit.demo_network)", work / "builtin.fmu"),
+            circulation(work, "rom2fmu demo (surface pipeline)", work / "demo.fmu")]
+    for label, path in VMR.items():
+        build_fmu(load_network(path), work / f"{label}.fmu")
+        rows.append(circulation(work, f"VMR {label}", work / f"{label}.fmu"))
+    return rows
 
 
 def main() -> None:
@@ -150,10 +221,17 @@ def main() -> None:
     parser.add_argument("--steps", default="4e-3,2e-3,1e-3,5e-4", help="communication steps in s, comma-separated")
     parser.add_argument("--json", help="write the figures here")
     parser.add_argument("--skip-accuracy", action="store_true")
+    parser.add_argument("--circulation-only", action="store_true", help="only the closed-loop heart's rows, on "
+                        "the built-in bifurcation, `rom2fmu demo` and VMR 0075_1001, 0104_0001, 0140_2001")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory(prefix="rom2fmu_bench_loop_") as tmp:
         work = Path(tmp)
         results = {}
+        if args.circulation_only:
+            results["circulation"] = circulation_rows(work)
+            if args.json:
+                Path(args.json).write_text(json.dumps(results, indent=1) + "\n")
+            return
         if not args.skip_accuracy:
             results["accuracy"] = accuracy(work, [float(s) for s in args.steps.split(",")])
         build_fmu(demo_network(), work / "builtin.fmu")
@@ -163,6 +241,7 @@ def main() -> None:
         results["speed"] = [speed(work, "built-in bifurcation (testkit.demo_network)", work / "builtin.fmu"),
                             speed(work, "rom2fmu demo (surface pipeline)", work / "demo.fmu"),
                             speed(work, "VMR 0104_0001 (calibrated)", work / "vmr_0104.fmu")]
+        results["circulation"] = circulation_rows(work)
     if args.json:
         Path(args.json).write_text(json.dumps(results, indent=1) + "\n")
 
