@@ -187,5 +187,8 @@ def test_outlets_that_cannot_drain_are_refused(heart, tmp_path):
     with pytest.raises(InputError, match=f"boundary condition {cap}: a PRESSURE outlet cannot drain"):
         monolithic_fmu(heart, network, tmp_path / "loop.fmu")
     assert not (tmp_path / "loop.fmu").exists()
+    build_fmu(demo_network(), tmp_path / "net.fmu")
+    with pytest.raises(InputError, match="heart.Q_ven are not connected"):  # no FMI connection sums the outlets
+        couple(heart, tmp_path / "net.fmu", tmp_path / "loop.fmu", mode="explicit")
     with pytest.raises(InputError, match="Tsa"):
         build_heart_fmu(tmp_path / "h.fmu", CirculationParameters(values={"Tsa": 1.2}))

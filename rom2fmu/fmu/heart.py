@@ -1,4 +1,4 @@
-"""The left-heart FMU for closed loops: ``build_heart_fmu("heart.fmu")``, ``rom2fmu heart -o heart.fmu``.
+"""The heart FMUs for closed loops: ``build_heart_fmu("heart.fmu")``, ``rom2fmu heart -o heart.fmu``.
 
 The heart is the network of ``rom2fmu.closed_loop.heart`` (svZeroDSolver's own blocks: a
 ValveTanh mitral and aortic valve, a ChamberElastanceInductor ventricle, a BloodVesselCRL
@@ -19,7 +19,21 @@ pressure:
   functions are periodic in absolute time: a new period in mid-run would jump the phase.
 
 ``HeartParameters`` (``rom2fmu heart --period``) gives their defaults, and the initial
-ventricular volume, which is fixed when the FMU is written. CGS units.
+ventricular volume, which is fixed when the FMU is written.
+
+The closed-loop heart (``build_heart_fmu(path, CirculationParameters())``, ``rom2fmu heart
+--model closed-loop``) is the network of ``rom2fmu.closed_loop.circulation``:
+
+- inputs ``P_ao`` [dyn/cm2]: aortic pressure, ``Q_ven`` [mL/s]: the systemic venous return
+  into the right atrium;
+- outputs ``Q_ao`` [mL/s]: aortic flow, ``P_ven`` [dyn/cm2]: the right-atrial pressure (the
+  pressure the systemic outlets drain to);
+- tunable parameters: every ClosedLoopHeartAndPulmonary parameter by svZeroDSolver's name
+  (``Elv_s``, ``Rlv_ao``, ``Cp``...; not the coronary scales ``iml``, ``imr``) with its unit
+  and ``min="0"``, ``root.R``, ``dt``; fixed parameter ``period`` [s].
+
+Both interfaces come from one table each (``TUNABLE``, ``PARAMETERS``) that the FMU's
+modelDescription.xml and its slave (through the interface JSON) are generated from. CGS units.
 """
 from __future__ import annotations
 
