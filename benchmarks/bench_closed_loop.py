@@ -153,7 +153,8 @@ def circulation(work: Path, label: str, network_fmu: Path) -> dict:
     at 1 ms: the loop FMU of ``couple`` (one network) through fmpy, side by side with the same
     loop as one network in rom2fmu's solver and in svZeroDSolver; seconds, beats per second,
     and the loop's figures (cardiac output, aortic and cap pressures, the FMU's largest cap
-    pressure difference from the one network solved by rom2fmu's solver with the FMU's backend)."""
+    pressure difference over the 10 beats from the one network solved by rom2fmu's solver with
+    the FMU's backend, and by svZeroDSolver)."""
     p = CirculationParameters()
     t_end = BEATS * p.period
     heart = work / "circulation_heart.fmu"
@@ -178,10 +179,12 @@ def circulation(work: Path, label: str, network_fmu: Path) -> dict:
         out["circulation_svzerod_s"] = None
     else:
         config = network_to_dict(one)
-        config["simulation_parameters"]["output_all_cycles"] = True
+        config["simulation_parameters"].update({"output_all_cycles": True, "output_variable_based": True})
         start = time.perf_counter()
-        svzerod.simulate(config)
+        frame = svzerod.simulate(config)
         out["circulation_svzerod_s"] = time.perf_counter() - start
+        out["fmu_vs_svzerod_mmHg"] = max(float(np.max(np.abs(result[c] - frame[frame["name"] == n]["y"].to_numpy())))
+                                         for c, n in caps.items()) / MMHG
     for key in [k for k, v in out.items() if k.endswith("_s") and isinstance(v, float)]:
         out[key.removesuffix("_s") + "_beats_per_s"] = BEATS / out[key]
     last = result["time"] >= t_end - p.period - 1e-9

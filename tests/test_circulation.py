@@ -25,6 +25,7 @@ from rom2fmu.fmu.monolithic import monolithic_fmu
 from rom2fmu.fmu.outlet import build_rcr_fmu, rcr_network
 from rom2fmu.network.svzerod_json import load_network, network_from_dict, network_to_dict
 from rom2fmu.physics import MMHG
+from rom2fmu.solver.simulator import Simulator
 from testkit.demo_network import demo_network
 
 BEATS = 10
@@ -57,20 +58,28 @@ def test_defaults_into_a_typical_systemic_load_are_a_resting_adult():
     assert 1.0 < ys["pressure:J_heart_inlet:CLH"][last].mean() / MMHG < 10.0  # right-atrial pressure
 
 
-def test_closed_loop_is_svzerods_network():
+@pytest.fixture(scope="module")
+def builtin_loop():
+    """The loop of the built-in bifurcation as one network, 10 beats at 1 ms by rom2fmu's solver
+    with the FMU's backend: (network, times, every unknown)."""
+    loop = circulation_network(demo_network())
+    names = Simulator(loop, backend="numpy").variable_names
+    return loop, *run_monolithic(loop, BEATS * PERIOD, 1e-3, names, backend="numpy")
+
+
+def test_closed_loop_is_svzerods_network(builtin_loop):
     """The joined loop is svZeroDSolver input: svzerod solves it to the same values (1e-6 of the
     largest pressure or flow over the last of 10 beats at 1 ms; measured: 1e-7). Node pressures
     and flows, the chambers' pressures and volumes are compared; the valves' own flows are left
     out: at a step where a valve's pressure drop and flow are both at zero, round-off decides
     whether it switches that step (svZeroDSolver's suite loosens its closed-loop heart case to 0.2)."""
     svzerod = pytest.importorskip("svzerod")
-    loop = circulation_network(demo_network())
+    loop, _, ours = builtin_loop
     config = network_to_dict(loop)
     config["simulation_parameters"]["output_variable_based"] = True
     frame = svzerod.simulate(config)  # the last beat
     names = [n for n in dict.fromkeys(frame["name"]) if not n.startswith("Q_")]
     assert {"P_LV:CLH", "V_RA:CLH", "P_pul:CLH", "pressure:J_heart_inlet:CLH"} <= set(names)
-    tm, ours = run_monolithic(loop, BEATS * PERIOD, 1e-3, names, backend="numpy")
     for kind in ("pressure", "flow", "P", "V"):
         chosen = [n for n in names if n.split(":")[0] == kind or n.split("_")[0] == kind]
         peer = np.array([frame[frame["name"] == n]["y"].to_numpy() for n in chosen])
@@ -92,7 +101,10 @@ def _network(name, shared_data, tmp_path):
     return network, tmp_path / "net.fmu"
 
 
-def _loop_is_the_one_network_and_physiological(name, heart, shared_data, tmp_path):
+def _loop_is_the_one_network_and_physiological(name, heart, shared_data, tmp_path, reference=None):
+    """``couple``'s loop FMU through fmpy, 10 beats at 1 ms: cap pressures within 1e-6 mmHg of
+    ``reference`` (times, unknowns: the one network by rom2fmu's solver with the FMU's backend),
+    or without one within 0.01 mmHg of svZeroDSolver solving the one network; physiological."""
     network, net_fmu = _network(name, shared_data, tmp_path)
     loop = couple(heart, net_fmu, tmp_path / "loop.fmu")  # the default: one network
     md = fmpy.read_model_description(str(loop))
@@ -100,25 +112,40 @@ def _loop_is_the_one_network_and_physiological(name, heart, shared_data, tmp_pat
     t_end = BEATS * PERIOD
     caps = {f"network.P_{v.outlet_bc}": f"pressure:{v.name}:{v.outlet_bc}" for v in network.vessels if v.outlet_bc}
     result = fmpy.simulate_fmu(str(loop), stop_time=t_end, output_interval=1e-3,
-                               output=list(caps) + ["heart.Q_ao", "heart.P_ven", "network.P_in"])
-    tm, ref = run_monolithic(circulation_network(network), t_end, 1e-3, list(caps.values()), backend="numpy")
-    assert len(result["time"]) == len(tm)
+                               output=list(caps) + ["heart.Q_ao", "heart.P_ven", "network.P_in"]
+                               + [f"network.Q_{v.outlet_bc}" for v in network.vessels if v.outlet_bc])
+    if reference is None:
+        svzerod = pytest.importorskip("svzerod")
+        config = network_to_dict(circulation_network(network))
+        config["simulation_parameters"].update({"output_all_cycles": True, "output_variable_based": True})
+        frame = svzerod.simulate(config)
+        ref = {node: frame[frame["name"] == node]["y"].to_numpy() for node in caps.values()}
+        tolerance = 1e-2  # mmHg: round-off at valve switches (test_closed_loop_is_svzerods_network)
+    else:
+        ref, tolerance = reference[1], 1e-6  # the same equations at once, the same backend
     last = _last_beat(result["time"])
     for out, node in caps.items():
-        assert np.max(np.abs(result[out] - ref[node])) / MMHG < 1e-6, out  # the same equations at once
+        assert len(result[out]) == len(ref[node])
+        assert np.max(np.abs(result[out] - ref[node])) / MMHG < tolerance, out
         P = result[out][last] / MMHG
         assert 90.0 < P.max() < 150.0 and 50.0 < P.min() < 100.0, (out, P.max(), P.min())
     assert 3.5 < result["heart.Q_ao"][last].mean() * 0.06 < 6.0  # cardiac output, L/min
-    # the outlets' blood comes back: the mean venous return into the heart is the aortic outflow
-    assert 0.5 < result["heart.P_ven"][last].mean() / MMHG < 15.0
+    assert 0.5 < result["heart.P_ven"][last].mean() / MMHG < 15.0  # the right atrium the outlets drain to
+    # what leaves through the caps is what the heart ejects (the loop is periodic by the last beat)
+    outflow = sum(result[f"network.Q_{v.outlet_bc}"][last].mean() for v in network.vessels if v.outlet_bc)
+    assert abs(outflow - result["heart.Q_ao"][last].mean()) < 0.02 * result["heart.Q_ao"][last].mean()
 
 
-def test_couple_closes_the_loop_with_the_builtin_bifurcation(heart, shared_data, tmp_path):
-    _loop_is_the_one_network_and_physiological("builtin", heart, shared_data, tmp_path)
+def test_couple_closes_the_loop_with_the_builtin_bifurcation(heart, builtin_loop, shared_data, tmp_path):
+    _loop_is_the_one_network_and_physiological("builtin", heart, shared_data, tmp_path, builtin_loop[1:])
+
+
+def test_couple_closes_the_loop_with_a_vmr_network(heart, shared_data, tmp_path):
+    _loop_is_the_one_network_and_physiological("0075_1001", heart, shared_data, tmp_path)
 
 
 @pytest.mark.benchmark_heavy
-@pytest.mark.parametrize("name", ["demo", "0075_1001", "0104_0001", "0140_2001"])
+@pytest.mark.parametrize("name", ["demo", "0104_0001", "0140_2001"])
 def test_couple_closes_the_loop_with_real_networks(name, heart, shared_data, tmp_path):
     _loop_is_the_one_network_and_physiological(name, heart, shared_data, tmp_path)
 
@@ -150,7 +177,7 @@ def test_heart_fmu_alone_is_its_network(heart):
     assert result["Q_ao"].max() > 200.0  # it ejects
 
 
-def test_tuned_heart_and_outlet_fmus(heart, tmp_path):
+def test_tuned_heart_and_outlet_fmus(heart, builtin_loop, tmp_path):
     """Outlet FMUs of the network's own RCRs drain into the heart like its RCRs; a tuned heart
     parameter is the reference with that value."""
     network = demo_network()
@@ -173,10 +200,10 @@ def test_tuned_heart_and_outlet_fmus(heart, tmp_path):
                                output=[f"{cap}.P_in" for cap in caps])
     internal = {f"{cap}.P_in": f"pressure:{v.name}:{cap}" for v in network.vessels for cap in caps if v.outlet_bc == cap}
     _, ref = run_monolithic(circulation_network(network, p), t_end, 1e-3, list(internal.values()), backend="numpy")
-    _, base = run_monolithic(circulation_network(network), t_end, 1e-3, list(internal.values()), backend="numpy")
+    base = builtin_loop[2]
     for out, node in internal.items():
         assert np.max(np.abs(result[out] - ref[node])) / MMHG < 1e-3, out  # an RCR FMU's vessel has no R: 1e-3
-        assert np.max(np.abs(ref[node] - base[node])) / MMHG > 5.0  # the tuning took effect
+        assert np.max(np.abs(ref[node] - base[node][:len(ref[node])])) / MMHG > 5.0  # the tuning took effect
 
 
 def test_outlets_that_cannot_drain_are_refused(heart, tmp_path):
