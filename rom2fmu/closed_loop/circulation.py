@@ -115,8 +115,9 @@ def default_start() -> dict[str, float]:
 class CirculationParameters:
     """The closed-loop heart's values, CGS (dyn/cm2, mL, s).
 
-    ``values``: every ClosedLoopHeartAndPulmonary parameter (``PARAMETERS``; missing keys take
-    the defaults); ``start``: the chambers' volumes [mL] and pulmonary pressure [dyn/cm2] at t = 0;
+    ``values``: ClosedLoopHeartAndPulmonary parameters (``PARAMETERS``; missing keys take the
+    defaults); ``start``: the chambers' volumes [mL] and pulmonary pressure [dyn/cm2] at t = 0
+    (``START``; missing keys likewise);
     ``start_flow`` [mL/s]: the venous return the heart alone starts with; ``P_ao_initial``
     [dyn/cm2]: the aortic pressure the loop starts at (the heart alone's port; a network joined
     to it starts at the steady state with about that pressure at its inlet, which sets the blood
@@ -135,8 +136,8 @@ class CirculationParameters:
         """InputError naming the first unknown key or value that is not finite and positive."""
         unknown = sorted(set(self.values) - set(PARAMETERS)) + sorted(set(self.start) - set(START))
         if unknown:
-            raise InputError(f"{source}: {unknown[0]}: not a ClosedLoopHeartAndPulmonary value; "
-                             f"use one of {', '.join(PARAMETERS)}")
+            raise InputError(f"{source}: {unknown[0]}: not a ClosedLoopHeartAndPulmonary value or start; "
+                             f"use one of {', '.join([*PARAMETERS, *START])}")
         scalars = {f.name: getattr(self, f.name) for f in fields(self) if f.name not in ("values", "start")}
         for name, value in {**scalars, **self.values, **self.start}.items():
             if not math.isfinite(value) or value <= 0.0:
@@ -163,9 +164,9 @@ def _simulation(p: CirculationParameters) -> SimulationParameters:
 
 def _heart_start(p: CirculationParameters) -> dict[str, float]:
     """The chambers' start, and the right atrium's pressure at rest (its passive curve at V_RA)."""
-    v = {**default_values(), **p.values}
-    p_ra = v["Kxp_ra"] * (math.exp((p.start["V_RA"] - v["Vaso_ra"]) * v["Kxv_ra"]) - 1.0)
-    return {**{f"{key}:{HEART_NAME}": value for key, value in p.start.items()},
+    v, start = {**default_values(), **p.values}, {**default_start(), **p.start}
+    p_ra = v["Kxp_ra"] * (math.exp((start["V_RA"] - v["Vaso_ra"]) * v["Kxv_ra"]) - 1.0)
+    return {**{f"{key}:{HEART_NAME}": value for key, value in start.items()},
             f"pressure:{HEART_INLET}:{HEART_NAME}": p_ra}
 
 
