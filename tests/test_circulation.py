@@ -135,10 +135,28 @@ def _loop_is_the_one_network_and_physiological(name, heart, shared_data, tmp_pat
     # what leaves through the caps is what the heart ejects (the loop is periodic by the last beat)
     outflow = sum(result[f"network.Q_{v.outlet_bc}"][last].mean() for v in network.vessels if v.outlet_bc)
     assert abs(outflow - result["heart.Q_ao"][last].mean()) < 0.02 * result["heart.Q_ao"][last].mean()
+    return loop, result
 
 
 def test_couple_closes_the_loop_with_the_builtin_bifurcation(heart, builtin_loop, shared_data, tmp_path):
-    _loop_is_the_one_network_and_physiological("builtin", heart, shared_data, tmp_path, builtin_loop[1:])
+    loop, result = _loop_is_the_one_network_and_physiological("builtin", heart, shared_data, tmp_path,
+                                                              builtin_loop[1:])
+    # OSP's libcosim, an independent master with its own FMI loader, runs it to fmpy's values
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimObserver import CosimObserver
+    from libcosimpy.CosimSlave import CosimLocalSlave
+
+    out = "network.P_" + demo_network().vessels[-1].outlet_bc
+    vr = {v.name: v.valueReference for v in fmpy.read_model_description(str(loop)).modelVariables}
+    execution = CosimExecution.from_step_size(step_size=1_000_000)  # ns: 1 ms
+    index = execution.add_local_slave(CosimLocalSlave(fmu_path=str(loop), instance_name="loop"))
+    observer = CosimObserver.create_last_value()
+    execution.add_observer(observer)
+    got = []
+    for _ in range(8):  # one beat
+        assert execution.step(100)
+        got.append(observer.last_real_values(index, [vr[out]])[0])
+    np.testing.assert_allclose(got, result[out][100:801:100], rtol=1e-9)
 
 
 def test_couple_closes_the_loop_with_a_vmr_network(heart, shared_data, tmp_path):
