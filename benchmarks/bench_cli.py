@@ -8,6 +8,11 @@ output format as well. The CSVs are checked to agree
 (svZeroDSolver's rule, 1e-7 relative) and to have the same header and row names before any
 time is reported.
 
+Start-up (issue 15): ``rom2fmu --help`` and ``rom2fmu simulate`` on svZeroDSolver's own
+``pulsatileFlow_R_RCR`` case (two blocks, 2,000 steps) beside ``svzerodsolver`` on the same
+file and a bare ``python -c "import numpy"`` (the floor any numpy program pays), best of
+--repeat.
+
 ``--before DIR`` also times a checkout of rom2fmu in DIR (e.g. ``git archive COMMIT | tar -x
 -C DIR``), run with ``PYTHONPATH=DIR``, for a before/after table.
 
@@ -88,11 +93,20 @@ def main() -> None:
             runs["rom2fmu before .csv"] = (ours[:-1] + ["-o", str(tmp / "before.csv")], env)
         if _package_dir(None, tmp) != ROOT / "rom2fmu":
             raise SystemExit(f"the rom2fmu imported is not this checkout's ({ROOT})")
+        tiny = ROOT.parent / "shared" / "data" / "svzerod_cases" / "pulsatileFlow_R_RCR.json"
+        if tiny.is_file():
+            runs["tiny: svzerodsolver"] = ([peer, str(tiny), str(tmp / "tiny_peer.csv")], None)
+            runs["tiny: rom2fmu simulate"] = ([sys.executable, "-m", "rom2fmu.cli", "simulate", str(tiny), "--quiet",
+                                               "-o", str(tmp / "tiny_ours.csv")], None)
+        runs["rom2fmu --help"] = ([sys.executable, "-m", "rom2fmu.cli", "--help"], None)
+        runs["python -c 'import numpy'"] = ([sys.executable, "-c", "import numpy"], None)
         best = {name: float("inf") for name in runs}
         for _ in range(args.repeat):
             for name, (cmd, env) in runs.items():
                 best[name] = min(best[name], _timed(cmd, tmp, env))
         worst = _agree(tmp / "ours.csv", tmp / "peer.csv")
+        if tiny.is_file():
+            _agree(tmp / "tiny_ours.csv", tmp / "tiny_peer.csv")
         if args.before:
             same = (tmp / "ours.csv").read_bytes() == (tmp / "before.csv").read_bytes()
             print(f"CSV byte-identical to the earlier checkout's: {same}")
@@ -102,7 +116,9 @@ def main() -> None:
     print("| command | wall [s] | / svzerodsolver |")
     print("|---|---|---|")
     for name, t in best.items():
-        print(f"| {name} | {t:.2f} | {t / best['svzerodsolver']:.2f} |")
+        small = name.startswith("tiny") or "help" in name or "import numpy" in name  # against the tiny case
+        peer_time = best["tiny: svzerodsolver"] if small and "tiny: svzerodsolver" in best else best["svzerodsolver"]
+        print(f"| {name} | {t:.2f} | {t / peer_time:.2f} |")
 
 
 if __name__ == "__main__":

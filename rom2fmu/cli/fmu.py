@@ -26,15 +26,18 @@ def run_info(args: argparse.Namespace) -> int:
 
 def _network_info(path: str) -> str:
     import rom2fmu
-    from rom2fmu.solver.compiled import compiled_unavailable
-    from rom2fmu.solver.simulator import Simulator
+    from rom2fmu.solver.compiled import compiled_unavailable, short_run
+    from rom2fmu.solver.simulator import Simulator, planned_steps
 
     network = rom2fmu.load_network(path)
     sim = Simulator(network)
     if sim.backend == "numba":
         why = "compiled with numba (nonlinear or time-dependent blocks)"
+    elif not sim.assembly.general:
+        why = "numpy: a linear network, factorised once"
     else:
-        why = "numpy: " + (compiled_unavailable(sim.assembly) or "a linear network, factorised once")
+        why = "numpy: " + (short_run(sim.assembly, planned_steps(network)) or compiled_unavailable(sim.assembly)
+                           or "chosen (--solver or ROM2FMU_SOLVER)")
     return (f"{path}: {len(network.vessels)} vessels, {len(network.junctions)} junctions, "
             f"{len(network.boundary_conditions)} boundary conditions, {sim.assembly.size} unknowns\n"
             f"Newton step: {why} (rom2fmu simulate --solver, or ROM2FMU_SOLVER, chooses another)")

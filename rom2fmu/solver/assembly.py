@@ -16,7 +16,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-import scipy.sparse as sp
 
 from ..errors import InputError
 from ..network.model import Network
@@ -51,7 +50,7 @@ class Group:
 class _Linear:
     """The assembled part of constant groups for one mode (steady or not)."""
 
-    EF: sp.csr_matrix | np.ndarray  # [E | F]: r_linear = EF @ [ydot; y]; dense up to DENSE_SIZE unknowns
+    EF: Any  # [E | F]: r_linear = EF @ [ydot; y]; an ndarray up to DENSE_SIZE unknowns, else a scipy CSR matrix
     triplets: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]  # rows, cols, dE, dF
 
 
@@ -178,10 +177,16 @@ class Assembly:
                 return np.concatenate(xs) if xs else np.zeros(0)
 
             rows, cols, dE, dF = cat(r_).astype(np.int64), cat(c_).astype(np.int64), cat(e_), cat(f_)
-            ef = sp.csr_matrix((np.concatenate([dE, dF]),
-                                (np.concatenate([rows, rows]), np.concatenate([cols, cols + self.size]))),
-                               shape=(self.size, 2 * self.size))
-            part = _Linear(ef.toarray() if self.size <= DENSE_SIZE else ef, (rows, cols, dE, dF))
+            values = np.concatenate([dE, dF])
+            at = (np.concatenate([rows, rows]), np.concatenate([cols, cols + self.size]))
+            if self.size <= DENSE_SIZE:  # duplicates summed in order, as the sparse constructor does
+                ef = np.zeros((self.size, 2 * self.size))
+                np.add.at(ef, at, values)
+            else:
+                import scipy.sparse as sp  # noqa: PLC0415 - large networks only (its import is slow)
+
+                ef = sp.csr_matrix((values, at), shape=(self.size, 2 * self.size))
+            part = _Linear(ef, (rows, cols, dE, dF))
             self._linear[steady] = part
         return part
 
@@ -308,6 +313,8 @@ class Assembly:
             dense = np.zeros((self.size, self.size))
             np.add.at(dense, (r, c), v)
             return dense
+        import scipy.sparse as sp  # noqa: PLC0415 - large networks only
+
         return sp.csc_matrix((v, (r, c)), shape=(self.size, self.size))
 
     def post_solve(self, y: np.ndarray, switches: list[dict[str, Any]]) -> None:

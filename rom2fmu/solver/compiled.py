@@ -1,7 +1,7 @@
 """The compiled Newton step: a network's tapes packed for ``kernels.newton_step``.
 
-Which path runs: ``backend_for(assembly, requested)`` picks ``"numba"`` for networks with
-nonlinear or time-dependent blocks when numba imports, the network has at most
+Which path runs: ``backend_for(assembly, requested, steps)`` picks ``"numba"`` for networks with
+nonlinear or time-dependent blocks when numba imports, the run is not short (``short_run``), the network has at most
 ``COMPILED_MAX_SIZE`` unknowns (the compiled step factorises densely) and every block's
 equations can be recorded (``trace.py``); else ``"numpy"``, the pure
 numpy/scipy path of ``assembly.py`` (``compiled_unavailable`` says why).
@@ -14,15 +14,20 @@ import os
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.sparse as sp
 
 from ..errors import InputError
 from .assembly import Assembly
-from .block import Context
+from .block import Context, Ramp
+from .parameters import Series
 from .trace import UntraceableError, param_vector, trace_group
 
 #: the compiled step factorises densely: up to this many unknowns
 COMPILED_MAX_SIZE = 400
+#: the compiled path's start-up in a fresh process [s] (importing numba, loading the cached
+#: kernels) and a numpy Newton step's cost [s] (fixed, per unknown) on a nonlinear network,
+#: as measured on the development machine: runs estimated to take less on numpy stay there
+COMPILED_START = 0.8
+NUMPY_STEP_COST = (80e-6, 1.5e-6)
 BACKENDS = ("numba", "numpy")
 
 
@@ -50,23 +55,64 @@ def compiled_unavailable(assembly: Assembly) -> str | None:
     return None
 
 
-def backend_for(assembly: Assembly, requested: str | None = None) -> str:
+def short_run(assembly: Assembly, steps: int | None) -> str | None:
+    """Why a run of ``steps`` time steps ends sooner on the numpy path, which starts at once,
+    than on the compiled one, which first imports numba and loads its cached kernels (None
+    when it does not, or the run's length is not known, as in an FMU)."""
+    if steps is None:
+        return None
+    estimate = steps * (NUMPY_STEP_COST[0] + NUMPY_STEP_COST[1] * assembly.size)
+    if estimate >= COMPILED_START:
+        return None
+    return (f"a short run ({steps} steps: about {estimate:.2g} s on numpy, less than the compiled path's "
+            f"start-up of about {COMPILED_START:g} s)")
+
+
+def backend_for(assembly: Assembly, requested: str | None = None, steps: int | None = None) -> str:
     """The backend that runs ``assembly``: ``requested`` (or ``$ROM2FMU_SOLVER``) when given
     (InputError if "numba" cannot run); else ``"numba"`` for networks with equations evaluated
-    at every Newton iterate (stenoses, valves, chambers) when it can run, and ``"numpy"`` for
-    the rest: a network of linear blocks factorises once, and its step is one solve on either
-    path, not worth numba's import time."""
+    at every Newton iterate (stenoses, valves, chambers) when it can run and the run of
+    ``steps`` time steps (if known) is not ``short_run``, and ``"numpy"`` for the rest: a
+    network of linear blocks factorises once, and its step is one solve on either path, not
+    worth numba's import time."""
     requested = requested or os.environ.get("ROM2FMU_SOLVER") or None
     if requested not in (None, *BACKENDS):
         raise InputError(f"backend={requested!r} (or ROM2FMU_SOLVER): unknown solver backend; use one of "
                          f"{', '.join(BACKENDS)}", option="backend")
-    if requested == "numpy" or (requested is None and not assembly.general):
+    if requested == "numpy" or (requested is None and (not assembly.general or short_run(assembly, steps))):
         return "numpy"
     reason = compiled_unavailable(assembly)
     if reason is not None and requested == "numba":
         raise InputError(f"backend='numba': the compiled solver cannot run this network: {reason}; use numpy",
                          option="backend")
     return "numpy" if reason is not None else "numba"
+
+
+class _SeriesTables:
+    """Per-instance series and input ramps as the kernel's tables: ``index`` rows (slot of
+    the parameter vector, periodic, start in ``data``, samples; 0 samples: a ramp), ``scalars``
+    rows (period, or the ramp's value, slope, t0), ``data`` each series' times then values."""
+
+    def __init__(self) -> None:
+        self.index: list[tuple[int, int, int, int]] = []
+        self.scalars: list[tuple[float, float, float]] = []
+        self.data: list[np.ndarray] = []
+        self.size = 0
+
+    def add(self, slot: int, value: "Series | Ramp | float") -> None:
+        if isinstance(value, Series):
+            times, values = np.asarray(value.times, dtype=float), np.asarray(value.values, dtype=float)
+            self.index.append((slot, int(value.periodic), self.size, times.size))
+            self.scalars.append((value.period, 0.0, 0.0))
+            self.data += [times, values]
+            self.size += 2 * times.size
+        elif isinstance(value, Ramp):
+            self.index.append((slot, 0, 0, 0))
+            self.scalars.append((value.value, value.slope, value.t0))
+
+    def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return (np.array(self.index, dtype=np.int64).reshape(-1, 4), np.array(self.scalars, dtype=float).reshape(-1, 3),
+                np.concatenate(self.data) if self.data else np.zeros(0))
 
 
 @dataclass
@@ -86,6 +132,7 @@ class _Packed:
     max_local: int
     layouts: list
     params: np.ndarray | None = None
+    series: tuple = ()
 
 
 class CompiledNetwork:
@@ -100,6 +147,7 @@ class CompiledNetwork:
         self._packed: dict[tuple, _Packed] = {}
         self._values: tuple | None = None   # (version, packed, per-group vectors (None where they vary), all)
         self._linear: dict[bool, tuple[int, tuple]] = {}
+        self._arguments: tuple | None = None   # ((version, steady), leading and trailing arguments, packed)
         n = assembly.size
         self.lu = np.zeros((n, n))
         self.piv = np.zeros(n, dtype=np.int64)
@@ -115,34 +163,43 @@ class CompiledNetwork:
             groups = self.assembly.general + varying
             traces = [trace_group(g.block, g.local, g.block.params(ctx.t, ctx.steady), ctx) for g in groups]
             packed = self._packed[key] = self._build(groups, traces, len(self.assembly.general))
-        packed.params = self._param_vector(packed, ctx)
+        packed.params, packed.series = self._param_vector(packed, ctx)
         return static, packed
 
-    def _param_vector(self, packed: _Packed, ctx: Context) -> np.ndarray:
-        """The values at ``ctx``: all of them after a change, then only those that vary in time."""
+    def _param_vector(self, packed: _Packed, ctx: Context) -> tuple[np.ndarray, tuple]:
+        """The values at ``ctx`` and the series the kernel evaluates into them.
+
+        After a change all values are taken from the blocks; then, at each call, the blocks
+        with time values (activations) give theirs from Python, and the other blocks'
+        series and input ramps are left to the kernel (``kernels.fill_series``)."""
         version = self.assembly.version
         if self._values is None or self._values[0] != (version, ctx.steady) or self._values[1] is not packed:
-            whole, slots, at = [], [], 0
+            whole, slots, series, at = [], [], _SeriesTables(), 0
             for g, layout in zip(packed.groups, packed.layouts):
-                n = g.block.n
-                whole.append(param_vector(g.block.params(ctx.t, ctx.steady), layout, n))
-                if g.block.time_names or g.block.has_time_varying():
+                block, n = g.block, g.block.n
+                whole.append(param_vector(block.params(ctx.t, ctx.steady), layout, n))
+                if block.time_names:
                     where: dict[str, list] = {}
                     for slot, (name, column) in enumerate(layout):
                         where.setdefault(name, []).append((at + slot * n, at + (slot + 1) * n, column))
-                    slots.append((g.block, where))
+                    slots.append((block, where))
+                elif not ctx.steady and block.has_time_varying():
+                    for slot, (name, column) in enumerate(layout):
+                        if column < 0 and block.has_time_varying([name]):
+                            for i in range(n):
+                                series.add(at + slot * n + i, block.get_parameter(i, name))
                 at += len(layout) * n
-            self._values = ((version, ctx.steady), packed, np.concatenate(whole) if whole else np.zeros(0), slots)
-            return self._values[2]
+            vector = np.concatenate(whole) if whole else np.zeros(0)
+            self._values = ((version, ctx.steady), packed, vector, slots, series.arrays())
+            return vector, self._values[4]
         vector, slots = self._values[2], self._values[3]
-        if not slots:
-            return vector
-        vector = vector.copy()
-        for block, where in slots:
-            for name, value in block.varying_values(ctx.t, ctx.steady).items():
-                for start, end, column in where[name]:
-                    vector[start:end] = value if column < 0 else value[:, column]
-        return vector
+        if slots:
+            vector = vector.copy()
+            for block, where in slots:
+                for name, value in block.varying_values(ctx.t, ctx.steady).items():
+                    for start, end, column in where[name]:
+                        vector[start:end] = value if column < 0 else value[:, column]
+        return vector, self._values[4]
 
     @staticmethod
     def _build(groups: list, traces: list, n_general: int) -> _Packed:
@@ -177,21 +234,32 @@ class CompiledNetwork:
         cached = self._linear.get(steady)
         if cached is None or cached[0] != asm.version:
             part = asm._linear_part(steady)
-            ef = sp.csr_matrix(part.EF)
-            ef.sort_indices()
             rows, cols, dE, dF = part.triplets
-            dense = part.EF if isinstance(part.EF, np.ndarray) else np.zeros((0, 0))
-            cached = (asm.version, (np.ascontiguousarray(dense, dtype=float), ef.indptr.astype(np.int64),
-                                    ef.indices.astype(np.int64), ef.data.astype(float),
+            if isinstance(part.EF, np.ndarray):  # the kernel's dense product; no CSR
+                dense, indptr, indices, data = part.EF, np.zeros(1), np.zeros(0), np.zeros(0)
+            else:
+                ef = part.EF.tocsr()
+                ef.sort_indices()
+                dense, indptr, indices, data = np.zeros((0, 0)), ef.indptr, ef.indices, ef.data
+            cached = (asm.version, (np.ascontiguousarray(dense, dtype=float), indptr.astype(np.int64),
+                                    indices.astype(np.int64), data.astype(float),
                                     rows.astype(np.int64), cols.astype(np.int64), dE.astype(float), dF.astype(float)))
             self._linear[steady] = cached
         return cached[1]
 
     def arguments(self, ctx: Context) -> tuple:
-        """The network's arguments of ``newton_step``/``factorise``: offsets, constant part, tapes."""
-        static, p = self.pack(ctx)
-        return (static, *self.linear(ctx.steady),
-                p.meta, p.tapes, p.consts, p.params, p.cols, p.eq_rows, p.outs, p.zeros, p.max_regs, p.max_local)
+        """The network's arguments of ``newton_step``/``factorise``: offsets, constant part,
+        tapes, values; all but the values are kept until the parameters or the mode change."""
+        key = (self.assembly.version, ctx.steady)
+        cached = self._arguments
+        if cached is None or cached[0] != key:
+            static, p = self.pack(ctx)
+            cached = self._arguments = (key, (static, *self.linear(ctx.steady), p.meta, p.tapes, p.consts),
+                                        (p.cols, p.eq_rows, p.outs, p.zeros, p.max_regs, p.max_local), p)
+            params, series = p.params, p.series
+        else:
+            params, series = self._param_vector(cached[3], ctx)
+        return (*cached[1], params, *cached[2], ctx.t, *series)
 
     def step(self, y_n: np.ndarray, ydot_n: np.ndarray, ctx: Context, dt: float, coefficients: tuple,
              exact: bool, stale: bool, last_iterations: int, refactor_rule: tuple[float, int]):

@@ -15,8 +15,6 @@ from __future__ import annotations
 import importlib
 
 import numpy as np
-import scipy.sparse.linalg as spla
-from scipy.linalg.lapack import dgetrf as _getrf, dgetrs as _getrs
 
 from ..errors import InputError
 from .assembly import Assembly
@@ -40,7 +38,7 @@ class NewtonDivergence(InputError):
         self.t, self.block, self.residual = t, block, residual
 
 
-def _compiled_path(assembly: Assembly, backend: str | None):
+def _compiled_path(assembly: Assembly, backend: str | None, steps: int | None):
     """(backend name, the compiled network or None). The compiled path is imported by name:
     an FMU's copy of the solver carries only the numpy path (numba is optional there, and its
     on-disk cache would be rebuilt at every instantiation), so its absence means numpy."""
@@ -50,31 +48,36 @@ def _compiled_path(assembly: Assembly, backend: str | None):
         if backend == "numba":
             raise ValueError("this copy of the solver has no compiled path; use backend='numpy'") from None
         return "numpy", None
-    name = compiled.backend_for(assembly, backend)
+    name = compiled.backend_for(assembly, backend, steps)
     return name, (compiled.CompiledNetwork(assembly) if name == "numba" else None)
 
 
 class _Factor:
-    """An LU factorisation of a dense array or a sparse matrix.
+    """A factorisation of a dense array (small systems) or a sparse matrix.
 
-    Dense systems call LAPACK's getrf/getrs directly: the same routines as
-    ``scipy.linalg.lu_factor``/``lu_solve``, without their argument checks, which cost more
-    than the solve itself at these sizes (a few tens of unknowns, several solves a step)."""
+    A dense system keeps its inverse: one matrix-vector product per solve, from numpy alone
+    (scipy's import costs more than a whole small run). Newton's iteration absorbs the
+    inverse's rounding as it absorbs any other in its corrections: the step still ends when
+    the residual itself is below the tolerance. A sparse one is factorised by SuperLU."""
 
     def __init__(self, matrix) -> None:
         if isinstance(matrix, np.ndarray):
-            # a zero pivot (info > 0) is left to the solve: its non-finite increment makes Newton
-            # report the block with the largest residual, as for any other divergence
-            lu, piv, _info = _getrf(matrix)
-            self._dense = (lu, piv)
+            try:
+                self._inverse = np.linalg.inv(matrix)
+            except np.linalg.LinAlgError:
+                # singular: the non-finite increment makes Newton report the block with the
+                # largest residual, as for any other divergence
+                self._inverse = np.full(matrix.shape, np.nan)
             self._sparse = None
         else:
-            self._dense = None
+            import scipy.sparse.linalg as spla  # noqa: PLC0415 - large networks only
+
+            self._inverse = None
             self._sparse = spla.splu(matrix.tocsc())
 
     def solve(self, b: np.ndarray) -> np.ndarray:
-        if self._dense is not None:
-            return _getrs(*self._dense, b)[0]
+        if self._inverse is not None:
+            return self._inverse @ b
         return self._sparse.solve(b)
 
 
@@ -82,10 +85,11 @@ class GeneralizedAlpha:
     """The integrator for one ``Assembly``; ``step`` advances a state by ``dt``."""
 
     def __init__(self, assembly: Assembly, rho_infty: float, atol: float, max_iter: int,
-                 backend: str | None = None) -> None:
+                 backend: str | None = None, steps: int | None = None) -> None:
         self.assembly = assembly
-        #: which path runs the Newton step: "numba" (compiled.py) or "numpy" (below)
-        self.backend, self.compiled = _compiled_path(assembly, backend)
+        #: which path runs the Newton step: "numba" (compiled.py) or "numpy" (below); ``steps``:
+        #: the run's length if known (a short run stays on numpy, see ``compiled.short_run``)
+        self.backend, self.compiled = _compiled_path(assembly, backend, steps)
         self.alpha_m = 0.5 * (3.0 - rho_infty) / (1.0 + rho_infty)
         self.alpha_f = 1.0 / (1.0 + rho_infty)
         self.gamma = 0.5 + self.alpha_m - self.alpha_f

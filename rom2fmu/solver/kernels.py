@@ -182,8 +182,13 @@ def evaluate(y, ydot, meta, tapes, consts, params, cols, eq_rows, outs, zeros, r
 
 @njit(cache=True, error_model="numpy")
 def _lu_factor(a, piv):
-    """In-place LU with partial pivoting (a = P L U, L unit lower)."""
+    """In-place LU with partial pivoting (a = P L U, L unit lower).
+
+    Row k's update of the rows below runs over the nonzeros of the pivot row only: a
+    network's Jacobian is sparse, and subtracting f * 0 changes no bit of a finite entry,
+    so this is the dense elimination at the cost of its nonzeros."""
     n = a.shape[0]
+    nonzero = np.empty(n, dtype=np.int64)
     for k in range(n):
         p = k
         best = abs(a[k, k])
@@ -197,18 +202,26 @@ def _lu_factor(a, piv):
         d = a[k, k]
         if d == 0.0:
             continue  # a zero pivot: the solve gives non-finite values and Newton reports it
+        m = 0
+        for j in range(k + 1, n):
+            if a[k, j] != 0.0:
+                nonzero[m] = j
+                m += 1
         for i in range(k + 1, n):
+            if a[i, k] == 0.0:
+                continue
             f = a[i, k] / d
             a[i, k] = f
-            if f != 0.0:
-                for j in range(k + 1, n):
-                    a[i, j] -= f * a[k, j]
+            for q in range(m):
+                j = nonzero[q]
+                a[i, j] -= f * a[k, j]
 
 
 @njit(cache=True, error_model="numpy")
 def _lu_pattern(a, ptr, idx):
     """The nonzeros of the LU factors, row by row in ascending columns (the solves skip the
-    rest: a network's factors are sparse, and skipping exact zeros changes no bit)."""
+    rest: a network's factors are sparse, and skipping exact zeros changes no bit). Worth it
+    for factors reused over many solves; ``ptr[n] = -1`` marks factors solved densely."""
     n = a.shape[0]
     k = 0
     for i in range(n):
@@ -228,6 +241,18 @@ def _lu_solve(a, piv, b, ptr, idx):
         p = piv[k]
         if p != k:
             x[k], x[p] = x[p], x[k]
+    if ptr[n] < 0:
+        for i in range(n):
+            s = x[i]
+            for j in range(i):
+                s -= a[i, j] * x[j]
+            x[i] = s
+        for i in range(n - 1, -1, -1):
+            s = x[i]
+            for j in range(i + 1, n):
+                s -= a[i, j] * x[j]
+            x[i] = s / a[i, i]
+        return x
     for i in range(n):
         s = x[i]
         for k in range(ptr[i], ptr[i + 1]):
@@ -247,8 +272,40 @@ def _lu_solve(a, piv, b, ptr, idx):
 
 
 @njit(cache=True, error_model="numpy")
-def _with_offsets(c_static, meta, tapes, consts, params, cols, eq_rows, outs, zeros, max_regs, max_local):
-    """c(t): the static offsets plus the varying constant groups' residuals at zero."""
+def fill_series(t, params, s_idx, s_f, s_data):
+    """Write the series and input ramps at time ``t`` [s] into ``params`` (tables as
+    ``compiled._SeriesTables``), evaluated as ``Series.at`` and ``Ramp.at`` do."""
+    for m in range(s_idx.shape[0]):
+        slot, periodic, start, size = s_idx[m, 0], s_idx[m, 1], s_idx[m, 2], s_idx[m, 3]
+        if size == 0:
+            params[slot] = s_f[m, 0] + s_f[m, 1] * (t - s_f[m, 2])
+            continue
+        rt = np.fmod(t, s_f[m, 0]) if periodic else t  # exact, as math.fmod
+        times = s_data[start:start + size]
+        values = s_data[start + size:start + 2 * size]
+        lo, hi = 0, size  # the first k with times[k] >= rt (searchsorted, side="left")
+        while lo < hi:
+            mid = (lo + hi) // 2
+            if times[mid] < rt:
+                lo = mid + 1
+            else:
+                hi = mid
+        k = lo
+        if k < size and times[k] == rt:
+            params[slot] = values[k]
+            continue
+        if k >= size:
+            k = size - 1
+        j = k - 1 if k else 1
+        params[slot] = values[j] + (values[k] - values[j]) / (times[k] - times[j]) * (rt - times[j])
+
+
+@njit(cache=True, error_model="numpy")
+def _with_offsets(c_static, meta, tapes, consts, params, cols, eq_rows, outs, zeros, max_regs, max_local, t, s_idx, s_f,
+                  s_data):
+    """c(t): the static offsets plus the varying constant groups' residuals at zero (with the
+    series written into ``params`` first)."""
+    fill_series(t, params, s_idx, s_f, s_data)
     c = c_static.copy()
     zero = np.zeros(c.size)
     evaluate(zero, zero, meta, tapes, consts, params, cols, eq_rows, outs, zeros, c, np.zeros((1, 1)), 0.0, 0.0,
@@ -279,8 +336,16 @@ def _residual(y_af, ydot_am, c, lin_dense, lin_ptr, lin_idx, lin_val, meta, tape
 
 
 @njit(cache=True, error_model="numpy")
+def _linear_jacobian(jac, rows, cols, dE, dF, c_rate, c_value):
+    """``jac`` = the constant part's c_rate dr/dydot + c_value dr/dy (the tapes add the rest)."""
+    jac[:, :] = 0.0
+    for k in range(rows.size):
+        jac[rows[k], cols[k]] += c_rate * dE[k] + c_value * dF[k]
+
+
+@njit(cache=True, error_model="numpy")
 def newton_step(y_n, ydot_n, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF,
-                meta, tapes, consts, params, cols, eq_rows, outs, zeros, max_regs, max_local,
+                meta, tapes, consts, params, cols, eq_rows, outs, zeros, max_regs, max_local, t, s_idx, s_f, s_data,
                 am, af, gamma, dt, atol, max_iter, exact, stale, last_iterations, stall_ratio, slow_step,
                 general, lu, piv, pat_ptr, pat_idx, y_out, ydot_out, r_out, factor_y, factor_ydot):
     """One generalized-alpha step (see ``GeneralizedAlpha._newton``).
@@ -289,7 +354,8 @@ def newton_step(y_n, ydot_n, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, 
     the last residual in ``r_out``, the LU in ``lu``/``piv`` and the point of the last
     factorisation in ``factor_y``/``factor_ydot``."""
     n = y_n.size
-    c = _with_offsets(c, meta, tapes, consts, params, cols, eq_rows, outs, zeros, max_regs, max_local)
+    c = _with_offsets(c, meta, tapes, consts, params, cols, eq_rows, outs, zeros, max_regs, max_local, t, s_idx, s_f,
+                     s_data)
     if exact:
         for k in range(n):
             ydot_out[k] = ydot_n[k] * (1.0 - 1.0 / gamma)
@@ -305,12 +371,19 @@ def newton_step(y_n, ydot_n, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, 
     previous = np.inf
     factorisations = 0
     no_jac = np.zeros((1, 1))
+    jac = np.empty((n, n))
     for i in range(max_iter):
         for k in range(n):
             y_af[k] = y_n[k] + (y_out[k] - y_n[k]) * af
             ydot_am[k] = ydot_n[k] + (ydot_out[k] - ydot_n[k]) * am
+        # a step that factorises anyway (exact Newton, a new step size) takes the Jacobian from
+        # the same pass over the tapes as the residual, into ``jac`` (``lu`` keeps the factors
+        # in use until a new one is taken)
+        with_jac = exact or stale
+        if with_jac:
+            _linear_jacobian(jac, lin_rows, lin_cols, lin_dE, lin_dF, c_rate, c_value)
         r = _residual(y_af, ydot_am, c, lin_dense, lin_ptr, lin_idx, lin_val, meta, tapes, consts, params, cols, eq_rows, outs,
-                      zeros, zero_out, max_regs, max_local, no_jac, 0.0, 0.0, False)
+                      zeros, zero_out, max_regs, max_local, jac if with_jac else no_jac, c_rate, c_value, with_jac)
         norm = 0.0
         finite = True
         for k in range(n):
@@ -325,14 +398,17 @@ def newton_step(y_n, ydot_n, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, 
         if not finite or i == max_iter - 1:
             return DIVERGED, i + 1, factorisations
         slow = general and (norm > stall_ratio * previous or (i == 0 and last_iterations > slow_step))
-        if exact or stale or slow:
-            lu[:, :] = 0.0
-            for k in range(lin_rows.size):
-                lu[lin_rows[k], lin_cols[k]] += c_rate * lin_dE[k] + c_value * lin_dF[k]
-            _residual(y_af, ydot_am, c, lin_dense, lin_ptr, lin_idx, lin_val, meta, tapes, consts, params, cols, eq_rows, outs,
-                      zeros, zero_out, max_regs, max_local, lu, c_rate, c_value, True)
+        if with_jac or slow:
+            if not with_jac:
+                _linear_jacobian(jac, lin_rows, lin_cols, lin_dE, lin_dF, c_rate, c_value)
+                _residual(y_af, ydot_am, c, lin_dense, lin_ptr, lin_idx, lin_val, meta, tapes, consts, params, cols,
+                          eq_rows, outs, zeros, zero_out, max_regs, max_local, jac, c_rate, c_value, True)
+            lu[:, :] = jac
             _lu_factor(lu, piv)
-            _lu_pattern(lu, pat_ptr, pat_idx)
+            if exact:  # one solve per factorisation: the pattern would cost as much as it saves
+                pat_ptr[n] = -1
+            else:
+                _lu_pattern(lu, pat_ptr, pat_idx)
             factor_y[:] = y_af
             factor_ydot[:] = ydot_am
             factorisations += 1
@@ -350,14 +426,14 @@ def newton_step(y_n, ydot_n, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, 
 
 @njit(cache=True, error_model="numpy")
 def factorise(y_af, ydot_am, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF,
-              meta, tapes, consts, params, cols, eq_rows, outs, zeros, max_regs, max_local, c_rate, c_value, lu, piv,
+              meta, tapes, consts, params, cols, eq_rows, outs, zeros, max_regs, max_local, t, s_idx, s_f, s_data,
+              c_rate, c_value, lu, piv,
               pat_ptr, pat_idx):
     """The LU of the Jacobian at (y_af, ydot_am) (to restore a saved factorisation)."""
     n = y_af.size
-    c = _with_offsets(c, meta, tapes, consts, params, cols, eq_rows, outs, zeros, max_regs, max_local)
-    lu[:, :] = 0.0
-    for k in range(lin_rows.size):
-        lu[lin_rows[k], lin_cols[k]] += c_rate * lin_dE[k] + c_value * lin_dF[k]
+    c = _with_offsets(c, meta, tapes, consts, params, cols, eq_rows, outs, zeros, max_regs, max_local, t, s_idx, s_f,
+                     s_data)
+    _linear_jacobian(lu, lin_rows, lin_cols, lin_dE, lin_dF, c_rate, c_value)
     _residual(y_af, ydot_am, c, lin_dense, lin_ptr, lin_idx, lin_val, meta, tapes, consts, params, cols, eq_rows, outs, zeros,
               np.zeros(n, dtype=np.bool_), max_regs, max_local, lu, c_rate, c_value, True)
     _lu_factor(lu, piv)

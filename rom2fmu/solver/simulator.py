@@ -43,6 +43,15 @@ def cardiac_period(network: Network) -> float:
     return 1.0
 
 
+def planned_steps(network: Network) -> int | None:
+    """The time steps ``simulate`` takes on ``network`` (None for a coupled network, whose
+    master decides)."""
+    sim = network.simulation_parameters
+    if sim.coupled_simulation or not sim.number_of_cardiac_cycles or not sim.number_of_time_pts_per_cardiac_cycle:
+        return None
+    return sim.number_of_cardiac_cycles * (sim.number_of_time_pts_per_cardiac_cycle - 1) + STEADY_STEPS
+
+
 @dataclass
 class SimulatorState:
     """Everything needed to resume a simulation exactly: time [s], unknowns and their rates,
@@ -95,7 +104,8 @@ class Simulator:
     ``dt`` defaults to the network's: cardiac period / (number_of_time_pts_per_cardiac_cycle - 1)
     (for coupled networks: external_step_size / (number_of_time_pts - 1)). ``backend``: which
     path runs the Newton step, ``"numba"`` (compiled) or ``"numpy"``; by default the compiled
-    one when it can run (see ``compiled.backend_for``); ``self.backend`` says which runs.
+    one when it can run and the network's run (``planned_steps``) is not short (see
+    ``compiled.backend_for``); ``self.backend`` says which runs.
     """
 
     def __init__(self, network: Network, dt: float | None = None, backend: str | None = None) -> None:
@@ -104,7 +114,7 @@ class Simulator:
         self.period = cardiac_period(network)
         self.assembly = Assembly(network, self.period)
         self.integrator = GeneralizedAlpha(self.assembly, sim.rho_infty, sim.absolute_tolerance,
-                                           sim.maximum_nonlinear_iterations, backend)
+                                           sim.maximum_nonlinear_iterations, backend, planned_steps(network))
         self.backend = self.integrator.backend
         if dt is None:
             if sim.coupled_simulation:

@@ -21,11 +21,15 @@ FOURIER_MODES = np.array([
 ])
 
 
+#: 2 pi i of each mode, and the coefficients as contiguous arrays (evaluated at every step)
+_TWO_PI_MODE = 2.0 * np.pi * np.arange(FOURIER_MODES.shape[0])
+_COSINE, _SINE = FOURIER_MODES[:, 0].copy(), FOURIER_MODES[:, 1].copy()
+
+
 def fourier_elastance(tc: float, period: float) -> float:
     """The unscaled 25-mode elastance at cycle time ``tc``."""
-    i = np.arange(FOURIER_MODES.shape[0])
-    phase = 2.0 * np.pi * i * tc / period
-    return float(np.sum(FOURIER_MODES[:, 0] * np.cos(phase) - FOURIER_MODES[:, 1] * np.sin(phase)))
+    phase = _TWO_PI_MODE * tc / period
+    return float(np.sum(_COSINE * np.cos(phase) - _SINE * np.sin(phase)))
 
 
 def atrial_cosine(tc: float, period: float, Tsa: float, tpwave: float) -> float:
