@@ -26,6 +26,17 @@ def _commands(path: str | os.PathLike[str], names: set[str]) -> list[str]:
     return lines
 
 
+def _solver_path(path: str | os.PathLike[str]) -> str:
+    """Which Newton step the FMU's copy of the solver runs (its resources say what it carries)."""
+    with zipfile.ZipFile(path) as archive:
+        names = archive.namelist()
+    if not any(n.startswith("resources/") and n.endswith("/solver/generalized_alpha.py") for n in names):
+        return "not a rom2fmu network FMU"
+    if any(n.startswith("resources/") and n.endswith("/solver/compiled.py") for n in names):
+        return "compiled (numba) when the host's Python has numba, else numpy"
+    return "numpy (the FMU carries the numpy path only)"
+
+
 def describe_fmu(path: str | os.PathLike[str]) -> str:
     """Model name, description, GUID, capabilities and one line per variable."""
     try:
@@ -46,6 +57,7 @@ def describe_fmu(path: str | os.PathLike[str]) -> str:
         de = md.defaultExperiment
         lines.append(f"  default experiment: start {de.startTime}, stop {de.stopTime}, step {de.stepSize}")
     lines += _commands(path, {v.name for v in md.modelVariables})
+    lines.append(f"  Newton step: {_solver_path(path)}")
     groups = (("input", "inputs"), ("output", "outputs"), ("parameter", "parameters"))
     for causality, title in groups:
         variables = [v for v in md.modelVariables if v.causality == causality]

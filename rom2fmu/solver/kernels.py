@@ -13,7 +13,13 @@ vary, evaluated once per step at y = ydot = 0 into c; 0: evaluated at every iter
 ``cols[cols_start + j n + i]`` the global unknown of local j of instance i;
 ``eq_rows[rows_start + k n + i]`` the global equation; ``outs[outs_start + k]`` the register
 of equation k; ``zeros[zero_start + 2 z]`` a local unknown zeroed after each linear solve
-where the switch register ``zeros[zero_start + 2 z + 1]`` is below 0.5.
+where the switch register ``zeros[zero_start + 2 z + 1]`` is below 0.5; ``s_idx``, ``s_f``,
+``s_data`` the series and input ramps written into ``params`` at the step's time first
+(``fill_series``; the blocks with time values, activations, fill theirs from Python).
+
+Per iteration: one pass over the tapes gives the residual, and the Jacobian too when the
+step factorises anyway (exact Newton, a new step size); the dense LU eliminates over the
+pivot row's nonzeros only.
 
 Why one module: numba's on-disk cache is keyed on the source file of each function and does
 not see changes in the functions it calls from other files (as in ``oned/kernels.py``).

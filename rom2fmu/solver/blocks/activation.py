@@ -29,7 +29,7 @@ _COSINE, _SINE = FOURIER_MODES[:, 0].copy(), FOURIER_MODES[:, 1].copy()
 def fourier_elastance(tc: float, period: float) -> float:
     """The unscaled 25-mode elastance at cycle time ``tc``."""
     phase = _TWO_PI_MODE * tc / period
-    return float(np.sum(_COSINE * np.cos(phase) - _SINE * np.sin(phase)))
+    return float((_COSINE * np.cos(phase) - _SINE * np.sin(phase)).sum())
 
 
 def atrial_cosine(tc: float, period: float, Tsa: float, tpwave: float) -> float:

@@ -8,6 +8,8 @@ return into the right atrium; outlet: the aorta.
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ..block import Block, Context, Params, Unknowns
@@ -43,7 +45,7 @@ class ClosedLoopHeart(Block):
 
     def time_values(self, p: Params, t: float) -> dict[str, float]:
         T = self.period
-        tc = np.fmod(t, T)
+        tc = math.fmod(t, T)
         # a network has at most one heart: p holds plain floats
         return {"AA": atrial_cosine(tc, T, p.Tsa, p.tpwave), "Elv_i": fourier_elastance(tc, T)}
 
