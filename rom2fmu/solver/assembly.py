@@ -249,8 +249,9 @@ class Assembly:
         lin = self._linear_part(ctx.steady)
         r = lin.EF @ np.concatenate((ydot, y))
         r += self._offsets(ctx)
-        for g, p in self._general_params(y, ydot, ctx, switches):
-            self._scatter(r, g, g.block.residuals(g.unknowns(y, ydot), p, ctx))
+        if self.general:
+            for g, p in self._general_params(y, ydot, ctx, switches):
+                self._scatter(r, g, g.block.residuals(g.unknowns(y, ydot), p, ctx))
         return r
 
     def _dual_residuals(self, g: Group, p, y: np.ndarray, ydot: np.ndarray, ctx: Context) -> tuple[list[Any], int]:

@@ -13,6 +13,7 @@ step that stalls is redone with fresh Jacobians.
 from __future__ import annotations
 
 import importlib
+import math
 
 import numpy as np
 
@@ -170,11 +171,11 @@ class GeneralizedAlpha:
             # the switches (valve positions) of this iterate, as the reference's update_solution
             switches = asm.switches(y_af, ydot_am, ctx)
             r = asm.residual(y_af, ydot_am, ctx, switches)
-            norm = float(np.max(np.abs(r))) if r.size else 0.0
+            norm = float(np.abs(r).max()) if r.size else 0.0
             if norm < self.atol:
                 self.last_iterations = i
                 return y, ydot
-            if not np.isfinite(norm) or i == self.max_iter - 1:
+            if not math.isfinite(norm) or i == self.max_iter - 1:
                 worst = int(np.nanargmax(np.abs(r))) if np.isfinite(r).any() else 0
                 raise NewtonDivergence(t, asm.block_of_row(worst), norm, i + 1)
             stale = self._factor is None or self._factor_key != key
