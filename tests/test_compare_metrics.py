@@ -193,3 +193,13 @@ def test_cap_names_from_rom2fmu_caps_record():
     })
     net = network_caps(built, "built.json")
     assert [(c.name, c.bc_name) for c in net.caps] == [("aorta_in", "INFLOW"), ("RCR_0", "RCR_0"), ("RCR_1", "RCR_1")]
+
+
+@pytest.mark.parametrize("content", ["RCR_0: o1\n".encode("utf-16"), b"RCR_0: \xe9t\xe9\n", b"\x00\x01\x02\xff"])
+def test_a_yaml_mapping_that_is_not_utf8_is_one_error(tmp_path, content):
+    from rom2fmu.compare.caps import read_mapping
+
+    path = tmp_path / "map.yaml"
+    path.write_bytes(content)
+    with pytest.raises(InputError, match=r"map.yaml: the mapping is not UTF-8 text \(byte 0x[0-9a-f]{2} on line 1\)"):
+        read_mapping(path)

@@ -17,6 +17,7 @@ import numpy as np
 
 from rom2fmu.errors import InputError
 from rom2fmu.network.jsonfile import read_json
+from rom2fmu.textfile import read_text
 
 
 @dataclass(frozen=True)
@@ -176,10 +177,9 @@ def read_mapping(path: str | Path) -> dict[str, str]:
     else:
         import yaml
 
+        text = read_text(path, "the mapping", expected)
         try:
-            data = yaml.safe_load(path.read_text())
-        except OSError as err:
-            raise InputError(f"{path}: cannot read the mapping ({err.strerror}); give {expected}") from None
+            data = yaml.safe_load(text)
         except yaml.YAMLError as err:
             raise InputError(f"{path}: cannot parse the mapping ({err}); give {expected}") from None
     if not isinstance(data, dict) or not all(isinstance(k, str) and isinstance(v, str) for k, v in data.items()):
