@@ -28,8 +28,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # testkit/ is at t
 ROOT = Path(__file__).resolve().parents[1]
 MODELS = {"0d": ("0D from surface", "C0-"), "1d": ("1D from surface", "C3--"),
           "1d_from_parameters": ("1D from parameters", "C2:"),
-          "0d_extended": ("0D, vessels to the junction centre", "C9-."),
-          "1d_extended": ("1D, vessels to the junction centre", "C1-.")}
+          "0d_point": ("0D, point junctions", "C9-."),
+          "1d_point": ("1D, point junctions", "C1-.")}
 
 
 def plot(case: str, result, path: Path) -> None:
@@ -53,8 +53,8 @@ def plot(case: str, result, path: Path) -> None:
         ax_p.set_title(f"{case} {loc.label}: P / Q avg error %\n0D {e['0d']['P']:.2f} / {e['0d']['Q']:.2f}, "
                        f"1D {e['1d']['P']:.2f} / {e['1d']['Q']:.2f}, params {e['1d_from_parameters']['P']:.2f} / "
                        f"{e['1d_from_parameters']['Q']:.2f}"
-                       + (f"\nto junction centre: 0D {e['0d_extended']['P']:.2f} / {e['0d_extended']['Q']:.2f}, "
-                          f"1D {e['1d_extended']['P']:.2f} / {e['1d_extended']['Q']:.2f}" if "1d_extended" in e else ""),
+                       + (f"\npoint junctions: 0D {e['0d_point']['P']:.2f} / {e['0d_point']['Q']:.2f}, "
+                          f"1D {e['1d_point']['P']:.2f} / {e['1d_point']['Q']:.2f}" if "1d_point" in e else ""),
                        fontsize=9)
         ax_p.set_ylabel("pressure [kPa]")
         ax_q.set_ylabel("flow [mL/s]")
@@ -86,7 +86,7 @@ def main() -> int:
 
     out: dict = {}
     head = ("| case | location | 0D P % | 0D Q % | 1D P % | 1D Q % | 1D params P % | 1D params Q % "
-            "| 0D to centre P % | 0D to centre Q % | 1D to centre P % | 1D to centre Q % |")
+            "| 0D point junctions P % | 0D point junctions Q % | 1D point junctions P % | 1D point junctions Q % |")
     lines = [head + " svOneDSolver P % (RMS) | svOneDSolver Q % (RMS) |", "|---" * 14 + "|"]
     rms = [head, "|---" * 12 + "|"]
     with tempfile.TemporaryDirectory() as tmp:

@@ -68,8 +68,10 @@ class BuildOptions:
             ``SegmentedTree.position_of`` finds the branch and distance of a point).
         extend_into_junctions: carry each branch on to the centre of its junctions (the fork
             of the centerlines), so that the vessels keep the junction region's length,
-            volume and compliance; default False, the paper's point junctions at the region's
-            border (``geometry.segments.extended_into_junctions``).
+            volume and compliance (default; ``geometry.segments.extended_into_junctions``).
+            False: the paper's point junctions at the region's border, which drop the region's
+            compliance (on the Boileau aortic bifurcation 9 % of the vessels', 0.6-0.7 points of
+            pressure error against 3D: docs/validation.md).
         timeout_s: give up on VMTK's centerline step after this many seconds [s] (it then runs in
             a child process, about 1 s to start; ``geometry.vmtk_child``) with an InputError
             naming the surface; None runs it in this process, unbounded.
@@ -104,7 +106,7 @@ class BuildOptions:
     segments: int | None = None
     reference_pairing: bool = False
     probes: tuple[tuple[int, float], ...] = ()
-    extend_into_junctions: bool = False
+    extend_into_junctions: bool = True
     timeout_s: float | None = None
     bc: PathLike | None = None
     inflow: PathLike | None = None

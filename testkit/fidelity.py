@@ -53,7 +53,8 @@ class Series:
 @dataclass
 class FidelityLocation:
     """One 3D series' location: its cycle (phases [s], P [kPa], Q [mL/s]) and each model's
-    ("0d", "1d", "1d_from_parameters", for cases with junctions "0d_extended", "1d_extended")."""
+    ("0d", "1d", "1d_from_parameters", for cases with junctions "0d_point", "1d_point": built with
+    the paper's point junctions)."""
 
     label: str
     time_s: np.ndarray
@@ -139,7 +140,7 @@ def run_fidelity(case_dir: str | Path, case: str, work: str | Path, dt_s: float 
     """The case's surface -> 0D and -> 1D, and the 1D from the parameters, against 3D: the 1D
     models ``cycles`` cycles at ``dt_s`` with ``elements_per_cm``, the 0D ``zerod_cycles``
     from rest at 1000 time points per cycle. A case with a junction is also built with
-    ``extend_into_junctions`` (series "0d_extended", "1d_extended")."""
+    point junctions, ``extend_into_junctions=False`` (series "0d_point", "1d_point")."""
     case_dir, work = Path(case_dir), Path(work)
     work.mkdir(parents=True, exist_ok=True)
     vtp = work / f"{case}.vtp"
@@ -155,9 +156,9 @@ def run_fidelity(case_dir: str | Path, case: str, work: str | Path, dt_s: float 
     phases = refs[0][:, 0]
     models = _surface_models(cl, opts, probes, phases, dt_s, cycles, zerod_cycles)
     if plain.junctions:
-        extended = _surface_models(cl, dataclasses.replace(opts, extend_into_junctions=True), probes, phases,
+        pointed = _surface_models(cl, dataclasses.replace(opts, extend_into_junctions=False), probes, phases,
                                       dt_s, cycles, zerod_cycles)
-        models.update({f"{k}_extended": v for k, v in extended.items()})
+        models.update({f"{k}_point": v for k, v in pointed.items()})
 
     params = run_parameters(case_dir, case, dt_s=dt_s, elements_per_cm=elements_per_cm, cycles=cycles,
                             walls="small_displacement")

@@ -198,8 +198,8 @@ def test_branches_extended_to_the_junction_centre_keep_its_length():
     from tests.test_segments import y_centerline
 
     cl = y_centerline()
-    plain = segment_centerline(cl)
-    tree = segment_centerline(cl, extend_into_junctions=True)
+    plain = segment_centerline(cl, extend_into_junctions=False)
+    tree = segment_centerline(cl)
     reach = 3.0 * math.sqrt(0.26) + math.sqrt(0.74)
     s0, s1, s2 = (tree.branches[b].segments[0] for b in (0, 1, 2))
     assert s0 == plain.branches[0].segments[0]  # the fork is at its end: nothing to add
@@ -218,8 +218,8 @@ def test_thoracic_aorta_and_bifurcation_from_their_surfaces(boileau, tmp_path):
     3 min). Measured (paper's average errors, %): uta 0D P 1.92, Q 2.32 (two vessels for
     24 cm: no wave travel, docs/validation.md); 1D 0.74 / 0.57 against the parameters'
     0.75 / 0.58. ibif with point junctions 1D P 0.75-0.86 against 0.12-0.13 (the junction
-    region's 9 % of the vessels' compliance dropped); carried on to the junction centre
-    within 0.03 points of the parameters in P and 0.07 in Q (RMS: 0.02, 0.13)."""
+    region's 9 % of the vessels' compliance dropped); carried on to the junction centre (the
+    default) within 0.03 points of the parameters in P and 0.07 in Q (RMS: 0.02, 0.13)."""
     from testkit.fidelity import run_fidelity
 
     uta = _errors(run_fidelity(boileau / "uta", "uta", tmp_path / "uta"))["mid"]
@@ -228,10 +228,10 @@ def test_thoracic_aorta_and_bifurcation_from_their_surfaces(boileau, tmp_path):
         assert abs(uta["1d"][metric] - uta["1d_from_parameters"][metric]) < 0.05, metric
     ibif = _errors(run_fidelity(boileau / "ibif", "ibif", tmp_path / "ibif"))
     for label, e in ibif.items():
-        assert e["1d"]["P"] - e["1d_from_parameters"]["P"] > 0.5, label  # the point junctions' loss
+        assert e["1d_point"]["P"] - e["1d_from_parameters"]["P"] > 0.5, label  # the point junctions' loss
         for metric, tol in (("P", 0.05), ("Q", 0.1), ("P_rms", 0.05), ("Q_rms", 0.15)):
-            assert abs(e["1d_extended"][metric] - e["1d_from_parameters"][metric]) < tol, (label, metric)
-        assert e["0d_extended"]["P"] < 0.25 and e["0d_extended"]["Q"] < 0.5, label
+            assert abs(e["1d"][metric] - e["1d_from_parameters"][metric]) < tol, (label, metric)
+        assert e["0d"]["P"] < 0.25 and e["0d"]["Q"] < 0.5, label
 
 
 def test_compare_reads_the_model_at_its_probes(tmp_path):

@@ -175,7 +175,7 @@ def test_sv_demo_centerline_branches(shared_data):
     from rom2fmu.geometry.centerline_io import read_labelled_centerline
 
     cl = read_labelled_centerline(shared_data / "sv_demo_aorta_iliac" / "centerlines.vtp")
-    tree = segment_centerline(cl)
+    tree = segment_centerline(cl, extend_into_junctions=False)  # the branches as sampled
     assert [(j.inlets, j.outlets) for j in tree.junctions] == [((0,), (1, 2))]
     # branch lengths as SimVascular's Path gives them (README: about 20.3, 20.2, 22.2 cm)
     assert [b.length_cm for b in tree.branches.values()] == pytest.approx([20.326, 20.159, 22.229], abs=1e-3)
@@ -184,7 +184,15 @@ def test_sv_demo_centerline_branches(shared_data):
         assert all(s.stenosis_factor >= 0 for s in b.segments)
     assert {e.end for e in tree.caps.values()} == {"inlet", "outlet"}
     # five pwlf segments per branch cover the branch, with continuous end areas
-    tree5 = segment_centerline(cl, 5)
+    # by default each branch is carried on to the junction's centre (where the centerlines part):
+    # the aorta by 0.065 cm to the fork, each iliac back by its part of the junction region
+    # (2.36 and 2.27 cm: the iliacs leave at a shallow angle), which point junctions drop
+    extended = segment_centerline(cl)
+    added = [sum(s.length_cm for s in e.segments) - b.length_cm
+             for b, e in zip(tree.branches.values(), extended.branches.values())]
+    assert added == pytest.approx([0.065, 2.365, 2.275], abs=2e-3)
+    assert [e.segments[0].start_cm for e in extended.branches.values()] == pytest.approx([0.0, -2.365, -2.275], abs=2e-3)
+    tree5 = segment_centerline(cl, 5, extend_into_junctions=False)
     for b in tree5.branches.values():
         assert len(b.segments) == 5
         assert sum(s.length_cm for s in b.segments) == pytest.approx(b.length_cm)

@@ -42,10 +42,10 @@ def _add_build_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--probe", dest="probes", action=_AppendPair, default=(), metavar="BRANCH:CM",
                    help="an output point: cut branch BRANCH (its BranchId) at CM cm from its start, so that the "
                    "models have values there (repeat for more)")
-    g.add_argument("--extend-into-junctions", action="store_true",
-                   help="carry each branch on to the centre of its junctions, so that the vessels keep the junction "
-                   "region's length, volume and compliance (default: point junctions where the region starts, "
-                   "as the paper)")
+    g.add_argument("--point-junctions", dest="extend_into_junctions", action="store_false",
+                   help="end each branch where its junction region starts, a point junction as in the paper (default: "
+                   "carry each branch on to the junction's centre, so that the vessels keep the region's length, "
+                   "volume and compliance)")
     g.add_argument("--timeout", dest="timeout_s", type=float, metavar="SECONDS",
                    help="give up on VMTK's centerline step after SECONDS (it then runs in a child process, "
                    "about 1 s more; default: no limit)")

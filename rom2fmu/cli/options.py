@@ -7,7 +7,7 @@ import argparse
 BUILD_FLAGS = {
     "units": "--units", "inlet": "--inlet", "faces": "--faces", "segments": "--segments",
     "reference_pairing": "--reference-pairing", "probes": "--probe",
-    "extend_into_junctions": "--extend-into-junctions", "timeout_s": "--timeout",
+    "extend_into_junctions": "--point-junctions", "timeout_s": "--timeout",
     "bc": "--bc", "inflow": "--inflow", "rcrt": "--rcrt",
     "resistance": "--resistance", "coronary": "--coronary", "flow_unit": "--flow-units",
     "default_outlets": "--default-outlets",

@@ -468,7 +468,7 @@ def segment_centerline(cl: LabelledCenterline, n_segments: int | None = None,
                        seed: int = 0, reference_pairing: bool = False,
                        progress: Progress | None = None,
                        probes: tuple[tuple[int, float], ...] = (),
-                       extend_into_junctions: bool = False) -> SegmentedTree:
+                       extend_into_junctions: bool = True) -> SegmentedTree:
     """Sample every branch of ``cl`` and cut it into segments.
 
     Args:
@@ -480,7 +480,8 @@ def segment_centerline(cl: LabelledCenterline, n_segments: int | None = None,
         probes: (BranchId, path position from the branch's start [cm]) where a segment must
             end (``cut_at``), so that the models have values there (``SegmentedTree.probe_end``).
         extend_into_junctions: carry the branches on to their junctions' centres
-            (``extended_into_junctions``) instead of ending them where the junction region starts.
+            (``extended_into_junctions``; default) instead of ending them where the junction
+            region starts (False: the paper's point junctions).
     Raises:
         InputError: a branch that is not one chain, a junction without inlet or outlet, a cap
             not at a branch end, or a branch end that is neither a cap nor a junction; a probe
