@@ -22,7 +22,9 @@ def run(args: argparse.Namespace) -> int:
     converted = convert_openbf(args.input, args.output)
     print(f"rom2fmu: inflow ({len(converted.inflow.t_s)} samples, mean {converted.inflow.mean_ml_s:.6g} mL/s) and "
           f"{len(converted.outlets)} RCR outlets ({', '.join(converted.outlets)}) written to {args.output}")
-    for wall in converted.walls:
+    if len(converted.walls) > 8:
+        print(f"rom2fmu: walls of {len(converted.walls)} vessels (R0, Eh/r) are listed in {args.output}")
+    for wall in converted.walls if len(converted.walls) <= 8 else ():
         print(f"rom2fmu: wall of {wall.label}: R0 {wall.radius_cm:.6g} cm, Eh/r {wall.eh_over_r:.6g} dyn/cm^2")
     print(f"rom2fmu: build with {with_flags(build_keywords(converted))}")
     return 0

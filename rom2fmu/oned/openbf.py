@@ -15,11 +15,14 @@ from __future__ import annotations
 
 import math
 import os
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from rom2fmu.errors import InputError
+from rom2fmu.textfile import read_text
 from rom2fmu.oned.model import DataTable, Joint, Material, Node, OneDModel, Segment, SolverOptions
 
 PA = 10.0            # barye per Pa
@@ -28,25 +31,86 @@ R_SI = PA / M ** 3   # barye s/cm^3 per Pa s/m^3
 C_SI = M ** 3 / PA   # cm^3/barye per m^3/Pa
 
 
+#: vessel keys whose values are names or switches, not numbers
+TEXT_KEYS = ("label", "sn", "tn", "inlet_impedance_matching", "outlet", "inlet")
+
+
+@dataclass(frozen=True)
+class OpenBFSpec:
+    """An openBF network file as read: ``vessels`` with numbers as floats (SI) and the names
+    and switches of ``TEXT_KEYS`` as given; ``blood`` (rho [kg/m^3], mu [Pa s]); ``inlet`` the
+    inlet file's (t [s], Q [m^3/s]) rows; ``name`` the project name."""
+
+    path: Path
+    name: str
+    blood: dict[str, float]
+    vessels: list[dict[str, Any]]
+    inlet: np.ndarray
+
+
+def _number(path: Path, where: str, value: Any) -> float:
+    # PyYAML reads numbers like 700.0e3 (no exponent sign) as strings: convert explicitly
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise InputError(f"{path}: {where}: {value!r} is not a number; give a number (SI)") from None
+    if not math.isfinite(number):
+        raise InputError(f"{path}: {where}: {value!r} is not finite; give a finite number (SI)")
+    return number
+
+
+def load_openbf(path: str | os.PathLike[str]) -> OpenBFSpec:
+    """The network, blood and inflow of an openBF YAML file. The inlet file is its
+    ``inlet_file``, beside it; without one, openBF's ``<project_name>_inlet.dat``."""
+    import yaml
+
+    path = Path(path)
+    expected = "give the YAML with blood, network and inlet_file and the inlet file beside it"
+    text = read_text(path, "the openBF network", "an openBF network YAML file")
+    try:
+        spec = yaml.safe_load(text)
+    except yaml.YAMLError as err:
+        detail = " ".join(str(err).split())
+        raise InputError(f"{path}: not a readable openBF network (YAML: {detail}); {expected}") from None
+    if not isinstance(spec, dict) or not isinstance(spec.get("network"), list) or not isinstance(spec.get("blood"), dict):
+        raise InputError(f"{path}: not an openBF network (no blood and network list); {expected}")
+    name = str(spec.get("project_name", path.stem))
+    inlet_path = path.parent / str(spec.get("inlet_file", f"{name}_inlet.dat"))
+    try:
+        inlet = np.loadtxt(inlet_path, ndmin=2)
+    except (OSError, ValueError) as err:
+        detail = " ".join(str(err).split())
+        raise InputError(f"{inlet_path}: cannot read the inlet file of {path.name} ({detail}); give two "
+                         "columns t [s], Q [m^3/s]") from None
+    if inlet.shape[1] < 2 or len(inlet) < 2 or not np.all(np.isfinite(inlet)):
+        raise InputError(f"{inlet_path}: the inlet file needs at least two finite rows t [s], Q [m^3/s]")
+    vessels = []
+    for k, v in enumerate(spec["network"]):
+        if not isinstance(v, dict):
+            raise InputError(f"{path}: network: entry {k + 1} is not a vessel (a mapping of its keys)")
+        label = v.get("label", f"v{k}")
+        vessels.append({key.replace(" ", "_"): (val if key in TEXT_KEYS else _number(path, f"vessel {label}: {key}", val))
+                        for key, val in v.items()})
+    blood = {key: _number(path, f"blood: {key}", blood_value) for key, blood_value in spec["blood"].items()}
+    return OpenBFSpec(path, name, blood, vessels, inlet)
+
+
 def read_openbf(path: str | os.PathLike[str], dt_s: float = 1e-4, cycles: int = 10,
                 elements_per_cm: float = 10.0, save_dt_s: float = 1e-3, stabilization: bool = False,
                 newton_tol: float = 1e-6) -> OneDModel:
     """Model of an openBF YAML file (the inlet file beside it); time step, cycles, mesh
-    density and saving interval chosen by the caller. Segment order: the inlet vessel first."""
-    import yaml
-
-    path = Path(path)
-    try:
-        spec = yaml.safe_load(path.read_text())
-        blood, vessels = spec["blood"], spec["network"]
-        inlet = np.loadtxt(path.parent / spec["inlet_file"], ndmin=2)
-    except (OSError, KeyError, TypeError, ValueError, yaml.YAMLError) as err:
-        raise InputError(f"{path}: not a readable openBF network ({err}); give the YAML with blood, "
-                         "network and inlet_file and the inlet file beside it") from None
-    # PyYAML reads numbers like 700.0e3 (no exponent sign) as strings: convert explicitly
+    density and saving interval chosen by the caller. Segment order: the inlet vessel first.
+    Vessels need R0 and h0 (uniform, with the wall given): tapered vessels (Rp, Rd) and
+    openBF's wall thickness computed from the radius are not read."""
+    spec = load_openbf(path)
+    path, blood, vessels, inlet = spec.path, spec.blood, spec.vessels, spec.inlet
+    for v in vessels:
+        missing = [key for key in ("L", "E", "R0", "h0") if key not in v]
+        if missing:
+            raise InputError(f"{path}: vessel {v.get('label', '?')}: no {', '.join(missing)}; this 1D reader takes "
+                             "uniform vessels with their wall (R0, h0, E, L); `rom2fmu convert-bc` reads the "
+                             "boundary conditions of any openBF file")
     num = float
-    vessels = [{k: (val if k in ("label", "sn", "tn", "inlet_impedance_matching") else num(val))
-                for k, val in v.items()} for v in vessels]
     rho, mu = num(blood["rho"]) / 1000.0, num(blood["mu"]) * PA
     sources = {v["sn"] for v in vessels}
     targets = {v["tn"] for v in vessels}
@@ -54,7 +118,7 @@ def read_openbf(path: str | os.PathLike[str], dt_s: float = 1e-4, cycles: int = 
     if len(roots) != 1:
         raise InputError(f"{path}: network: {len(roots)} inlet vessels; openBF cases have one inlet")
     ordered = roots + [v for v in vessels if v is not roots[0]]
-    model = OneDModel(name=spec.get("project_name", path.stem) + "_", source=str(path))
+    model = OneDModel(name=spec.name + "_", source=str(path))
     for name in dict.fromkeys(str(v[end]) for v in ordered for end in ("sn", "tn")):
         model.nodes.append(Node(name, 0.0, 0.0, 0.0))
     for k, v in enumerate(ordered):

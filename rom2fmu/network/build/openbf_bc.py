@@ -16,7 +16,6 @@ distal pressure is 0 (openBF's outlets drain to zero pressure).
 from __future__ import annotations
 
 import json
-import math
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -25,7 +24,7 @@ from rom2fmu.atomic import write_text_atomic
 from rom2fmu.errors import InputError
 from rom2fmu.network.build.conditions import RCR, Inflow, check_outlet
 from rom2fmu.network.build.simvascular import inflow_from_samples
-from rom2fmu.oned.openbf import read_openbf
+from rom2fmu.oned.openbf import C_SI, M, PA, R_SI, load_openbf
 
 
 @dataclass(frozen=True)
@@ -58,21 +57,32 @@ class OpenBFConditions:
 
 
 def read_openbf_conditions(path: str | os.PathLike[str]) -> OpenBFConditions:
-    """The inflow, Windkessels and walls of an openBF YAML file (its inlet file beside it), CGS."""
-    model = read_openbf(path)
-    table = model.tables[model.options.inlet_table]
-    inflow = inflow_from_samples(list(table.times), list(table.values), f"{path}: inlet_file", "positive")
-    outlets = {}
-    for seg in model.segments:
-        if seg.outlet == "RCR":
-            rp, c, rd = model.tables[seg.outlet_table].values[:3]
-            outlets[seg.name] = check_outlet(RCR(rp, c, rd), f"{path}: network: {seg.name}")
-    walls = []
-    for seg in model.segments:
-        mat = model.materials[seg.material]
-        walls.append(Wall(seg.name, math.sqrt(seg.area_in_cm2 / math.pi), 0.75 * mat.k1))
-    mat = model.materials[model.segments[0].material]
-    return OpenBFConditions(inflow, outlets, tuple(walls), mat.density_g_cm3, mat.viscosity_poise, str(path))
+    """The inflow, Windkessels and walls of an openBF YAML file (its inlet file beside it), CGS.
+
+    Outlet vessels (whose end node starts no vessel) need a three-element Windkessel (``outlet:
+    wk3`` or no ``outlet`` key, with R1, R2, Cc); walls are returned for vessels that give E,
+    h0 and a radius (R0, else the proximal Rp), the rest have none (openBF computes their
+    thickness itself)."""
+    spec = load_openbf(path)
+    inflow = inflow_from_samples(list(spec.inlet[:, 0]), list(spec.inlet[:, 1] * M ** 3), f"{path}: inlet_file",
+                                 "positive")
+    sources = {v.get("sn") for v in spec.vessels}
+    outlets, walls = {}, []
+    for k, v in enumerate(spec.vessels):
+        label = str(v.get("label", f"v{k}"))
+        if v.get("tn") not in sources:
+            kind = str(v.get("outlet", "wk3"))
+            missing = [key for key in ("R1", "R2", "Cc") if key not in v]
+            if kind != "wk3" or missing:
+                raise InputError(f"{path}: vessel {label}: outlet {kind!r}"
+                                 + (f" without {', '.join(missing)}" if missing else "")
+                                 + ": only three-element Windkessels (outlet: wk3 with R1, R2, Cc) are converted; "
+                                 "give them, or write that outlet in the BC file by hand")
+            outlets[label] = check_outlet(RCR(v["R1"] * R_SI, v["Cc"] * C_SI, v["R2"] * R_SI), f"{path}: network: {label}")
+        radius = v.get("R0", v.get("Rp"))
+        if radius is not None and "E" in v and "h0" in v:
+            walls.append(Wall(label, radius * M, v["E"] * PA * v["h0"] / radius))
+    return OpenBFConditions(inflow, outlets, tuple(walls), spec.blood["rho"] / 1000.0, spec.blood["mu"] * PA, str(path))
 
 
 def build_keywords(conditions: OpenBFConditions) -> str:
@@ -80,6 +90,8 @@ def build_keywords(conditions: OpenBFConditions) -> str:
     as flags); one Eh/r when all vessels share it, else the values to choose from."""
     values = sorted({w.eh_over_r for w in conditions.walls})
     blood = f"density={conditions.density!r} viscosity={conditions.viscosity!r} material=linear"
+    if not values:
+        return f"{blood} ehr=<the walls' Eh/r: the file gives no h0, openBF computes it from the radius>"
     if len(values) == 1:
         return f"{blood} ehr={values[0]!r}"
     return f"{blood} ehr=<one of {', '.join(repr(v) for v in values)}> (the vessels' walls differ)"
