@@ -85,3 +85,15 @@ def test_broken_yaml_and_inlet_files_are_one_line(tmp_path, capsys):
     _write(tmp_path, inlet="0.0 nan\n0.5 1\n")
     refused(["convert-bc", str(tmp_path / "tree3.yaml"), "-o", str(tmp_path / "bc.yaml")], tmp_path, capsys,
             "tree3_inlet.dat", "two finite rows")
+
+
+def test_the_benchmark_adan56_network_converts(shared_data):
+    """ADAN56 (tapered vessels, no h0, `outlet: wk3`): 31 Windkessels, the file's numbers in CGS."""
+    path = shared_data / "oned_benchmark_boileau2015" / "adan56" / "openBF_params" / "adan56.yaml"
+    c = read_openbf_conditions(path)
+    assert len(c.outlets) == 31 and c.walls == ()
+    spec = yaml.safe_load(path.read_text())
+    first = next(v for v in spec["network"] if v.get("outlet") == "wk3")
+    bc = c.outlets[first["label"]]
+    assert (bc.Rp, bc.C, bc.Rd) == pytest.approx((float(first["R1"]) * 1e-5, float(first["Cc"]) * 1e5,
+                                                  float(first["R2"]) * 1e-5), rel=1e-15)
