@@ -8,12 +8,15 @@ max |r| < atol.
 
 The Jacobian is factorised once and reused across iterations and steps for as long as Newton
 keeps converging fast with it (a network without stenoses or valves never refactorises); a
-step that stalls is redone with fresh Jacobians.
+step that stalls is redone with fresh Jacobians. The last few factorisations are kept, keyed on
+what they depend on (see ``_point_key``), so that going back to one (a restored state, a
+shortened step then a full one) costs no new factorisation.
 """
 from __future__ import annotations
 
 import importlib
 import math
+from collections import OrderedDict
 
 import numpy as np
 
@@ -25,6 +28,8 @@ from .block import Context
 _STALL_RATIO = 0.3
 #: refactorise at the start of a step when the previous step needed more iterations than this
 _SLOW_STEP = 4
+#: factorisations kept for reuse (numpy path)
+_KEPT_FACTORS = 4
 
 
 class NewtonDivergence(InputError):
@@ -99,24 +104,72 @@ class GeneralizedAlpha:
         self._factor: _Factor | None = None
         self._factor_key: tuple[float, bool] | None = None
         self.factor_point: tuple | None = None
+        #: ``_point_key`` of the factorisation held (the compiled path's, or ``_factor``)
+        self._held: tuple | None = None
+        #: the last factorisations (numpy path), by ``_point_key``, valid for the current parameters
+        self._kept: OrderedDict[tuple, _Factor] = OrderedDict()
         #: Newton iterations of the last converged step (part of a saved state)
         self.last_iterations = 0
 
     def invalidate(self) -> None:
-        """Drop the factorisation (after parameters change)."""
+        """Drop the factorisations, the held one and the kept ones (after parameters change)."""
+        self._kept.clear()
+        self.release()
+
+    def release(self) -> None:
+        """Hold no factorisation (the next step factorises as the first one does); the kept
+        ones stay valid."""
         self._factor = None
         self._factor_key = None
+        self._held = None
         self.factor_point = None
+
+    def _point_key(self, y_af: np.ndarray, ydot_am: np.ndarray, t_eval: float, dt: float, steady: bool) -> tuple:
+        """What a factorisation depends on besides the parameters: dt [s] and the mode (steady
+        start or not), and, when some block is nonlinear, the point (y_af, ydot_am, t_eval [s])
+        and hence the switches there; the exact bits of each."""
+        if not self.assembly.general:
+            return (dt, steady)
+        return (dt, steady, t_eval, y_af.tobytes(), ydot_am.tobytes())
+
+    def restore(self, factor_point: tuple | None, period: float) -> None:
+        """Hold the factorisation taken at ``factor_point`` (y_af, ydot_am, t_eval, dt, steady;
+        None: none), as a saved state says, under the current parameters. The one held or a
+        kept one is reused when its key is the same: the same matrix, hence the same bits, as
+        a new factorisation."""
+        if factor_point is None:
+            self.release()
+            return
+        y_af, ydot_am, t_eval, dt, steady = factor_point
+        key = self._point_key(y_af, ydot_am, t_eval, dt, steady)
+        if self.compiled is None and key in self._kept:
+            self._factor = self._kept[key]
+            self._kept.move_to_end(key)
+        elif key != self._held:
+            self.factorise(y_af, ydot_am, Context(t_eval, steady, period), dt)
+            return
+        self._held, self._factor_key = key, (dt, steady)
+        self.factor_point = (y_af.copy(), ydot_am.copy(), t_eval, dt, steady)
 
     def factorise(self, y_af: np.ndarray, ydot_am: np.ndarray, ctx: Context, dt: float,
                   switches: list | None = None) -> None:
         """Factorise the Jacobian at (y_af, ydot_am) (with the blocks' switches there, computed
         unless given); remembers the point so a state can restore it."""
         c_value = self.alpha_f * self.gamma * dt
+        key = self._point_key(y_af, ydot_am, ctx.t, dt, ctx.steady)
         if self.compiled is not None:
             self.compiled.factorise(y_af, ydot_am, ctx, self.alpha_m, c_value)
         else:
-            self._factor = _Factor(self.assembly.jacobian(y_af, ydot_am, ctx, self.alpha_m, c_value, switches))
+            factor = self._kept.get(key)
+            if factor is None:
+                factor = _Factor(self.assembly.jacobian(y_af, ydot_am, ctx, self.alpha_m, c_value, switches))
+                self._kept[key] = factor
+                if len(self._kept) > _KEPT_FACTORS:
+                    self._kept.popitem(last=False)
+            else:
+                self._kept.move_to_end(key)
+            self._factor = factor
+        self._held = key
         self._factor_key = (dt, ctx.steady)
         self.factor_point = (y_af.copy(), ydot_am.copy(), ctx.t, dt, ctx.steady)
 
@@ -141,6 +194,7 @@ class GeneralizedAlpha:
             self._factor_key != key, self.last_iterations, (_STALL_RATIO, _SLOW_STEP))
         if factorisations:
             self._factor_key = key
+            self._held = self._point_key(fy, fyd, ctx.t, dt, steady)
             self.factor_point = (fy, fyd, ctx.t, dt, steady)
         if diverged:
             finite = np.isfinite(r)

@@ -15,7 +15,7 @@ import numpy as np
 from ..network.model import Network
 from ..network.topology import blocks
 from .assembly import Assembly
-from .block import Context, Ramp
+from .block import Ramp
 from .generalized_alpha import GeneralizedAlpha
 from .parameters import Series, series_or_constant
 
@@ -24,6 +24,11 @@ _INPUT_KEY = {"FLOW": "Q", "PRESSURE": "P"}
 #: steps and step size of the reference's steady start: 31 steps of a tenth of the period
 STEADY_STEPS = 31
 STEADY_FRACTION = 0.1
+
+
+def _same(a: float | None, b: float | None) -> bool:
+    """Whether two values are the same float bit for bit (0.0 and -0.0 differ; None is no value)."""
+    return a is not None and b is not None and float(a).hex() == float(b).hex()
 
 
 def cardiac_period(network: Network) -> float:
@@ -129,6 +134,8 @@ class Simulator:
                 self._where[name] = (g, i)
         self._inputs: dict[str, Ramp] = {}
         self._tuned: dict[str, float] = {}
+        #: the network's own value of every parameter tuned so far ("block\x1fkey" -> value)
+        self._untuned: dict[str, object] = {}
         self.t = 0.0
         self.y, self.ydot = self._initial_condition()
 
@@ -222,7 +229,20 @@ class Simulator:
         if g.constant and g.block.nonlinear_mask()[i]:
             g.block.set_parameter(i, key, old)
             raise ValueError(f"setting {block_name}.{key} would make a linear block nonlinear; not tunable")
-        self._tuned[f"{block_name}\x1f{key}"] = float(value)
+        name = f"{block_name}\x1f{key}"
+        self._untuned.setdefault(name, old)
+        self._tuned[name] = float(value)
+        self._parameter_changed(g, key)
+
+    def _untune(self, name: str) -> None:
+        """Give a tuned parameter ("block\x1fkey") the network's own value back."""
+        block_name, key = name.split("\x1f")
+        g, i = self._where[block_name]
+        g.block.set_parameter(i, key, self._untuned[name])
+        del self._tuned[name]
+        self._parameter_changed(g, key)
+
+    def _parameter_changed(self, g, key: str) -> None:
         offset = key in g.block.offset_params
         self.assembly.changed(coefficients=not offset)
         if not offset:
@@ -255,24 +275,37 @@ class Simulator:
         )
 
     def set_state(self, state: SimulatorState) -> None:
-        for key, value in state.parameters.items():
-            block_name, name = key.split("\x1f")
-            self.set_parameter(block_name, name, value)
-        for bc_name in list(self._inputs):
-            if bc_name not in state.inputs:
-                self.clear_input(bc_name)
+        """Resume from ``state`` (saved by this simulator or by another of the same network):
+        the next steps give the same bits as the steps that followed the save. Parameters
+        tuned since the save get their saved (or the network's own) values back. Only what
+        differs from the current values is set again, so the linear coefficients are rebuilt
+        and the Jacobian refactorised only when a parameter or an initial-state value changed,
+        or when the saved factorisation is not the one held or kept (``GeneralizedAlpha.restore``)."""
+        for name in [k for k in self._tuned if k not in state.parameters]:
+            self._untune(name)
+        for name, value in state.parameters.items():
+            if not _same(self._tuned.get(name), value):
+                block_name, key = name.split("\x1f")
+                self.set_parameter(block_name, key, value)
+        for bc_name in [k for k in self._inputs if k not in state.inputs]:
+            self.clear_input(bc_name)
         for bc_name, (value, slope, t0) in state.inputs.items():
-            self._apply_input(bc_name, Ramp(value, slope, t0))
+            ramp = self._inputs.get(bc_name)
+            if ramp is None or not all(map(_same, (ramp.value, ramp.slope, ramp.t0), (value, slope, t0))):
+                self._apply_input(bc_name, Ramp(value, slope, t0))
+        initial_changed = False
         for block_name, values in state.initial.items():
             g, i = self._where[block_name]
-            g.block.set_initial_of(i, values)
-        self.assembly.changed()
+            current = g.block.initial_of(i)
+            if any(not _same(current.get(k), v) for k, v in values.items()):
+                g.block.set_initial_of(i, values)
+                initial_changed = True
+        if initial_changed:
+            self.assembly.changed()
+            self.integrator.invalidate()
         self.t, self.y, self.ydot = state.t, state.y.copy(), state.ydot.copy()
-        self.integrator.invalidate()
         self.integrator.last_iterations = state.last_iterations
-        if state.factor_point is not None:
-            y_af, ydot_am, t_eval, dt, steady = state.factor_point
-            self.integrator.factorise(y_af, ydot_am, Context(t_eval, steady, self.period), dt)
+        self.integrator.restore(state.factor_point, self.period)
 
     # -- diagnostics ---------------------------------------------------------------------
     def series_parameters(self, block_name: str) -> dict[str, Series]:
