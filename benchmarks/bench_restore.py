@@ -46,6 +46,8 @@ def restore_cost(network, calls: int, backend: str) -> dict:
     saved = sim.get_state()
     sim.step()
     expected = sim.y.copy()
+    sim.set_state(saved)  # a first restore and step outside the timing: the compiled path's kernels
+    sim.step()
     restore = step = 0.0
     for _ in range(calls):
         start = time.perf_counter()

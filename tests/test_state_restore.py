@@ -34,8 +34,8 @@ class FactorCount:
         monkeypatch.setattr(generalized_alpha, "_Factor", counted)
 
 
-def started(kind: str) -> Simulator:
-    sim = Simulator(NETWORKS[kind](), backend="numpy")
+def started(kind: str, backend: str = "numpy") -> Simulator:
+    sim = Simulator(NETWORKS[kind](), backend=backend)
     sim.initialize()
     for _ in range(9):
         sim.step()
@@ -113,3 +113,19 @@ def test_a_parameter_changed_between_save_and_restore_is_undone(kind, monkeypatc
     run(sim, repeats=1)
     sim.set_state(saved)
     assert_same(run(sim), expected)
+
+
+@pytest.mark.parametrize("kind", sorted(NETWORKS))
+def test_the_compiled_path_replays_from_a_restore_bit_for_bit(kind):
+    pytest.importorskip("numba")
+    sim = started(kind, "numba")
+    saved = sim.get_state()
+    expected = run(sim)
+    for fraction in PATTERN:
+        sim.set_state(saved)
+        sim.step(sim.dt * fraction)
+    sim.set_state(saved)
+    assert_same(run(sim), expected)
+    fresh = Simulator(NETWORKS[kind](), backend="numba")
+    fresh.set_state(SimulatorState.from_bytes(saved.to_bytes()))
+    assert_same(run(fresh), expected)
