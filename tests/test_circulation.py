@@ -22,11 +22,12 @@ from rom2fmu.fmu.couple import couple
 from rom2fmu.fmu.export import build_fmu
 from rom2fmu.fmu.heart import build_heart_fmu
 from rom2fmu.fmu.monolithic import monolithic_fmu
-from rom2fmu.fmu.outlet import build_rcr_fmu, rcr_network
+from rom2fmu.fmu.outlet import rcr_network
 from rom2fmu.network.svzerod_json import load_network, network_from_dict, network_to_dict
 from rom2fmu.physics import MMHG
 from rom2fmu.solver.simulator import Simulator
 from testkit.demo_network import demo_network
+from testkit.outlet_parts import external_outlet_parts
 
 BEATS = 10
 PERIOD = CirculationParameters().period
@@ -200,14 +201,9 @@ def test_tuned_heart_and_outlet_fmus(heart, builtin_loop, tmp_path):
     """Outlet FMUs of the network's own RCRs drain into the heart like its RCRs; a tuned heart
     parameter is the reference with that value."""
     network = demo_network()
-    build_fmu(network, tmp_path / "netx.fmu", outlets_external=True)
-    caps = [v.outlet_bc for v in network.vessels if v.outlet_bc]
-    outlets = {}
-    for cap in caps:
-        v = network.boundary_condition(cap).values
-        build_rcr_fmu(tmp_path / f"{cap}.fmu", v["Rp"], v["C"], v["Rd"], v["Pd"])
-        outlets[cap] = tmp_path / f"{cap}.fmu"
-    loop = couple(heart, tmp_path / "netx.fmu", tmp_path / "loop.fmu", outlets=outlets)
+    netx, outlets = external_outlet_parts(network, tmp_path)
+    caps = list(outlets)
+    loop = couple(heart, netx, tmp_path / "loop.fmu", outlets=outlets)
     names = {v.name for v in fmpy.read_model_description(str(loop)).modelVariables}
     assert {f"{caps[0]}.RCR.Rp", f"{caps[0]}.RCR.Rd", "heart.Elv_s", "heart.root.R", "heart.period"} <= names
     assert f"{caps[0]}.RCR.Pd" not in names  # the right atrium is the distal pressure now

@@ -21,10 +21,11 @@ from rom2fmu.closed_loop.reference import run_monolithic
 from rom2fmu.errors import InputError
 from rom2fmu.fmu.couple import couple
 from testkit.demo_network import demo_network
+from testkit.outlet_parts import external_outlet_parts
 from rom2fmu.fmu.export import build_fmu
 from rom2fmu.fmu.heart import build_heart_fmu
 from rom2fmu.fmu.monolithic import monolithic_fmu
-from rom2fmu.fmu.outlet import build_rcr_fmu, rcr_network
+from rom2fmu.fmu.outlet import rcr_network
 from rom2fmu.network.svzerod_json import load_network, network_from_dict
 from rom2fmu.physics import MMHG
 
@@ -87,14 +88,9 @@ def test_outlet_models_and_tuned_parameters(heart, tmp_path):
     """External outlets closed by outlet FMUs of the network's own RCRs are the network with its
     RCRs; a tuned heart parameter and a new period are the reference with that heart."""
     network = demo_network()
-    build_fmu(network, tmp_path / "netx.fmu", outlets_external=True)
-    caps = [v.outlet_bc for v in network.vessels if v.outlet_bc]
-    outlets = {}
-    for cap in caps:
-        v = network.boundary_condition(cap).values
-        build_rcr_fmu(tmp_path / f"{cap}.fmu", v["Rp"], v["C"], v["Rd"], v["Pd"])
-        outlets[cap] = tmp_path / f"{cap}.fmu"
-    loop = couple(heart, tmp_path / "netx.fmu", tmp_path / "loop.fmu", outlets=outlets)
+    netx, outlets = external_outlet_parts(network, tmp_path)
+    caps = list(outlets)
+    loop = couple(heart, netx, tmp_path / "loop.fmu", outlets=outlets)
     names = {v.name for v in fmpy.read_model_description(str(loop)).modelVariables}
     assert {f"network.Q_{caps[0]}", f"{caps[0]}.P_in", f"{caps[0]}.RCR.Rp", "heart.LV.Emax", "heart.period"} <= names
     p = HeartParameters(period=1.0, points_per_cycle=1001, Emax=1.3 * HeartParameters().Emax)
