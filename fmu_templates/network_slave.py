@@ -49,7 +49,7 @@ class Rom2fmuNetworkSlave(SlaveCalls, Fmi2Slave, ValueSetters):
             sys.path.remove(resources)
         files = read_files(resources)
         spec, self._network_data = files["spec"], files["network"]
-        self.sim = Simulator(network_from_dict(self._network_data))
+        self.sim = Simulator(network_from_dict(self._network_data), open_ended=True)
         self._dt = float(spec["dt"])
         self._t0 = self._time = 0.0
         self._stop = math.inf
@@ -144,6 +144,7 @@ class Rom2fmuNetworkSlave(SlaveCalls, Fmi2Slave, ValueSetters):
         except Exception as err:  # e.g. a period shorter than the contraction
             self._refuse(f"fixed parameters: {err}")
             return
+        self._plan()
         try:
             for vr, bc, key, network_value in self._params:
                 if self._v[vr] != network_value:  # a changed parameter costs the solver more per step
@@ -170,6 +171,14 @@ class Rom2fmuNetworkSlave(SlaveCalls, Fmi2Slave, ValueSetters):
         extrapolate = self._extrapolation_vr is not None and self._v[self._extrapolation_vr] != 0.0
         self._remembered = self._driven if extrapolate else ()  # none: _last_time stays None
 
+    def _plan(self):
+        """Choose the Newton step's path for the run to the stop time (the compiled one when
+        this Python has numba and the run is long enough to repay its start, see
+        solver/compiled.py) and log which runs."""
+        steps = None if math.isinf(self._stop) else math.ceil((self._stop - self._time) / self._dt)
+        backend = self.sim.plan(steps)
+        self.log(f"{self.instance_name}: Newton step: {backend}", Fmi2Status.ok, "logAll")
+
     def _network_built_from(self):
         """The values of the fixed parameters that are part of the network's definition."""
         return tuple(float(self._v[vr]) for vr, _ in self._network_values)
@@ -181,7 +190,7 @@ class Rom2fmuNetworkSlave(SlaveCalls, Fmi2Slave, ValueSetters):
         if built != self._built:
             data = edited_network(self._network_data, [paths for _, paths in self._network_values], built)
             names = ", ".join(self._names[vr] for vr, _ in self._network_values)
-            self.sim = Simulator(network_from_dict(data, source=f"the network with {names} as set"))
+            self.sim = Simulator(network_from_dict(data, source=f"the network with {names} as set"), open_ended=True)
             self._built = built
 
     @guarded(None)
@@ -312,7 +321,10 @@ class Rom2fmuNetworkSlave(SlaveCalls, Fmi2Slave, ValueSetters):
 
     def _restore(self, state):
         self._v[:] = state.values  # in place: the loader holds the arrays' addresses
+        sim = self.sim
         self._rebuild_network(state.built)
+        if self.sim is not sim:
+            self._plan()
         if state.mode >= STEPPING:  # parameters the state's solver had, also those it never tuned
             for vr, bc, key, _ in self._params:
                 if self.sim.get_parameter(bc, key) != state.values[vr]:

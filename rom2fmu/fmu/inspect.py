@@ -1,6 +1,7 @@
 """``rom2fmu info net.fmu``: the interface of an FMU as text (any FMI 2.0 FMU, via fmpy)."""
 from __future__ import annotations
 
+import json
 import os
 import zipfile
 
@@ -26,14 +27,37 @@ def _commands(path: str | os.PathLike[str], names: set[str]) -> list[str]:
 
 
 def _solver_path(path: str | os.PathLike[str]) -> str:
-    """Which Newton step the FMU's copy of the solver runs (its resources say what it carries)."""
+    """Which Newton step the FMU's copy of the solver runs: judged from what it carries, its
+    network and whether its compiled kernels are cached on this machine (solver/compiled.py
+    decides the same way at fmi2ExitInitializationMode, from the master's stop time)."""
+    from rom2fmu.network.svzerod_json import network_from_dict  # noqa: PLC0415 - rom2fmu FMUs only
+    from rom2fmu.solver import compiled, kernel_cache  # noqa: PLC0415
+    from rom2fmu.solver.assembly import Assembly  # noqa: PLC0415
+    from rom2fmu.solver.simulator import cardiac_period  # noqa: PLC0415
+
     with zipfile.ZipFile(path) as archive:
-        names = archive.namelist()
-    if not any(n.startswith("resources/") and n.endswith("/solver/generalized_alpha.py") for n in names):
+        names = set(archive.namelist())
+        if "resources/interface.json" not in names or "resources/network.json" not in names:
+            return "not a rom2fmu network FMU"
+        package = json.loads(archive.read("resources/interface.json")).get("package", "")
+        network = json.loads(archive.read("resources/network.json"))
+    if f"resources/{package}/solver/generalized_alpha.py" not in names:
         return "not a rom2fmu network FMU"
-    if any(n.startswith("resources/") and n.endswith("/solver/compiled.py") for n in names):
-        return "compiled (numba) when the host's Python has numba, else numpy"
-    return "numpy (the FMU carries the numpy path only)"
+    if f"resources/{package}/solver/compiled.py" not in names:
+        return "numpy (the FMU carries the numpy path only)"
+    net = network_from_dict(network)
+    assembly = Assembly(net, cardiac_period(net))
+    if not assembly.general:
+        return "numpy (a network of linear blocks: factorised once, one solve per step)"
+    per_step = compiled.NUMPY_STEP_COST[0] + compiled.NUMPY_STEP_COST[1] * assembly.size
+    warm = kernel_cache.is_warm(package)
+    start = compiled.COMPILED_START if warm else compiled.COMPILED_FIRST_START
+    cache = kernel_cache.cache_root() / package
+    kernels = ("its kernels are cached on this machine" if warm
+               else f"the first such start on this machine compiles its kernels, about {start:g} s")
+    return (f"compiled (numba) for runs of more than about {start / per_step:,.0f} steps when the host's Python "
+            f"has numba ({kernels}, in {cache}), else numpy; ROM2FMU_SOLVER=numba or =numpy in the host's "
+            f"environment forces one")
 
 
 def describe_fmu(path: str | os.PathLike[str]) -> str:

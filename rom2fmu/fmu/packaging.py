@@ -83,9 +83,12 @@ FMI_HEADERS = Path(__import__("fmpy").__file__).resolve().parent / "c-code"
 
 #: What an FMU carries of rom2fmu, relative to rom2fmu/: these modules, every module they
 #: import relatively, and the __init__.py of each package on the way. The one place that decides.
-CARRIED_ROOTS: tuple[str, ...] = ("errors.py", "network/model.py", "network/svzerod_json.py", "solver/simulator.py")
-#: Top-level modules the carried code may import absolutely (besides the standard library).
-CARRIED_THIRD_PARTY = frozenset({"numpy", "scipy"})
+CARRIED_ROOTS: tuple[str, ...] = ("errors.py", "network/model.py", "network/svzerod_json.py", "solver/simulator.py",
+                                  "solver/compiled.py")
+#: Top-level modules the carried code may import absolutely (besides the standard library):
+#: numpy and scipy, and numba, which only the compiled Newton step imports, when the host's
+#: Python has it (``compiled.numba_available``; else the FMU runs the numpy path).
+CARRIED_THIRD_PARTY = frozenset({"numpy", "scipy", "numba"})
 PACKAGE_PLACEHOLDER = "__ROM2FMU_PACKAGE__"
 
 
@@ -120,7 +123,7 @@ def carried_sources() -> list[Path]:
     """The rom2fmu modules an FMU carries (paths relative to rom2fmu/), import-closed.
 
     Raises RuntimeError if one of them imports anything but the standard library, numpy,
-    scipy or another carried module: the FMU must run in a host with only numpy and scipy.
+    scipy, numba (the compiled path's, optional) or another carried module: the FMU must run in a host with only numpy and scipy.
     """
     todo: list[Path] = []
     for pattern in CARRIED_ROOTS:
@@ -139,7 +142,7 @@ def carried_sources() -> list[Path]:
         bad = sorted(absolute - allowed)
         if bad:
             raise RuntimeError(f"rom2fmu/{rel} imports {', '.join(bad)}: the FMU's solver copy may "
-                               f"import only the standard library, numpy, scipy and relative modules")
+                               f"import only the standard library, numpy, scipy, numba and relative modules")
         todo += sorted(relative - seen)
     return sorted(seen)
 

@@ -6,7 +6,8 @@ nonlinear or time-dependent blocks when numba imports, the run is not short (``s
 equations can be recorded (``trace.py``); else ``"numpy"``, the pure
 numpy/scipy path of ``assembly.py`` (``compiled_unavailable`` says why).
 ``ROM2FMU_SOLVER=numpy`` (or ``backend="numpy"``) forces the numpy path. An FMU's copy of
-the solver does not carry this module and runs the numpy path.
+the solver carries this module too and runs it when the host's Python has numba; its kernels
+are cached per user, not beside the unpacked copy (``kernel_cache.py``).
 """
 from __future__ import annotations
 
@@ -18,6 +19,7 @@ import numpy as np
 from ..errors import InputError
 from .assembly import Assembly
 from .block import Context, Ramp
+from .kernel_cache import is_warm, use_stable_cache
 from .parameters import Series
 from .trace import UntraceableError, param_vector, trace_group
 
@@ -27,6 +29,9 @@ COMPILED_MAX_SIZE = 400
 #: kernels) and a numpy Newton step's cost [s] (fixed, per unknown) on a nonlinear network,
 #: as measured on the development machine: runs estimated to take less on numpy stay there
 COMPILED_START = 0.8
+#: the compiled path's first start in an FMU on a machine [s]: numba compiles the kernels
+#: (then caches them, ``kernel_cache.py``)
+COMPILED_FIRST_START = 20.0
 NUMPY_STEP_COST = (80e-6, 1.5e-6)
 BACKENDS = ("numba", "numpy")
 
@@ -52,20 +57,25 @@ def compiled_unavailable(assembly: Assembly) -> str | None:
             compiled.pack(Context(0.0, steady, assembly.period))
     except UntraceableError as exc:
         return f"a block's equations cannot be compiled ({exc})"
+    except Exception as exc:  # numba imports but its kernels do not load (a broken install)
+        return f"numba's kernels do not load ({type(exc).__name__}: {exc})"
     return None
 
 
 def short_run(assembly: Assembly, steps: int | None) -> str | None:
     """Why a run of ``steps`` time steps ends sooner on the numpy path, which starts at once,
-    than on the compiled one, which first imports numba and loads its cached kernels (None
-    when it does not, or the run's length is not known, as in an FMU)."""
+    than on the compiled one, which first imports numba and loads its cached kernels, or, in
+    an FMU whose kernels are not cached yet, compiles them (None when it does not, or the
+    run's length is not known)."""
     if steps is None:
         return None
     estimate = steps * (NUMPY_STEP_COST[0] + NUMPY_STEP_COST[1] * assembly.size)
-    if estimate >= COMPILED_START:
+    warm = is_warm(__package__)
+    start = COMPILED_START if warm else COMPILED_FIRST_START
+    if estimate >= start:
         return None
     return (f"a short run ({steps} steps: about {estimate:.2g} s on numpy, less than the compiled path's "
-            f"start-up of about {COMPILED_START:g} s)")
+            f"start-up of about {start:g} s{'' if warm else ', compiling its kernels'})")
 
 
 def backend_for(assembly: Assembly, requested: str | None = None, steps: int | None = None) -> str:
@@ -140,6 +150,7 @@ class CompiledNetwork:
     additive terms vary in time), and their values at each call."""
 
     def __init__(self, assembly: Assembly) -> None:
+        use_stable_cache(__package__)
         from . import kernels  # noqa: PLC0415 - numba is imported only when this path runs
 
         self.kernels = kernels

@@ -12,7 +12,7 @@ step that stalls is redone with fresh Jacobians.
 """
 from __future__ import annotations
 
-import importlib
+import logging
 import math
 
 import numpy as np
@@ -20,6 +20,8 @@ import numpy as np
 from ..errors import InputError
 from .assembly import Assembly
 from .block import Context
+
+log = logging.getLogger("rom2fmu")
 
 #: refactorise when an iteration reduces the residual by less than this factor
 _STALL_RATIO = 0.3
@@ -40,15 +42,9 @@ class NewtonDivergence(InputError):
 
 
 def _compiled_path(assembly: Assembly, backend: str | None, steps: int | None):
-    """(backend name, the compiled network or None). The compiled path is imported by name:
-    an FMU's copy of the solver carries only the numpy path (numba is optional there, and its
-    on-disk cache would be rebuilt at every instantiation), so its absence means numpy."""
-    try:
-        compiled = importlib.import_module(f"{__package__}.compiled")
-    except ImportError:
-        if backend == "numba":
-            raise ValueError("this copy of the solver has no compiled path; use backend='numpy'") from None
-        return "numpy", None
+    """(backend name, the compiled network or None)."""
+    from . import compiled  # noqa: PLC0415 - read only when a network is solved
+
     name = compiled.backend_for(assembly, backend, steps)
     return name, (compiled.CompiledNetwork(assembly) if name == "numba" else None)
 
@@ -90,7 +86,8 @@ class GeneralizedAlpha:
         self.assembly = assembly
         #: which path runs the Newton step: "numba" (compiled.py) or "numpy" (below); ``steps``:
         #: the run's length if known (a short run stays on numpy, see ``compiled.short_run``)
-        self.backend, self.compiled = _compiled_path(assembly, backend, steps)
+        self._requested = backend
+        self.choose_backend(steps)
         self.alpha_m = 0.5 * (3.0 - rho_infty) / (1.0 + rho_infty)
         self.alpha_f = 1.0 / (1.0 + rho_infty)
         self.gamma = 0.5 + self.alpha_m - self.alpha_f
@@ -101,6 +98,14 @@ class GeneralizedAlpha:
         self.factor_point: tuple | None = None
         #: Newton iterations of the last converged step (part of a saved state)
         self.last_iterations = 0
+
+    def choose_backend(self, steps: int | None) -> None:
+        """Choose the Newton step's path (the requested one, else by ``compiled.backend_for``)
+        for a run of ``steps`` time steps (None: not known); before the first step."""
+        self.backend, self.compiled = _compiled_path(self.assembly, self._requested, steps)
+        #: whether a compiled step has run (the first one compiles, or loads numba's cache)
+        self._compiled_ran = False
+        self.invalidate()
 
     def invalidate(self) -> None:
         """Drop the factorisation (after parameters change)."""
@@ -123,8 +128,25 @@ class GeneralizedAlpha:
     def step(self, y: np.ndarray, ydot: np.ndarray, t: float, dt: float, steady: bool = False,
              period: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
         """Advance (y, ydot) at time t by dt; returns the new (y, ydot)."""
+        if self.compiled is not None and not self._compiled_ran:
+            try:
+                result = self._step_on(self._compiled_newton, y, ydot, t, dt, steady, period)
+            except NewtonDivergence:
+                raise
+            except Exception as err:  # numba could not compile here: the numpy path takes over
+                log.warning("the compiled Newton step failed (%s: %s); running the numpy path",
+                            type(err).__name__, err)
+                self.compiled, self.backend = None, "numpy"
+                self.invalidate()
+            else:
+                self._compiled_ran = True
+                return result
+        return self._step_on(self._newton if self.compiled is None else self._compiled_newton,
+                             y, ydot, t, dt, steady, period)
+
+    def _step_on(self, newton, y, ydot, t, dt, steady, period):
+        """``step`` on one path (``_newton`` or ``_compiled_newton``)."""
         asm = self.assembly
-        newton = self._newton if self.compiled is None else self._compiled_newton
         try:
             return newton(y, ydot, t, dt, steady, period, exact=asm.exact_newton)
         except NewtonDivergence:

@@ -105,17 +105,26 @@ class Simulator:
     (for coupled networks: external_step_size / (number_of_time_pts - 1)). ``backend``: which
     path runs the Newton step, ``"numba"`` (compiled) or ``"numpy"``; by default the compiled
     one when it can run and the network's run (``planned_steps``) is not short (see
-    ``compiled.backend_for``); ``self.backend`` says which runs.
+    ``compiled.backend_for``); ``self.backend`` says which runs. ``open_ended``: the run's
+    length is the caller's (an FMU's master): the numpy path runs (unless ``backend`` says
+    otherwise) until ``plan`` chooses for the run.
     """
 
-    def __init__(self, network: Network, dt: float | None = None, backend: str | None = None) -> None:
+    @property
+    def backend(self) -> str:
+        """The path that runs the Newton step: "numba" or "numpy" (also after the compiled one
+        failed to compile and handed over)."""
+        return self.integrator.backend
+
+    def __init__(self, network: Network, dt: float | None = None, backend: str | None = None,
+                 open_ended: bool = False) -> None:
         self.network = network
         sim = network.simulation_parameters
         self.period = cardiac_period(network)
         self.assembly = Assembly(network, self.period)
         self.integrator = GeneralizedAlpha(self.assembly, sim.rho_infty, sim.absolute_tolerance,
-                                           sim.maximum_nonlinear_iterations, backend, planned_steps(network))
-        self.backend = self.integrator.backend
+                                           sim.maximum_nonlinear_iterations, backend,
+                                           0 if open_ended else planned_steps(network))
         if dt is None:
             if sim.coupled_simulation:
                 dt = sim.external_step_size / (sim.number_of_time_pts - 1)
@@ -163,6 +172,12 @@ class Simulator:
                 y[k] = q_all
             ydot[k] = icd.get(name, 0.0)
         return y, ydot
+
+    def plan(self, steps: int | None) -> str:
+        """Choose the Newton step's path for a run of ``steps`` time steps after the steady
+        start (None: not known) and return it; before ``initialize``."""
+        self.integrator.choose_backend(None if steps is None else steps + STEADY_STEPS)
+        return self.backend
 
     def initialize(self, steady: bool | None = None) -> None:
         """t = 0, the network's initial condition, then (by default as the network says) the
