@@ -174,7 +174,8 @@ class Rom2fmuNetworkSlave(SlaveCalls, Fmi2Slave, ValueSetters):
     def _plan(self):
         """Choose the Newton step's path for the run to the stop time (the compiled one when
         this Python has numba and the run is long enough to repay its start, see
-        solver/compiled.py) and log which runs."""
+        solver/compiled.py) and log which runs. The run is counted in the FMU's own time steps:
+        a master communicating more often takes more, so this is a lower bound."""
         steps = None if math.isinf(self._stop) else math.ceil((self._stop - self._time) / self._dt)
         backend = self.sim.plan(steps)
         self.log(f"{self.instance_name}: Newton step: {backend}", Fmi2Status.ok, "logAll")

@@ -64,15 +64,3 @@ def test_dense_and_sparse_numpy_solves_agree(monkeypatch):
     worst = max(float(np.max(np.abs(dense[k] - sparse[k]) / (1.0 + np.abs(sparse[k]))))
                 for k in sparse.names if k not in ("name", "time"))
     assert worst <= 1e-12
-
-
-def test_fmu_info_states_the_path_it_runs(tmp_path):
-    """An FMU carries the numpy path alone (numba's cache would be rebuilt at every
-    instantiation from the unpacked copy), and ``rom2fmu info X.fmu`` says so."""
-    from rom2fmu.fmu.export import build_fmu
-    from rom2fmu.fmu.inspect import describe_fmu
-
-    path = tmp_path / "net.fmu"
-    build_fmu(network_from_dict(binary_tree(2, stenosis=True, seed=1, pts_per_cycle=101, cycles=1)), path,
-              with_loader=False)
-    assert "  Newton step: numpy (the FMU carries the numpy path only)" in describe_fmu(path).splitlines()

@@ -1,0 +1,110 @@
+"""The compiled Newton step inside a network FMU: the numpy FMU's results to 1e-12 on a stenosed
+network through fmpy, numba's cache in one per-user folder (not beside the unpacked copy), the
+numpy path in a Python without numba, and ``rom2fmu info`` stating which path runs."""
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rom2fmu.fmu.export import build_fmu
+from rom2fmu.fmu.inspect import describe_fmu
+from rom2fmu.network.svzerod_json import network_from_dict
+from testkit.trees import binary_tree
+
+pytest.importorskip("numba")
+
+ROOT = Path(__file__).resolve().parents[1]
+#: run by a fresh Python: simulate the FMU (argv 1) to argv 2 s at 1 ms; print the outputs and
+#: whether the FMU's compiled kernels were imported; argv 3 "hide": a Python without numba
+RUN = """
+import json, sys
+if sys.argv[3] == "hide":
+    sys.modules["numba"] = None  # import numba raises ImportError, as where it is not installed
+import fmpy
+result = fmpy.simulate_fmu(sys.argv[1], stop_time=float(sys.argv[2]), output_interval=1e-3,
+                           start_values={"inflow_source": 1})
+print(json.dumps({"kernels": any(m.endswith(".solver.kernels") for m in sys.modules),
+                  "outputs": [list(map(float, row)) for row in result]}))
+"""
+
+
+def outputs(result) -> np.ndarray:
+    return np.array([[float(v) for v in row] for row in result])
+
+
+def worst(a: np.ndarray, b: np.ndarray) -> float:
+    return float(np.max(np.abs(a - b) / (1.0 + np.abs(b))))
+
+
+@pytest.fixture(scope="module")
+def stenosed(tmp_path_factory, request):
+    """A stenosed tree's FMU and the folder its kernels are cached in (kept across test runs in
+    pytest's cache: the first run compiles them, about 20 s)."""
+    path = tmp_path_factory.mktemp("fmu") / "stenosed.fmu"  # time step 1 ms
+    build_fmu(network_from_dict(binary_tree(2, stenosis=True, seed=1, pts_per_cycle=1001, cycles=1)), path)
+    return path, request.config.cache.mkdir("rom2fmu_numba")
+
+
+def run(fmu: Path, stop: float, cache: Path, solver: str | None = None, hide: bool = False) -> dict:
+    env = {k: v for k, v in os.environ.items() if k != "ROM2FMU_SOLVER"}
+    env.update(ROM2FMU_CACHE_DIR=str(cache), PYTHONPATH=os.pathsep.join([str(ROOT), env.get("PYTHONPATH", "")]))
+    if solver:
+        env["ROM2FMU_SOLVER"] = solver
+    proc = subprocess.run([sys.executable, "-c", RUN, str(fmu), repr(stop), "hide" if hide else "show"],
+                          capture_output=True, text=True, env=env, timeout=600, check=True)
+    answer = json.loads(proc.stdout.strip().splitlines()[-1])
+    answer["outputs"] = np.array(answer["outputs"])
+    return answer
+
+
+def test_compiled_fmu_gives_the_numpy_fmus_results_and_caches_per_user(stenosed):
+    fmu, cache = stenosed
+    package = json.loads(zipfile.ZipFile(fmu).read("resources/interface.json"))["package"]
+    compiled = run(fmu, 2.0, cache, solver="numba")
+    numpy_ = run(fmu, 2.0, cache, solver="numpy")
+    assert compiled["kernels"] and not numpy_["kernels"]
+    assert compiled["outputs"].shape == numpy_["outputs"].shape == (2001, numpy_["outputs"].shape[1])
+    assert np.ptp(numpy_["outputs"][:, 1]) > 1e3  # a pulsatile pressure, not a constant
+    assert worst(compiled["outputs"], numpy_["outputs"]) <= 1e-12
+    # the kernels are cached under the FMU's package name, not in the unpacked folder fmpy removed
+    assert any((cache / package).glob("kernels.newton_step-*.nbi"))
+    assert "its kernels are cached on this machine" in describe_fmu_with(fmu, cache)
+
+
+def test_fmu_without_numba_runs_numpy(stenosed):
+    """A run long enough for the compiled path (its kernels cached) takes it where numba
+    imports, and the numpy path, with the same results, where it does not."""
+    fmu, cache = stenosed
+    run(fmu, 0.01, cache, solver="numba")  # the kernels cached (compiled if this is the first run)
+    shown, hidden = run(fmu, 10.0, cache), run(fmu, 10.0, cache, hide=True)
+    assert shown["kernels"] and not hidden["kernels"]
+    # 10,000 steps: the two paths' rounding accumulates to about 2e-12 (1e-12 over 2,000 steps above)
+    assert worst(shown["outputs"], hidden["outputs"]) <= 1e-11
+
+
+def describe_fmu_with(fmu: Path, cache: Path) -> str:
+    os.environ["ROM2FMU_CACHE_DIR"] = str(cache)
+    try:
+        return "\n".join(line for line in describe_fmu(fmu).splitlines() if "Newton step" in line)
+    finally:
+        del os.environ["ROM2FMU_CACHE_DIR"]
+
+
+def test_info_states_the_path(tmp_path):
+    stenosed = tmp_path / "stenosed.fmu"
+    build_fmu(network_from_dict(binary_tree(2, stenosis=True, seed=1, pts_per_cycle=101, cycles=1)), stenosed,
+              with_loader=False)
+    line = describe_fmu_with(stenosed, tmp_path / "empty cache")
+    assert line.startswith("  Newton step: compiled (numba) for runs of more than about ")
+    assert "the first such start on this machine compiles its kernels, about 20 s" in line
+    linear = tmp_path / "linear.fmu"
+    build_fmu(network_from_dict(binary_tree(2, pts_per_cycle=101, cycles=1)), linear, with_loader=False)
+    assert describe_fmu_with(linear, tmp_path) == ("  Newton step: numpy (a network of linear blocks: factorised "
+                                                   "once, one solve per step)")
