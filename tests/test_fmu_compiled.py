@@ -64,7 +64,7 @@ def run(fmu: Path, stop: float, cache: Path, solver: str | None = None, hide: bo
     return answer
 
 
-def test_compiled_fmu_gives_the_numpy_fmus_results_and_caches_per_user(stenosed):
+def test_compiled_fmu_gives_the_numpy_fmus_results_and_caches_per_user(stenosed, monkeypatch):
     fmu, cache = stenosed
     package = json.loads(zipfile.ZipFile(fmu).read("resources/interface.json"))["package"]
     compiled = run(fmu, 2.0, cache, solver="numba")
@@ -75,7 +75,7 @@ def test_compiled_fmu_gives_the_numpy_fmus_results_and_caches_per_user(stenosed)
     assert worst(compiled["outputs"], numpy_["outputs"]) <= 1e-12
     # the kernels are cached under the FMU's package name, not in the unpacked folder fmpy removed
     assert any((cache / package).glob("kernels.newton_step-*.nbi"))
-    assert "its kernels are cached on this machine" in describe_fmu_with(fmu, cache)
+    assert "its kernels are cached on this machine" in newton_line(fmu, cache, monkeypatch)
 
 
 def test_fmu_without_numba_runs_numpy(stenosed):
@@ -89,22 +89,20 @@ def test_fmu_without_numba_runs_numpy(stenosed):
     assert worst(shown["outputs"], hidden["outputs"]) <= 1e-11
 
 
-def describe_fmu_with(fmu: Path, cache: Path) -> str:
-    os.environ["ROM2FMU_CACHE_DIR"] = str(cache)
-    try:
-        return "\n".join(line for line in describe_fmu(fmu).splitlines() if "Newton step" in line)
-    finally:
-        del os.environ["ROM2FMU_CACHE_DIR"]
+def newton_line(fmu: Path, cache: Path, monkeypatch) -> str:
+    """``rom2fmu info``'s Newton step line for ``fmu`` with its kernels cached in ``cache``."""
+    monkeypatch.setenv("ROM2FMU_CACHE_DIR", str(cache))
+    return "\n".join(line for line in describe_fmu(fmu).splitlines() if "Newton step" in line)
 
 
-def test_info_states_the_path(tmp_path):
+def test_info_states_the_path(tmp_path, monkeypatch):
     stenosed = tmp_path / "stenosed.fmu"
     build_fmu(network_from_dict(binary_tree(2, stenosis=True, seed=1, pts_per_cycle=101, cycles=1)), stenosed,
               with_loader=False)
-    line = describe_fmu_with(stenosed, tmp_path / "empty cache")
+    line = newton_line(stenosed, tmp_path / "empty cache", monkeypatch)
     assert line.startswith("  Newton step: compiled (numba) for runs of more than about ")
     assert "the first such start on this machine compiles its kernels, about 20 s" in line
     linear = tmp_path / "linear.fmu"
     build_fmu(network_from_dict(binary_tree(2, pts_per_cycle=101, cycles=1)), linear, with_loader=False)
-    assert describe_fmu_with(linear, tmp_path) == ("  Newton step: numpy (a network of linear blocks: factorised "
+    assert newton_line(linear, tmp_path, monkeypatch) == ("  Newton step: numpy (a network of linear blocks: factorised "
                                                    "once, one solve per step)")
