@@ -106,3 +106,25 @@ def test_info_states_the_path(tmp_path, monkeypatch):
     build_fmu(network_from_dict(binary_tree(2, pts_per_cycle=101, cycles=1)), linear, with_loader=False)
     assert newton_line(linear, tmp_path, monkeypatch) == ("  Newton step: numpy (a network of linear blocks: factorised "
                                                    "once, one solve per step)")
+
+
+def test_a_compiled_step_that_fails_hands_over_to_numpy(monkeypatch, caplog):
+    """What an FMU does where numba imports but cannot compile or load the kernels."""
+    from rom2fmu.solver import compiled
+    from rom2fmu.solver.simulator import Simulator
+
+    def fails(*args, **kwargs):
+        raise RuntimeError("no LLVM here")
+
+    net = network_from_dict(binary_tree(2, stenosis=True, seed=1, pts_per_cycle=101, cycles=1))
+    runs = {}
+    for backend in ("numba", "numpy"):
+        sim = Simulator(net, backend=backend)
+        if backend == "numba":
+            monkeypatch.setattr(compiled.CompiledNetwork, "step", fails)
+        sim.initialize()
+        runs[backend] = [sim.y.copy()] + [sim.step() or sim.y.copy() for _ in range(100)]
+        assert sim.backend == "numpy"
+    assert "the compiled Newton step failed (RuntimeError: no LLVM here); running the numpy path" in caplog.text
+    assert np.array_equal(np.array(runs["numba"]), np.array(runs["numpy"]))
+    assert np.ptp(np.array(runs["numpy"])[:, 0]) > 0.0
