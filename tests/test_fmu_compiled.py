@@ -49,7 +49,8 @@ def stenosed(tmp_path_factory, request):
     pytest's cache: the first run compiles them, about 20 s)."""
     path = tmp_path_factory.mktemp("fmu") / "stenosed.fmu"  # time step 1 ms
     build_fmu(network_from_dict(binary_tree(2, stenosis=True, seed=1, pts_per_cycle=1001, cycles=1)), path)
-    return path, request.config.cache.mkdir("rom2fmu_numba")
+    cache = getattr(request.config, "cache", None)  # None with -p no:cacheprovider: compile this run
+    return path, cache.mkdir("rom2fmu_numba") if cache else tmp_path_factory.mktemp("rom2fmu_numba")
 
 
 def run(fmu: Path, stop: float, cache: Path, solver: str | None = None, hide: bool = False) -> dict:

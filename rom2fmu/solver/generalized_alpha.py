@@ -92,6 +92,8 @@ class GeneralizedAlpha:
         #: which path runs the Newton step: "numba" (compiled.py) or "numpy" (below); ``steps``:
         #: the run's length if known (a short run stays on numpy, see ``compiled.short_run``)
         self._requested = backend
+        #: the last factorisations (numpy path), by ``_point_key``, valid for the current parameters
+        self._kept: OrderedDict[tuple, _Factor] = OrderedDict()
         self.choose_backend(steps)
         self.alpha_m = 0.5 * (3.0 - rho_infty) / (1.0 + rho_infty)
         self.alpha_f = 1.0 / (1.0 + rho_infty)
@@ -103,8 +105,6 @@ class GeneralizedAlpha:
         self.factor_point: tuple | None = None
         #: ``_point_key`` of the factorisation held (the compiled path's, or ``_factor``)
         self._held: tuple | None = None
-        #: the last factorisations (numpy path), by ``_point_key``, valid for the current parameters
-        self._kept: OrderedDict[tuple, _Factor] = OrderedDict()
         #: Newton iterations of the last converged step (part of a saved state)
         self.last_iterations = 0
 
