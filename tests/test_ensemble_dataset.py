@@ -9,6 +9,7 @@ import pandas as pd
 import pytest
 
 import rom2fmu.ensemble as ens
+from rom2fmu.ensemble.run import network_of
 from rom2fmu.errors import InputError
 from testkit.trees import binary_tree
 
@@ -82,3 +83,21 @@ def test_the_same_rows_give_the_same_results_whatever_the_chunking():
     # a row's result does not depend on which rows share its chunk
     shuffled = ens.ensemble(config(), table.iloc[[5, 2, 0, 4, 1, 3]].reset_index(drop=True), chunk_size=3).summaries
     assert same(shuffled, reference[[5, 2, 0, 4, 1, 3]]) <= SAME
+
+
+def test_a_design_without_a_seed_records_the_one_it_drew_and_resume_draws_it_again(tmp_path, caplog):
+    """No seed: a fresh one from the OS, logged and in the record, so the design can be repeated;
+    a resumed run without seed draws the recorded run's rows, not new ones."""
+    vary = ["RCR_*.Rd=lognormal(0,0.3)", "INFLOW.scale=uniform(0.8,1.2)"]
+    folder = tmp_path / "run"
+    with caplog.at_level("INFO", logger="rom2fmu"):
+        first = ens.ensemble(config(), vary=vary, n=6, chunk_size=3, dataset=folder)
+    seed = json.loads((folder / "_ensemble.json").read_text())["design"]["seed"]
+    assert isinstance(seed, int) and f"random seed {seed}" in caplog.text
+    net = network_of(config())
+    assert ens.make_design(net, vary, 6).seed != seed  # each run without a seed draws its own
+    pd.testing.assert_frame_equal(ens.make_design(net, vary, 6, seed=seed).samples, first.design.samples)
+    (folder / "part-000000003.parquet").unlink()
+    again = ens.ensemble(config(), vary=vary, n=6, chunk_size=3, dataset=folder, resume=True)
+    assert again.settings["rows_run"] == 3 and again.settings["rows_resumed"] == 3
+    assert same(again.summaries, first.summaries) <= SAME

@@ -138,6 +138,16 @@ class Dataset:
             pq.write_table(pa.Table.from_pandas(result.frame(sorted(ids)), preserve_index=False), tmp)
         return target
 
+    @staticmethod
+    def recorded_seed(folder: str | os.PathLike[str]) -> int | None:
+        """The design seed the run in ``folder`` recorded (None: no record, or no drawn design),
+        so that a resumed run without ``seed`` draws that run's rows again."""
+        try:
+            seed = json.loads((Path(folder) / RECORD).read_text())["design"]["seed"]
+        except (OSError, ValueError, KeyError, TypeError):
+            return None
+        return seed if isinstance(seed, int) and not isinstance(seed, bool) else None
+
     def write_record(self, result: EnsembleResult, complete: bool) -> Path:
         """The folder's ``_ensemble.json``: the result's record, its identity, whether every row is done."""
         record = {**describe(result), "identity": self.identity, "complete": complete,

@@ -141,7 +141,18 @@ def make_design(network: Network, vary: list[str] | list[VarySpec], n: int, kind
     table; ``InputError`` naming the spec for a bad spec, a path naming nothing, two specs
     naming one parameter, or a negative resistance (capacitance, inductance, scale) drawn."""
     specs, refs = resolve_specs(network, vary)
+    seed = chosen_seed(seed)
     return design_from_points(network, specs, refs, unit_points(kind, n, len(specs), seed), kind, seed)
+
+
+def chosen_seed(seed: int | None) -> int:
+    """``seed``, or a fresh one from the operating system's entropy, logged and recorded with the
+    design, so that every run can be repeated."""
+    if seed is not None:
+        return int(seed)
+    seed = int(np.random.SeedSequence().generate_state(1, np.uint64)[0] >> np.uint64(1))
+    log.info("ensemble: random seed %d (seed= repeats this design)", seed)
+    return seed
 
 
 def resolve_specs(network: Network, vary: list[str] | list[VarySpec]) -> tuple[list[VarySpec], list[list[ParameterRef]]]:

@@ -149,6 +149,8 @@ def ensemble(network: NetworkInput, samples: SampleInput | Design | None = None,
     if vary:
         if n is None:
             raise InputError("vary= needs n=, the number of samples to draw", option="n")
+        if seed is None and resume:
+            seed = Dataset.recorded_seed(dataset)
         samples = make_design(net, list(vary), n, design, seed)
     drawn = samples if isinstance(samples, Design) else None
     table = resolve_samples(net, drawn.samples if drawn is not None else samples)

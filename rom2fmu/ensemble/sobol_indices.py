@@ -25,7 +25,7 @@ import numpy as np
 import pandas as pd
 
 from ..errors import InputError
-from .design import VarySpec, design_from_points, resolve_specs
+from .design import VarySpec, chosen_seed, design_from_points, resolve_specs
 from .run import EnsembleResult, NetworkInput, ensemble, network_of
 from .batch import check_replicable, fixed_cycles
 
@@ -86,6 +86,7 @@ def sensitivity(network: NetworkInput, vary: list[str] | list[VarySpec], n: int,
     if n < 2 or n & (n - 1):
         raise InputError(f"n={n}: Saltelli's design takes a power of two base samples (64, 256, 1024...)", option="n")
     problem = {"num_vars": len(specs), "names": [s.path for s in specs], "bounds": [[0.0, 1.0]] * len(specs)}
+    seed = chosen_seed(seed)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)  # SALib's notes on the sample size, said by our n check
         points = sample.sample(problem, n, calc_second_order=False, scramble=True, seed=seed)
