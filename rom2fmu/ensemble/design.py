@@ -151,7 +151,7 @@ def chosen_seed(seed: int | None) -> int:
     if seed is not None:
         return int(seed)
     seed = int(np.random.SeedSequence().generate_state(1, np.uint64)[0] >> np.uint64(1))
-    log.info("ensemble: random seed %d (seed= repeats this design)", seed)
+    log.info("ensemble: random seed %d (give it as the seed to repeat this design)", seed)
     return seed
 
 
