@@ -107,6 +107,10 @@ def couple(heart_fmu: str | os.PathLike[str], network_fmu: str | os.PathLike[str
         if foreign:
             log.warning("%s: not written by rom2fmu, so the loop cannot be one network; coupling the parts inside one "
                         "FMU instead", ", ".join(foreign))
+    if mode != "monolithic" and _has_input(Path(heart_fmu), "Q_ven"):
+        raise InputError(f"{heart_fmu}: the closed-loop heart's venous return (heart.Q_ven) is the sum of the "
+                         f"network's outlet flows, which no FMI connection adds up; couple it with mode='monolithic' "
+                         f"(the default for rom2fmu's parts), where the outlets drain into its right atrium")
     if relaxation != 1.0 and mode != "implicit":
         raise InputError(f"{output}: relaxation={relaxation}: only the coupling FMU under-relaxes (its explicit "
                          f"scheme, for parts that cannot save their state); give mode='implicit' or no relaxation")
@@ -121,6 +125,15 @@ def couple(heart_fmu: str | os.PathLike[str], network_fmu: str | os.PathLike[str
                             relaxation=relaxation, max_step=step, stop_time=stop_time, progress=progress)
     return container_fmu(heart_fmu, network_fmu, output, outlets=outlets, step=step, stop_time=stop_time,
                          progress=progress)
+
+
+def _has_input(fmu: Path, name: str) -> bool:
+    """Whether the FMU file ``fmu`` has an input variable ``name`` (False if it cannot be read:
+    the part's own checks then say why)."""
+    try:
+        return any(v.name == name and v.causality == "input" for v in read_model_description(str(fmu)).modelVariables)
+    except Exception:  # noqa: BLE001 - any unreadable part is reported by the coupling that reads it
+        return False
 
 
 def container_fmu(heart_fmu: str | os.PathLike[str], network_fmu: str | os.PathLike[str],
