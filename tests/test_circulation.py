@@ -231,7 +231,7 @@ def test_outlets_that_cannot_drain_are_refused(heart, tmp_path):
     assert not (tmp_path / "loop.fmu").exists()
     build_fmu(demo_network(), tmp_path / "net.fmu")
     for mode in ("explicit", "implicit"):  # no FMI connection sums the outlets into heart.Q_ven
-        with pytest.raises(InputError, match=r"closed-loop heart's venous return \(heart.Q_ven\).*mode='monolithic'"):
+        with pytest.raises(InputError, match=r"closed-loop heart's venous return \(heart.Q_ven\).*mode=monolithic"):
             couple(heart, tmp_path / "net.fmu", tmp_path / "loop.fmu", mode=mode)
         assert not (tmp_path / "loop.fmu").exists()
     with pytest.raises(InputError, match="Tsa"):

@@ -24,7 +24,8 @@ OTHER_FLAGS = {"outlets": "--outlets", "inlet_pressure": "--inlet-pressure", "ou
                "from_results": "--from-results", "samples": "--samples", "vary": "--vary", "n": "-n",
                "design": "--design", "seed": "--seed", "chunk_size": "--chunk-size",
                "scheduler": "--scheduler", "scheduler_file": "--scheduler-file", "workers": "--workers",
-               "resume": "--resume", "plot": "--plot", "conf_level": "--conf-level"}
+               "resume": "--resume", "plot": "--plot", "conf_level": "--conf-level", "mode": "--mode",
+               "relaxation": "--relaxation"}
 
 
 

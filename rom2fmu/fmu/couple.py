@@ -109,11 +109,11 @@ def couple(heart_fmu: str | os.PathLike[str], network_fmu: str | os.PathLike[str
                         "FMU instead", ", ".join(foreign))
     if mode != "monolithic" and _has_input(Path(heart_fmu), "Q_ven"):
         raise InputError(f"{heart_fmu}: the closed-loop heart's venous return (heart.Q_ven) is the sum of the "
-                         f"network's outlet flows, which no FMI connection adds up; couple it with mode='monolithic' "
+                         f"network's outlet flows, which no FMI connection adds up; couple it with mode=monolithic "
                          f"(the default for rom2fmu's parts), where the outlets drain into its right atrium")
     if relaxation != 1.0 and mode != "implicit":
         raise InputError(f"{output}: relaxation={relaxation}: only the coupling FMU under-relaxes (its explicit "
-                         f"scheme, for parts that cannot save their state); give mode='implicit' or no relaxation")
+                         f"scheme, for parts that cannot save their state); give mode=implicit or no relaxation")
     if mode == "monolithic":
         return monolithic_fmu(Path(heart_fmu), Path(network_fmu), output, outlets=outlets, progress=progress).path
     if mode == "implicit":
