@@ -32,6 +32,15 @@ if TYPE_CHECKING:
 log = logging.getLogger("rom2fmu")
 
 RECORD = "_ensemble.json"
+
+
+def _read_record(folder: Path) -> dict[str, Any] | None:
+    """The ``RECORD`` of the run in ``folder`` (None: missing, unreadable, or not a JSON object)."""
+    try:
+        record = json.loads((folder / RECORD).read_text())
+    except (OSError, ValueError):
+        return None
+    return record if isinstance(record, dict) else None
 WAVEFORMS = "_waveforms"
 
 
@@ -78,10 +87,8 @@ class Dataset:
         if not resume:
             raise InputError(f"{folder}: holds an ensemble already; resume=True to continue it (its finished "
                              "chunks are kept), or choose another folder", option="resume")
-        try:
-            theirs = json.loads(record_path.read_text()).get("identity")
-        except (OSError, ValueError, AttributeError):
-            theirs = None
+        record = _read_record(folder)
+        theirs = record.get("identity") if record else None
         if theirs != ident:
             differ = sorted(k for k in ident if not isinstance(theirs, dict) or theirs.get(k) != ident[k])
             raise InputError(f"{folder}: made by another run (its {', '.join(differ)} differ); resume only the "
@@ -142,10 +149,8 @@ class Dataset:
     def recorded_seed(folder: str | os.PathLike[str]) -> int | None:
         """The design seed the run in ``folder`` recorded (None: no record, or no drawn design),
         so that a resumed run without ``seed`` draws that run's rows again."""
-        try:
-            seed = json.loads((Path(folder) / RECORD).read_text())["design"]["seed"]
-        except (OSError, ValueError, KeyError, TypeError):
-            return None
+        design = (_read_record(Path(folder)) or {}).get("design")
+        seed = design.get("seed") if isinstance(design, dict) else None
         return seed if isinstance(seed, int) and not isinstance(seed, bool) else None
 
     def write_record(self, result: EnsembleResult, complete: bool) -> Path:
