@@ -97,3 +97,10 @@ def test_the_benchmark_adan56_network_converts(shared_data):
     bc = c.outlets[first["label"]]
     assert (bc.Rp, bc.C, bc.Rd) == pytest.approx((float(first["R1"]) * 1e-5, float(first["Cc"]) * 1e5,
                                                   float(first["R2"]) * 1e-5), rel=1e-15)
+
+
+def test_blood_without_its_viscosity_is_one_line(tmp_path, capsys):
+    spec = yaml.safe_load(yaml.safe_dump(NETWORK))
+    del spec["blood"]["mu"]
+    path = _write(tmp_path, spec)
+    refused(["convert-bc", str(path), "-o", str(tmp_path / "bc.yaml")], tmp_path, capsys, "tree3.yaml", "blood: no mu")

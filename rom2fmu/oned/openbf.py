@@ -47,6 +47,14 @@ class OpenBFSpec:
     vessels: list[dict[str, Any]]
     inlet: np.ndarray
 
+    @property
+    def density_g_cm3(self) -> float:
+        return self.blood["rho"] / 1000.0
+
+    @property
+    def viscosity_poise(self) -> float:
+        return self.blood["mu"] * PA
+
 
 def _number(path: Path, where: str, value: Any) -> float:
     # PyYAML reads numbers like 700.0e3 (no exponent sign) as strings: convert explicitly
@@ -92,6 +100,9 @@ def load_openbf(path: str | os.PathLike[str]) -> OpenBFSpec:
         vessels.append({key.replace(" ", "_"): (val if key in TEXT_KEYS else _number(path, f"vessel {label}: {key}", val))
                         for key, val in v.items()})
     blood = {key: _number(path, f"blood: {key}", blood_value) for key, blood_value in spec["blood"].items()}
+    missing = [key for key in ("rho", "mu") if key not in blood]
+    if missing:
+        raise InputError(f"{path}: blood: no {', '.join(missing)}; give rho [kg/m^3] and mu [Pa s]")
     return OpenBFSpec(path, name, blood, vessels, inlet)
 
 
@@ -103,15 +114,14 @@ def read_openbf(path: str | os.PathLike[str], dt_s: float = 1e-4, cycles: int = 
     Vessels need R0 and h0 (uniform, with the wall given): tapered vessels (Rp, Rd) and
     openBF's wall thickness computed from the radius are not read."""
     spec = load_openbf(path)
-    path, blood, vessels, inlet = spec.path, spec.blood, spec.vessels, spec.inlet
+    path, vessels, inlet = spec.path, spec.vessels, spec.inlet
     for v in vessels:
         missing = [key for key in ("L", "E", "R0", "h0") if key not in v]
         if missing:
             raise InputError(f"{path}: vessel {v.get('label', '?')}: no {', '.join(missing)}; this 1D reader takes "
                              "uniform vessels with their wall (R0, h0, E, L); `rom2fmu convert-bc` reads the "
                              "boundary conditions of any openBF file")
-    num = float
-    rho, mu = num(blood["rho"]) / 1000.0, num(blood["mu"]) * PA
+    rho, mu = spec.density_g_cm3, spec.viscosity_poise
     sources = {v["sn"] for v in vessels}
     targets = {v["tn"] for v in vessels}
     roots = [v for v in vessels if v["sn"] not in targets]

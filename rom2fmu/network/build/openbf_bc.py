@@ -82,7 +82,7 @@ def read_openbf_conditions(path: str | os.PathLike[str]) -> OpenBFConditions:
         radius = v.get("R0", v.get("Rp"))
         if radius is not None and "E" in v and "h0" in v:
             walls.append(Wall(label, radius * M, v["E"] * PA * v["h0"] / radius))
-    return OpenBFConditions(inflow, outlets, tuple(walls), spec.blood["rho"] / 1000.0, spec.blood["mu"] * PA, str(path))
+    return OpenBFConditions(inflow, outlets, tuple(walls), spec.density_g_cm3, spec.viscosity_poise, str(path))
 
 
 def build_keywords(conditions: OpenBFConditions) -> str:
