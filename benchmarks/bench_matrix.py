@@ -93,7 +93,7 @@ def measure(name: str, repeat: int, tmp: Path) -> dict:
     for _ in range(repeat):
         for which, cmd in commands.items():  # interleaved: both see the same load
             cli[which] = min(cli[which], _timed(cmd, tmp, env))
-            child = run_child(which, str(net))
+            child = run_child(which, str(net), path="")  # "": the default choice, as the user gets it
             warm[which] = min(warm[which], child["warm"])
             backend = child["backend"] if which == "rom2fmu" else backend
     tol = LOOSE.get(name, 1e-7)
