@@ -98,6 +98,18 @@ def backend_for(assembly: Assembly, requested: str | None = None, steps: int | N
     return "numpy" if reason is not None else "numba"
 
 
+def _time_rows(block, times: np.ndarray, steady: bool) -> dict[str, np.ndarray]:
+    """A block's ``varying_values`` at each of ``times`` [s]: name -> rows (times, instances).
+    Without series (or in steady mode, which takes their means) its time values come from one
+    call of ``time_values`` at the column of times, each as at a single time; else time by time."""
+    m, n = times.size, block.n
+    if steady or not block.has_time_varying():
+        values = block.time_values(block.params(float(times[0]), steady), times[:, None])
+        return {name: np.broadcast_to(np.asarray(v, dtype=float), (m, n)) for name, v in values.items()}
+    rows = [block.varying_values(t, steady) for t in times.tolist()]
+    return {name: np.array([np.broadcast_to(np.asarray(r[name], dtype=float), (n,)) for r in rows]) for name in rows[0]}
+
+
 class _SeriesTables:
     """Per-instance series and input ramps as the kernel's tables: ``index`` rows (slot of
     the parameter vector, periodic, start in ``data``, samples; 0 samples: a ramp), ``scalars``
@@ -261,6 +273,12 @@ class CompiledNetwork:
     def arguments(self, ctx: Context) -> tuple:
         """The network's arguments of ``newton_step``/``factorise``: offsets, constant part,
         tapes, values; all but the values are kept until the parameters or the mode change."""
+        lead, params, trail, series = self._parts(ctx)
+        return (*lead, params, *trail, ctx.t, *series)
+
+    def _parts(self, ctx: Context) -> tuple:
+        """``arguments`` before the values, the values at ``ctx``, those between the values and
+        the time, and the series."""
         key = (self.assembly.version, ctx.steady)
         cached = self._arguments
         if cached is None or cached[0] != key:
@@ -270,7 +288,7 @@ class CompiledNetwork:
             params, series = p.params, p.series
         else:
             params, series = self._param_vector(cached[3], ctx)
-        return (*cached[1], params, *cached[2], ctx.t, *series)
+        return cached[1], params, cached[2], series
 
     def step(self, y_n: np.ndarray, ydot_n: np.ndarray, ctx: Context, dt: float, coefficients: tuple,
              exact: bool, stale: bool, last_iterations: int, refactor_rule: tuple[float, int]):
@@ -284,6 +302,37 @@ class CompiledNetwork:
             refactor_rule[0], refactor_rule[1], bool(self.assembly.general), self.lu, self.piv, *self.pattern,
             y, ydot, r, fy, fyd)
         return status == self.kernels.DIVERGED, iterations, factorisations, y, ydot, r, (fy, fyd)
+
+    def time_table(self, t_evals: np.ndarray, steady: bool) -> tuple[np.ndarray, np.ndarray]:
+        """The parameter slots the blocks with time values (activations) fill from Python, and
+        their values at each time of ``t_evals`` [s] (one row each), as ``_param_vector``
+        writes them at a single time (after ``arguments``, which packs the slots)."""
+        index, columns = [], []
+        for block, where in self._values[3]:
+            for name, rows in _time_rows(block, t_evals, steady).items():
+                for start, end, column in where[name]:
+                    index.append(np.arange(start, end))
+                    columns.append(rows if column < 0 else rows[..., column])
+        if not index:
+            return np.zeros(0, dtype=np.int64), np.zeros((t_evals.size, 0))
+        return np.concatenate(index).astype(np.int64), np.ascontiguousarray(np.concatenate(columns, axis=1))
+
+    def steps(self, y_0: np.ndarray, ydot_0: np.ndarray, t_evals: np.ndarray, ctx: Context, dt: float,
+              coefficients: tuple, exact: bool, stale: bool, last_iterations: int, refactor_rule: tuple[float, int]):
+        """Time steps of ``dt`` evaluated at ``t_evals`` [s] (``ctx``: the first one's context) in
+        one call of ``kernels.newton_steps``: (steps done, diverged, iterations of the last
+        step, the last step that factorised or -1, states after each step (ys, ydots), last
+        residual, last factorisation point (y_af, ydot_am))."""
+        am, af, gamma, atol, max_iter = coefficients
+        n, m = y_0.size, t_evals.size
+        lead, params, trail, series = self._parts(ctx)
+        time_slots, time_table = self.time_table(t_evals, ctx.steady)
+        ys, ydots, r, fy, fyd = np.empty((m, n)), np.empty((m, n)), np.empty(n), np.empty(n), np.empty(n)
+        done, status, iterations, last_factor = self.kernels.newton_steps(
+            y_0, ydot_0, *lead, params, *trail, t_evals, *series, time_slots, time_table, am, af, gamma, dt, atol,
+            max_iter, exact, stale, last_iterations, refactor_rule[0], refactor_rule[1], bool(self.assembly.general),
+            self.lu, self.piv, *self.pattern, ys, ydots, r, fy, fyd)
+        return done, status == self.kernels.DIVERGED, iterations, last_factor, ys, ydots, r, (fy, fyd)
 
     def factorise(self, y_af: np.ndarray, ydot_am: np.ndarray, ctx: Context, c_rate: float, c_value: float) -> None:
         """Factorise the Jacobian c_rate dr/dydot + c_value dr/dy at (y_af, ydot_am)."""

@@ -197,6 +197,38 @@ class GeneralizedAlpha:
         return self._step_on(self._newton if self.compiled is None else self._compiled_newton,
                              y, ydot, t, dt, steady, period)
 
+    def steps(self, y: np.ndarray, ydot: np.ndarray, starts: np.ndarray, dt: float, steady: bool = False,
+              period: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+        """``step`` from each time of ``starts`` [s] in turn, from (y, ydot): the states after
+        each step (rows of y, rows of ydot). On the compiled path one kernel call
+        (``kernels.newton_steps``) runs them, with the same bits as step by step; the first
+        compiled step of all runs alone (it compiles, or hands over to the numpy path)."""
+        n = y.size
+        if self.compiled is not None and not self._compiled_ran and starts.size:
+            y, ydot = self.step(y, ydot, float(starts[0]), dt, steady, period)
+            ys, ydots = self.steps(y, ydot, starts[1:], dt, steady, period)
+            return np.vstack((y, ys)), np.vstack((ydot, ydots))
+        if self.compiled is None or not starts.size:
+            ys, ydots = np.empty((starts.size, n)), np.empty((starts.size, n))
+            for m, t in enumerate(starts.tolist()):
+                ys[m], ydots[m] = y, ydot = self.step(y, ydot, t, dt, steady, period)
+            return ys, ydots
+        t_evals = starts + self.alpha_f * dt
+        key = (dt, steady)
+        done, diverged, iterations, last_factor, ys, ydots, r, (fy, fyd) = self.compiled.steps(
+            y, ydot, t_evals, Context(float(t_evals[0]), steady, period), dt,
+            (self.alpha_m, self.alpha_f, self.gamma, self.atol, self.max_iter), self.assembly.exact_newton,
+            self._factor_key != key, self.last_iterations, (_STALL_RATIO, _SLOW_STEP))
+        if last_factor >= 0:
+            t_factor = float(t_evals[last_factor])
+            self._factor_key = key
+            self._held = self._point_key(fy, fyd, t_factor, dt, steady)
+            self.factor_point = (fy, fyd, t_factor, dt, steady)
+        if diverged:
+            raise self._divergence(float(starts[done]), r, iterations)
+        self.last_iterations = iterations
+        return ys, ydots
+
     def _step_on(self, newton, y, ydot, t, dt, steady, period):
         """``step`` on one path (``_newton`` or ``_compiled_newton``)."""
         asm = self.assembly
@@ -219,12 +251,16 @@ class GeneralizedAlpha:
             self._held = self._point_key(fy, fyd, ctx.t, dt, steady)
             self.factor_point = (fy, fyd, ctx.t, dt, steady)
         if diverged:
-            finite = np.isfinite(r)
-            worst = int(np.nanargmax(np.abs(r))) if finite.any() else 0
-            norm = float(np.max(np.abs(r))) if r.size else 0.0
-            raise NewtonDivergence(t, self.assembly.block_of_row(worst), norm, iterations)
+            raise self._divergence(t, r, iterations)
         self.last_iterations = iterations
         return y, ydot
+
+    def _divergence(self, t: float, r: np.ndarray, iterations: int) -> NewtonDivergence:
+        """The error for a compiled step from ``t`` [s] that ended with residual ``r``."""
+        finite = np.isfinite(r)
+        worst = int(np.nanargmax(np.abs(r))) if finite.any() else 0
+        norm = float(np.max(np.abs(r))) if r.size else 0.0
+        return NewtonDivergence(t, self.assembly.block_of_row(worst), norm, iterations)
 
     def _newton(self, y_n, ydot_n, t, dt, steady, period, exact):
         asm = self.assembly

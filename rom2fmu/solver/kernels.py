@@ -187,78 +187,142 @@ def evaluate(y, ydot, meta, tapes, consts, params, cols, eq_rows, outs, zeros, r
 
 
 @njit(cache=True, error_model="numpy")
-def _lu_factor(a, piv):
-    """In-place LU with partial pivoting (a = P L U, L unit lower).
-
-    Row k's update of the rows below runs over the nonzeros of the pivot row only: a
-    network's Jacobian is sparse, and subtracting f * 0 changes no bit of a finite entry,
-    so this is the dense elimination at the cost of its nonzeros."""
-    n = a.shape[0]
-    nonzero = np.empty(n, dtype=np.int64)
-    for k in range(n):
-        p = k
-        best = abs(a[k, k])
-        for i in range(k + 1, n):
-            if abs(a[i, k]) > best:
-                best, p = abs(a[i, k]), i
-        piv[k] = p
-        if p != k:
-            for j in range(n):
-                a[k, j], a[p, j] = a[p, j], a[k, j]
-        d = a[k, k]
-        if d == 0.0:
-            continue  # a zero pivot: the solve gives non-finite values and Newton reports it
-        m = 0
-        for j in range(k + 1, n):
-            if a[k, j] != 0.0:
-                nonzero[m] = j
-                m += 1
-        for i in range(k + 1, n):
-            if a[i, k] == 0.0:
-                continue
-            f = a[i, k] / d
-            a[i, k] = f
-            for q in range(m):
-                j = nonzero[q]
-                a[i, j] -= f * a[k, j]
+def _structure(n, lin_rows, lin_cols, meta, cols, eq_rows):
+    """The factorisation's workspace: a zero Jacobian to assemble into, the entries it can
+    hold (each row's columns: the constant part's and every column of each equation's
+    block), and the lists, marks and row positions the factorisation keeps."""
+    jac = np.zeros((n, n))
+    base_cols = np.empty((n, n), dtype=np.int64)
+    base_len = np.zeros(n, dtype=np.int64)
+    mark = np.zeros((n, n), dtype=np.int64)
+    for k in range(lin_rows.size):
+        i, j = lin_rows[k], lin_cols[k]
+        if mark[i, j] == 0:
+            mark[i, j] = 1
+            base_cols[i, base_len[i]] = j
+            base_len[i] += 1
+    for g in range(meta.shape[0]):
+        ng, nl, neq, colb, rowb = meta[g, 0], meta[g, 1], meta[g, 2], meta[g, 6], meta[g, 7]
+        for i in range(ng):
+            for e in range(neq):
+                row = eq_rows[rowb + e * ng + i]
+                for j in range(nl):
+                    col = cols[colb + j * ng + i]
+                    if mark[row, col] == 0:
+                        mark[row, col] = 1
+                        base_cols[row, base_len[row]] = col
+                        base_len[row] += 1
+    return (jac, base_cols, base_len, np.empty((n, n), dtype=np.int64), np.zeros(n, dtype=np.int64),
+            np.empty((n, n), dtype=np.int64), np.zeros(n, dtype=np.int64), mark, np.ones(1, dtype=np.int64),
+            np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64))
 
 
 @njit(cache=True, error_model="numpy")
-def _lu_pattern(a, ptr, idx):
-    """The nonzeros of the LU factors, row by row in ascending columns (the solves skip the
-    rest: a network's factors are sparse, and skipping exact zeros changes no bit). Worth it
-    for factors reused over many solves; ``ptr[n] = -1`` marks factors solved densely."""
+def _no_structure():
+    """``_structure``'s types with nothing in them (built at the first factorisation)."""
+    e2, e1 = np.zeros((0, 0), dtype=np.int64), np.zeros(0, dtype=np.int64)
+    return (np.zeros((0, 0)), e2, e1, e2, e1, e2, e1, e2, np.ones(1, dtype=np.int64), e1, e1)
+
+
+@njit(cache=True, error_model="numpy")
+def _lu_factor(ws, lu, piv, pat_ptr, pat_idx):
+    """LU with partial pivoting (P L U, L unit lower) of the Jacobian assembled in ``ws[0]``
+    (left zero) into ``lu``/``piv`` as LAPACK's getrf lays them out, and the nonzeros of each
+    row of the factors in ``pat_ptr``/``pat_idx`` (ascending columns; the solves read these
+    and the diagonal only).
+
+    It is the dense elimination with partial pivoting over the nonzeros only: the rows keep
+    their storage and their positions are swapped; the pivot of column k is the largest
+    |a| among the rows at positions k.. (the first in position order on ties), each row
+    below with a nonzero in column k subtracts f times the pivot row's nonzeros right of
+    k; a network's Jacobian is sparse, and subtracting f * 0 changes no bit of a finite
+    entry, so this gives the dense elimination's bits at the cost of its nonzeros."""
+    a, base_cols, base_len, row_cols, row_len, col_rows, col_len, mark, gen, row_at, pos_of = ws
     n = a.shape[0]
-    k = 0
+    gen[0] += 1
+    g = gen[0]
     for i in range(n):
-        ptr[i] = k
-        for j in range(n):
-            if a[i, j] != 0.0 and j != i:
-                idx[k] = j
-                k += 1
-    ptr[n] = k
+        col_len[i] = 0
+    for i in range(n):
+        row_len[i] = 0
+        for q in range(base_len[i]):
+            j = base_cols[i, q]
+            if a[i, j] != 0.0:
+                mark[i, j] = g
+                row_cols[i, row_len[i]] = j
+                row_len[i] += 1
+                col_rows[j, col_len[j]] = i
+                col_len[j] += 1
+        row_at[i] = i
+        pos_of[i] = i
+    for k in range(n):
+        r = row_at[k]
+        best = abs(a[r, k])
+        p = k
+        for q in range(col_len[k]):
+            i = col_rows[k, q]
+            at = pos_of[i]
+            if at > k:
+                v = abs(a[i, k])
+                if v > best or (p != k and v == best and at < p):
+                    best, p = v, at
+        piv[k] = p
+        if p != k:
+            rp = row_at[p]
+            row_at[p], row_at[k] = r, rp
+            pos_of[r], pos_of[rp] = p, k
+        pr = row_at[k]
+        d = a[pr, k]
+        if d == 0.0:
+            continue  # a zero pivot: the solve gives non-finite values and Newton reports it
+        for q in range(col_len[k]):
+            i = col_rows[k, q]
+            if pos_of[i] <= k or a[i, k] == 0.0:
+                continue
+            f = a[i, k] / d
+            a[i, k] = f
+            for s in range(row_len[pr]):
+                j = row_cols[pr, s]
+                u = a[pr, j]
+                if j <= k or u == 0.0:
+                    continue
+                if mark[i, j] != g:  # fill-in
+                    mark[i, j] = g
+                    row_cols[i, row_len[i]] = j
+                    row_len[i] += 1
+                    col_rows[j, col_len[j]] = i
+                    col_len[j] += 1
+                a[i, j] -= f * u
+    at = 0
+    for pos in range(n):
+        r = row_at[pos]
+        pat_ptr[pos] = at
+        lu[pos, pos] = a[r, pos]
+        for s in range(row_len[r]):
+            j = row_cols[r, s]
+            v = a[r, j]
+            lu[pos, j] = v
+            a[r, j] = 0.0
+            if j != pos and v != 0.0:
+                m = at
+                while m > pat_ptr[pos] and pat_idx[m - 1] > j:
+                    pat_idx[m] = pat_idx[m - 1]
+                    m -= 1
+                pat_idx[m] = j
+                at += 1
+    pat_ptr[n] = at
 
 
 @njit(cache=True, error_model="numpy")
 def _lu_solve(a, piv, b, ptr, idx):
+    """a^-1 b from ``_lu_factor``'s factors, over their nonzeros (skipping exact zeros changes
+    no bit)."""
     n = a.shape[0]
     x = b.copy()
     for k in range(n):
         p = piv[k]
         if p != k:
             x[k], x[p] = x[p], x[k]
-    if ptr[n] < 0:
-        for i in range(n):
-            s = x[i]
-            for j in range(i):
-                s -= a[i, j] * x[j]
-            x[i] = s
-        for i in range(n - 1, -1, -1):
-            s = x[i]
-            for j in range(i + 1, n):
-                s -= a[i, j] * x[j]
-            x[i] = s / a[i, i]
-        return x
     for i in range(n):
         s = x[i]
         for k in range(ptr[i], ptr[i + 1]):
@@ -342,23 +406,24 @@ def _residual(y_af, ydot_am, c, lin_dense, lin_ptr, lin_idx, lin_val, meta, tape
 
 
 @njit(cache=True, error_model="numpy")
-def _linear_jacobian(jac, rows, cols, dE, dF, c_rate, c_value):
-    """``jac`` = the constant part's c_rate dr/dydot + c_value dr/dy (the tapes add the rest)."""
-    jac[:, :] = 0.0
+def _start_jacobian(ws, rows, cols, dE, dF, c_rate, c_value):
+    """``ws[0]`` = the constant part's c_rate dr/dydot + c_value dr/dy (the tapes add the
+    rest); only the entries it can hold are cleared (``_lu_factor`` leaves the rest zero)."""
+    jac, base_cols, base_len = ws[0], ws[1], ws[2]
+    for i in range(jac.shape[0]):
+        for q in range(base_len[i]):
+            jac[i, base_cols[i, q]] = 0.0
     for k in range(rows.size):
         jac[rows[k], cols[k]] += c_rate * dE[k] + c_value * dF[k]
 
 
 @njit(cache=True, error_model="numpy")
-def newton_step(y_n, ydot_n, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF,
+def _newton(y_n, ydot_n, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF,
                 meta, tapes, consts, params, cols, eq_rows, outs, zeros, max_regs, max_local, t, s_idx, s_f, s_data,
                 am, af, gamma, dt, atol, max_iter, exact, stale, last_iterations, stall_ratio, slow_step,
-                general, lu, piv, pat_ptr, pat_idx, y_out, ydot_out, r_out, factor_y, factor_ydot):
-    """One generalized-alpha step (see ``GeneralizedAlpha._newton``).
-
-    Returns (status, iterations, factorisations); the new state in ``y_out``/``ydot_out``,
-    the last residual in ``r_out``, the LU in ``lu``/``piv`` and the point of the last
-    factorisation in ``factor_y``/``factor_ydot``."""
+                general, lu, piv, pat_ptr, pat_idx, y_out, ydot_out, r_out, factor_y, factor_ydot, ws):
+    """``newton_step`` with the factorisation's workspace ``ws`` (``_structure``; built at the
+    first factorisation when empty); returns it too."""
     n = y_n.size
     c = _with_offsets(c, meta, tapes, consts, params, cols, eq_rows, outs, zeros, max_regs, max_local, t, s_idx, s_f,
                      s_data)
@@ -377,7 +442,6 @@ def newton_step(y_n, ydot_n, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, 
     previous = np.inf
     factorisations = 0
     no_jac = np.zeros((1, 1))
-    jac = np.empty((n, n))
     for i in range(max_iter):
         for k in range(n):
             y_af[k] = y_n[k] + (y_out[k] - y_n[k]) * af
@@ -387,9 +451,11 @@ def newton_step(y_n, ydot_n, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, 
         # in use until a new one is taken)
         with_jac = exact or stale
         if with_jac:
-            _linear_jacobian(jac, lin_rows, lin_cols, lin_dE, lin_dF, c_rate, c_value)
+            if ws[0].shape[0] == 0:
+                ws = _structure(n, lin_rows, lin_cols, meta, cols, eq_rows)
+            _start_jacobian(ws, lin_rows, lin_cols, lin_dE, lin_dF, c_rate, c_value)
         r = _residual(y_af, ydot_am, c, lin_dense, lin_ptr, lin_idx, lin_val, meta, tapes, consts, params, cols, eq_rows, outs,
-                      zeros, zero_out, max_regs, max_local, jac if with_jac else no_jac, c_rate, c_value, with_jac)
+                      zeros, zero_out, max_regs, max_local, ws[0] if with_jac else no_jac, c_rate, c_value, with_jac)
         norm = 0.0
         finite = True
         for k in range(n):
@@ -400,21 +466,18 @@ def newton_step(y_n, ydot_n, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, 
                 norm = a
         r_out[:] = r
         if finite and norm < atol:
-            return CONVERGED, i, factorisations
+            return CONVERGED, i, factorisations, ws
         if not finite or i == max_iter - 1:
-            return DIVERGED, i + 1, factorisations
+            return DIVERGED, i + 1, factorisations, ws
         slow = general and (norm > stall_ratio * previous or (i == 0 and last_iterations > slow_step))
         if with_jac or slow:
             if not with_jac:
-                _linear_jacobian(jac, lin_rows, lin_cols, lin_dE, lin_dF, c_rate, c_value)
+                if ws[0].shape[0] == 0:
+                    ws = _structure(n, lin_rows, lin_cols, meta, cols, eq_rows)
+                _start_jacobian(ws, lin_rows, lin_cols, lin_dE, lin_dF, c_rate, c_value)
                 _residual(y_af, ydot_am, c, lin_dense, lin_ptr, lin_idx, lin_val, meta, tapes, consts, params, cols,
-                          eq_rows, outs, zeros, zero_out, max_regs, max_local, jac, c_rate, c_value, True)
-            lu[:, :] = jac
-            _lu_factor(lu, piv)
-            if exact:  # one solve per factorisation: the pattern would cost as much as it saves
-                pat_ptr[n] = -1
-            else:
-                _lu_pattern(lu, pat_ptr, pat_idx)
+                          eq_rows, outs, zeros, zero_out, max_regs, max_local, ws[0], c_rate, c_value, True)
+            _lu_factor(ws, lu, piv, pat_ptr, pat_idx)
             factor_y[:] = y_af
             factor_ydot[:] = ydot_am
             factorisations += 1
@@ -427,7 +490,62 @@ def newton_step(y_n, ydot_n, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, 
         for k in range(n):
             ydot_out[k] += dydot[k]
             y_out[k] += dydot[k] * (gamma * dt)
-    return DIVERGED, max_iter, factorisations
+    return DIVERGED, max_iter, factorisations, ws
+
+
+@njit(cache=True, error_model="numpy")
+def newton_step(y_n, ydot_n, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF,
+                meta, tapes, consts, params, cols, eq_rows, outs, zeros, max_regs, max_local, t, s_idx, s_f, s_data,
+                am, af, gamma, dt, atol, max_iter, exact, stale, last_iterations, stall_ratio, slow_step,
+                general, lu, piv, pat_ptr, pat_idx, y_out, ydot_out, r_out, factor_y, factor_ydot):
+    """One generalized-alpha step (see ``GeneralizedAlpha._newton``).
+
+    Returns (status, iterations, factorisations); the new state in ``y_out``/``ydot_out``,
+    the last residual in ``r_out``, the LU in ``lu``/``piv`` (its nonzeros in ``pat_ptr``/
+    ``pat_idx``) and the point of the last factorisation in ``factor_y``/``factor_ydot``."""
+    status, iterations, factorisations, _ = _newton(
+        y_n, ydot_n, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF, meta, tapes, consts,
+        params, cols, eq_rows, outs, zeros, max_regs, max_local, t, s_idx, s_f, s_data, am, af, gamma, dt, atol,
+        max_iter, exact, stale, last_iterations, stall_ratio, slow_step, general, lu, piv, pat_ptr, pat_idx, y_out,
+        ydot_out, r_out, factor_y, factor_ydot, _no_structure())
+    return status, iterations, factorisations
+
+
+@njit(cache=True, error_model="numpy")
+def newton_steps(y_0, ydot_0, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF,
+                 meta, tapes, consts, params, cols, eq_rows, outs, zeros, max_regs, max_local, t_evals, s_idx, s_f,
+                 s_data, time_slots, time_table, am, af, gamma, dt, atol, max_iter, exact, stale, last_iterations,
+                 stall_ratio, slow_step, general, lu, piv, pat_ptr, pat_idx, ys, ydots, r_out, factor_y, factor_ydot):
+    """Time steps of ``dt`` from (y_0, ydot_0) in one call, step m evaluated at ``t_evals[m]``
+    with ``params[time_slots]`` = ``time_table[m]`` (the values Python gives at that time),
+    each as ``GeneralizedAlpha._step_on`` runs ``newton_step``: a step that diverges without
+    exact Newton (``exact`` False) is redone with it.
+
+    The state after step m goes to ``ys[m]``/``ydots[m]``. Returns (steps done, status,
+    iterations of the last step, the last step that factorised or -1); on DIVERGED the
+    steps done are those before the failing one and ``r_out`` holds its last residual."""
+    y_n, ydot_n = y_0, ydot_0
+    last_factor = -1
+    ws = _no_structure()
+    for m in range(t_evals.size):
+        for j in range(time_slots.size):
+            params[time_slots[j]] = time_table[m, j]
+        for attempt in (exact, True):
+            status, iterations, factorisations, ws = _newton(
+                y_n, ydot_n, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF, meta, tapes,
+                consts, params, cols, eq_rows, outs, zeros, max_regs, max_local, t_evals[m], s_idx, s_f, s_data, am,
+                af, gamma, dt, atol, max_iter, attempt, stale, last_iterations, stall_ratio, slow_step, general, lu,
+                piv, pat_ptr, pat_idx, ys[m], ydots[m], r_out, factor_y, factor_ydot, ws)
+            if factorisations:
+                stale = False
+                last_factor = m
+            if status == CONVERGED or exact:
+                break
+        if status == DIVERGED:
+            return m, status, iterations, last_factor
+        last_iterations = iterations
+        y_n, ydot_n = ys[m], ydots[m]
+    return t_evals.size, CONVERGED, last_iterations, last_factor
 
 
 @njit(cache=True, error_model="numpy")
@@ -439,8 +557,8 @@ def factorise(y_af, ydot_am, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, 
     n = y_af.size
     c = _with_offsets(c, meta, tapes, consts, params, cols, eq_rows, outs, zeros, max_regs, max_local, t, s_idx, s_f,
                      s_data)
-    _linear_jacobian(lu, lin_rows, lin_cols, lin_dE, lin_dF, c_rate, c_value)
+    ws = _structure(n, lin_rows, lin_cols, meta, cols, eq_rows)
+    _start_jacobian(ws, lin_rows, lin_cols, lin_dE, lin_dF, c_rate, c_value)
     _residual(y_af, ydot_am, c, lin_dense, lin_ptr, lin_idx, lin_val, meta, tapes, consts, params, cols, eq_rows, outs, zeros,
-              np.zeros(n, dtype=np.bool_), max_regs, max_local, lu, c_rate, c_value, True)
-    _lu_factor(lu, piv)
-    _lu_pattern(lu, pat_ptr, pat_idx)
+              np.zeros(n, dtype=np.bool_), max_regs, max_local, ws[0], c_rate, c_value, True)
+    _lu_factor(ws, lu, piv, pat_ptr, pat_idx)

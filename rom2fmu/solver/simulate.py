@@ -18,6 +18,8 @@ from .simulator import Simulator
 #: block types written in the vessel-based output, as the reference writes them
 VESSEL_OUTPUT_TYPES = ("BloodVessel", "BloodVesselCRL", "ChamberSphere", "LinearElastanceChamber", "PiecewiseValve")
 VESSEL_COLUMNS = ("flow_in", "flow_out", "pressure_in", "pressure_out")
+#: time steps run in one call (``Simulator.run_steps``: on the compiled path one kernel call)
+CHUNK_STEPS = 1000
 
 
 def _cycle_settings(network: Network, sim: Simulator) -> tuple[int, int]:
@@ -71,64 +73,69 @@ def run(network: Network, progress=None, backend: str | None = None) -> tuple[Si
     if progress is not None:
         progress.stage(f"simulating {num_steps - 1} time steps")
     sim.initialize()
-    times: list[float] = []
+    times: list[np.ndarray] = []
     ys: list[np.ndarray] = []
     yds: list[np.ndarray] = []
     all_cycles, interval = sp.output_all_cycles, sp.output_interval
     start_last = num_steps - pts
 
-    def keep(t: float) -> None:
-        times.append(t)
-        ys.append(sim.y.copy())
-        yds.append(sim.ydot.copy())
-
     if all_cycles or start_last <= 0:
-        keep(0.0)
+        times.append(np.zeros(1))
+        ys.append(sim.y[None, :].copy())
+        yds.append(sim.ydot[None, :].copy())
     c2c = sp.use_cycle_to_cycle_error and not sp.coupled_simulation
     two = 2 * (pts - 1) + 1
     window: list[np.ndarray] = []
     time, counter = 0.0, 0
 
-    def advance(i: int) -> None:
-        """Step i of a cycle loop, keeping states as the reference does."""
+    def advance(first: int, last: int, collect: bool, report: bool) -> None:
+        """Steps i = first..last of a cycle loop, keeping states as the reference does: step
+        i starts at the clock (``time``, then dt (i - 1)) and ends at dt i. Their states go
+        into the cycle-to-cycle ``window`` when ``collect``; ``report``: to ``progress``."""
         nonlocal time, counter
-        _step_at(sim, time)
-        counter += 1
-        time = sim.dt * i
-        if counter == interval or (not all_cycles and i == start_last):
-            if all_cycles or i >= start_last:
-                keep(time)
-            counter = 0
+        for lo in range(first, last + 1, CHUNK_STEPS):
+            hi = min(lo + CHUNK_STEPS - 1, last)
+            starts = sim.dt * np.arange(lo - 1, hi, dtype=float)
+            starts[0] = time
+            states, rates = sim.run_steps(starts)
+            kept = []
+            for i in range(lo, hi + 1):
+                counter += 1
+                if counter == interval or (not all_cycles and i == start_last):
+                    if all_cycles or i >= start_last:
+                        kept.append(i)
+                    counter = 0
+            if kept:
+                rows = np.array(kept) - lo
+                times.append(sim.dt * np.array(kept, dtype=float))
+                ys.append(states[rows])
+                yds.append(rates[rows])
+            if collect:
+                window.extend(states)
+            time = sim.dt * hi
+            if report and progress is not None:
+                progress.update(hi / num_steps)
 
-    for i in range(1, num_steps):
-        if c2c and i == num_steps - two + 1:
-            window.append(sim.y.copy())
-        advance(i)
-        if c2c and window:
-            window.append(sim.y.copy())
-        if progress is not None:
-            progress.update(i / num_steps)
+    opens = num_steps - two + 1  # the cycle-to-cycle window: the state before this step on
+    if c2c and 1 <= opens < num_steps:
+        advance(1, opens - 1, False, True)
+        window.append(sim.y.copy())
+        advance(opens, num_steps - 1, True, True)
+    else:
+        advance(1, num_steps - 1, False, True)
     has_rcr = any(bc.type == "RCR" for bc in network.boundary_conditions)
     if c2c and not has_rcr:
         caps = _cap_dofs(network, sim)
         tol = sp.sim_cycle_to_cycle_percent_error / 100.0
         while not _converged(window, pts, caps, tol):
             window = window[pts - 1:]
-            for i in range(1, pts):  # the reference restarts its clock each extra cycle
-                advance(i)
-                window.append(sim.y.copy())
+            advance(1, pts - 1, True, False)  # the reference restarts its clock each extra cycle
     if progress is not None:
         progress.done()
-    t = np.array(times)
+    t = np.concatenate(times)
     if not all_cycles and t.size:
         t = t - t[0]
-    return sim, t, np.array(ys), np.array(yds)
-
-
-def _step_at(sim: Simulator, time: float) -> None:
-    """One internal step starting at ``time`` (the reference passes its own clock)."""
-    sim.t = time
-    sim.step()
+    return sim, t, np.concatenate(ys), np.concatenate(yds)
 
 
 def simulate_network(network: Network, progress=None, backend: str | None = None) -> ResultTable:

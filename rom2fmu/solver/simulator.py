@@ -270,6 +270,16 @@ class Simulator:
         self.y, self.ydot = self.integrator.step(self.y, self.ydot, self.t, dt, period=self.period)
         self.t += dt
 
+    def run_steps(self, starts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Internal steps from each time of ``starts`` [s] in turn (``step`` with ``t`` set to
+        it first): the states after each step (rows of y, rows of ydot), with the same bits as
+        step by step; on the compiled path one kernel call (``GeneralizedAlpha.steps``). On
+        ``NewtonDivergence`` the simulator keeps its state from before the call."""
+        ys, ydots = self.integrator.steps(self.y, self.ydot, starts, self.dt, period=self.period)
+        if starts.size:
+            self.t, self.y, self.ydot = float(starts[-1]) + self.dt, ys[-1].copy(), ydots[-1].copy()
+        return ys, ydots
+
     def advance_to(self, t_end: float) -> None:
         """Internal steps up to ``t_end``; the last one is shortened to land on it."""
         eps = 1e-12 * max(1.0, abs(t_end))

@@ -1,7 +1,6 @@
 """Chamber activation functions A(t) in [0, 1] (svZeroDSolver's ``activation_function``)."""
 from __future__ import annotations
 
-import math
 from typing import Any, Callable
 
 import numpy as np
@@ -26,50 +25,53 @@ _TWO_PI_MODE = 2.0 * np.pi * np.arange(FOURIER_MODES.shape[0])
 _COSINE, _SINE = FOURIER_MODES[:, 0].copy(), FOURIER_MODES[:, 1].copy()
 
 
-def fourier_elastance(tc: float, period: float) -> float:
-    """The unscaled 25-mode elastance at cycle time ``tc``."""
-    phase = _TWO_PI_MODE * tc / period
-    return float((_COSINE * np.cos(phase) - _SINE * np.sin(phase)).sum())
+def _plain(value: np.ndarray) -> "float | np.ndarray":
+    """A 0-d result as a float (a scalar time gives plain values), arrays as they are."""
+    return float(value) if np.ndim(value) == 0 else value
 
 
-def atrial_cosine(tc: float, period: float, Tsa: float, tpwave: float) -> float:
-    """The atrial activation of the closed-loop heart, wrapping over the cycle boundary.
+def fourier_elastance(tc: "float | np.ndarray", period: float) -> "float | np.ndarray":
+    """The unscaled 25-mode elastance at cycle time ``tc`` [s] (a float, or an array of times:
+    the modes run along a new last axis, each time's sum as at a single time)."""
+    phase = _TWO_PI_MODE * np.expand_dims(tc, -1) / period
+    return _plain((_COSINE * np.cos(phase) - _SINE * np.sin(phase)).sum(axis=-1))
+
+
+def atrial_cosine(tc: "float | np.ndarray", period: float, Tsa: "float | np.ndarray",
+                  tpwave: "float | np.ndarray") -> "float | np.ndarray":
+    """The atrial activation of the closed-loop heart at cycle time ``tc`` [s] (a float or an
+    array of times), wrapping over the cycle boundary.
 
     ``Tsa`` is the atrial systole as a fraction of the period, the P wave starts at
     ``period / tpwave`` (the reference divides).
     """
     tsa, tpw = period * Tsa, period / tpwave
-    if tc <= tpw:
-        return 0.5 * (1.0 - math.cos(2.0 * math.pi * (tc - tpw + tsa) / tsa))
-    if tc >= period - tsa + tpw and tc < period:
-        return 0.5 * (1.0 - math.cos(2.0 * math.pi * (tc - tpw - (period - tsa)) / tsa))
-    return 0.0
+    early = 0.5 * (1.0 - np.cos(2.0 * np.pi * (tc - tpw + tsa) / tsa))
+    late = 0.5 * (1.0 - np.cos(2.0 * np.pi * (tc - tpw - (period - tsa)) / tsa))
+    return _plain(np.where(tc <= tpw, early, np.where((tc >= period - tsa + tpw) & (tc < period), late, 0.0)))
 
 
-def make_activation(spec: dict[str, Any], period: float) -> Callable[[float], float]:
-    """A(t) for an ``activation_function`` dict (t is absolute time [s])."""
+def make_activation(spec: dict[str, Any], period: float) -> Callable[[Any], Any]:
+    """A(t) for an ``activation_function`` dict (t: absolute time [s], a float or an array of
+    times, each value as at a single time)."""
     kind = spec["type"]
     if kind == "half_cosine":
         t_active, t_twitch = spec["t_active"], spec["t_twitch"]
 
-        def half_cosine(t: float) -> float:
-            tc = math.fmod(t, period)
-            contract = tc - t_active if tc >= t_active else 0.0
-            return -0.5 * math.cos(2.0 * math.pi * contract / t_twitch) + 0.5 if contract <= t_twitch else 0.0
+        def half_cosine(t: Any) -> Any:
+            tc = np.fmod(t, period)
+            contract = np.where(tc >= t_active, tc - t_active, 0.0)
+            return _plain(np.where(contract <= t_twitch, -0.5 * np.cos(2.0 * np.pi * contract / t_twitch) + 0.5, 0.0))
 
         return half_cosine
     if kind == "piecewise_cosine":
         c0, r0 = spec["contract_start"], spec["relax_start"]
         cd, rd = spec["contract_duration"], spec["relax_duration"]
 
-        def piecewise_cosine(t: float) -> float:
-            c = math.fmod(t - c0, period)
-            if 0.0 <= c < cd:
-                return 0.5 * (1.0 - math.cos(math.pi * c / cd))
-            r = math.fmod(t - r0, period)
-            if 0.0 <= r < rd:
-                return 0.5 * (1.0 + math.cos(math.pi * r / rd))
-            return 0.0
+        def piecewise_cosine(t: Any) -> Any:
+            c, r = np.fmod(t - c0, period), np.fmod(t - r0, period)
+            return _plain(np.where((0.0 <= c) & (c < cd), 0.5 * (1.0 - np.cos(np.pi * c / cd)),
+                                   np.where((0.0 <= r) & (r < rd), 0.5 * (1.0 + np.cos(np.pi * r / rd)), 0.0)))
 
         return piecewise_cosine
     if kind == "two_hill":
@@ -85,23 +87,20 @@ def make_activation(spec: dict[str, Any], period: float) -> Callable[[float], fl
         peak = float(np.max(shape(samples[samples < period])))
         factor = 1.0 / peak
 
-        def two_hill(t: float) -> float:
-            s = math.fmod(math.fmod(t, period) - shift, period)
-            if s < 0.0:
-                s += period
-            return factor * shape(s)
+        def two_hill(t: Any) -> Any:
+            s = np.fmod(np.fmod(t, period) - shift, period)
+            return _plain(factor * shape(np.where(s < 0.0, s + period, s)))
 
         return two_hill
     if kind == "fourier":
-        grid = np.linspace(0.0, period, 10001)
-        values = np.array([fourier_elastance(x, period) for x in grid])
+        values = fourier_elastance(np.linspace(0.0, period, 10001), period)
         lo, hi = float(values.min()), float(values.max())
 
-        def fourier(t: float) -> float:
-            return (fourier_elastance(math.fmod(t, period), period) - lo) / (hi - lo)
+        def fourier(t: Any) -> Any:
+            return _plain((fourier_elastance(np.fmod(t, period), period) - lo) / (hi - lo))
 
         return fourier
     if kind == "wrapping_cosine":
         Tsa, tpwave = spec["Tsa"], spec["tpwave"]
-        return lambda t: atrial_cosine(math.fmod(t, period), period, Tsa, tpwave)
+        return lambda t: atrial_cosine(np.fmod(t, period), period, Tsa, tpwave)
     raise ValueError(f"unknown activation function {kind!r}")

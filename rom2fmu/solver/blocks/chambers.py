@@ -22,8 +22,10 @@ class _ActivatedChamber(Block):
 
     time_names = ("A",)
 
-    def time_values(self, p: Params, t: float) -> dict[str, np.ndarray]:
-        return {"A": np.array([a(t) for a in self._activations])}
+    def time_values(self, p: Params, t: "float | np.ndarray") -> dict[str, np.ndarray]:
+        """A over the instances at ``t`` [s]; at a column of times (m, 1), rows over them (m, n)."""
+        values = [a(t) for a in self._activations]
+        return {"A": np.concatenate(values, axis=-1) if np.ndim(t) else np.array(values)}
 
 
 class ChamberElastanceInductor(_ActivatedChamber):

@@ -8,8 +8,6 @@ return into the right atrium; outlet: the aorta.
 """
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from ..block import Block, Context, Params, Unknowns
@@ -43,10 +41,11 @@ class ClosedLoopHeart(Block):
     #: the atrial activation and the unscaled ventricular elastance
     time_names = ("AA", "Elv_i")
 
-    def time_values(self, p: Params, t: float) -> dict[str, float]:
+    def time_values(self, p: Params, t: "float | np.ndarray") -> dict[str, "float | np.ndarray"]:
+        """At ``t`` [s], or at a column of times (m, 1): rows over them (a network has at most
+        one heart)."""
         T = self.period
-        tc = math.fmod(t, T)
-        # a network has at most one heart: p holds plain floats
+        tc = np.fmod(t, T)
         return {"AA": atrial_cosine(tc, T, p.Tsa, p.tpwave), "Elv_i": fourier_elastance(tc, T)}
 
     def residuals(self, u: Unknowns, p: Params, ctx: Context) -> list:
