@@ -40,10 +40,11 @@ CONVERGED, DIVERGED = 0, 1
 
 
 @njit(cache=True, error_model="numpy")
-def _run_tape(tape, consts, cbase, params, pbase, n, i, yl, ydl, val, grad, has, n_local, want_grad):
-    """Evaluate one instance's tape: values in ``val``, derivatives (y slots then ydot slots)
-    in ``grad`` where ``has`` says a register depends on the unknowns."""
-    ns = 2 * n_local
+def _run_tape(tape, consts, cbase, params, pbase, n, i, yl, ydl, val, grad, span, has, want_grad):
+    """Evaluate one instance's tape: values in ``val``, derivatives in ``grad`` where ``has``
+    says a register depends on the unknowns: slot 2 j is d/dy of local j, 2 j + 1 d/dydot,
+    held over the slots ``span[m, 0]``..``span[m, 1] - 1`` (those of the unknowns the register
+    reads, the rest zero; a register reads few of a block's unknowns)."""
     for m in range(tape.shape[0]):
         op, a, b, c = tape[m, 0], tape[m, 1], tape[m, 2], tape[m, 3]
         has[m] = False
@@ -56,9 +57,9 @@ def _run_tape(tape, consts, cbase, params, pbase, n, i, yl, ydl, val, grad, has,
         if op == Y or op == YDOT:
             val[m] = yl[a] if op == Y else ydl[a]
             if want_grad:
-                for s in range(ns):
-                    grad[m, s] = 0.0
-                grad[m, a if op == Y else n_local + a] = 1.0
+                s = 2 * a if op == Y else 2 * a + 1
+                grad[m, s] = 1.0
+                span[m, 0], span[m, 1] = s, s + 1
             has[m] = True
             continue
         va, vb = val[a], val[b]
@@ -128,7 +129,8 @@ def _run_tape(tape, consts, cbase, params, pbase, n, i, yl, ydl, val, grad, has,
                 src = b if va != 0.0 else c
                 has[m] = has[src]
                 if has[m]:
-                    for s in range(ns):
+                    span[m, 0], span[m, 1] = span[src, 0], span[src, 1]
+                    for s in range(span[src, 0], span[src, 1]):
                         grad[m, s] = grad[src, s]
             val[m] = v
             continue
@@ -141,11 +143,17 @@ def _run_tape(tape, consts, cbase, params, pbase, n, i, yl, ydl, val, grad, has,
         hb = has[b] and fb != 0.0  # unary operations leave fb zero
         has[m] = ha or hb
         if want_grad and has[m]:
-            for s in range(ns):
+            # the slots of either argument; a term outside its argument's slots is a zero
+            # the dense sum would add, which changes no bit
+            lo_a, hi_a = (span[a, 0], span[a, 1]) if ha else (grad.shape[1], 0)
+            lo_b, hi_b = (span[b, 0], span[b, 1]) if hb else (grad.shape[1], 0)
+            lo, hi = min(lo_a, lo_b), max(hi_a, hi_b)
+            span[m, 0], span[m, 1] = lo, hi
+            for s in range(lo, hi):
                 g = 0.0
-                if ha:
+                if lo_a <= s < hi_a:
                     g += fa * grad[a, s]
-                if hb:
+                if lo_b <= s < hi_b:
                     g += fb * grad[b, s]
                 grad[m, s] = g
 
@@ -159,6 +167,7 @@ def evaluate(y, ydot, meta, tapes, consts, params, cols, eq_rows, outs, zeros, r
     val = np.empty(max_regs)
     has = np.empty(max_regs, dtype=np.bool_)
     grad = np.empty((max_regs if want_jac else 1, 2 * max_local))
+    span = np.empty((max_regs if want_jac else 1, 2), dtype=np.int64)
     yl = np.empty(max_local)
     ydl = np.empty(max_local)
     for g in range(meta.shape[0]):
@@ -172,15 +181,18 @@ def evaluate(y, ydot, meta, tapes, consts, params, cols, eq_rows, outs, zeros, r
                 k = cols[colb + j * n + i]
                 yl[j] = y[k]
                 ydl[j] = ydot[k]
-            _run_tape(tape, consts, cb, params, meta[g, 11], n, i, yl, ydl, val, grad, has, nl, want_jac)
+            _run_tape(tape, consts, cb, params, meta[g, 11], n, i, yl, ydl, val, grad, span, has, want_jac)
             for e in range(neq):
                 reg = outs[outb + e]
                 row = eq_rows[rowb + e * n + i]
                 r[row] += val[reg]
                 if want_jac and has[reg]:
-                    for j in range(nl):
+                    lo, hi = span[reg, 0], span[reg, 1]
+                    for j in range(lo // 2, (hi + 1) // 2):
                         col = cols[colb + j * n + i]
-                        jac[row, col] += c_value * grad[reg, j] + c_rate * grad[reg, nl + j]
+                        dy = grad[reg, 2 * j] if lo <= 2 * j else 0.0
+                        dyd = grad[reg, 2 * j + 1] if 2 * j + 1 < hi else 0.0
+                        jac[row, col] += c_value * dy + c_rate * dyd
             for z in range(nz):
                 if val[zeros[zb + 2 * z + 1]] < 0.5:
                     zero_out[cols[colb + zeros[zb + 2 * z] * n + i]] = True
