@@ -160,16 +160,11 @@ def _run_tape(tape, consts, cbase, params, pbase, n, i, yl, ydl, val, grad, span
 
 @njit(cache=True, error_model="numpy")
 def evaluate(y, ydot, meta, tapes, consts, params, cols, eq_rows, outs, zeros, r, jac, c_rate, c_value, want_jac,
-             zero_out, max_regs, max_local, offset):
+             zero_out, offset, tw):
     """Add the residuals of the groups whose offset flag is ``offset`` to ``r`` (and
     c_rate dr/dydot + c_value dr/dy to ``jac``); ``zero_out[k]`` is set True for each unknown
-    a switch zeroes after the linear solve."""
-    val = np.empty(max_regs)
-    has = np.empty(max_regs, dtype=np.bool_)
-    grad = np.empty((max_regs if want_jac else 1, 2 * max_local))
-    span = np.empty((max_regs if want_jac else 1, 2), dtype=np.int64)
-    yl = np.empty(max_local)
-    ydl = np.empty(max_local)
+    a switch zeroes after the linear solve. ``tw``: the buffers (``_scratch``)."""
+    val, has, grad, span, yl, ydl = tw[0], tw[1], tw[2], tw[3], tw[4], tw[5]
     for g in range(meta.shape[0]):
         if meta[g, 12] != offset:
             continue
@@ -326,11 +321,10 @@ def _lu_factor(ws, lu, piv, pat_ptr, pat_idx):
 
 
 @njit(cache=True, error_model="numpy")
-def _lu_solve(a, piv, b, ptr, idx):
-    """a^-1 b from ``_lu_factor``'s factors, over their nonzeros (skipping exact zeros changes
-    no bit)."""
+def _lu_solve(a, piv, x, ptr, idx):
+    """x = a^-1 x from ``_lu_factor``'s factors, over their nonzeros (skipping exact zeros
+    changes no bit)."""
     n = a.shape[0]
-    x = b.copy()
     for k in range(n):
         p = piv[k]
         if p != k:
@@ -350,7 +344,6 @@ def _lu_solve(a, piv, b, ptr, idx):
             if j > i:
                 s -= a[i, j] * x[j]
         x[i] = s / a[i, i]
-    return x
 
 
 @njit(cache=True, error_model="numpy")
@@ -383,27 +376,31 @@ def fill_series(t, params, s_idx, s_f, s_data):
 
 
 @njit(cache=True, error_model="numpy")
-def _with_offsets(c_static, meta, tapes, consts, params, cols, eq_rows, outs, zeros, max_regs, max_local, t, s_idx, s_f,
-                  s_data):
-    """c(t): the static offsets plus the varying constant groups' residuals at zero (with the
-    series written into ``params`` first)."""
+def _with_offsets(c_static, meta, tapes, consts, params, cols, eq_rows, outs, zeros, t, s_idx, s_f, s_data, tw):
+    """c(t) (into ``tw[9]``): the static offsets plus the varying constant groups' residuals
+    at zero (with the series written into ``params`` first)."""
     fill_series(t, params, s_idx, s_f, s_data)
-    c = c_static.copy()
-    zero = np.zeros(c.size)
-    evaluate(zero, zero, meta, tapes, consts, params, cols, eq_rows, outs, zeros, c, np.zeros((1, 1)), 0.0, 0.0,
-             False, np.zeros(c.size, dtype=np.bool_), max_regs, max_local, 1)
+    c, zero = tw[9], tw[10]
+    c[:] = c_static
+    evaluate(zero, zero, meta, tapes, consts, params, cols, eq_rows, outs, zeros, c, tw[14], 0.0, 0.0, False, tw[11], 1,
+             tw)
     return c
 
 
 @njit(cache=True, error_model="numpy")
 def _residual(y_af, ydot_am, c, lin_dense, lin_ptr, lin_idx, lin_val, meta, tapes, consts, params, cols, eq_rows, outs, zeros,
-              zero_out, max_regs, max_local, jac, c_rate, c_value, want_jac):
+              zero_out, jac, c_rate, c_value, want_jac, tw):
+    """The residual at (y_af, ydot_am) into ``tw[7]`` (and its Jacobian into ``jac``)."""
     n = y_af.size
+    r = tw[7]
     if lin_dense.shape[0]:  # [E | F] @ [ydot; y] as numpy's dense product (the same BLAS call)
-        r = np.dot(lin_dense, np.concatenate((ydot_am, y_af)))
+        vec = tw[6]
+        vec[:n] = ydot_am
+        vec[n:] = y_af
+        np.dot(lin_dense, vec, r)
         r += c
     else:
-        r = c.copy()
+        r[:] = c
         for row in range(n):  # row by row as scipy's CSR product
             s = 0.0
             for k in range(lin_ptr[row], lin_ptr[row + 1]):
@@ -413,7 +410,7 @@ def _residual(y_af, ydot_am, c, lin_dense, lin_ptr, lin_idx, lin_val, meta, tape
     for k in range(n):
         zero_out[k] = False
     evaluate(y_af, ydot_am, meta, tapes, consts, params, cols, eq_rows, outs, zeros, r, jac, c_rate, c_value, want_jac,
-             zero_out, max_regs, max_local, 0)
+             zero_out, 0, tw)
     return r
 
 
@@ -430,15 +427,26 @@ def _start_jacobian(ws, rows, cols, dE, dF, c_rate, c_value):
 
 
 @njit(cache=True, error_model="numpy")
+def _scratch(n, max_regs, max_local):
+    """The buffers of a Newton solve, kept from step to step: a tape's registers, which
+    depend on the unknowns, their derivatives and slots (``_run_tape``), one instance's
+    unknowns and rates, [ydot; y], the residual, the right-hand side and increment, c(t),
+    zeros, the unknowns zeroed after the solve, y_af, ydot_am, and no Jacobian."""
+    return (np.empty(max_regs), np.empty(max_regs, dtype=np.bool_), np.empty((max_regs, 2 * max_local)),
+            np.empty((max_regs, 2), dtype=np.int64), np.empty(max_local), np.empty(max_local), np.empty(2 * n),
+            np.empty(n), np.empty(n), np.empty(n), np.zeros(n), np.zeros(n, dtype=np.bool_), np.empty(n), np.empty(n),
+            np.zeros((1, 1)))
+
+
+@njit(cache=True, error_model="numpy")
 def _newton(y_n, ydot_n, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF,
                 meta, tapes, consts, params, cols, eq_rows, outs, zeros, max_regs, max_local, t, s_idx, s_f, s_data,
                 am, af, gamma, dt, atol, max_iter, exact, stale, last_iterations, stall_ratio, slow_step,
-                general, lu, piv, pat_ptr, pat_idx, y_out, ydot_out, r_out, factor_y, factor_ydot, ws):
+                general, lu, piv, pat_ptr, pat_idx, y_out, ydot_out, r_out, factor_y, factor_ydot, ws, tw):
     """``newton_step`` with the factorisation's workspace ``ws`` (``_structure``; built at the
-    first factorisation when empty); returns it too."""
+    first factorisation when empty; returned too) and the buffers ``tw`` (``_scratch``)."""
     n = y_n.size
-    c = _with_offsets(c, meta, tapes, consts, params, cols, eq_rows, outs, zeros, max_regs, max_local, t, s_idx, s_f,
-                     s_data)
+    c = _with_offsets(c, meta, tapes, consts, params, cols, eq_rows, outs, zeros, t, s_idx, s_f, s_data, tw)
     if exact:
         for k in range(n):
             ydot_out[k] = ydot_n[k] * (1.0 - 1.0 / gamma)
@@ -447,13 +455,10 @@ def _newton(y_n, ydot_n, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, lin_
         for k in range(n):
             ydot_out[k] = ydot_n[k]
             y_out[k] = y_n[k] + dt * ydot_n[k]
-    zero_out = np.zeros(n, dtype=np.bool_)
-    y_af = np.empty(n)
-    ydot_am = np.empty(n)
+    zero_out, y_af, ydot_am, no_jac, dydot = tw[11], tw[12], tw[13], tw[14], tw[8]
     c_rate, c_value = am, af * gamma * dt
     previous = np.inf
     factorisations = 0
-    no_jac = np.zeros((1, 1))
     for i in range(max_iter):
         for k in range(n):
             y_af[k] = y_n[k] + (y_out[k] - y_n[k]) * af
@@ -467,7 +472,7 @@ def _newton(y_n, ydot_n, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, lin_
                 ws = _structure(n, lin_rows, lin_cols, meta, cols, eq_rows)
             _start_jacobian(ws, lin_rows, lin_cols, lin_dE, lin_dF, c_rate, c_value)
         r = _residual(y_af, ydot_am, c, lin_dense, lin_ptr, lin_idx, lin_val, meta, tapes, consts, params, cols, eq_rows, outs,
-                      zeros, zero_out, max_regs, max_local, ws[0] if with_jac else no_jac, c_rate, c_value, with_jac)
+                      zeros, zero_out, ws[0] if with_jac else no_jac, c_rate, c_value, with_jac, tw)
         norm = 0.0
         finite = True
         for k in range(n):
@@ -488,14 +493,16 @@ def _newton(y_n, ydot_n, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, lin_
                     ws = _structure(n, lin_rows, lin_cols, meta, cols, eq_rows)
                 _start_jacobian(ws, lin_rows, lin_cols, lin_dE, lin_dF, c_rate, c_value)
                 _residual(y_af, ydot_am, c, lin_dense, lin_ptr, lin_idx, lin_val, meta, tapes, consts, params, cols,
-                          eq_rows, outs, zeros, zero_out, max_regs, max_local, ws[0], c_rate, c_value, True)
+                          eq_rows, outs, zeros, zero_out, ws[0], c_rate, c_value, True, tw)
             _lu_factor(ws, lu, piv, pat_ptr, pat_idx)
             factor_y[:] = y_af
             factor_ydot[:] = ydot_am
             factorisations += 1
             stale = False
         previous = norm
-        dydot = _lu_solve(lu, piv, -r, pat_ptr, pat_idx)
+        for k in range(n):
+            dydot[k] = -r[k]
+        _lu_solve(lu, piv, dydot, pat_ptr, pat_idx)
         for k in range(n):
             if zero_out[k]:
                 y_out[k] = 0.0
@@ -519,7 +526,7 @@ def newton_step(y_n, ydot_n, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, 
         y_n, ydot_n, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF, meta, tapes, consts,
         params, cols, eq_rows, outs, zeros, max_regs, max_local, t, s_idx, s_f, s_data, am, af, gamma, dt, atol,
         max_iter, exact, stale, last_iterations, stall_ratio, slow_step, general, lu, piv, pat_ptr, pat_idx, y_out,
-        ydot_out, r_out, factor_y, factor_ydot, _no_structure())
+        ydot_out, r_out, factor_y, factor_ydot, _no_structure(), _scratch(y_n.size, max_regs, max_local))
     return status, iterations, factorisations
 
 
@@ -538,7 +545,7 @@ def newton_steps(y_0, ydot_0, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows,
     steps done are those before the failing one and ``r_out`` holds its last residual."""
     y_n, ydot_n = y_0, ydot_0
     last_factor = -1
-    ws = _no_structure()
+    ws, tw = _no_structure(), _scratch(y_0.size, max_regs, max_local)
     for m in range(t_evals.size):
         for j in range(time_slots.size):
             params[time_slots[j]] = time_table[m, j]
@@ -547,7 +554,7 @@ def newton_steps(y_0, ydot_0, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows,
                 y_n, ydot_n, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF, meta, tapes,
                 consts, params, cols, eq_rows, outs, zeros, max_regs, max_local, t_evals[m], s_idx, s_f, s_data, am,
                 af, gamma, dt, atol, max_iter, attempt, stale, last_iterations, stall_ratio, slow_step, general, lu,
-                piv, pat_ptr, pat_idx, ys[m], ydots[m], r_out, factor_y, factor_ydot, ws)
+                piv, pat_ptr, pat_idx, ys[m], ydots[m], r_out, factor_y, factor_ydot, ws, tw)
             if factorisations:
                 stale = False
                 last_factor = m
@@ -567,10 +574,10 @@ def factorise(y_af, ydot_am, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, 
               pat_ptr, pat_idx):
     """The LU of the Jacobian at (y_af, ydot_am) (to restore a saved factorisation)."""
     n = y_af.size
-    c = _with_offsets(c, meta, tapes, consts, params, cols, eq_rows, outs, zeros, max_regs, max_local, t, s_idx, s_f,
-                     s_data)
+    tw = _scratch(n, max_regs, max_local)
+    c = _with_offsets(c, meta, tapes, consts, params, cols, eq_rows, outs, zeros, t, s_idx, s_f, s_data, tw)
     ws = _structure(n, lin_rows, lin_cols, meta, cols, eq_rows)
     _start_jacobian(ws, lin_rows, lin_cols, lin_dE, lin_dF, c_rate, c_value)
     _residual(y_af, ydot_am, c, lin_dense, lin_ptr, lin_idx, lin_val, meta, tapes, consts, params, cols, eq_rows, outs, zeros,
-              np.zeros(n, dtype=np.bool_), max_regs, max_local, ws[0], c_rate, c_value, True)
+              tw[11], ws[0], c_rate, c_value, True, tw)
     _lu_factor(ws, lu, piv, pat_ptr, pat_idx)
