@@ -40,10 +40,11 @@ CONVERGED, DIVERGED = 0, 1
 
 
 @njit(cache=True, error_model="numpy")
-def _run_tape(tape, consts, cbase, params, pbase, n, i, yl, ydl, val, grad, has, n_local, want_grad):
-    """Evaluate one instance's tape: values in ``val``, derivatives (y slots then ydot slots)
-    in ``grad`` where ``has`` says a register depends on the unknowns."""
-    ns = 2 * n_local
+def _run_tape(tape, consts, cbase, params, pbase, n, i, yl, ydl, val, grad, span, has, want_grad):
+    """Evaluate one instance's tape: values in ``val``, derivatives in ``grad`` where ``has``
+    says a register depends on the unknowns: slot 2 j is d/dy of local j, 2 j + 1 d/dydot,
+    held over the slots ``span[m, 0]``..``span[m, 1] - 1`` (those of the unknowns the register
+    reads, the rest zero; a register reads few of a block's unknowns)."""
     for m in range(tape.shape[0]):
         op, a, b, c = tape[m, 0], tape[m, 1], tape[m, 2], tape[m, 3]
         has[m] = False
@@ -56,9 +57,9 @@ def _run_tape(tape, consts, cbase, params, pbase, n, i, yl, ydl, val, grad, has,
         if op == Y or op == YDOT:
             val[m] = yl[a] if op == Y else ydl[a]
             if want_grad:
-                for s in range(ns):
-                    grad[m, s] = 0.0
-                grad[m, a if op == Y else n_local + a] = 1.0
+                s = 2 * a if op == Y else 2 * a + 1
+                grad[m, s] = 1.0
+                span[m, 0], span[m, 1] = s, s + 1
             has[m] = True
             continue
         va, vb = val[a], val[b]
@@ -128,7 +129,8 @@ def _run_tape(tape, consts, cbase, params, pbase, n, i, yl, ydl, val, grad, has,
                 src = b if va != 0.0 else c
                 has[m] = has[src]
                 if has[m]:
-                    for s in range(ns):
+                    span[m, 0], span[m, 1] = span[src, 0], span[src, 1]
+                    for s in range(span[src, 0], span[src, 1]):
                         grad[m, s] = grad[src, s]
             val[m] = v
             continue
@@ -141,26 +143,28 @@ def _run_tape(tape, consts, cbase, params, pbase, n, i, yl, ydl, val, grad, has,
         hb = has[b] and fb != 0.0  # unary operations leave fb zero
         has[m] = ha or hb
         if want_grad and has[m]:
-            for s in range(ns):
+            # the slots of either argument; a term outside its argument's slots is a zero
+            # the dense sum would add, which changes no bit
+            lo_a, hi_a = (span[a, 0], span[a, 1]) if ha else (grad.shape[1], 0)
+            lo_b, hi_b = (span[b, 0], span[b, 1]) if hb else (grad.shape[1], 0)
+            lo, hi = min(lo_a, lo_b), max(hi_a, hi_b)
+            span[m, 0], span[m, 1] = lo, hi
+            for s in range(lo, hi):
                 g = 0.0
-                if ha:
+                if lo_a <= s < hi_a:
                     g += fa * grad[a, s]
-                if hb:
+                if lo_b <= s < hi_b:
                     g += fb * grad[b, s]
                 grad[m, s] = g
 
 
 @njit(cache=True, error_model="numpy")
 def evaluate(y, ydot, meta, tapes, consts, params, cols, eq_rows, outs, zeros, r, jac, c_rate, c_value, want_jac,
-             zero_out, max_regs, max_local, offset):
+             zero_out, offset, tw):
     """Add the residuals of the groups whose offset flag is ``offset`` to ``r`` (and
     c_rate dr/dydot + c_value dr/dy to ``jac``); ``zero_out[k]`` is set True for each unknown
-    a switch zeroes after the linear solve."""
-    val = np.empty(max_regs)
-    has = np.empty(max_regs, dtype=np.bool_)
-    grad = np.empty((max_regs if want_jac else 1, 2 * max_local))
-    yl = np.empty(max_local)
-    ydl = np.empty(max_local)
+    a switch zeroes after the linear solve. ``tw``: the buffers (``_scratch``)."""
+    val, has, grad, span, yl, ydl = tw[0], tw[1], tw[2], tw[3], tw[4], tw[5]
     for g in range(meta.shape[0]):
         if meta[g, 12] != offset:
             continue
@@ -172,93 +176,159 @@ def evaluate(y, ydot, meta, tapes, consts, params, cols, eq_rows, outs, zeros, r
                 k = cols[colb + j * n + i]
                 yl[j] = y[k]
                 ydl[j] = ydot[k]
-            _run_tape(tape, consts, cb, params, meta[g, 11], n, i, yl, ydl, val, grad, has, nl, want_jac)
+            _run_tape(tape, consts, cb, params, meta[g, 11], n, i, yl, ydl, val, grad, span, has, want_jac)
             for e in range(neq):
                 reg = outs[outb + e]
                 row = eq_rows[rowb + e * n + i]
                 r[row] += val[reg]
                 if want_jac and has[reg]:
-                    for j in range(nl):
+                    lo, hi = span[reg, 0], span[reg, 1]
+                    for j in range(lo // 2, (hi + 1) // 2):
                         col = cols[colb + j * n + i]
-                        jac[row, col] += c_value * grad[reg, j] + c_rate * grad[reg, nl + j]
+                        dy = grad[reg, 2 * j] if lo <= 2 * j else 0.0
+                        dyd = grad[reg, 2 * j + 1] if 2 * j + 1 < hi else 0.0
+                        jac[row, col] += c_value * dy + c_rate * dyd
             for z in range(nz):
                 if val[zeros[zb + 2 * z + 1]] < 0.5:
                     zero_out[cols[colb + zeros[zb + 2 * z] * n + i]] = True
 
 
 @njit(cache=True, error_model="numpy")
-def _lu_factor(a, piv):
-    """In-place LU with partial pivoting (a = P L U, L unit lower).
+def _structure(n, lin_rows, lin_cols, meta, cols, eq_rows):
+    """The factorisation's workspace: a zero Jacobian to assemble into, the entries it can
+    hold (each row's columns: the constant part's and every column of each equation's
+    block), and the lists, marks and row positions the factorisation keeps."""
+    jac = np.zeros((n, n))
+    base_cols = np.empty((n, n), dtype=np.int64)
+    base_len = np.zeros(n, dtype=np.int64)
+    mark = np.zeros((n, n), dtype=np.int64)
+    for k in range(lin_rows.size):
+        i, j = lin_rows[k], lin_cols[k]
+        if mark[i, j] == 0:
+            mark[i, j] = 1
+            base_cols[i, base_len[i]] = j
+            base_len[i] += 1
+    for g in range(meta.shape[0]):
+        ng, nl, neq, colb, rowb = meta[g, 0], meta[g, 1], meta[g, 2], meta[g, 6], meta[g, 7]
+        for i in range(ng):
+            for e in range(neq):
+                row = eq_rows[rowb + e * ng + i]
+                for j in range(nl):
+                    col = cols[colb + j * ng + i]
+                    if mark[row, col] == 0:
+                        mark[row, col] = 1
+                        base_cols[row, base_len[row]] = col
+                        base_len[row] += 1
+    return (jac, base_cols, base_len, np.empty((n, n), dtype=np.int64), np.zeros(n, dtype=np.int64),
+            np.empty((n, n), dtype=np.int64), np.zeros(n, dtype=np.int64), mark, np.ones(1, dtype=np.int64),
+            np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64))
 
-    Row k's update of the rows below runs over the nonzeros of the pivot row only: a
-    network's Jacobian is sparse, and subtracting f * 0 changes no bit of a finite entry,
-    so this is the dense elimination at the cost of its nonzeros."""
+
+@njit(cache=True, error_model="numpy")
+def _no_structure():
+    """``_structure``'s types with nothing in them (built at the first factorisation)."""
+    e2, e1 = np.zeros((0, 0), dtype=np.int64), np.zeros(0, dtype=np.int64)
+    return (np.zeros((0, 0)), e2, e1, e2, e1, e2, e1, e2, np.ones(1, dtype=np.int64), e1, e1)
+
+
+@njit(cache=True, error_model="numpy")
+def _lu_factor(ws, lu, piv, pat_ptr, pat_idx):
+    """LU with partial pivoting (P L U, L unit lower) of the Jacobian assembled in ``ws[0]``
+    (left zero) into ``lu``/``piv`` as LAPACK's getrf lays them out, and the nonzeros of each
+    row of the factors in ``pat_ptr``/``pat_idx`` (ascending columns; the solves read these
+    and the diagonal only).
+
+    It is the dense elimination with partial pivoting over the nonzeros only: the rows keep
+    their storage and their positions are swapped; the pivot of column k is the largest
+    |a| among the rows at positions k.. (the first in position order on ties), each row
+    below with a nonzero in column k subtracts f times the pivot row's nonzeros right of
+    k; a network's Jacobian is sparse, and subtracting f * 0 changes no bit of a finite
+    entry, so this gives the dense elimination's bits at the cost of its nonzeros."""
+    a, base_cols, base_len, row_cols, row_len, col_rows, col_len, mark, gen, row_at, pos_of = ws
     n = a.shape[0]
-    nonzero = np.empty(n, dtype=np.int64)
+    gen[0] += 1
+    g = gen[0]
+    for i in range(n):
+        col_len[i] = 0
+    for i in range(n):
+        row_len[i] = 0
+        for q in range(base_len[i]):
+            j = base_cols[i, q]
+            if a[i, j] != 0.0:
+                mark[i, j] = g
+                row_cols[i, row_len[i]] = j
+                row_len[i] += 1
+                col_rows[j, col_len[j]] = i
+                col_len[j] += 1
+        row_at[i] = i
+        pos_of[i] = i
     for k in range(n):
+        r = row_at[k]
+        best = abs(a[r, k])
         p = k
-        best = abs(a[k, k])
-        for i in range(k + 1, n):
-            if abs(a[i, k]) > best:
-                best, p = abs(a[i, k]), i
+        for q in range(col_len[k]):
+            i = col_rows[k, q]
+            at = pos_of[i]
+            if at > k:
+                v = abs(a[i, k])
+                if v > best or (p != k and v == best and at < p):
+                    best, p = v, at
         piv[k] = p
         if p != k:
-            for j in range(n):
-                a[k, j], a[p, j] = a[p, j], a[k, j]
-        d = a[k, k]
+            rp = row_at[p]
+            row_at[p], row_at[k] = r, rp
+            pos_of[r], pos_of[rp] = p, k
+        pr = row_at[k]
+        d = a[pr, k]
         if d == 0.0:
             continue  # a zero pivot: the solve gives non-finite values and Newton reports it
-        m = 0
-        for j in range(k + 1, n):
-            if a[k, j] != 0.0:
-                nonzero[m] = j
-                m += 1
-        for i in range(k + 1, n):
-            if a[i, k] == 0.0:
+        for q in range(col_len[k]):
+            i = col_rows[k, q]
+            if pos_of[i] <= k or a[i, k] == 0.0:
                 continue
             f = a[i, k] / d
             a[i, k] = f
-            for q in range(m):
-                j = nonzero[q]
-                a[i, j] -= f * a[k, j]
+            for s in range(row_len[pr]):
+                j = row_cols[pr, s]
+                u = a[pr, j]
+                if j <= k or u == 0.0:
+                    continue
+                if mark[i, j] != g:  # fill-in
+                    mark[i, j] = g
+                    row_cols[i, row_len[i]] = j
+                    row_len[i] += 1
+                    col_rows[j, col_len[j]] = i
+                    col_len[j] += 1
+                a[i, j] -= f * u
+    at = 0
+    for pos in range(n):
+        r = row_at[pos]
+        pat_ptr[pos] = at
+        lu[pos, pos] = a[r, pos]
+        for s in range(row_len[r]):
+            j = row_cols[r, s]
+            v = a[r, j]
+            lu[pos, j] = v
+            a[r, j] = 0.0
+            if j != pos and v != 0.0:
+                m = at
+                while m > pat_ptr[pos] and pat_idx[m - 1] > j:
+                    pat_idx[m] = pat_idx[m - 1]
+                    m -= 1
+                pat_idx[m] = j
+                at += 1
+    pat_ptr[n] = at
 
 
 @njit(cache=True, error_model="numpy")
-def _lu_pattern(a, ptr, idx):
-    """The nonzeros of the LU factors, row by row in ascending columns (the solves skip the
-    rest: a network's factors are sparse, and skipping exact zeros changes no bit). Worth it
-    for factors reused over many solves; ``ptr[n] = -1`` marks factors solved densely."""
+def _lu_solve(a, piv, x, ptr, idx):
+    """x = a^-1 x from ``_lu_factor``'s factors, over their nonzeros (skipping exact zeros
+    changes no bit)."""
     n = a.shape[0]
-    k = 0
-    for i in range(n):
-        ptr[i] = k
-        for j in range(n):
-            if a[i, j] != 0.0 and j != i:
-                idx[k] = j
-                k += 1
-    ptr[n] = k
-
-
-@njit(cache=True, error_model="numpy")
-def _lu_solve(a, piv, b, ptr, idx):
-    n = a.shape[0]
-    x = b.copy()
     for k in range(n):
         p = piv[k]
         if p != k:
             x[k], x[p] = x[p], x[k]
-    if ptr[n] < 0:
-        for i in range(n):
-            s = x[i]
-            for j in range(i):
-                s -= a[i, j] * x[j]
-            x[i] = s
-        for i in range(n - 1, -1, -1):
-            s = x[i]
-            for j in range(i + 1, n):
-                s -= a[i, j] * x[j]
-            x[i] = s / a[i, i]
-        return x
     for i in range(n):
         s = x[i]
         for k in range(ptr[i], ptr[i + 1]):
@@ -274,7 +344,6 @@ def _lu_solve(a, piv, b, ptr, idx):
             if j > i:
                 s -= a[i, j] * x[j]
         x[i] = s / a[i, i]
-    return x
 
 
 @njit(cache=True, error_model="numpy")
@@ -307,27 +376,31 @@ def fill_series(t, params, s_idx, s_f, s_data):
 
 
 @njit(cache=True, error_model="numpy")
-def _with_offsets(c_static, meta, tapes, consts, params, cols, eq_rows, outs, zeros, max_regs, max_local, t, s_idx, s_f,
-                  s_data):
-    """c(t): the static offsets plus the varying constant groups' residuals at zero (with the
-    series written into ``params`` first)."""
+def _with_offsets(c_static, meta, tapes, consts, params, cols, eq_rows, outs, zeros, t, s_idx, s_f, s_data, tw):
+    """c(t) (into ``tw[9]``): the static offsets plus the varying constant groups' residuals
+    at zero (with the series written into ``params`` first)."""
     fill_series(t, params, s_idx, s_f, s_data)
-    c = c_static.copy()
-    zero = np.zeros(c.size)
-    evaluate(zero, zero, meta, tapes, consts, params, cols, eq_rows, outs, zeros, c, np.zeros((1, 1)), 0.0, 0.0,
-             False, np.zeros(c.size, dtype=np.bool_), max_regs, max_local, 1)
+    c, zero = tw[9], tw[10]
+    c[:] = c_static
+    evaluate(zero, zero, meta, tapes, consts, params, cols, eq_rows, outs, zeros, c, tw[14], 0.0, 0.0, False, tw[11], 1,
+             tw)
     return c
 
 
 @njit(cache=True, error_model="numpy")
 def _residual(y_af, ydot_am, c, lin_dense, lin_ptr, lin_idx, lin_val, meta, tapes, consts, params, cols, eq_rows, outs, zeros,
-              zero_out, max_regs, max_local, jac, c_rate, c_value, want_jac):
+              zero_out, jac, c_rate, c_value, want_jac, tw):
+    """The residual at (y_af, ydot_am) into ``tw[7]`` (and its Jacobian into ``jac``)."""
     n = y_af.size
+    r = tw[7]
     if lin_dense.shape[0]:  # [E | F] @ [ydot; y] as numpy's dense product (the same BLAS call)
-        r = np.dot(lin_dense, np.concatenate((ydot_am, y_af)))
+        vec = tw[6]
+        vec[:n] = ydot_am
+        vec[n:] = y_af
+        np.dot(lin_dense, vec, r)
         r += c
     else:
-        r = c.copy()
+        r[:] = c
         for row in range(n):  # row by row as scipy's CSR product
             s = 0.0
             for k in range(lin_ptr[row], lin_ptr[row + 1]):
@@ -337,31 +410,43 @@ def _residual(y_af, ydot_am, c, lin_dense, lin_ptr, lin_idx, lin_val, meta, tape
     for k in range(n):
         zero_out[k] = False
     evaluate(y_af, ydot_am, meta, tapes, consts, params, cols, eq_rows, outs, zeros, r, jac, c_rate, c_value, want_jac,
-             zero_out, max_regs, max_local, 0)
+             zero_out, 0, tw)
     return r
 
 
 @njit(cache=True, error_model="numpy")
-def _linear_jacobian(jac, rows, cols, dE, dF, c_rate, c_value):
-    """``jac`` = the constant part's c_rate dr/dydot + c_value dr/dy (the tapes add the rest)."""
-    jac[:, :] = 0.0
+def _start_jacobian(ws, rows, cols, dE, dF, c_rate, c_value):
+    """``ws[0]`` = the constant part's c_rate dr/dydot + c_value dr/dy (the tapes add the
+    rest); only the entries it can hold are cleared (``_lu_factor`` leaves the rest zero)."""
+    jac, base_cols, base_len = ws[0], ws[1], ws[2]
+    for i in range(jac.shape[0]):
+        for q in range(base_len[i]):
+            jac[i, base_cols[i, q]] = 0.0
     for k in range(rows.size):
         jac[rows[k], cols[k]] += c_rate * dE[k] + c_value * dF[k]
 
 
 @njit(cache=True, error_model="numpy")
-def newton_step(y_n, ydot_n, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF,
+def _scratch(n, max_regs, max_local):
+    """The buffers of a Newton solve, kept from step to step: a tape's registers, which
+    depend on the unknowns, their derivatives and slots (``_run_tape``), one instance's
+    unknowns and rates, [ydot; y], the residual, the right-hand side and increment, c(t),
+    zeros, the unknowns zeroed after the solve, y_af, ydot_am, and no Jacobian."""
+    return (np.empty(max_regs), np.empty(max_regs, dtype=np.bool_), np.empty((max_regs, 2 * max_local)),
+            np.empty((max_regs, 2), dtype=np.int64), np.empty(max_local), np.empty(max_local), np.empty(2 * n),
+            np.empty(n), np.empty(n), np.empty(n), np.zeros(n), np.zeros(n, dtype=np.bool_), np.empty(n), np.empty(n),
+            np.zeros((1, 1)))
+
+
+@njit(cache=True, error_model="numpy")
+def _newton(y_n, ydot_n, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF,
                 meta, tapes, consts, params, cols, eq_rows, outs, zeros, max_regs, max_local, t, s_idx, s_f, s_data,
                 am, af, gamma, dt, atol, max_iter, exact, stale, last_iterations, stall_ratio, slow_step,
-                general, lu, piv, pat_ptr, pat_idx, y_out, ydot_out, r_out, factor_y, factor_ydot):
-    """One generalized-alpha step (see ``GeneralizedAlpha._newton``).
-
-    Returns (status, iterations, factorisations); the new state in ``y_out``/``ydot_out``,
-    the last residual in ``r_out``, the LU in ``lu``/``piv`` and the point of the last
-    factorisation in ``factor_y``/``factor_ydot``."""
+                general, lu, piv, pat_ptr, pat_idx, y_out, ydot_out, r_out, factor_y, factor_ydot, ws, tw):
+    """``newton_step`` with the factorisation's workspace ``ws`` (``_structure``; built at the
+    first factorisation when empty; returned too) and the buffers ``tw`` (``_scratch``)."""
     n = y_n.size
-    c = _with_offsets(c, meta, tapes, consts, params, cols, eq_rows, outs, zeros, max_regs, max_local, t, s_idx, s_f,
-                     s_data)
+    c = _with_offsets(c, meta, tapes, consts, params, cols, eq_rows, outs, zeros, t, s_idx, s_f, s_data, tw)
     if exact:
         for k in range(n):
             ydot_out[k] = ydot_n[k] * (1.0 - 1.0 / gamma)
@@ -370,14 +455,10 @@ def newton_step(y_n, ydot_n, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, 
         for k in range(n):
             ydot_out[k] = ydot_n[k]
             y_out[k] = y_n[k] + dt * ydot_n[k]
-    zero_out = np.zeros(n, dtype=np.bool_)
-    y_af = np.empty(n)
-    ydot_am = np.empty(n)
+    zero_out, y_af, ydot_am, no_jac, dydot = tw[11], tw[12], tw[13], tw[14], tw[8]
     c_rate, c_value = am, af * gamma * dt
     previous = np.inf
     factorisations = 0
-    no_jac = np.zeros((1, 1))
-    jac = np.empty((n, n))
     for i in range(max_iter):
         for k in range(n):
             y_af[k] = y_n[k] + (y_out[k] - y_n[k]) * af
@@ -387,9 +468,11 @@ def newton_step(y_n, ydot_n, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, 
         # in use until a new one is taken)
         with_jac = exact or stale
         if with_jac:
-            _linear_jacobian(jac, lin_rows, lin_cols, lin_dE, lin_dF, c_rate, c_value)
+            if ws[0].shape[0] == 0:
+                ws = _structure(n, lin_rows, lin_cols, meta, cols, eq_rows)
+            _start_jacobian(ws, lin_rows, lin_cols, lin_dE, lin_dF, c_rate, c_value)
         r = _residual(y_af, ydot_am, c, lin_dense, lin_ptr, lin_idx, lin_val, meta, tapes, consts, params, cols, eq_rows, outs,
-                      zeros, zero_out, max_regs, max_local, jac if with_jac else no_jac, c_rate, c_value, with_jac)
+                      zeros, zero_out, ws[0] if with_jac else no_jac, c_rate, c_value, with_jac, tw)
         norm = 0.0
         finite = True
         for k in range(n):
@@ -400,34 +483,88 @@ def newton_step(y_n, ydot_n, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, 
                 norm = a
         r_out[:] = r
         if finite and norm < atol:
-            return CONVERGED, i, factorisations
+            return CONVERGED, i, factorisations, ws
         if not finite or i == max_iter - 1:
-            return DIVERGED, i + 1, factorisations
+            return DIVERGED, i + 1, factorisations, ws
         slow = general and (norm > stall_ratio * previous or (i == 0 and last_iterations > slow_step))
         if with_jac or slow:
             if not with_jac:
-                _linear_jacobian(jac, lin_rows, lin_cols, lin_dE, lin_dF, c_rate, c_value)
+                if ws[0].shape[0] == 0:
+                    ws = _structure(n, lin_rows, lin_cols, meta, cols, eq_rows)
+                _start_jacobian(ws, lin_rows, lin_cols, lin_dE, lin_dF, c_rate, c_value)
                 _residual(y_af, ydot_am, c, lin_dense, lin_ptr, lin_idx, lin_val, meta, tapes, consts, params, cols,
-                          eq_rows, outs, zeros, zero_out, max_regs, max_local, jac, c_rate, c_value, True)
-            lu[:, :] = jac
-            _lu_factor(lu, piv)
-            if exact:  # one solve per factorisation: the pattern would cost as much as it saves
-                pat_ptr[n] = -1
-            else:
-                _lu_pattern(lu, pat_ptr, pat_idx)
+                          eq_rows, outs, zeros, zero_out, ws[0], c_rate, c_value, True, tw)
+            _lu_factor(ws, lu, piv, pat_ptr, pat_idx)
             factor_y[:] = y_af
             factor_ydot[:] = ydot_am
             factorisations += 1
             stale = False
         previous = norm
-        dydot = _lu_solve(lu, piv, -r, pat_ptr, pat_idx)
+        for k in range(n):
+            dydot[k] = -r[k]
+        _lu_solve(lu, piv, dydot, pat_ptr, pat_idx)
         for k in range(n):
             if zero_out[k]:
                 y_out[k] = 0.0
         for k in range(n):
             ydot_out[k] += dydot[k]
             y_out[k] += dydot[k] * (gamma * dt)
-    return DIVERGED, max_iter, factorisations
+    return DIVERGED, max_iter, factorisations, ws
+
+
+@njit(cache=True, error_model="numpy")
+def newton_step(y_n, ydot_n, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF,
+                meta, tapes, consts, params, cols, eq_rows, outs, zeros, max_regs, max_local, t, s_idx, s_f, s_data,
+                am, af, gamma, dt, atol, max_iter, exact, stale, last_iterations, stall_ratio, slow_step,
+                general, lu, piv, pat_ptr, pat_idx, y_out, ydot_out, r_out, factor_y, factor_ydot):
+    """One generalized-alpha step (see ``GeneralizedAlpha._newton``).
+
+    Returns (status, iterations, factorisations); the new state in ``y_out``/``ydot_out``,
+    the last residual in ``r_out``, the LU in ``lu``/``piv`` (its nonzeros in ``pat_ptr``/
+    ``pat_idx``) and the point of the last factorisation in ``factor_y``/``factor_ydot``."""
+    status, iterations, factorisations, _ = _newton(
+        y_n, ydot_n, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF, meta, tapes, consts,
+        params, cols, eq_rows, outs, zeros, max_regs, max_local, t, s_idx, s_f, s_data, am, af, gamma, dt, atol,
+        max_iter, exact, stale, last_iterations, stall_ratio, slow_step, general, lu, piv, pat_ptr, pat_idx, y_out,
+        ydot_out, r_out, factor_y, factor_ydot, _no_structure(), _scratch(y_n.size, max_regs, max_local))
+    return status, iterations, factorisations
+
+
+@njit(cache=True, error_model="numpy")
+def newton_steps(y_0, ydot_0, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF,
+                 meta, tapes, consts, params, cols, eq_rows, outs, zeros, max_regs, max_local, t_evals, s_idx, s_f,
+                 s_data, time_slots, time_table, am, af, gamma, dt, atol, max_iter, exact, stale, last_iterations,
+                 stall_ratio, slow_step, general, lu, piv, pat_ptr, pat_idx, ys, ydots, r_out, factor_y, factor_ydot):
+    """Time steps of ``dt`` from (y_0, ydot_0) in one call, step m evaluated at ``t_evals[m]``
+    with ``params[time_slots]`` = ``time_table[m]`` (the values Python gives at that time),
+    each as ``GeneralizedAlpha._step_on`` runs ``newton_step``: a step that diverges without
+    exact Newton (``exact`` False) is redone with it.
+
+    The state after step m goes to ``ys[m]``/``ydots[m]``. Returns (steps done, status,
+    iterations of the last step, the last step that factorised or -1); on DIVERGED the
+    steps done are those before the failing one and ``r_out`` holds its last residual."""
+    y_n, ydot_n = y_0, ydot_0
+    last_factor = -1
+    ws, tw = _no_structure(), _scratch(y_0.size, max_regs, max_local)
+    for m in range(t_evals.size):
+        for j in range(time_slots.size):
+            params[time_slots[j]] = time_table[m, j]
+        for attempt in (exact, True):
+            status, iterations, factorisations, ws = _newton(
+                y_n, ydot_n, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF, meta, tapes,
+                consts, params, cols, eq_rows, outs, zeros, max_regs, max_local, t_evals[m], s_idx, s_f, s_data, am,
+                af, gamma, dt, atol, max_iter, attempt, stale, last_iterations, stall_ratio, slow_step, general, lu,
+                piv, pat_ptr, pat_idx, ys[m], ydots[m], r_out, factor_y, factor_ydot, ws, tw)
+            if factorisations:
+                stale = False
+                last_factor = m
+            if status == CONVERGED or exact:
+                break
+        if status == DIVERGED:
+            return m, status, iterations, last_factor
+        last_iterations = iterations
+        y_n, ydot_n = ys[m], ydots[m]
+    return t_evals.size, CONVERGED, last_iterations, last_factor
 
 
 @njit(cache=True, error_model="numpy")
@@ -437,10 +574,10 @@ def factorise(y_af, ydot_am, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, 
               pat_ptr, pat_idx):
     """The LU of the Jacobian at (y_af, ydot_am) (to restore a saved factorisation)."""
     n = y_af.size
-    c = _with_offsets(c, meta, tapes, consts, params, cols, eq_rows, outs, zeros, max_regs, max_local, t, s_idx, s_f,
-                     s_data)
-    _linear_jacobian(lu, lin_rows, lin_cols, lin_dE, lin_dF, c_rate, c_value)
+    tw = _scratch(n, max_regs, max_local)
+    c = _with_offsets(c, meta, tapes, consts, params, cols, eq_rows, outs, zeros, t, s_idx, s_f, s_data, tw)
+    ws = _structure(n, lin_rows, lin_cols, meta, cols, eq_rows)
+    _start_jacobian(ws, lin_rows, lin_cols, lin_dE, lin_dF, c_rate, c_value)
     _residual(y_af, ydot_am, c, lin_dense, lin_ptr, lin_idx, lin_val, meta, tapes, consts, params, cols, eq_rows, outs, zeros,
-              np.zeros(n, dtype=np.bool_), max_regs, max_local, lu, c_rate, c_value, True)
-    _lu_factor(lu, piv)
-    _lu_pattern(lu, pat_ptr, pat_idx)
+              tw[11], ws[0], c_rate, c_value, True, tw)
+    _lu_factor(ws, lu, piv, pat_ptr, pat_idx)
