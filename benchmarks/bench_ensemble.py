@@ -1,6 +1,9 @@
 """Ensembles side by side (issue 18): rows per second per core of
 
-  (a) rom2fmu's batched solver (``rom2fmu.ensemble``: a chunk of rows as one network of copies),
+  (a) rom2fmu's batched solver (``rom2fmu.ensemble``: where the network allows, a chunk's rows
+      stepped side by side by the compiled kernel, each row its own compiled Newton step,
+      ``ensemble/compiled_rows.py``; else a chunk of rows as one network of copies),
+  (a') the copies path forced (ROM2FMU_SOLVER=numpy), for comparison,
   (b) svzerod's Python ``Solver``, one per row (built from the row's network) and run,
   (b') the same ``Solver`` created once and reused, one run per row (parameters set with
       ``update_block_params``): svzerod 3.2's second ``run`` does not restart from the initial
@@ -107,6 +110,13 @@ def run_case(name: str, args) -> dict:
     with Clock() as a:
         batched = ens.ensemble(net, design, chunk_size=args.chunk)
     assert not batched.failed, batched.errors
+    os.environ["ROM2FMU_SOLVER"] = "numpy"
+    try:
+        with Clock() as ac:
+            copies = ens.ensemble(net, design, chunk_size=args.chunk)
+    finally:
+        del os.environ["ROM2FMU_SOLVER"]
+    err_copies = float(np.max(np.abs(copies.summaries - batched.summaries) / (1.0 + np.abs(copies.summaries))))
     samples = batched.samples
     peer, b = svzerod_rows(net, samples, range(args.peer_rows), reuse=False)
     err_b = max(worst(ref, batched.columns, batched.summaries[i]) for i, ref in enumerate(peer))
@@ -118,12 +128,14 @@ def run_case(name: str, args) -> dict:
             singles.append(summaries_of_table(net, rom2fmu.simulate(row_network(net, samples.row(i)))))
     err_c = max(worst(ref, batched.columns, batched.summaries[i]) for i, ref in enumerate(singles))
     assert err_b <= RULE and err_c <= RULE, (err_b, err_c)
-    rate = {"a": (args.rows / a.wall, args.rows / a.cpu), "b": (args.peer_rows / b.wall, args.peer_rows / b.cpu),
+    rate = {"a": (args.rows / a.wall, args.rows / a.cpu), "ac": (args.rows / ac.wall, args.rows / ac.cpu),
+            "b": (args.peer_rows / b.wall, args.peer_rows / b.cpu),
             "c": (args.single_rows / c.wall, args.single_rows / c.cpu),
             "r": (args.peer_rows / r.wall, args.peer_rows / r.cpu)}
     return {"case": name, "vessels": len(net.vessels), "caps": len(batched.cap_names),
             "pts": net.simulation_parameters.number_of_time_pts_per_cardiac_cycle, "cycles": args.cycles,
             "rows": (args.rows, args.peer_rows, args.single_rows), "rate": rate, "err_b": err_b, "err_c": err_c, "err_r": err_r,
+            "err_copies": err_copies,
             "chunk": batched.settings["rows_per_chunk"]}
 
 
@@ -144,14 +156,17 @@ def main() -> None:
         results = [run_case(name, args) for name in args.case]
     print(f"load after:  {os.getloadavg()[0]:.2f}")
     print("rows per second (wall | CPU of this process); (b') is svzerod's reused Solver, not checked (see its error)")
-    print(f"{'case':6} {'vessels':>7} {'caps':>4} {'pts':>5} {'chunk':>5} | {'(a)':>13} {'(b)':>13} {'(b\')':>13} "
-          f"{'(c)':>13} | (a)/(b) wall cpu | (a)/(b') cpu | (a)/(c) cpu | max err b, c, b'")
+    print(f"{'case':6} {'vessels':>7} {'caps':>4} {'pts':>5} {'chunk':>5} | {'(a)':>13} {'(a\')':>13} {'(b)':>13} "
+          f"{'(b\')':>13} {'(c)':>13} | (a)/(b) wall cpu | (a')/(b) cpu | (a)/(b') cpu | (a)/(c) cpu | "
+          "max err b, c, b', a'")
     for res in results:
         rate = res["rate"]
-        cells = " ".join(f"{rate[k][0]:6.2f}|{rate[k][1]:6.2f}" for k in ("a", "b", "r", "c"))
+        cells = " ".join(f"{rate[k][0]:6.2f}|{rate[k][1]:6.2f}" for k in ("a", "ac", "b", "r", "c"))
         print(f"{res['case']:6} {res['vessels']:7d} {res['caps']:4d} {res['pts']:5d} {res['chunk']:5d} | {cells} | "
-              f"{rate['a'][0] / rate['b'][0]:8.1f} {rate['a'][1] / rate['b'][1]:5.1f} | {rate['a'][1] / rate['r'][1]:12.1f} | "
-              f"{rate['a'][1] / rate['c'][1]:11.1f} | {res['err_b']:.1e}, {res['err_c']:.1e}, {res['err_r']:.1e}")
+              f"{rate['a'][0] / rate['b'][0]:8.1f} {rate['a'][1] / rate['b'][1]:5.1f} | "
+              f"{rate['ac'][1] / rate['b'][1]:12.1f} | {rate['a'][1] / rate['r'][1]:12.1f} | "
+              f"{rate['a'][1] / rate['c'][1]:11.1f} | {res['err_b']:.1e}, {res['err_c']:.1e}, {res['err_r']:.1e}, "
+              f"{res['err_copies']:.1e}")
     print(f"rows (a, b, c): {results[0]['rows']}; {args.cycles} cycles after the steady start; agreement: 1e-7 rule")
 
 

@@ -26,6 +26,7 @@ import numpy as np
 from ..errors import InputError
 from ..network.model import BoundaryCondition, Chamber, Junction, Network, Valve, Vessel
 from ..solver.simulator import Simulator
+from .compiled_rows import Unavailable, solve_rows
 from .paths import SCALE_KEY, ParameterRef, apply
 from .shared_series import share_series
 from .summaries import caps, summarise
@@ -174,8 +175,19 @@ def _solve(network: Network, rows: list[dict[ParameterRef, float]], waveforms: b
 
 
 def run_chunk(network: Network, rows: list[dict[ParameterRef, float]], waveforms: bool = False) -> ChunkResult:
-    """Solve ``rows`` of ``network`` (cycles fixed by ``fixed_cycles``) together; a failure
-    splits the chunk in halves until the failing rows are alone (see the module docstring)."""
+    """Solve ``rows`` of ``network`` (cycles fixed by ``fixed_cycles``): on the compiled path
+    (``compiled_rows``) when it can run them, else together as copies, a failure splitting
+    the chunk in halves until the failing rows are alone (see the module docstring)."""
+    try:
+        summaries, errors, wave = solve_rows(network, rows, waveforms)
+        return ChunkResult(summaries, errors, wave)
+    except Unavailable as why:
+        log.debug("ensemble: a chunk of %d rows runs as copies: %s", len(rows), why)
+    return _run_copies(network, rows, waveforms)
+
+
+def _run_copies(network: Network, rows: list[dict[ParameterRef, float]], waveforms: bool) -> ChunkResult:
+    """``run_chunk`` on the replicated path."""
     cap_list = caps(network)
     try:
         summaries, wave = _solve(network, rows, waveforms)
@@ -187,7 +199,7 @@ def run_chunk(network: Network, rows: list[dict[ParameterRef, float]], waveforms
             wave = np.full((1, pts, 2 * len(cap_list)), np.nan) if waveforms else None
             return ChunkResult(np.full((1, n_cols), np.nan), [_reason(err)], wave)
     half = len(rows) // 2
-    first, second = run_chunk(network, rows[:half], waveforms), run_chunk(network, rows[half:], waveforms)
+    first, second = _run_copies(network, rows[:half], waveforms), _run_copies(network, rows[half:], waveforms)
     wave = None if not waveforms else np.concatenate([first.waveforms, second.waveforms])
     return ChunkResult(np.concatenate([first.summaries, second.summaries]), first.errors + second.errors, wave)
 

@@ -444,3 +444,58 @@ def factorise(y_af, ydot_am, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, 
               np.zeros(n, dtype=np.bool_), max_regs, max_local, lu, c_rate, c_value, True)
     _lu_factor(lu, piv)
     _lu_pattern(lu, pat_ptr, pat_idx)
+
+
+# -- an ensemble's rows, one step each (rom2fmu/ensemble/compiled_rows.py) ------------------------
+
+@njit(cache=True, error_model="numpy")
+def rows_step(active, y, ydot, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF,
+              meta, tapes, consts, params, cols, eq_rows, outs, zeros, max_regs, max_local, t, s_idx, s_f, s_data,
+              am, af, gamma, dt, atol, max_iter, exact, stale, last_iterations, stall_ratio, slow_step, general,
+              lu, piv, pat_ptr, pat_idx, failure):
+    """One generalized-alpha step of every active row k of an ensemble of one network.
+
+    Row k's arrays are index k of the stacked ones (``y``, ``ydot``, ``c``, ``lin_dense``,
+    ``lin_val``, ``lin_dE``, ``lin_dF``, ``params``, ``s_f``, ``s_data``, ``stale``,
+    ``last_iterations``, ``lu``, ``piv``, ``pat_ptr``, ``pat_idx``); the others are the
+    network's. Each row is one ``newton_step`` as ``GeneralizedAlpha._step_on`` calls it: once
+    more with exact Newton where it diverged (unless ``exact``), its own factorisation reused.
+    The new state replaces ``y[k]``, ``ydot[k]``. A row that still diverges keeps its state,
+    becomes inactive and gets ``failure[k]`` = (row of the largest finite |residual| (0 if
+    none), the largest |residual| (NaN if one is), iterations)."""
+    n = y.shape[1]
+    y_out, ydot_out, r, fy, fyd = np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    for k in range(y.shape[0]):
+        if not active[k]:
+            continue
+        status, iterations = DIVERGED, 0
+        for attempt in range(1 if exact else 2):
+            exact_newton = exact or attempt == 1
+            status, iterations, factorisations = newton_step(
+                y[k], ydot[k], c[k], lin_dense[k], lin_ptr, lin_idx, lin_val[k], lin_rows, lin_cols, lin_dE[k],
+                lin_dF[k], meta, tapes, consts, params[k], cols, eq_rows, outs, zeros, max_regs, max_local, t, s_idx,
+                s_f[k], s_data[k], am, af, gamma, dt, atol, max_iter, exact_newton, stale[k],
+                last_iterations[k], stall_ratio, slow_step, general, lu[k], piv[k], pat_ptr[k], pat_idx[k], y_out,
+                ydot_out, r, fy, fyd)
+            if factorisations:
+                stale[k] = False
+            if status == CONVERGED:
+                break
+        if status == CONVERGED:
+            last_iterations[k] = iterations
+            y[k, :] = y_out
+            ydot[k, :] = ydot_out
+            continue
+        active[k] = False
+        worst, largest, norm, finite = 0, -1.0, 0.0, False
+        for i in range(n):
+            a = abs(r[i])
+            if a != a:
+                norm = np.nan
+                continue
+            finite = finite or a < np.inf
+            if a > largest:
+                worst, largest = i, a
+            if a > norm:
+                norm = a
+        failure[k, 0], failure[k, 1], failure[k, 2] = worst if finite else 0, norm, iterations

@@ -1,0 +1,255 @@
+"""The compiled ensemble path: a chunk's rows stepped side by side by ``kernels.rows_step``.
+
+Each row is the network with its own parameters. Per time step one kernel call runs the
+compiled Newton step of a single run (``kernels.newton_step``) once per row on that row's
+arrays, so each row converges, reuses and refactorises its Jacobian, and fails, on its own, as
+its single run on the compiled path does; a row that diverges is marked with its reason and
+frozen while the others go on. Steps as ``Simulator.initialize`` and ``batch.last_cycle`` do
+(the steady start, the clock, the initial state after it).
+
+The rows' arrays come from one ``Assembly`` of the network and its tapes (``CompiledNetwork``,
+recorded once per chunk): per row its values are set into the blocks and the constant part,
+the offsets, the parameter vector and the series tables are read off
+``CompiledNetwork.arguments`` and stacked; the tapes and patterns are the network's, checked
+equal for every row.
+
+``Unavailable`` (raised before anything runs) sends a chunk to the replicated path
+(``batch.py``): ROM2FMU_SOLVER=numpy, numba missing, more unknowns than the compiled path's
+dense LU takes, a block whose equations cannot be recorded or whose time values Python fills
+(chambers), a row that sets a list entry or makes a linear block nonlinear.
+"""
+from __future__ import annotations
+
+import logging
+import os
+
+import numpy as np
+
+from ..network.model import Network
+from ..solver.assembly import Assembly, Group
+from ..solver.block import Context
+from ..solver.generalized_alpha import _SLOW_STEP, _STALL_RATIO, NewtonDivergence
+from ..solver.parameters import Series
+from ..solver.simulator import STEADY_FRACTION, STEADY_STEPS, Simulator
+from .paths import SCALE_KEY, SCALED_VALUE, ParameterRef
+from .summaries import caps, summarise
+
+#: positions in ``CompiledNetwork.arguments`` of what differs per row (offsets, the constant
+#: part's dense matrix, CSR values and Jacobian entries, the parameter vector, the series'
+#: scalars and samples); the time is position ``_TIME``; the rest is the network's
+_PER_ROW = frozenset((0, 1, 4, 7, 8, 12, 21, 22))
+_TIME = 19
+
+log = logging.getLogger("rom2fmu")
+
+
+class Unavailable(Exception):
+    """The compiled path cannot run this chunk; the message says why."""
+
+
+def unavailable(assembly: Assembly) -> str | None:
+    """Why the compiled path cannot run ``assembly``'s rows (None when it can, as far as the
+    network tells: the tapes and rows are checked as they are read)."""
+    from ..solver.compiled import COMPILED_MAX_SIZE, numba_available  # noqa: PLC0415 - imports numba's helpers
+
+    if os.environ.get("ROM2FMU_SOLVER") == "numpy":
+        return "ROM2FMU_SOLVER=numpy"
+    if assembly.size > COMPILED_MAX_SIZE:
+        return f"{assembly.size} unknowns, more than the compiled path's {COMPILED_MAX_SIZE}"
+    if not numba_available():
+        return "numba is not installed"
+    timed = sorted({g.block.names[0] for g in assembly.groups if g.block.time_names})
+    if timed:
+        return f"the time values of {', '.join(timed)} are computed in Python at every step"
+    return None
+
+
+class _RowValues:
+    """Sets a row's values into the blocks of one assembly (the network's own values of
+    every parameter a row sets are kept, so ``scale`` scales the original waveform)."""
+
+    def __init__(self, assembly: Assembly) -> None:
+        self.assembly = assembly
+        self.where: dict[str, tuple[Group, int]] = {}
+        for g in assembly.groups:
+            for i, name in enumerate(g.block.names):
+                self.where[name] = (g, i)
+        self.own: dict[tuple[str, str], object] = {}
+
+    def apply(self, row: dict[ParameterRef, float]) -> None:
+        for ref, value in row.items():
+            if ref.index is not None:
+                raise Unavailable(f"{ref.path} is a list entry")
+            g, i = self.where[ref.block]
+            key = SCALED_VALUE[g.block.specs[i].type] if ref.key == SCALE_KEY else ref.key
+            if key not in g.block._params:
+                raise Unavailable(f"{ref.path} is not a block parameter the solver sets")
+            own = self.own.setdefault((ref.block, key), g.block.get_parameter(i, key))
+            if ref.key != SCALE_KEY:
+                new = float(value)
+            elif isinstance(own, Series):
+                new = Series(own.times, own.values * value, own.periodic)
+            else:
+                new = own * value
+            g.block.set_parameter(i, key, new)
+            if g.constant and g.block.nonlinear_mask()[i]:
+                raise Unavailable(f"{ref.path} = {value:.6g} makes the linear block {ref.block} nonlinear")
+        self.assembly.changed()
+
+
+def _stack(arguments: list[tuple]) -> list:
+    """The rows' ``CompiledNetwork.arguments`` as the kernel takes them: per-row values stacked
+    (row first), the network's once (``Unavailable`` if a row's differ)."""
+    out = []
+    for j, first in enumerate(arguments[0]):
+        if j in _PER_ROW:
+            try:
+                out.append(np.stack([a[j] for a in arguments]))
+            except ValueError:
+                raise Unavailable("the rows' arrays differ in shape") from None
+        else:
+            if j != _TIME and any(not np.array_equal(a[j], first) for a in arguments[1:]):
+                raise Unavailable("the rows' tapes or patterns differ")
+            out.append(first)
+    return _sparse(out)
+
+
+def _sparse(arguments: list) -> list:
+    """The constant part as CSR where it came dense (small networks: the single run's dense
+    product, kept there for numpy's bits; a row needs only the 1e-7 rule, and the product over
+    the nonzeros of any row is a fraction of the dense one's cost)."""
+    dense = arguments[1]
+    if dense.shape[1] == 0:
+        return arguments
+    mask = (dense != 0.0).any(axis=0)
+    arguments[1] = np.zeros((dense.shape[0], 0, 0))
+    arguments[2] = np.concatenate([[0], np.cumsum(mask.sum(axis=1))]).astype(np.int64)
+    arguments[3] = np.nonzero(mask)[1].astype(np.int64)
+    arguments[4] = np.ascontiguousarray(dense[:, mask])
+    return arguments
+
+
+class _Rows:
+    """The rows' state and per-row Newton data (``kernels.rows_step``'s stacked arrays)."""
+
+    def __init__(self, sim: Simulator, count: int) -> None:
+        n = sim.assembly.size
+        self.y, self.ydot = np.tile(sim.y, (count, 1)), np.tile(sim.ydot, (count, 1))
+        self.active = np.ones(count, dtype=np.bool_)
+        self.stale = np.ones(count, dtype=np.bool_)
+        self.last_iterations = np.zeros(count, dtype=np.int64)
+        self.lu, self.piv = np.zeros((count, n, n)), np.zeros((count, n), dtype=np.int64)
+        self.pat_ptr, self.pat_idx = np.zeros((count, n + 1), dtype=np.int64), np.zeros((count, n * n), dtype=np.int64)
+        self.failure = np.zeros((count, 3))
+        self.failed_at = np.full(count, np.nan)  # the failing step's time [s]
+
+
+class _Stepper:
+    """One generalized-alpha step of all rows (the integrator's coefficients, the network's flags)."""
+
+    def __init__(self, sim: Simulator, kernels) -> None:
+        ga, asm = sim.integrator, sim.assembly
+        self.kernel = kernels.rows_step
+        self.coefficients = (ga.alpha_m, ga.alpha_f, ga.gamma)
+        self.settings = (ga.atol, ga.max_iter, asm.exact_newton)
+        self.general = bool(asm.general)
+        self.compiled = False  # whether a step ran (the first one compiles, or loads numba's cache)
+
+    def step(self, rows: _Rows, arguments: list, t: float, dt: float) -> None:
+        """Advance every active row from ``t`` by ``dt`` [s]; rows that fail get ``failed_at`` = t."""
+        active = int(rows.active.sum())
+        am, af, gamma = self.coefficients
+        atol, max_iter, exact = self.settings
+        try:
+            self.kernel(rows.active, rows.y, rows.ydot, *arguments[:_TIME], t + af * dt, *arguments[_TIME + 1:], am, af,
+                        gamma, dt, atol, max_iter, exact, rows.stale, rows.last_iterations, _STALL_RATIO, _SLOW_STEP,
+                        self.general, rows.lu, rows.piv, rows.pat_ptr, rows.pat_idx, rows.failure)
+        except Exception as err:
+            if self.compiled:
+                raise
+            log.warning("the compiled ensemble step failed (%s: %s); running the rows as copies", type(err).__name__, err)
+            raise Unavailable("the compiled ensemble step does not compile") from None
+        self.compiled = True
+        if int(rows.active.sum()) != active:
+            rows.failed_at[~rows.active & np.isnan(rows.failed_at)] = t
+
+
+def solve_rows(network: Network, rows: list[dict[ParameterRef, float]], waveforms: bool):
+    """Run ``rows`` of ``network`` (cycles fixed by ``batch.fixed_cycles``) on the compiled path:
+    (summaries (rows, columns), errors (None where a row ran), waveforms (rows, time points,
+    2 * caps) or None), as ``batch._solve`` gives them; ``Unavailable`` when it cannot."""
+    sim = Simulator(network, backend="numpy")  # its assembly, clock, initial state and coefficients
+    asm = sim.assembly
+    reason = unavailable(asm)
+    if reason is not None:
+        raise Unavailable(reason)
+    from ..solver.compiled import CompiledNetwork  # noqa: PLC0415 - imports numba
+    from ..solver.trace import UntraceableError  # noqa: PLC0415
+
+    try:
+        compiled = CompiledNetwork(asm)
+    except Exception as err:  # numba imports but its kernels do not load
+        raise Unavailable(f"numba's kernels do not load ({type(err).__name__}: {err})") from None
+    values = _RowValues(asm)
+    steady = network.simulation_parameters.steady_initial
+    with_initial = any(g.block.initial_params for g in asm.groups)
+    modes = ([True] if steady else []) + ([] if with_initial else [False])
+    per_mode: dict[bool, list[tuple]] = {mode: [] for mode in modes}
+    try:
+        for row in rows:
+            values.apply(row)
+            for mode in modes:
+                per_mode[mode].append(compiled.arguments(Context(0.0, mode, sim.period)))
+    except UntraceableError as err:
+        raise Unavailable(f"a block's equations cannot be compiled ({err})") from None
+    state, stepper = _Rows(sim, len(rows)), _Stepper(sim, compiled.kernels)
+    with np.errstate(all="ignore"):
+        if steady:
+            arguments = _stack(per_mode[True])
+            dt = sim.period * STEADY_FRACTION
+            for i in range(STEADY_STEPS):
+                stepper.step(state, arguments, dt * i, dt)
+            state.stale[:] = True  # the integrator's invalidate after the steady start
+        if with_initial:  # each row's initial state after its steady start (as Simulator.initialize)
+            per_mode[False] = []
+            for k, row in enumerate(rows):
+                values.apply(row)
+                asm.initial_state(state.y[k], state.ydot[k], steady)
+                per_mode[False].append(compiled.arguments(Context(0.0, False, sim.period)))
+        arguments = _stack(per_mode[False])
+        cols = np.array([[sim.index(c.pressure), sim.index(c.flow)] for c in caps(network)], dtype=np.int64)
+        kept = _last_cycle(sim, state, stepper, arguments, cols)
+        pressure, flow = kept[..., 0], kept[..., 1]  # (time points, rows, caps)
+        summaries = summarise(pressure, flow)
+    errors: list[str | None] = [None] * len(rows)
+    for k in range(len(rows)):
+        if not state.active[k]:
+            worst, norm, iterations = state.failure[k]
+            errors[k] = str(NewtonDivergence(float(state.failed_at[k]), asm.block_of_row(int(worst)), float(norm),
+                                             int(iterations)))
+        elif not np.isfinite(kept[:, k]).all():
+            errors[k] = "non-finite pressure or flow"
+    failed = np.array([e is not None for e in errors])
+    summaries[failed] = np.nan
+    wave = None
+    if waveforms:
+        wave = np.concatenate([pressure, flow], axis=2).transpose(1, 0, 2).copy()
+        wave[failed] = np.nan
+    return summaries, errors, wave
+
+
+def _last_cycle(sim: Simulator, state: _Rows, stepper: _Stepper, arguments: list, cols: np.ndarray) -> np.ndarray:
+    """The unknowns ``cols`` (caps, 2) of every row at the time points of the last cycle:
+    (points, rows, caps, 2); steps as ``batch.last_cycle``."""
+    sp = sim.network.simulation_parameters
+    pts = sp.number_of_time_pts_per_cardiac_cycle
+    num_steps = (pts - 1) * sp.number_of_cardiac_cycles + 1
+    start_last = num_steps - pts
+    kept = np.empty((pts, state.y.shape[0]) + cols.shape)
+    if start_last == 0:
+        kept[0] = state.y[:, cols]
+    for i in range(1, num_steps):
+        stepper.step(state, arguments, sim.dt * (i - 1), sim.dt)
+        if i >= start_last:
+            kept[i - start_last] = state.y[:, cols]
+    return kept
