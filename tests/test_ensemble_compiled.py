@@ -23,7 +23,7 @@ def rows_of(config: dict, frame) -> tuple:
     return net, [table.row(i) for i in range(len(table))]
 
 
-def test_compiled_rows_equal_single_runs():
+def test_compiled_rows_equal_single_runs(monkeypatch):
     """A tree with stenoses (nonlinear), RCR, resistance and coronary outlets (an initial state
     taken after the steady start) and a scaled inflow: each row as its own single run."""
     config = tree(seed=5)
@@ -34,6 +34,9 @@ def test_compiled_rows_equal_single_runs():
     assert wave.shape == (5, 101, 2 * len(ens.summaries.caps(net)))
     result = rom2fmu.ensemble(config, frame, chunk_size=3)  # run_chunk takes this path
     np.testing.assert_array_equal(result.summaries, summaries)
+    size = len(compiled_rows.Simulator(net).variable_names)
+    monkeypatch.setattr(compiled_rows, "FACTOR_BYTES", 2 * 16 * size ** 2)  # passes of 2 rows: the same bits
+    np.testing.assert_array_equal(compiled_rows.solve_rows(net, rows, waveforms=False)[0], summaries)
     for i in range(5):
         assert_rule(result, i, cap_summaries(config, rom2fmu.simulate(with_row(config, frame.iloc[i].to_dict()))))
 

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import logging
 import os
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -34,11 +35,16 @@ from ..solver.simulator import STEADY_FRACTION, STEADY_STEPS, Simulator
 from .paths import SCALE_KEY, SCALED_VALUE, ParameterRef
 from .summaries import caps, summarise
 
+if TYPE_CHECKING:
+    from ..solver.compiled import CompiledNetwork
+
 #: positions in ``CompiledNetwork.arguments`` of what differs per row (offsets, the constant
 #: part's dense matrix, CSR values and Jacobian entries, the parameter vector, the series'
 #: scalars and samples); the time is position ``_TIME``; the rest is the network's
 _PER_ROW = frozenset((0, 1, 4, 7, 8, 12, 21, 22))
 _TIME = 19
+#: at most this many bytes of the rows' factorisations (LU and its pattern, 16 n^2 a row) at once
+FACTOR_BYTES = 256 * 2**20
 
 log = logging.getLogger("rom2fmu")
 
@@ -177,20 +183,33 @@ class _Stepper:
 def solve_rows(network: Network, rows: list[dict[ParameterRef, float]], waveforms: bool):
     """Run ``rows`` of ``network`` (cycles fixed by ``batch.fixed_cycles``) on the compiled path:
     (summaries (rows, columns), errors (None where a row ran), waveforms (rows, time points,
-    2 * caps) or None), as ``batch._solve`` gives them; ``Unavailable`` when it cannot."""
+    2 * caps) or None), as ``batch._solve`` gives them; ``Unavailable`` when it cannot. Rows
+    run in passes of at most ``FACTOR_BYTES`` of factorisations."""
     sim = Simulator(network, backend="numpy")  # its assembly, clock, initial state and coefficients
     asm = sim.assembly
     reason = unavailable(asm)
     if reason is not None:
         raise Unavailable(reason)
     from ..solver.compiled import CompiledNetwork  # noqa: PLC0415 - imports numba
-    from ..solver.trace import UntraceableError  # noqa: PLC0415
 
     try:
         compiled = CompiledNetwork(asm)
     except Exception as err:  # numba imports but its kernels do not load
         raise Unavailable(f"numba's kernels do not load ({type(err).__name__}: {err})") from None
-    values = _RowValues(asm)
+    values, stepper = _RowValues(asm), _Stepper(sim, compiled.kernels)
+    per_pass = max(1, FACTOR_BYTES // (16 * asm.size ** 2))
+    parts = [_solve_pass(sim, compiled, values, stepper, rows[b:b + per_pass], waveforms)
+             for b in range(0, len(rows), per_pass)]
+    return (np.concatenate([p[0] for p in parts]), [e for p in parts for e in p[1]],
+            np.concatenate([p[2] for p in parts]) if waveforms else None)
+
+
+def _solve_pass(sim: Simulator, compiled: "CompiledNetwork", values: _RowValues, stepper: _Stepper,
+                rows: list[dict[ParameterRef, float]], waveforms: bool):
+    """``solve_rows`` for rows held at once."""
+    from ..solver.trace import UntraceableError  # noqa: PLC0415
+
+    asm, network = sim.assembly, sim.network
     steady = network.simulation_parameters.steady_initial
     with_initial = any(g.block.initial_params for g in asm.groups)
     modes = ([True] if steady else []) + ([] if with_initial else [False])
@@ -202,7 +221,7 @@ def solve_rows(network: Network, rows: list[dict[ParameterRef, float]], waveform
                 per_mode[mode].append(compiled.arguments(Context(0.0, mode, sim.period)))
     except UntraceableError as err:
         raise Unavailable(f"a block's equations cannot be compiled ({err})") from None
-    state, stepper = _Rows(sim, len(rows)), _Stepper(sim, compiled.kernels)
+    state = _Rows(sim, len(rows))
     with np.errstate(all="ignore"):
         if steady:
             arguments = _stack(per_mode[True])
