@@ -100,7 +100,7 @@ def test_failing_rows_are_marked_and_the_others_go_on():
     root = "branch0_seg0.stenosis_coefficient"
     base[root] = config["vessels"][0]["zero_d_element_values"]["stenosis_coefficient"]
     bad = base.copy()
-    bad.loc[1, root] = 1e8      # Newton diverges: the chunk is split until this row is alone
+    bad.loc[1, root] = 1e8      # Newton diverges in this row alone
     bad.loc[3, "INFLOW.scale"] = np.nan
     res = [c for c in bad.columns if c.startswith("RESISTANCE")][0]
     bad.loc[4, res] = -5.0

@@ -1,4 +1,8 @@
-"""The batched run: many parameter sets of one network solved together by the existing solver.
+"""The batched run: many parameter sets of one network solved together.
+
+``run_chunk`` gives a chunk to the compiled rows path (``compiled_rows.py``: each row its own
+compiled Newton step, side by side in one kernel call per time step) when that path can run
+it, else to the copies path below, which runs on the existing numpy solver:
 
 A chunk of rows becomes ONE network holding a disjoint, renamed copy of the network per row
 (``<block>@<k>``), each with its row's parameters. The solver's assembler groups same-kind
