@@ -88,9 +88,12 @@ class _RowValues:
                 raise Unavailable(f"{ref.path} is a list entry")
             g, i = self.where[ref.block]
             key = SCALED_VALUE[g.block.specs[i].type] if ref.key == SCALE_KEY else ref.key
-            if key not in g.block._params:
-                raise Unavailable(f"{ref.path} is not a block parameter the solver sets")
-            own = self.own.setdefault((ref.block, key), g.block.get_parameter(i, key))
+            own = self.own.get((ref.block, key))
+            if own is None:
+                try:
+                    own = self.own[(ref.block, key)] = g.block.get_parameter(i, key)
+                except KeyError:
+                    raise Unavailable(f"{ref.path} is not a block parameter the solver sets") from None
             if ref.key != SCALE_KEY:
                 new = float(value)
             elif isinstance(own, Series):
