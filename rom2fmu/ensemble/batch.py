@@ -1,4 +1,8 @@
-"""The batched run: many parameter sets of one network solved together by the existing solver.
+"""The batched run: many parameter sets of one network solved together.
+
+``run_chunk`` gives a chunk to the compiled rows path (``compiled_rows.py``: each row its own
+compiled Newton step, side by side in one kernel call per time step) when that path can run
+it, else to the copies path below, which runs on the existing numpy solver:
 
 A chunk of rows becomes ONE network holding a disjoint, renamed copy of the network per row
 (``<block>@<k>``), each with its row's parameters. The solver's assembler groups same-kind
@@ -26,6 +30,7 @@ import numpy as np
 from ..errors import InputError
 from ..network.model import BoundaryCondition, Chamber, Junction, Network, Valve, Vessel
 from ..solver.simulator import Simulator
+from .compiled_rows import Unavailable, solve_rows
 from .paths import SCALE_KEY, ParameterRef, apply
 from .shared_series import share_series
 from .summaries import caps, summarise
@@ -174,8 +179,19 @@ def _solve(network: Network, rows: list[dict[ParameterRef, float]], waveforms: b
 
 
 def run_chunk(network: Network, rows: list[dict[ParameterRef, float]], waveforms: bool = False) -> ChunkResult:
-    """Solve ``rows`` of ``network`` (cycles fixed by ``fixed_cycles``) together; a failure
-    splits the chunk in halves until the failing rows are alone (see the module docstring)."""
+    """Solve ``rows`` of ``network`` (cycles fixed by ``fixed_cycles``): on the compiled path
+    (``compiled_rows``) when it can run them, else together as copies, a failure splitting
+    the chunk in halves until the failing rows are alone (see the module docstring)."""
+    try:
+        summaries, errors, wave = solve_rows(network, rows, waveforms)
+        return ChunkResult(summaries, errors, wave)
+    except Unavailable as why:
+        log.debug("ensemble: a chunk of %d rows runs as copies: %s", len(rows), why)
+    return _run_copies(network, rows, waveforms)
+
+
+def _run_copies(network: Network, rows: list[dict[ParameterRef, float]], waveforms: bool) -> ChunkResult:
+    """``run_chunk`` on the replicated path."""
     cap_list = caps(network)
     try:
         summaries, wave = _solve(network, rows, waveforms)
@@ -187,7 +203,7 @@ def run_chunk(network: Network, rows: list[dict[ParameterRef, float]], waveforms
             wave = np.full((1, pts, 2 * len(cap_list)), np.nan) if waveforms else None
             return ChunkResult(np.full((1, n_cols), np.nan), [_reason(err)], wave)
     half = len(rows) // 2
-    first, second = run_chunk(network, rows[:half], waveforms), run_chunk(network, rows[half:], waveforms)
+    first, second = _run_copies(network, rows[:half], waveforms), _run_copies(network, rows[half:], waveforms)
     wave = None if not waveforms else np.concatenate([first.waveforms, second.waveforms])
     return ChunkResult(np.concatenate([first.summaries, second.summaries]), first.errors + second.errors, wave)
 
