@@ -129,3 +129,28 @@ def test_a_compiled_step_that_fails_hands_over_to_numpy(monkeypatch, caplog):
     assert "the compiled Newton step failed (RuntimeError: no LLVM here); running the numpy path" in caplog.text
     assert np.array_equal(np.array(runs["numba"]), np.array(runs["numpy"]))
     assert np.ptp(np.array(runs["numpy"])[:, 0]) > 0.0
+
+
+def test_inputs_set_at_every_step_give_the_numpy_results(stenosed, monkeypatch):
+    """A master setting the inflow at every communication step (the FMU extrapolates it: a new
+    ramp each step, which the compiled path takes into its tables without repacking the
+    network) gets the numpy path's outputs to 1e-12, and the input reaches the solver."""
+    from rom2fmu.fmu.fmpy_host import open_slave
+
+    fmu, cache = stenosed
+    monkeypatch.setenv("ROM2FMU_CACHE_DIR", str(cache))
+    runs = {}
+    for solver in ("numba", "numpy"):
+        monkeypatch.setenv("ROM2FMU_SOLVER", solver)
+        slave = open_slave(fmu, logging=True)
+        slave.initialize()
+        rows = []
+        for k in range(400):
+            slave.set(Q_in=5.0 + 4.0 * np.sin(2 * np.pi * k / 250))
+            slave.fmu.doStep(k * 1e-3, 1e-3)
+            rows.append(slave.get(["P_in", "Q_in"]))
+        runs[solver] = np.array(rows)
+        assert any(f"Newton step: {solver}" in text for _, text in slave.messages)
+        slave.free()
+    assert np.ptp(runs["numpy"][:, 0]) > 1e3  # the pressure follows the inflow set
+    assert worst(runs["numba"], runs["numpy"]) <= 1e-12

@@ -122,6 +122,8 @@ class Assembly:
         self._constant_split: tuple[list[Group], list[Group]] | None = None
         #: counts changes of parameters or initial-state values (for caches of other modules)
         self.version = 0
+        #: counts input ramps set again (``ramps_changed``), which change no other cache's key
+        self.ramp_version = 0
 
     def _group(self, block: Block, affine: bool, inlet_nodes, outlet_nodes, internal_index) -> Group:
         local_names = port_names(block.n_in, block.n_out) + list(block.internal)
@@ -161,6 +163,14 @@ class Assembly:
         self._varying_offset = (None, None)
         self._constant_split = None
         self.version += 1
+
+    def ramps_changed(self) -> None:
+        """Forget what depends on input ramps' values after one that was a ramp is set again
+        (its value, slope and start [s]; which parameters vary in time stays the same): an FMU
+        sets its inputs at every communication step, so the compiled path rewrites only the
+        ramps' rows of its tables (``ramp_version``), not the whole network."""
+        self._varying_offset = (None, None)
+        self.ramp_version += 1
 
     # -- linear part -------------------------------------------------------------------
     def _linear_part(self, steady: bool) -> _Linear:

@@ -108,8 +108,10 @@ class _SeriesTables:
         self.scalars: list[tuple[float, float, float]] = []
         self.data: list[np.ndarray] = []
         self.size = 0
+        #: (row of ``scalars``, where the ramp is: (block, instance, parameter name)) per ramp
+        self.ramps: list[tuple[int, tuple]] = []
 
-    def add(self, slot: int, value: "Series | Ramp | float") -> None:
+    def add(self, slot: int, value: "Series | Ramp | float", source: tuple | None = None) -> None:
         if isinstance(value, Series):
             times, values = np.asarray(value.times, dtype=float), np.asarray(value.values, dtype=float)
             self.index.append((slot, int(value.periodic), self.size, times.size))
@@ -117,6 +119,7 @@ class _SeriesTables:
             self.data += [times, values]
             self.size += 2 * times.size
         elif isinstance(value, Ramp):
+            self.ramps.append((len(self.index), source))
             self.index.append((slot, 0, 0, 0))
             self.scalars.append((value.value, value.slope, value.t0))
 
@@ -183,8 +186,10 @@ class CompiledNetwork:
         After a change all values are taken from the blocks; then, at each call, the blocks
         with time values (activations) give theirs from Python, and the other blocks'
         series and input ramps are left to the kernel (``kernels.fill_series``)."""
-        version = self.assembly.version
-        if self._values is None or self._values[0] != (version, ctx.steady) or self._values[1] is not packed:
+        asm = self.assembly
+        # steady mode takes the ramps' values into the vector: any change rebuilds it
+        version = (asm.version, ctx.steady, ctx.steady and asm.ramp_version)
+        if self._values is None or self._values[0] != version or self._values[1] is not packed:
             whole, slots, series, at = [], [], _SeriesTables(), 0
             for g, layout in zip(packed.groups, packed.layouts):
                 block, n = g.block, g.block.n
@@ -198,11 +203,17 @@ class CompiledNetwork:
                     for slot, (name, column) in enumerate(layout):
                         if column < 0 and block.has_time_varying([name]):
                             for i in range(n):
-                                series.add(at + slot * n + i, block.get_parameter(i, name))
+                                series.add(at + slot * n + i, block.get_parameter(i, name), (block, i, name))
                 at += len(layout) * n
             vector = np.concatenate(whole) if whole else np.zeros(0)
-            self._values = ((version, ctx.steady), packed, vector, slots, series.arrays())
+            self._values = (version, packed, vector, slots, series.arrays(), series.ramps, asm.ramp_version)
             return vector, self._values[4]
+        if self._values[6] != asm.ramp_version:  # inputs set again: rewrite the ramps' rows only
+            scalars = self._values[4][1]
+            for row, (block, i, name) in self._values[5]:
+                ramp = block.get_parameter(i, name)
+                scalars[row] = ramp.value, ramp.slope, ramp.t0
+            self._values = (*self._values[:6], asm.ramp_version)
         vector, slots = self._values[2], self._values[3]
         if slots:
             vector = vector.copy()

@@ -213,10 +213,14 @@ class Simulator:
 
     def _apply_input(self, bc_name: str, ramp: Ramp) -> None:
         g, i, key = self._input_slot(bc_name)
+        was_ramp = isinstance(g.block.get_parameter(i, key), Ramp)
         was_varying = g.block.has_time_varying()
         g.block.set_parameter(i, key, ramp)
         self._inputs[bc_name] = ramp
-        self.assembly.changed(coefficients=False, static_offsets=not was_varying)
+        if was_ramp:  # an input set again: only the ramp's numbers change
+            self.assembly.ramps_changed()
+        else:
+            self.assembly.changed(coefficients=False, static_offsets=not was_varying)
 
     def set_input(self, bc_name: str, value: float, slope: float = 0.0) -> None:
         """From now on the FLOW or PRESSURE condition ``bc_name`` is value + slope (t - now)."""
