@@ -37,7 +37,8 @@ from .slave_protocol import (ERROR, INITIALIZATION, INSTANTIATED, STEPPING,
 from .slave_state import SavedState, edited_network, read_files
 from .slave_calls import SlaveCalls, guarded, step_refusal
 from .slave_values import ValueSetters
-from .solver.simulator import Simulator
+from .solver.compiled import short_run
+from .solver.simulator import STEADY_STEPS, Simulator
 
 class Rom2fmuNetworkSlave(SlaveCalls, Fmi2Slave, ValueSetters):
     """One instance of the network: a Simulator plus the values of every FMI variable."""
@@ -178,7 +179,10 @@ class Rom2fmuNetworkSlave(SlaveCalls, Fmi2Slave, ValueSetters):
         a master communicating more often takes more, so this is a lower bound."""
         steps = None if math.isinf(self._stop) else math.ceil((self._stop - self._time) / self._dt)
         backend = self.sim.plan(steps)
-        self.log(f"{self.instance_name}: Newton step: {backend}", Fmi2Status.ok, "logAll")
+        short = (short_run(self.sim.assembly, None if steps is None else steps + STEADY_STEPS)
+                 if backend == "numpy" and self.sim.assembly.general else None)
+        self.log(f"{self.instance_name}: Newton step: {backend}{f' ({short})' if short else ''}", Fmi2Status.ok,
+                 "logAll")
 
     def _network_built_from(self):
         """The values of the fixed parameters that are part of the network's definition."""

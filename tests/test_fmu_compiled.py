@@ -154,3 +154,27 @@ def test_inputs_set_at_every_step_give_the_numpy_results(stenosed, monkeypatch):
         slave.free()
     assert np.ptp(runs["numpy"][:, 0]) > 1e3  # the pressure follows the inflow set
     assert worst(runs["numba"], runs["numpy"]) <= 1e-12
+
+
+def test_the_choice_follows_the_numpy_step_estimate(stenosed, monkeypatch):
+    """The heart's default experiment (8 s at 1 ms) is long enough for the compiled path once
+    its kernels are cached (the old estimate, 80 us + 1.5 us per unknown, kept it on numpy);
+    a short FMU run stays on numpy and logs why."""
+    from rom2fmu.closed_loop.heart import heart_network
+    from rom2fmu.fmu.fmpy_host import open_slave
+    from rom2fmu.solver import compiled
+    from rom2fmu.solver.simulator import STEADY_STEPS, Simulator
+
+    monkeypatch.setattr(compiled, "is_warm", lambda package: True)
+    heart = Simulator(heart_network(), open_ended=True).assembly
+    assert compiled.short_run(heart, 8000 + STEADY_STEPS) is None
+    assert "a short run (831 steps: about 0.35 s on numpy at about 424 us a step" in compiled.short_run(heart, 831)
+    fmu, cache = stenosed
+    monkeypatch.setenv("ROM2FMU_CACHE_DIR", str(cache))
+    monkeypatch.delenv("ROM2FMU_SOLVER", raising=False)
+    slave = open_slave(fmu, logging=True)
+    slave.fmu.setupExperiment(startTime=0.0, stopTime=0.05)
+    slave.fmu.enterInitializationMode()
+    slave.fmu.exitInitializationMode()
+    slave.free()
+    assert any("Newton step: numpy (a short run (81 steps: about" in text for _, text in slave.messages)

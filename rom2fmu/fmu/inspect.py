@@ -49,15 +49,15 @@ def _solver_path(path: str | os.PathLike[str]) -> str:
     assembly = Assembly(net, cardiac_period(net))
     if not assembly.general:
         return "numpy (a network of linear blocks: factorised once, one solve per step)"
-    per_step = compiled.NUMPY_STEP_COST[0] + compiled.NUMPY_STEP_COST[1] * assembly.size
+    per_step = compiled.numpy_step_cost(assembly)
     warm = kernel_cache.is_warm(package)
     start = compiled.COMPILED_START if warm else compiled.COMPILED_FIRST_START
     cache = kernel_cache.cache_root() / package
     kernels = ("its kernels are cached on this machine" if warm
                else f"the first such start on this machine compiles its kernels, about {start:g} s")
-    return (f"compiled (numba) for runs of more than about {start / per_step:,.0f} steps when the host's Python "
-            f"has numba ({kernels}, in {cache}), else numpy; ROM2FMU_SOLVER=numba or =numpy in the host's "
-            f"environment forces one")
+    return (f"compiled (numba) for runs of more than about {start / per_step:,.0f} steps (a numpy step of this "
+            f"network: about {per_step * 1e6:,.0f} us) when the host's Python has numba ({kernels}, in {cache}), "
+            f"else numpy; ROM2FMU_SOLVER=numba or =numpy in the host's environment forces one")
 
 
 def describe_fmu(path: str | os.PathLike[str]) -> str:

@@ -26,13 +26,24 @@ from .trace import UntraceableError, param_vector, trace_group
 #: the compiled step factorises densely: up to this many unknowns
 COMPILED_MAX_SIZE = 400
 #: the compiled path's start-up in a fresh process [s] (importing numba, loading the cached
-#: kernels) and a numpy Newton step's cost [s] (fixed, per unknown) on a nonlinear network,
-#: as measured on the development machine: runs estimated to take less on numpy stay there
+#: kernels), as measured on the development machine: runs estimated to take less on numpy
+#: (``numpy_step_cost``) stay there
 COMPILED_START = 0.8
 #: the compiled path's first start in an FMU on a machine [s]: numba compiles the kernels
 #: (then caches them, ``kernel_cache.py``)
 COMPILED_FIRST_START = 20.0
-NUMPY_STEP_COST = (80e-6, 1.5e-6)
+#: a numpy Newton iteration's cost [s] on a network with nonlinear or time-dependent blocks:
+#: fixed, per group evaluated at every step (``Assembly.general`` and the constant groups whose
+#: additive terms vary: each is one Python-level residual call), per unknown (the linear part
+#: and the solve), and extra when the network refactorises at every iteration (exact Newton:
+#: valves that switch); fitted to the numpy step on 12 networks (demo-sized to 1,148 unknowns,
+#: VMR, heart, closed loops, svZeroDSolver's chamber and valve cases; ``benchmarks/bench_fmu_newton.py
+#: --calibrate``), within a factor 1.5 on most, up to 3 high on the smallest (where numpy's
+#: whole run is short anyway)
+NUMPY_STEP_COST = {"fixed": 20e-6, "group": 25e-6, "unknown": 0.08e-6, "exact": 400e-6}
+#: Newton iterations in a typical step of such a network (measured 3.3-4.2; fewer only on
+#: one-vessel cases)
+NUMPY_ITERATIONS = 3.5
 BACKENDS = ("numba", "numpy")
 
 
@@ -62,6 +73,15 @@ def compiled_unavailable(assembly: Assembly) -> str | None:
     return None
 
 
+def numpy_step_cost(assembly: Assembly) -> float:
+    """The estimated cost [s] of one numpy time step of ``assembly`` (see ``NUMPY_STEP_COST``)."""
+    groups = sum(1 for g in assembly.groups if not g.constant or g.block.has_time_varying())
+    c = NUMPY_STEP_COST
+    per_iteration = (c["fixed"] + c["group"] * groups + c["unknown"] * assembly.size
+                     + (c["exact"] if assembly.exact_newton else 0.0))
+    return NUMPY_ITERATIONS * per_iteration
+
+
 def short_run(assembly: Assembly, steps: int | None) -> str | None:
     """Why a run of ``steps`` time steps ends sooner on the numpy path, which starts at once,
     than on the compiled one, which first imports numba and loads its cached kernels, or, in
@@ -69,13 +89,14 @@ def short_run(assembly: Assembly, steps: int | None) -> str | None:
     run's length is not known)."""
     if steps is None:
         return None
-    estimate = steps * (NUMPY_STEP_COST[0] + NUMPY_STEP_COST[1] * assembly.size)
+    per_step = numpy_step_cost(assembly)
+    estimate = steps * per_step
     warm = is_warm(__package__)
     start = COMPILED_START if warm else COMPILED_FIRST_START
     if estimate >= start:
         return None
-    return (f"a short run ({steps} steps: about {estimate:.2g} s on numpy, less than the compiled path's "
-            f"start-up of about {start:g} s{'' if warm else ', compiling its kernels'})")
+    return (f"a short run ({steps} steps: about {estimate:.2g} s on numpy at about {per_step * 1e6:.0f} us a step, "
+            f"less than the compiled path's start-up of about {start:g} s{'' if warm else ', compiling its kernels'})")
 
 
 def backend_for(assembly: Assembly, requested: str | None = None, steps: int | None = None) -> str:
