@@ -262,9 +262,18 @@ class Rom2fmuNetworkSlave(SlaveCalls, Fmi2Slave, ValueSetters):
                     continue
                 sim.set_input(bc, value, slope)
                 applied[vr] = None if slope else value
+            full = 0
             while remaining > tol:
-                # a step within rounding of dt is a full step: the solver refactorises on any new dt
-                sim.step(dt if remaining > dt - tol else remaining)
+                # the solver refactorises on any new dt: a step within rounding of dt is a full
+                # step, and the last, shorter one is the communication step less the full ones
+                # (the same bits at every doStep of one size, whatever rounding sim.t carries:
+                # a master stepping finer than dt reuses the factorisation)
+                if remaining > dt - tol:
+                    sim.step(dt)
+                    full += 1
+                else:
+                    short = step_size - full * dt
+                    sim.step(short if abs(short - remaining) <= tol else remaining)
                 remaining = t_end - sim.t
         except Exception as err:  # Newton divergence and the like: the master may retry smaller steps
             if before is not None:

@@ -244,3 +244,31 @@ def test_parameter_set_before_initialisation_shapes_the_steady_start(demo):
     s.free()
     np.testing.assert_allclose(got, held_mean_inflow(demo_variant(), 5, **{"RCR_left_iliac.Rd": 4000.0}), rtol=1e-12)
     assert got[0, 3] < got[0, 4]  # the higher distal resistance takes less of the steady flow
+
+
+@pytest.mark.parametrize("ratio", [0.4, 2.5])
+def test_communication_steps_finer_or_coarser_than_the_internal_one(demo, ratio, monkeypatch):
+    """A master stepping at 0.4 or 2.5 internal steps: the FMU takes full internal steps and
+    one shorter step to land on each communication point (the communication step less the
+    full steps: the same step size at every doStep), as the solver does advancing to the
+    same times with the same inflow ramps."""
+    monkeypatch.setenv("ROM2FMU_SOLVER", "numpy")
+    net = demo_variant()
+    sim = Simulator(net)
+    h, n = ratio * sim.dt, 40
+    q_table = [(60.0 + 40.0 * np.sin(k / 5.0), 40.0 / (5.0 * h) * np.cos(k / 5.0)) for k in range(n)]
+    q = net.boundary_condition("INFLOW").values["Q"]
+    sim.set_input("INFLOW", sum(q) / len(q))  # the steady start at the FMU's start value of Q_in
+    sim.initialize()
+    rows = [sim.y.copy()]
+    for k in range(n):
+        sim.set_input("INFLOW", *q_table[k])
+        sim.advance_to((k + 1) * h)
+        rows.append(sim.y.copy())
+    reference = reference_columns(sim, np.array(rows))
+    slave = open_slave(demo)
+    slave.initialize()
+    got = run_slave(slave, n, h, q_table)
+    slave.free()
+    assert np.ptp(got[:, 0]) > 1e3  # the pressure follows the inflow
+    assert np.max(np.abs(got - reference) / (1.0 + np.abs(reference))) <= 1e-10
