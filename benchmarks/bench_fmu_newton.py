@@ -214,7 +214,7 @@ def calibrate() -> None:
     networks = {
         "VMR 0104_0001 calibrated": lambda: rom2fmu.load_network(VMR_0104),
         "VMR 0140_2001 calibrated": lambda: rom2fmu.load_network(data / "vmr_calibrated_0d" / "0140_2001_optimal_from_0d.json"),
-        **{f"stenosed tree, {2 ** (k + 1) - 1} vessels": (lambda k=k: network_from_dict(
+        **{f"stenosed tree, {2 ** k - 1} vessels": (lambda k=k: network_from_dict(
             binary_tree(k, stenosis=True, seed=1, pts_per_cycle=1001, cycles=2))) for k in (2, 5, 8)},
         "heart (rom2fmu heart)": heart_network,
         "closed loop: heart + demo": lambda: circulation_network(demo_network(points_per_cycle=1001)),
