@@ -129,3 +129,52 @@ def test_a_compiled_step_that_fails_hands_over_to_numpy(monkeypatch, caplog):
     assert "the compiled Newton step failed (RuntimeError: no LLVM here); running the numpy path" in caplog.text
     assert np.array_equal(np.array(runs["numba"]), np.array(runs["numpy"]))
     assert np.ptp(np.array(runs["numpy"])[:, 0]) > 0.0
+
+
+def test_inputs_set_at_every_step_give_the_numpy_results(stenosed, monkeypatch):
+    """A master setting the inflow at every communication step (the FMU extrapolates it: a new
+    ramp each step, which the compiled path takes into its tables without repacking the
+    network) gets the numpy path's outputs to 1e-12, and the input reaches the solver."""
+    from rom2fmu.fmu.fmpy_host import open_slave
+
+    fmu, cache = stenosed
+    monkeypatch.setenv("ROM2FMU_CACHE_DIR", str(cache))
+    runs = {}
+    for solver in ("numba", "numpy"):
+        monkeypatch.setenv("ROM2FMU_SOLVER", solver)
+        slave = open_slave(fmu, logging=True)
+        slave.initialize()
+        rows = []
+        for k in range(400):
+            slave.set(Q_in=5.0 + 4.0 * np.sin(2 * np.pi * k / 250))
+            slave.fmu.doStep(k * 1e-3, 1e-3)
+            rows.append(slave.get(["P_in", "Q_in"]))
+        runs[solver] = np.array(rows)
+        assert any(f"Newton step: {solver}" in text for _, text in slave.messages)
+        slave.free()
+    assert np.ptp(runs["numpy"][:, 0]) > 1e3  # the pressure follows the inflow set
+    assert worst(runs["numba"], runs["numpy"]) <= 1e-12
+
+
+def test_the_choice_follows_the_numpy_step_estimate(stenosed, monkeypatch):
+    """The heart's default experiment (8 s at 1 ms) is long enough for the compiled path once
+    its kernels are cached (the old estimate, 80 us + 1.5 us per unknown, kept it on numpy);
+    a short FMU run stays on numpy and logs why."""
+    from rom2fmu.closed_loop.heart import heart_network
+    from rom2fmu.fmu.fmpy_host import open_slave
+    from rom2fmu.solver import compiled
+    from rom2fmu.solver.simulator import STEADY_STEPS, Simulator
+
+    monkeypatch.setattr(compiled, "is_warm", lambda package: True)
+    heart = Simulator(heart_network(), open_ended=True).assembly
+    assert compiled.short_run(heart, 8000 + STEADY_STEPS) is None
+    assert "a short run (831 steps: about 0.35 s on numpy at about 424 us a step" in compiled.short_run(heart, 831)
+    fmu, cache = stenosed
+    monkeypatch.setenv("ROM2FMU_CACHE_DIR", str(cache))
+    monkeypatch.delenv("ROM2FMU_SOLVER", raising=False)
+    slave = open_slave(fmu, logging=True)
+    slave.fmu.setupExperiment(startTime=0.0, stopTime=0.05)
+    slave.fmu.enterInitializationMode()
+    slave.fmu.exitInitializationMode()
+    slave.free()
+    assert any("Newton step: numpy (a short run (81 steps: about" in text for _, text in slave.messages)
