@@ -2,7 +2,6 @@
 safe to become CSV fields and parts of file names. Standard library only (an FMU carries it)."""
 from __future__ import annotations
 
-import difflib
 from collections.abc import Iterable
 
 #: characters a block or cap name must not hold: they would split a CSV field or row, or
@@ -12,6 +11,8 @@ UNSAFE_CHARACTERS = frozenset(',"\'\n\r\t/\\')
 
 def nearest(key: str, valid: Iterable[str]) -> str:
     """`` (did you mean 'x'?)`` for the valid name closest to ``key``, or ``""`` if none is close."""
+    import difflib  # noqa: PLC0415 - only for an error message (its import costs every run)
+
     match = difflib.get_close_matches(key, list(valid), n=1, cutoff=0.6)
     return f" (did you mean {match[0]!r}?)" if match else ""
 

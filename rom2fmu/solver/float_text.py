@@ -11,7 +11,6 @@ are formatted by Python's own ``%``, so the text is always exactly what ``"%.16e
 """
 from __future__ import annotations
 
-from fractions import Fraction
 import numpy as np
 
 #: bytes per number: sign, 17 digits, point, 'e', exponent sign, 3 exponent digits
@@ -30,17 +29,21 @@ _T_DONE = np.zeros(_Q_MAX - _Q_MIN + 1, dtype=bool)
 
 def _powers_of_ten(q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """10^q = (hi + lo) 2^E with hi + lo in [1, 2), exact to 2^-106, as arrays indexed by
-    q - _Q_MIN; the entries a call needs are computed (exactly, with fractions) and kept."""
+    q - _Q_MIN; the entries a call needs are computed (exactly, in integers: Python's int / int
+    is correctly rounded) and kept."""
     need = np.zeros(_T_DONE.size, dtype=bool)
     need[q - _Q_MIN] = True                     # (np.unique would import numpy.ma: 50 ms)
     for k in np.flatnonzero(need & ~_T_DONE):
-        value = Fraction(10) ** int(k + _Q_MIN)
-        e = value.numerator.bit_length() - value.denominator.bit_length()
-        if Fraction(2) ** e > value:
+        power = int(k + _Q_MIN)
+        num, den = (10 ** power, 1) if power >= 0 else (1, 10 ** -power)
+        e = num.bit_length() - den.bit_length()   # 2^e <= 10^q < 2^(e+1) after the fix below
+        if (den << e if e >= 0 else den) > (num if e >= 0 else num << -e):
             e -= 1
-        scaled = value / Fraction(2) ** e
-        _T_HI[k] = float(scaled)
-        _T_LO[k] = float(scaled - Fraction(_T_HI[k]))
+        num, den = (num, den << e) if e >= 0 else (num << -e, den)   # 10^q / 2^e = num / den
+        hi = num / den
+        mantissa = int(hi * 2.0 ** 52)            # hi = mantissa / 2^52 exactly
+        _T_HI[k] = hi
+        _T_LO[k] = ((num << 52) - mantissa * den) / (den << 52)
         _T_EXP[k], _T_DONE[k] = e, True
     return _T_HI, _T_LO, _T_EXP
 
