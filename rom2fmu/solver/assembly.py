@@ -39,11 +39,38 @@ class Group:
     rows: np.ndarray               # (n_equations, n_instances) global equation indices
     constant: bool                 # affine with time-independent coefficients
 
+    def __post_init__(self) -> None:
+        #: a group of one block: its unknowns' and equations' indices as a flat array and ints
+        self._cols1 = self.cols[:, 0].copy() if self.block.n == 1 else None
+        self._rows1 = self.rows[:, 0].tolist() if self.block.n == 1 else None
+        self._rows_flat = self.rows.ravel()
+
     def unknowns(self, y: np.ndarray, ydot: np.ndarray) -> Unknowns:
-        Y, YD = y[self.cols], ydot[self.cols]
-        if self.block.n == 1:  # plain floats: much cheaper than 1-element arrays
-            Y, YD = Y[:, 0].tolist(), YD[:, 0].tolist()
-        return Unknowns(self.local, Y, YD, self.block.n_in, self.block.n_out)
+        if self._cols1 is not None:  # plain floats: much cheaper than 1-element arrays
+            return Unknowns(self.local, y[self._cols1].tolist(), ydot[self._cols1].tolist(), self.block.n_in,
+                            self.block.n_out)
+        return Unknowns(self.local, y[self.cols], ydot[self.cols], self.block.n_in, self.block.n_out)
+
+    def scatter(self, r: np.ndarray, values: list[Any]) -> None:
+        """Add the group's equation values (one per equation: an array over the instances, or
+        a float for a group of one) to their rows of ``r``. Each row is added to once, so one
+        indexed addition gives the same bits as one per equation, at a fraction of the cost."""
+        if self._rows1 is not None:
+            for row, v in zip(self._rows1, values):
+                if isinstance(v, float):
+                    r[row] += v
+                else:  # a 1-element array (a list parameter's column)
+                    r[[row]] += v
+            return
+        try:
+            stacked = np.array(values, dtype=float)
+        except ValueError:  # a scalar among the arrays
+            stacked = None
+        if stacked is not None and stacked.shape == self.rows.shape:
+            r[self._rows_flat] += stacked.ravel()
+        else:
+            for k, v in enumerate(values):
+                r[self.rows[k]] += v
 
 
 @dataclass
@@ -218,15 +245,10 @@ class Assembly:
         c = np.zeros(self.size)
         zeros = np.zeros(self.size)
         for g in groups:
-            self._scatter(c, g, g.block.residuals(g.unknowns(zeros, zeros), g.block.params(ctx.t, ctx.steady), ctx))
+            g.scatter(c, g.block.residuals(g.unknowns(zeros, zeros), g.block.params(ctx.t, ctx.steady), ctx))
         return c
 
     # -- evaluation --------------------------------------------------------------------
-    @staticmethod
-    def _scatter(r: np.ndarray, g: Group, values: list[Any]) -> None:
-        for k, v in enumerate(values):
-            r[g.rows[k]] += v
-
     def switches(self, y: np.ndarray, ydot: np.ndarray, ctx: Context) -> list[dict[str, Any]]:
         """The blocks' switches at (y, ydot), one dict per group of ``switched``."""
         return [g.block.switches(g.unknowns(y, ydot), g.block.params(ctx.t, ctx.steady), ctx) for g in self.switched]
@@ -251,7 +273,7 @@ class Assembly:
         r += self._offsets(ctx)
         if self.general:
             for g, p in self._general_params(y, ydot, ctx, switches):
-                self._scatter(r, g, g.block.residuals(g.unknowns(y, ydot), p, ctx))
+                g.scatter(r, g.block.residuals(g.unknowns(y, ydot), p, ctx))
         return r
 
     def _dual_residuals(self, g: Group, p, y: np.ndarray, ydot: np.ndarray, ctx: Context) -> tuple[list[Any], int]:
