@@ -216,16 +216,9 @@ class Block:
     # -- parameter access -----------------------------------------------------------------
     def params(self, t: float, steady: bool) -> Params:
         """Parameter arrays at time ``t`` (steady: series replaced by their means), with the
-        block's time values at ``t``. The last call's values are kept until the parameters
-        change: every Newton iterate of a step reads them at the same ``t``."""
-        last = self._last_params
-        if last is not None and last[0] == t and last[1] == steady:
-            return last[2]
+        block's time values at ``t``."""
         p = self._parameters(t, steady)
-        if self.time_names:
-            p = Params({**vars(p), **self.time_values(p, t)})
-        self._last_params = (t, steady, p)
-        return p
+        return Params({**vars(p), **self.time_values(p, t)}) if self.time_names else p
 
     def varying_values(self, t: float, steady: bool) -> dict[str, Any]:
         """The values of ``params(t, steady)`` that change with time: the series and inputs
@@ -266,7 +259,6 @@ class Block:
         self._varying = {name for name, items in self._params.items() if any(not isinstance(x, float) for x in items)}
         self._constant_arrays: dict[bool, dict[str, np.ndarray]] = {}
         self._constant_params: dict[bool, Params] = {}
-        self._last_params: tuple[float, bool, Params] | None = None
 
     def with_switches(self, p: Params, switches: dict[str, Any]) -> Params:
         """``p`` with the switch values added."""
