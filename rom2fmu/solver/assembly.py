@@ -147,6 +147,8 @@ class Assembly:
         self._offset_cache: dict[bool, np.ndarray] = {}
         self._varying_offset: tuple[Any, np.ndarray | None] = (None, None)
         self._constant_split: tuple[list[Group], list[Group]] | None = None
+        #: each group's last values (id(group) -> ((t, steady), values)), until a change
+        self._kept_params: dict[int, tuple[tuple[float, bool], Any]] = {}
         #: counts changes of parameters or initial-state values (for caches of other modules)
         self.version = 0
 
@@ -187,7 +189,17 @@ class Assembly:
             self._offset_cache.clear()
         self._varying_offset = (None, None)
         self._constant_split = None
+        self._kept_params.clear()
         self.version += 1
+
+    def params(self, g: Group, ctx: Context):
+        """``g.block.params(ctx.t, ctx.steady)``, computed once per time and mode: every Newton
+        iterate of a step (its switches, residual and Jacobian) reads the same values."""
+        key = (ctx.t, ctx.steady)
+        kept = self._kept_params.get(id(g))
+        if kept is None or kept[0] != key:
+            kept = self._kept_params[id(g)] = (key, g.block.params(ctx.t, ctx.steady))
+        return kept[1]
 
     # -- linear part -------------------------------------------------------------------
     def _linear_part(self, steady: bool) -> _Linear:
@@ -245,13 +257,13 @@ class Assembly:
         c = np.zeros(self.size)
         zeros = np.zeros(self.size)
         for g in groups:
-            g.scatter(c, g.block.residuals(g.unknowns(zeros, zeros), g.block.params(ctx.t, ctx.steady), ctx))
+            g.scatter(c, g.block.residuals(g.unknowns(zeros, zeros), self.params(g, ctx), ctx))
         return c
 
     # -- evaluation --------------------------------------------------------------------
     def switches(self, y: np.ndarray, ydot: np.ndarray, ctx: Context) -> list[dict[str, Any]]:
         """The blocks' switches at (y, ydot), one dict per group of ``switched``."""
-        return [g.block.switches(g.unknowns(y, ydot), g.block.params(ctx.t, ctx.steady), ctx) for g in self.switched]
+        return [g.block.switches(g.unknowns(y, ydot), self.params(g, ctx), ctx) for g in self.switched]
 
     def _general_params(self, y: np.ndarray, ydot: np.ndarray, ctx: Context, switches: list[dict[str, Any]] | None):
         """(group, its values) for every group evaluated at each iterate, with the switches
@@ -260,7 +272,7 @@ class Assembly:
             switches = self.switches(y, ydot, ctx)
         by_group = {id(g): sw for g, sw in zip(self.switched, switches or ())}
         for g in self.general:
-            p = g.block.params(ctx.t, ctx.steady)
+            p = self.params(g, ctx)
             sw = by_group.get(id(g))
             yield g, (p if sw is None else g.block.with_switches(p, sw))
 
