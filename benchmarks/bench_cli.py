@@ -11,7 +11,11 @@ time is reported.
 Start-up (issue 15): ``rom2fmu --help`` and ``rom2fmu simulate`` on svZeroDSolver's own
 ``pulsatileFlow_R_RCR`` case (two blocks, 2,000 steps) beside ``svzerodsolver`` on the same
 file and a bare ``python -c "import numpy"`` (the floor any numpy program pays), best of
---repeat.
+--repeat. Then where a fresh process's fixed time goes, layer by layer, each a fresh process
+(the difference between two rows is the layer's cost): Python alone, numpy, the modules
+``rom2fmu simulate`` imports, numba's import, numba's first call of a cached kernel (which
+loads numba's typing and lowering registries, and with them scipy.linalg, before it loads
+the kernel), and scipy.linalg alone.
 
 ``--before DIR`` also times a checkout of rom2fmu in DIR (e.g. ``git archive COMMIT | tar -x
 -C DIR``), run with ``PYTHONPATH=DIR``, for a before/after table.
@@ -34,6 +38,19 @@ import numpy as np
 import pandas as pd
 
 ROOT = Path(__file__).resolve().parents[1]
+#: a fresh process's fixed costs, layer by layer (name -> code run by ``python -c``)
+_SIMULATE_IMPORTS = ("import rom2fmu.cli, rom2fmu.pipeline, rom2fmu.solver.simulate, rom2fmu.network.svzerod_json, "
+                     "rom2fmu.plausibility, rom2fmu.solver.compiled, rom2fmu.atomic")
+_FIRST_KERNEL = ("from rom2fmu.solver import kernels; kernels.fill_series(0.0, numpy.zeros(1), "
+                 "numpy.zeros((0, 4), dtype=numpy.int64), numpy.zeros((0, 3)), numpy.zeros(0))")
+LAYERS = {
+    "python -c pass": "pass",
+    "python -c 'import numpy'": "import numpy",
+    "+ the modules rom2fmu simulate imports": f"import numpy; {_SIMULATE_IMPORTS}",
+    "+ import numba": f"import numpy; {_SIMULATE_IMPORTS}; import numba",
+    "+ numba's first cached kernel": f"import numpy; {_SIMULATE_IMPORTS}; import numba; {_FIRST_KERNEL}",
+    "import numpy, scipy.linalg": "import numpy, scipy.linalg",
+}
 BY_SUFFIX = ("import sys; from rom2fmu.network.svzerod_json import load_network; "
              "from rom2fmu.solver.simulate import simulate_network; "
              "simulate_network(load_network(sys.argv[1])).write(sys.argv[2])")
@@ -99,7 +116,8 @@ def main() -> None:
             runs["tiny: rom2fmu simulate"] = ([sys.executable, "-m", "rom2fmu.cli", "simulate", str(tiny), "--quiet",
                                                "-o", str(tmp / "tiny_ours.csv")], None)
         runs["rom2fmu --help"] = ([sys.executable, "-m", "rom2fmu.cli", "--help"], None)
-        runs["python -c 'import numpy'"] = ([sys.executable, "-c", "import numpy"], None)
+        for name, code in LAYERS.items():
+            runs[name] = ([sys.executable, "-c", code], None)
         best = {name: float("inf") for name in runs}
         for _ in range(args.repeat):
             for name, (cmd, env) in runs.items():
@@ -116,7 +134,7 @@ def main() -> None:
     print("| command | wall [s] | / svzerodsolver |")
     print("|---|---|---|")
     for name, t in best.items():
-        small = name.startswith("tiny") or "help" in name or "import numpy" in name  # against the tiny case
+        small = name.startswith("tiny") or "help" in name or name in LAYERS  # against the tiny case
         peer_time = best["tiny: svzerodsolver"] if small and "tiny: svzerodsolver" in best else best["svzerodsolver"]
         print(f"| {name} | {t:.2f} | {t / peer_time:.2f} |")
 
