@@ -149,6 +149,8 @@ class Assembly:
         self._constant_split: tuple[list[Group], list[Group]] | None = None
         #: each group's last values (id(group) -> ((t, steady), values)), until a change
         self._kept_params: dict[int, tuple[tuple[float, bool], Any]] = {}
+        #: each group's unknowns at y = ydot = 0 (id(group) -> Unknowns), where c(t) is evaluated
+        self._at_zero: dict[int, Unknowns] | None = None
         #: counts changes of parameters or initial-state values (for caches of other modules)
         self.version = 0
 
@@ -255,9 +257,11 @@ class Assembly:
 
     def _zero_residual(self, groups: list[Group], ctx: Context) -> np.ndarray:
         c = np.zeros(self.size)
-        zeros = np.zeros(self.size)
+        if self._at_zero is None:
+            zeros = np.zeros(self.size)
+            self._at_zero = {id(g): g.unknowns(zeros, zeros) for g in self.groups}
         for g in groups:
-            g.scatter(c, g.block.residuals(g.unknowns(zeros, zeros), self.params(g, ctx), ctx))
+            g.scatter(c, g.block.residuals(self._at_zero[id(g)], self.params(g, ctx), ctx))
         return c
 
     # -- evaluation --------------------------------------------------------------------
