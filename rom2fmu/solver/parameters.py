@@ -8,6 +8,7 @@ start does.
 from __future__ import annotations
 
 import math
+from bisect import bisect_left
 from dataclasses import dataclass
 
 import numpy as np
@@ -21,6 +22,12 @@ class Series:
     values: np.ndarray
     periodic: bool = True
 
+    def __post_init__(self) -> None:
+        # the samples as Python floats: ``at`` runs every step, and on floats (the same IEEE
+        # operations, the same bits) it costs a fraction of numpy's per-scalar overhead
+        self._times = np.asarray(self.times, dtype=float).tolist()
+        self._values = np.asarray(self.values, dtype=float).tolist()
+
     @property
     def period(self) -> float:
         return float(self.times[-1] - self.times[0])
@@ -32,15 +39,15 @@ class Series:
 
     def at(self, t: float) -> float:
         """The value at time ``t``."""
-        rt = math.fmod(t, self.period) if self.periodic else t
-        times, values = self.times, self.values
-        k = int(np.searchsorted(times, rt, side="left"))
-        if k < times.size and times[k] == rt:
-            return float(values[k])
-        if k >= times.size:
-            k = times.size - 1
+        times, values = self._times, self._values
+        rt = math.fmod(t, times[-1] - times[0]) if self.periodic else t
+        k = bisect_left(times, rt)  # numpy's searchsorted(side="left")
+        if k < len(times) and times[k] == rt:
+            return values[k]
+        if k >= len(times):
+            k = len(times) - 1
         m = k - 1 if k else 1
-        return float(values[m] + (values[k] - values[m]) / (times[k] - times[m]) * (rt - times[m]))
+        return values[m] + (values[k] - values[m]) / (times[k] - times[m]) * (rt - times[m])
 
 
 def series_or_constant(value: object, times: object, periodic: bool = True) -> float | Series:
