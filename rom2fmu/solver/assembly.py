@@ -39,11 +39,38 @@ class Group:
     rows: np.ndarray               # (n_equations, n_instances) global equation indices
     constant: bool                 # affine with time-independent coefficients
 
+    def __post_init__(self) -> None:
+        #: a group of one block: its unknowns' and equations' indices as a flat array and ints
+        self._cols1 = self.cols[:, 0].copy() if self.block.n == 1 else None
+        self._rows1 = self.rows[:, 0].tolist() if self.block.n == 1 else None
+        self._rows_flat = self.rows.ravel()
+
     def unknowns(self, y: np.ndarray, ydot: np.ndarray) -> Unknowns:
-        Y, YD = y[self.cols], ydot[self.cols]
-        if self.block.n == 1:  # plain floats: much cheaper than 1-element arrays
-            Y, YD = Y[:, 0].tolist(), YD[:, 0].tolist()
-        return Unknowns(self.local, Y, YD, self.block.n_in, self.block.n_out)
+        if self._cols1 is not None:  # plain floats: much cheaper than 1-element arrays
+            return Unknowns(self.local, y[self._cols1].tolist(), ydot[self._cols1].tolist(), self.block.n_in,
+                            self.block.n_out)
+        return Unknowns(self.local, y[self.cols], ydot[self.cols], self.block.n_in, self.block.n_out)
+
+    def scatter(self, r: np.ndarray, values: list[Any]) -> None:
+        """Add the group's equation values (one per equation: an array over the instances, or
+        a float for a group of one) to their rows of ``r``. Each row is added to once, so one
+        indexed addition gives the same bits as one per equation, at a fraction of the cost."""
+        if self._rows1 is not None:
+            for row, v in zip(self._rows1, values):
+                if isinstance(v, float):
+                    r[row] += v
+                else:  # a 1-element array (a list parameter's column)
+                    r[[row]] += v
+            return
+        try:
+            stacked = np.array(values, dtype=float)
+        except ValueError:  # a scalar among the arrays
+            stacked = None
+        if stacked is not None and stacked.shape == self.rows.shape:
+            r[self._rows_flat] += stacked.ravel()
+        else:
+            for k, v in enumerate(values):
+                r[self.rows[k]] += v
 
 
 @dataclass
@@ -120,6 +147,10 @@ class Assembly:
         self._offset_cache: dict[bool, np.ndarray] = {}
         self._varying_offset: tuple[Any, np.ndarray | None] = (None, None)
         self._constant_split: tuple[list[Group], list[Group]] | None = None
+        #: each group's last values (id(group) -> ((t, steady), values)), until a change
+        self._kept_params: dict[int, tuple[tuple[float, bool], Any]] = {}
+        #: each group's unknowns at y = ydot = 0 (id(group) -> Unknowns), where c(t) is evaluated
+        self._at_zero: dict[int, Unknowns] | None = None
         #: counts changes of parameters or initial-state values (for caches of other modules)
         self.version = 0
         #: counts input ramps set again (``ramps_changed``), which change no other cache's key
@@ -162,6 +193,7 @@ class Assembly:
             self._offset_cache.clear()
         self._varying_offset = (None, None)
         self._constant_split = None
+        self._kept_params.clear()
         self.version += 1
 
     def ramps_changed(self) -> None:
@@ -170,7 +202,17 @@ class Assembly:
         sets its inputs at every communication step, so the compiled path rewrites only the
         ramps' rows of its tables (``ramp_version``), not the whole network."""
         self._varying_offset = (None, None)
+        self._kept_params.clear()
         self.ramp_version += 1
+
+    def params(self, g: Group, ctx: Context):
+        """``g.block.params(ctx.t, ctx.steady)``, computed once per time and mode: every Newton
+        iterate of a step (its switches, residual and Jacobian) reads the same values."""
+        key = (ctx.t, ctx.steady)
+        kept = self._kept_params.get(id(g))
+        if kept is None or kept[0] != key:
+            kept = self._kept_params[id(g)] = (key, g.block.params(ctx.t, ctx.steady))
+        return kept[1]
 
     # -- linear part -------------------------------------------------------------------
     def _linear_part(self, steady: bool) -> _Linear:
@@ -226,20 +268,17 @@ class Assembly:
 
     def _zero_residual(self, groups: list[Group], ctx: Context) -> np.ndarray:
         c = np.zeros(self.size)
-        zeros = np.zeros(self.size)
+        if self._at_zero is None:
+            zeros = np.zeros(self.size)
+            self._at_zero = {id(g): g.unknowns(zeros, zeros) for g in self.groups}
         for g in groups:
-            self._scatter(c, g, g.block.residuals(g.unknowns(zeros, zeros), g.block.params(ctx.t, ctx.steady), ctx))
+            g.scatter(c, g.block.residuals(self._at_zero[id(g)], self.params(g, ctx), ctx))
         return c
 
     # -- evaluation --------------------------------------------------------------------
-    @staticmethod
-    def _scatter(r: np.ndarray, g: Group, values: list[Any]) -> None:
-        for k, v in enumerate(values):
-            r[g.rows[k]] += v
-
     def switches(self, y: np.ndarray, ydot: np.ndarray, ctx: Context) -> list[dict[str, Any]]:
         """The blocks' switches at (y, ydot), one dict per group of ``switched``."""
-        return [g.block.switches(g.unknowns(y, ydot), g.block.params(ctx.t, ctx.steady), ctx) for g in self.switched]
+        return [g.block.switches(g.unknowns(y, ydot), self.params(g, ctx), ctx) for g in self.switched]
 
     def _general_params(self, y: np.ndarray, ydot: np.ndarray, ctx: Context, switches: list[dict[str, Any]] | None):
         """(group, its values) for every group evaluated at each iterate, with the switches
@@ -248,7 +287,7 @@ class Assembly:
             switches = self.switches(y, ydot, ctx)
         by_group = {id(g): sw for g, sw in zip(self.switched, switches or ())}
         for g in self.general:
-            p = g.block.params(ctx.t, ctx.steady)
+            p = self.params(g, ctx)
             sw = by_group.get(id(g))
             yield g, (p if sw is None else g.block.with_switches(p, sw))
 
@@ -261,7 +300,7 @@ class Assembly:
         r += self._offsets(ctx)
         if self.general:
             for g, p in self._general_params(y, ydot, ctx, switches):
-                self._scatter(r, g, g.block.residuals(g.unknowns(y, ydot), p, ctx))
+                g.scatter(r, g.block.residuals(g.unknowns(y, ydot), p, ctx))
         return r
 
     def _dual_residuals(self, g: Group, p, y: np.ndarray, ydot: np.ndarray, ctx: Context) -> tuple[list[Any], int]:
