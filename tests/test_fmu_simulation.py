@@ -272,3 +272,41 @@ def test_communication_steps_finer_or_coarser_than_the_internal_one(demo, ratio,
     slave.free()
     assert np.ptp(got[:, 0]) > 1e3  # the pressure follows the inflow
     assert np.max(np.abs(got - reference) / (1.0 + np.abs(reference))) <= 1e-10
+
+
+def test_a_long_run_at_the_internal_step_takes_only_full_steps(tmp_path, monkeypatch):
+    """12,000 doSteps at the internal step on fmpy's grid (t = k h, h = (k + 1) h - k h): the
+    FMU's clock follows the master's, so it takes exactly one full step per doStep. Left to
+    add up its own dt, it fell behind by more than its tolerance after about 10,000 steps and
+    then took steps of 1e-12 s every few doSteps, which moved the outputs (1e-2 on a stenosed
+    tree). The outputs equal the solver's own steps to 1e-10."""
+    monkeypatch.setenv("ROM2FMU_SOLVER", "numpy")
+    net = demo_variant(points=1001)  # dt 1 ms: the sum of dt falls behind k dt (5 ms: ahead)
+    build_fmu(net, tmp_path / "demo_1ms.fmu")
+    sim = Simulator(net)
+    h, n = sim.dt, 12_000
+    q_table = [(60.0 + 40.0 * np.sin(k / 25.0), 40.0 / (25.0 * h) * np.cos(k / 25.0)) for k in range(n)]
+    q = net.boundary_condition("INFLOW").values["Q"]
+    sim.set_input("INFLOW", sum(q) / len(q))
+    sim.initialize()
+    rows = [sim.y.copy()]
+    for k in range(n):
+        sim.set_input("INFLOW", *q_table[k])
+        sim.step()
+        rows.append(sim.y.copy())
+    reference = reference_columns(sim, np.array(rows))
+    slave = open_slave(tmp_path / "demo_1ms.fmu")
+    slave.initialize()
+    got = [slave.get(OUTPUTS)]
+    time = 0.0
+    for k in range(n):
+        slave.set(Q_in=q_table[k][0])
+        slave.set_derivative("Q_in", q_table[k][1])
+        following = (k + 1) * h
+        slave.fmu.doStep(time, following - time)
+        time = following
+        got.append(slave.get(OUTPUTS))
+    slave.free()
+    got = np.array(got)
+    assert np.ptp(got[-1000:, 0]) > 1e3  # the pressure still follows the inflow at the end
+    assert np.max(np.abs(got - reference) / (1.0 + np.abs(reference))) <= 1e-10
