@@ -194,10 +194,34 @@ def evaluate(y, ydot, meta, tapes, consts, params, cols, eq_rows, outs, zeros, r
 
 
 @njit(cache=True, error_model="numpy")
-def _structure(n, lin_rows, lin_cols, meta, cols, eq_rows):
+def _static_spans(tape, n_slots):
+    """The derivative slots each register of ``tape`` can hold (``_run_tape``'s spans for
+    every value: the union over the arguments a derivative can come from)."""
+    span = np.empty((tape.shape[0], 2), dtype=np.int64)
+    for m in range(tape.shape[0]):
+        op, a, b, c = tape[m, 0], tape[m, 1], tape[m, 2], tape[m, 3]
+        lo, hi = n_slots, 0
+        if op == Y or op == YDOT:
+            lo = 2 * a if op == Y else 2 * a + 1
+            hi = lo + 1
+        elif op == WHERE:
+            lo, hi = min(span[b, 0], span[c, 0]), max(span[b, 1], span[c, 1])
+        elif op == CONST or op == PARAM or op == SIGN or op == DETACH or (op >= LT and op <= OR):
+            pass
+        elif op >= NEG and op <= SIN:
+            lo, hi = span[a, 0], span[a, 1]
+        else:
+            lo, hi = min(span[a, 0], span[b, 0]), max(span[a, 1], span[b, 1])
+        span[m, 0], span[m, 1] = lo, hi
+    return span
+
+
+@njit(cache=True, error_model="numpy")
+def _structure(n, lin_rows, lin_cols, meta, tapes, cols, eq_rows, outs):
     """The factorisation's workspace: a zero Jacobian to assemble into, the entries it can
-    hold (each row's columns: the constant part's and every column of each equation's
-    block), and the lists, marks and row positions the factorisation keeps."""
+    hold (each row's columns: the constant part's, and those of the unknowns each equation
+    of a block evaluated at every iterate can have derivatives in), and the lists, marks and
+    row positions the factorisation keeps."""
     jac = np.zeros((n, n))
     base_cols = np.empty((n, n), dtype=np.int64)
     base_len = np.zeros(n, dtype=np.int64)
@@ -209,11 +233,15 @@ def _structure(n, lin_rows, lin_cols, meta, cols, eq_rows):
             base_cols[i, base_len[i]] = j
             base_len[i] += 1
     for g in range(meta.shape[0]):
-        ng, nl, neq, colb, rowb = meta[g, 0], meta[g, 1], meta[g, 2], meta[g, 6], meta[g, 7]
-        for i in range(ng):
-            for e in range(neq):
+        if meta[g, 12]:
+            continue  # evaluated at zero for the offsets only: its Jacobian is in the constant part
+        ng, nl, neq, colb, rowb, outb = meta[g, 0], meta[g, 1], meta[g, 2], meta[g, 6], meta[g, 7], meta[g, 8]
+        span = _static_spans(tapes[meta[g, 3]:meta[g, 3] + meta[g, 4]], 2 * nl)
+        for e in range(neq):
+            reg = outs[outb + e]
+            for i in range(ng):
                 row = eq_rows[rowb + e * ng + i]
-                for j in range(nl):
+                for j in range(span[reg, 0] // 2, (span[reg, 1] + 1) // 2):
                     col = cols[colb + j * ng + i]
                     if mark[row, col] == 0:
                         mark[row, col] = 1
@@ -464,12 +492,14 @@ def _newton(y_n, ydot_n, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, lin_
             y_af[k] = y_n[k] + (y_out[k] - y_n[k]) * af
             ydot_am[k] = ydot_n[k] + (ydot_out[k] - ydot_n[k]) * am
         # a step that factorises anyway (exact Newton, a new step size) takes the Jacobian from
-        # the same pass over the tapes as the residual, into ``jac`` (``lu`` keeps the factors
-        # in use until a new one is taken)
-        with_jac = exact or stale
+        # the same pass over the tapes as the residual, into ``ws[0]`` (``lu`` keeps the factors
+        # in use until a new one is taken); but not at the iterate the last step's count of
+        # iterations says converges (if it does not, the pass is redone with the Jacobian)
+        must_factor = exact or stale
+        with_jac = must_factor and not (exact and i == last_iterations)
         if with_jac:
             if ws[0].shape[0] == 0:
-                ws = _structure(n, lin_rows, lin_cols, meta, cols, eq_rows)
+                ws = _structure(n, lin_rows, lin_cols, meta, tapes, cols, eq_rows, outs)
             _start_jacobian(ws, lin_rows, lin_cols, lin_dE, lin_dF, c_rate, c_value)
         r = _residual(y_af, ydot_am, c, lin_dense, lin_ptr, lin_idx, lin_val, meta, tapes, consts, params, cols, eq_rows, outs,
                       zeros, zero_out, ws[0] if with_jac else no_jac, c_rate, c_value, with_jac, tw)
@@ -487,10 +517,10 @@ def _newton(y_n, ydot_n, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, lin_
         if not finite or i == max_iter - 1:
             return DIVERGED, i + 1, factorisations, ws
         slow = general and (norm > stall_ratio * previous or (i == 0 and last_iterations > slow_step))
-        if with_jac or slow:
+        if must_factor or slow:
             if not with_jac:
                 if ws[0].shape[0] == 0:
-                    ws = _structure(n, lin_rows, lin_cols, meta, cols, eq_rows)
+                    ws = _structure(n, lin_rows, lin_cols, meta, tapes, cols, eq_rows, outs)
                 _start_jacobian(ws, lin_rows, lin_cols, lin_dE, lin_dF, c_rate, c_value)
                 _residual(y_af, ydot_am, c, lin_dense, lin_ptr, lin_idx, lin_val, meta, tapes, consts, params, cols,
                           eq_rows, outs, zeros, zero_out, ws[0], c_rate, c_value, True, tw)
@@ -576,7 +606,7 @@ def factorise(y_af, ydot_am, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, 
     n = y_af.size
     tw = _scratch(n, max_regs, max_local)
     c = _with_offsets(c, meta, tapes, consts, params, cols, eq_rows, outs, zeros, t, s_idx, s_f, s_data, tw)
-    ws = _structure(n, lin_rows, lin_cols, meta, cols, eq_rows)
+    ws = _structure(n, lin_rows, lin_cols, meta, tapes, cols, eq_rows, outs)
     _start_jacobian(ws, lin_rows, lin_cols, lin_dE, lin_dF, c_rate, c_value)
     _residual(y_af, ydot_am, c, lin_dense, lin_ptr, lin_idx, lin_val, meta, tapes, consts, params, cols, eq_rows, outs, zeros,
               tw[11], ws[0], c_rate, c_value, True, tw)
