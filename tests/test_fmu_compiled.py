@@ -1,4 +1,4 @@
-"""The compiled Newton step inside a network FMU: the numpy FMU's results to 1e-12 on a stenosed
+"""The compiled Newton step inside a network FMU: the numpy FMU's results to 1e-11 on a stenosed
 network through fmpy, numba's cache in one per-user folder (not beside the unpacked copy), the
 numpy path in a Python without numba, and ``rom2fmu info`` stating which path runs."""
 from __future__ import annotations
@@ -73,7 +73,10 @@ def test_compiled_fmu_gives_the_numpy_fmus_results_and_caches_per_user(stenosed,
     assert compiled["kernels"] and not numpy_["kernels"]
     assert compiled["outputs"].shape == numpy_["outputs"].shape == (2001, numpy_["outputs"].shape[1])
     assert np.ptp(numpy_["outputs"][:, 1]) > 1e3  # a pulsatile pressure, not a constant
-    assert worst(compiled["outputs"], numpy_["outputs"]) <= 1e-12
+    # the two eliminations round differently (LAPACK's FMA kernels on numpy's path); where a
+    # step's last residual sits at Newton's tolerance, one path takes one more iteration and
+    # they part by what it changes: 4.5e-13 on an AVX2 machine, 5.6e-12 on an AVX-512 one
+    assert worst(compiled["outputs"], numpy_["outputs"]) <= 1e-11
     # the kernels are cached under the FMU's package name, not in the unpacked folder fmpy removed
     assert any((cache / package).glob("kernels.newton_step-*.nbi"))
     assert "its kernels are cached on this machine" in newton_line(fmu, cache, monkeypatch)
@@ -86,8 +89,8 @@ def test_fmu_without_numba_runs_numpy(stenosed):
     run(fmu, 0.01, cache, solver="numba")  # the kernels cached (compiled if this is the first run)
     shown, hidden = run(fmu, 10.0, cache), run(fmu, 10.0, cache, hide=True)
     assert shown["kernels"] and not hidden["kernels"]
-    # 10,000 steps: the two paths' rounding accumulates to about 2e-12 (1e-12 over 2,000 steps above)
-    assert worst(shown["outputs"], hidden["outputs"]) <= 1e-11
+    # 10,000 steps: as above, accumulated (3.0e-12 on the AVX2 machine)
+    assert worst(shown["outputs"], hidden["outputs"]) <= 5e-11
 
 
 def newton_line(fmu: Path, cache: Path, monkeypatch) -> str:
@@ -178,3 +181,31 @@ def test_the_choice_follows_the_numpy_step_estimate(stenosed, monkeypatch):
     slave.fmu.exitInitializationMode()
     slave.free()
     assert any("Newton step: numpy (a short run (81 steps: about" in text for _, text in slave.messages)
+
+
+def test_own_kernels_count_as_cached_only_with_an_index_newer_than_the_source(tmp_path, monkeypatch):
+    """A fresh installation's first compiled run compiles (about a minute): rom2fmu's own
+    package is not taken as cached until numba's index of the Newton step is newer than
+    kernels.py (an edit of the source invalidates numba's cache)."""
+    import os
+
+    from rom2fmu.solver.kernel_cache import numba_index_is_fresh
+
+    monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
+    source = tmp_path / "kernels.py"
+    source.write_text("# kernels\n")
+    assert not numba_index_is_fresh(source)
+    index = tmp_path / "__pycache__" / "kernels.newton_steps-534.py312.nbi"
+    index.parent.mkdir()
+    index.write_bytes(b"")
+    os.utime(index, (1e9, 1e9))  # written before the source's last change
+    assert not numba_index_is_fresh(source)
+    os.utime(index, None)
+    os.utime(source, (1e9, 1e9))
+    assert numba_index_is_fresh(source)
+    elsewhere = tmp_path / "numba_cache"
+    (elsewhere / "deep").mkdir(parents=True)
+    index.rename(elsewhere / "deep" / index.name)
+    assert not numba_index_is_fresh(source)
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(elsewhere))
+    assert numba_index_is_fresh(source)

@@ -37,13 +37,25 @@ def cache_root() -> Path:
 
 
 def is_warm(package: str) -> bool:
-    """Whether the kernels of the solver copy ``package`` load from a cache (rom2fmu's own
-    package: numba's, beside the source, is taken as built; an FMU's copy: its folder in
-    ``cache_root()`` holds compiled kernels)."""
-    if not package.startswith(FMU_PACKAGE_PREFIX):
-        return True
-    folder = cache_root() / package.split(".")[0]
-    return folder.is_dir() and any(folder.glob("*.nbc"))
+    """Whether the kernels of the solver copy ``package`` load from a cache (an FMU's copy:
+    its folder in ``cache_root()`` holds compiled kernels; rom2fmu's own package: numba's
+    index of the Newton step, in ``__pycache__`` beside ``kernels.py`` or under
+    ``$NUMBA_CACHE_DIR``, is newer than the source, whose change invalidates it)."""
+    if package.startswith(FMU_PACKAGE_PREFIX):
+        folder = cache_root() / package.split(".")[0]
+        return folder.is_dir() and any(folder.glob("*.nbc"))
+    return numba_index_is_fresh(Path(__file__).with_name("kernels.py"))
+
+
+def numba_index_is_fresh(source: Path) -> bool:
+    """Whether numba's default cache holds an index of ``source``'s Newton step written after
+    the source's last change (``__pycache__`` beside it or under ``$NUMBA_CACHE_DIR``)."""
+    folders = [source.parent / "__pycache__"]
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        folders.append(Path(os.environ["NUMBA_CACHE_DIR"]))
+    built = source.stat().st_mtime
+    return any(index.stat().st_mtime >= built
+               for folder in folders if folder.is_dir() for index in folder.rglob("kernels.newton_step*.nbi"))
 
 
 def use_stable_cache(package: str) -> bool:
