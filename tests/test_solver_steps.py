@@ -73,7 +73,11 @@ def test_time_values_over_a_column_of_times_are_those_at_each_time(case, steady)
             at = block.varying_values(t, steady)
             assert set(at) == set(table)
             for name, value in at.items():
-                assert np.array_equal(table[name][m], np.broadcast_to(value, (block.n,))), (block, name, t)
+                # numpy's array power and exp may take SIMD code that rounds differently from
+                # the scalar ones (1 ulp on AVX-512 machines, for the two-hill activation), so
+                # the column agrees to a few ulp, not always to the bit
+                np.testing.assert_allclose(table[name][m], np.broadcast_to(value, (block.n,)), rtol=1e-15,
+                                           atol=0.0, err_msg=f"{block} {name} t={t}")
 
 
 def test_a_run_that_diverges_says_when_and_keeps_the_state_before_it():
