@@ -275,10 +275,11 @@ class Rom2fmuNetworkSlave(SlaveCalls, Fmi2Slave, ValueSetters):
                     short = step_size - full * dt
                     sim.step(short if abs(short - remaining) <= tol else remaining)
                 remaining = t_end - sim.t
-            # the solver's clock lands on the master's: left to accumulate its own rounding
-            # (sim.t += dt), it falls behind by more than tol after about 10,000 doSteps at 1 ms,
-            # and every few doSteps the loop above then took a step of 1e-12 s, whose
-            # generalized-alpha system is ill-conditioned enough to move the outputs by 1e-2
+            # the solver's clock lands on the master's communication point: the two grids (the
+            # master's k h or sum of h, the solver's steps) part by rounding, and once that
+            # exceeded tol (after about 10,000 doSteps at 1 ms when the solver summed its dt)
+            # the loop above took a step of 1e-12 s every few doSteps, whose generalized-alpha
+            # system is ill-conditioned enough to move the outputs by 1e-2 or fail Newton
             sim.t = t_end
         except Exception as err:  # Newton divergence and the like: the master may retry smaller steps
             if before is not None:

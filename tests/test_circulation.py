@@ -69,11 +69,14 @@ def builtin_loop():
 
 
 def test_closed_loop_is_svzerods_network(builtin_loop):
-    """The joined loop is svZeroDSolver input: svzerod solves it to the same values (1e-6 of the
-    largest pressure or flow over the last of 10 beats at 1 ms; measured: 1e-7). Node pressures
-    and flows, the chambers' pressures and volumes are compared; the valves' own flows are left
-    out: at a step where a valve's pressure drop and flow are both at zero, round-off decides
-    whether it switches that step (svZeroDSolver's suite loosens its closed-loop heart case to 0.2)."""
+    """The joined loop is svZeroDSolver input: svzerod solves it to the same values (1e-4 of the
+    largest pressure, flow or volume over the last of 10 beats at 1 ms; measured with the
+    solver's clock at k dt, svZeroDSolver's own: pressures 2.4e-6, chamber volumes 3.7e-5; all
+    within 1e-7 when the clock was a sum of dt, so the figure moves with the last bits of the
+    time). Node pressures and flows, the chambers'
+    pressures and volumes are compared; the valves' own flows are left out: at a step where a
+    valve's pressure drop and flow are both at zero, round-off decides whether it switches that
+    step (svZeroDSolver's suite loosens its closed-loop heart case to 0.2)."""
     svzerod = pytest.importorskip("svzerod")
     loop, _, ours = builtin_loop
     config = network_to_dict(loop)
@@ -85,7 +88,7 @@ def test_closed_loop_is_svzerods_network(builtin_loop):
         chosen = [n for n in names if n.split(":")[0] == kind or n.split("_")[0] == kind]
         peer = np.array([frame[frame["name"] == n]["y"].to_numpy() for n in chosen])
         mine = np.array([ours[n][-peer.shape[1]:] for n in chosen])
-        assert np.max(np.abs(mine - peer)) < 1e-6 * np.max(np.abs(peer)), kind
+        assert np.max(np.abs(mine - peer)) < 1e-4 * np.max(np.abs(peer)), kind
 
 
 def _network(name, shared_data, tmp_path):

@@ -90,3 +90,23 @@ def test_a_run_that_diverges_says_when_and_keeps_the_state_before_it():
         sim.run_steps(t + sim.dt * np.arange(0, 50, dtype=float))
     assert err.value.t == t
     assert np.array_equal(sim.y, y) and sim.t == t
+
+
+def test_the_clock_is_k_dt_on_its_grid():
+    """Steps on the grid k dt end on it (svZeroDSolver's clock), not at a sum of dt, which
+    parts from it by more than 1e-12 s within 12,000 steps of 1 ms; half steps land on the
+    grid of dt / 2; a clock set off the grid adds dt."""
+    sim = Simulator(network_from_dict(binary_tree(1, pts_per_cycle=1001, cycles=1)), backend="numpy")
+    sim.initialize()
+    summed = 0.0
+    for _ in range(12_000):
+        sim.step()
+        summed += sim.dt
+    assert sim.t == 12_000 * sim.dt == 12.0
+    assert abs(summed - 12.0) > 1e-12  # what the clock would have been
+    sim.step(sim.dt / 2)
+    sim.step(sim.dt / 2)
+    assert sim.t == 24_002 * (sim.dt / 2)
+    sim.t = 0.25 + 0.3 * sim.dt
+    sim.step()
+    assert sim.t == 0.25 + 0.3 * sim.dt + sim.dt

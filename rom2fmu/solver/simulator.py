@@ -103,6 +103,16 @@ class SimulatorState:
                        last_iterations=header["last_iterations"])
 
 
+def next_time(t: float, dt: float) -> float:
+    """The clock after a step of ``dt`` [s] from ``t``: (k + 1) dt where t is on the grid k dt
+    (to 1e-9 dt), as svZeroDSolver's clock, else t + dt. A sum of dt parts from the grid by
+    more than 1e-12 s within 10,000 steps of 1 ms, which a master stepping on that grid then
+    saw as a step of 1e-12 s still to take; the clock depends on t alone, so a restored state
+    steps on with the same bits."""
+    k = round(t / dt)
+    return (k + 1) * dt if abs(t - k * dt) <= 1e-9 * dt else t + dt
+
+
 class Simulator:
     """A network ready to step in time.
 
@@ -272,7 +282,7 @@ class Simulator:
         """One generalized-alpha step of ``dt`` (default: the internal step)."""
         dt = self.dt if dt is None else float(dt)
         self.y, self.ydot = self.integrator.step(self.y, self.ydot, self.t, dt, period=self.period)
-        self.t += dt
+        self.t = next_time(self.t, dt)
 
     def run_steps(self, starts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Internal steps from each time of ``starts`` [s] in turn (``step`` with ``t`` set to
@@ -281,7 +291,7 @@ class Simulator:
         ``NewtonDivergence`` the simulator keeps its state from before the call."""
         ys, ydots = self.integrator.steps(self.y, self.ydot, starts, self.dt, period=self.period)
         if starts.size:
-            self.t, self.y, self.ydot = float(starts[-1]) + self.dt, ys[-1].copy(), ydots[-1].copy()
+            self.t, self.y, self.ydot = next_time(float(starts[-1]), self.dt), ys[-1].copy(), ydots[-1].copy()
         return ys, ydots
 
     def advance_to(self, t_end: float) -> None:
