@@ -244,9 +244,14 @@ class Rom2fmuNetworkSlave(SlaveCalls, Fmi2Slave, ValueSetters):
         t_end = current_time + step_size - self._t0
         dt = self._dt
         tol = 1e-9 * dt
-        remaining = t_end - sim.t
+        # the internal steps follow from the doStep's size alone: full steps of dt, then the
+        # rest, the communication step less the full ones (the same bits at every doStep of
+        # one size: a master stepping finer than dt reuses the factorisation)
+        full = int((step_size + tol) // dt)
+        rest = step_size - full * dt
+        short = rest > tol
         # a failed sub-step leaves the state as it was; earlier sub-steps are undone from this
-        before = sim.get_state() if remaining > dt + tol else None
+        before = sim.get_state() if full + short > 1 else None
         applied, last, last_time = self._applied, self._last, self._last_time
         given = False
         try:
@@ -262,24 +267,16 @@ class Rom2fmuNetworkSlave(SlaveCalls, Fmi2Slave, ValueSetters):
                     continue
                 sim.set_input(bc, value, slope)
                 applied[vr] = None if slope else value
-            full = 0
-            while remaining > tol:
-                # the solver refactorises on any new dt: a step within rounding of dt is a full
-                # step, and the last, shorter one is the communication step less the full ones
-                # (the same bits at every doStep of one size, whatever rounding sim.t carries:
-                # a master stepping finer than dt reuses the factorisation)
-                if remaining > dt - tol:
-                    sim.step(dt)
-                    full += 1
-                else:
-                    short = step_size - full * dt
-                    sim.step(short if abs(short - remaining) <= tol else remaining)
-                remaining = t_end - sim.t
-            # the solver's clock lands on the master's communication point: the two grids (the
-            # master's k h or sum of h, the solver's steps) part by rounding, and once that
-            # exceeded tol (after about 10,000 doSteps at 1 ms when the solver summed its dt)
-            # the loop above took a step of 1e-12 s every few doSteps, whose generalized-alpha
-            # system is ill-conditioned enough to move the outputs by 1e-2 or fail Newton
+            for _ in range(full):
+                sim.step(dt)
+            if short:
+                sim.step(rest)
+            # the solver's clock lands on the master's communication point. The steps were
+            # once counted from what was left to the master's time instead, and the two
+            # clocks (the master's k h or sum of h, the solver's) part by rounding: once that
+            # exceeded tol (after about 10,000 doSteps at 1 ms) the FMU took a step of 1e-12 s
+            # every few doSteps, whose generalized-alpha system is ill-conditioned enough to
+            # move the outputs by 1e-2 or fail Newton
             sim.t = t_end
         except Exception as err:  # Newton divergence and the like: the master may retry smaller steps
             if before is not None:

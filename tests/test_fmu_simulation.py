@@ -274,14 +274,17 @@ def test_communication_steps_finer_or_coarser_than_the_internal_one(demo, ratio,
     assert np.max(np.abs(got - reference) / (1.0 + np.abs(reference))) <= 1e-10
 
 
-def test_a_long_run_at_the_internal_step_takes_only_full_steps(tmp_path, monkeypatch):
-    """12,000 doSteps at the internal step on fmpy's grid (t = k h, h = (k + 1) h - k h): the
-    FMU's clock follows the master's, so it takes exactly one full step per doStep. Left to
-    add up its own dt, it fell behind by more than its tolerance after about 10,000 steps and
-    then took steps of 1e-12 s every few doSteps, which moved the outputs (1e-2 on a stenosed
-    tree). The outputs equal the solver's own steps to 1e-10."""
+@pytest.mark.parametrize("master_clock", ["k h", "sum of h"])
+def test_a_long_run_at_the_internal_step_takes_only_full_steps(tmp_path, monkeypatch, master_clock):
+    """12,000 doSteps at the internal step, the master's time on fmpy's grid (t = k h) or a sum
+    of h (as masters that add their step do): the FMU lands its clock on each communication
+    point, so it takes exactly one full step per doStep. Before, the solver added up its own dt,
+    which parted from the master's time by more than the step tolerance after about 10,000
+    steps: the FMU then took steps of 1e-12 s every few doSteps, which moved the outputs (1e-2 on
+    a stenosed tree) or failed Newton (here: a discard at t = 9.8 s). The outputs equal the
+    solver's own steps to 1e-10."""
     monkeypatch.setenv("ROM2FMU_SOLVER", "numpy")
-    net = demo_variant(points=1001)  # dt 1 ms: the sum of dt falls behind k dt (5 ms: ahead)
+    net = demo_variant(points=1001)  # dt 1 ms
     build_fmu(net, tmp_path / "demo_1ms.fmu")
     sim = Simulator(net)
     h, n = sim.dt, 12_000
@@ -302,11 +305,12 @@ def test_a_long_run_at_the_internal_step_takes_only_full_steps(tmp_path, monkeyp
     for k in range(n):
         slave.set(Q_in=q_table[k][0])
         slave.set_derivative("Q_in", q_table[k][1])
-        following = (k + 1) * h
+        following = (k + 1) * h if master_clock == "k h" else time + h
         slave.fmu.doStep(time, following - time)
         time = following
         got.append(slave.get(OUTPUTS))
     slave.free()
     got = np.array(got)
+    assert (master_clock == "k h") == (time == n * h)  # the sum of h is off the grid
     assert np.ptp(got[-1000:, 0]) > 1e3  # the pressure still follows the inflow at the end
     assert np.max(np.abs(got - reference) / (1.0 + np.abs(reference))) <= 1e-10
