@@ -214,16 +214,12 @@ class GeneralizedAlpha:
                 ys[m], ydots[m] = y, ydot = self.step(y, ydot, t, dt, steady, period)
             return ys, ydots
         t_evals = starts + self.alpha_f * dt
-        key = (dt, steady)
         done, diverged, iterations, last_factor, ys, ydots, r, (fy, fyd) = self.compiled.steps(
-            y, ydot, t_evals, Context(float(t_evals[0]), steady, period), dt,
-            (self.alpha_m, self.alpha_f, self.gamma, self.atol, self.max_iter), self.assembly.exact_newton,
-            self._factor_key != key, self.last_iterations, (_STALL_RATIO, _SLOW_STEP))
+            y, ydot, t_evals, Context(float(t_evals[0]), steady, period), dt, self._scheme(),
+            self.assembly.exact_newton, self._factor_key != (dt, steady), self.last_iterations,
+            (_STALL_RATIO, _SLOW_STEP))
         if last_factor >= 0:
-            t_factor = float(t_evals[last_factor])
-            self._factor_key = key
-            self._held = self._point_key(fy, fyd, t_factor, dt, steady)
-            self.factor_point = (fy, fyd, t_factor, dt, steady)
+            self._factored_at(fy, fyd, float(t_evals[last_factor]), dt, steady)
         if diverged:
             raise self._divergence(float(starts[done]), r, iterations)
         self.last_iterations = iterations
@@ -242,18 +238,25 @@ class GeneralizedAlpha:
     def _compiled_newton(self, y_n, ydot_n, t, dt, steady, period, exact):
         """``_newton`` in one compiled call (``kernels.newton_step`` follows it line by line)."""
         ctx = Context(t + self.alpha_f * dt, steady, period)
-        key = (dt, steady)
         diverged, iterations, factorisations, y, ydot, r, (fy, fyd) = self.compiled.step(
-            y_n, ydot_n, ctx, dt, (self.alpha_m, self.alpha_f, self.gamma, self.atol, self.max_iter), exact,
-            self._factor_key != key, self.last_iterations, (_STALL_RATIO, _SLOW_STEP))
+            y_n, ydot_n, ctx, dt, self._scheme(), exact, self._factor_key != (dt, steady), self.last_iterations,
+            (_STALL_RATIO, _SLOW_STEP))
         if factorisations:
-            self._factor_key = key
-            self._held = self._point_key(fy, fyd, ctx.t, dt, steady)
-            self.factor_point = (fy, fyd, ctx.t, dt, steady)
+            self._factored_at(fy, fyd, ctx.t, dt, steady)
         if diverged:
             raise self._divergence(t, r, iterations)
         self.last_iterations = iterations
         return y, ydot
+
+    def _scheme(self) -> tuple[float, float, float, float, int]:
+        """The method's constants as the compiled kernels take them."""
+        return self.alpha_m, self.alpha_f, self.gamma, self.atol, self.max_iter
+
+    def _factored_at(self, fy: np.ndarray, fyd: np.ndarray, t: float, dt: float, steady: bool) -> None:
+        """A compiled call factorised its Jacobian last at (fy, fyd), time ``t`` [s]: hold it."""
+        self._factor_key = (dt, steady)
+        self._held = self._point_key(fy, fyd, t, dt, steady)
+        self.factor_point = (fy, fyd, t, dt, steady)
 
     def _divergence(self, t: float, r: np.ndarray, iterations: int) -> NewtonDivergence:
         """The error for a compiled step from ``t`` [s] that ended with residual ``r``."""
