@@ -131,6 +131,19 @@ def _time_rows(block, times: np.ndarray, steady: bool) -> dict[str, np.ndarray]:
     return {name: np.array([np.broadcast_to(np.asarray(r[name], dtype=float), (n,)) for r in rows]) for name in rows[0]}
 
 
+@dataclass
+class _Values:
+    """The parameter vector as last packed (``CompiledNetwork._param_vector``), kept until the
+    parameters, the mode or the packed tapes change."""
+    version: tuple                 # (assembly version, steady, steady and ramp version)
+    packed: "_Packed"
+    vector: np.ndarray             # every packed group's values; the time-valued slots refilled per call
+    slots: list                    # (block, name -> [(start, end, column)]) of the blocks with time values
+    series: tuple                  # the kernel's series tables (``_SeriesTables.arrays``)
+    ramps: list                    # (row of the tables' scalars, (block, instance, parameter)) per input ramp
+    ramp_version: int              # ``Assembly.ramp_version`` the ramps' rows were written at
+
+
 class _SeriesTables:
     """Per-instance series and input ramps as the kernel's tables: ``index`` rows (slot of
     the parameter vector, periodic, start in ``data``, samples; 0 samples: a ramp), ``scalars``
@@ -192,7 +205,7 @@ class CompiledNetwork:
         self.kernels = kernels
         self.assembly = assembly
         self._packed: dict[tuple, _Packed] = {}
-        self._values: tuple | None = None   # (version, packed, per-group vectors (None where they vary), all)
+        self._values: _Values | None = None
         self._linear: dict[bool, tuple[int, tuple]] = {}
         self._arguments: tuple | None = None   # ((version, steady), leading and trailing arguments, packed)
         n = assembly.size
@@ -222,7 +235,8 @@ class CompiledNetwork:
         asm = self.assembly
         # steady mode takes the ramps' values into the vector: any change rebuilds it
         version = (asm.version, ctx.steady, ctx.steady and asm.ramp_version)
-        if self._values is None or self._values[0] != version or self._values[1] is not packed:
+        kept = self._values
+        if kept is None or kept.version != version or kept.packed is not packed:
             whole, slots, series, at = [], [], _SeriesTables(), 0
             for g, layout in zip(packed.groups, packed.layouts):
                 block, n = g.block, g.block.n
@@ -239,22 +253,22 @@ class CompiledNetwork:
                                 series.add(at + slot * n + i, block.get_parameter(i, name), (block, i, name))
                 at += len(layout) * n
             vector = np.concatenate(whole) if whole else np.zeros(0)
-            self._values = (version, packed, vector, slots, series.arrays(), series.ramps, asm.ramp_version)
-            return vector, self._values[4]
-        if self._values[6] != asm.ramp_version:  # inputs set again: rewrite the ramps' rows only
-            scalars = self._values[4][1]
-            for row, (block, i, name) in self._values[5]:
+            self._values = _Values(version, packed, vector, slots, series.arrays(), series.ramps, asm.ramp_version)
+            return vector, self._values.series
+        if kept.ramp_version != asm.ramp_version:  # inputs set again: rewrite the ramps' rows only
+            scalars = kept.series[1]
+            for row, (block, i, name) in kept.ramps:
                 ramp = block.get_parameter(i, name)
                 scalars[row] = ramp.value, ramp.slope, ramp.t0
-            self._values = (*self._values[:6], asm.ramp_version)
-        vector, slots = self._values[2], self._values[3]
+            kept.ramp_version = asm.ramp_version
+        vector, slots = kept.vector, kept.slots
         if slots:
             vector = vector.copy()
             for block, where in slots:
                 for name, value in block.varying_values(ctx.t, ctx.steady).items():
                     for start, end, column in where[name]:
                         vector[start:end] = value if column < 0 else value[:, column]
-        return vector, self._values[4]
+        return vector, kept.series
 
     @staticmethod
     def _build(groups: list, traces: list, n_general: int) -> _Packed:
@@ -340,7 +354,7 @@ class CompiledNetwork:
         their values at each time of ``t_evals`` [s] (one row each), as ``_param_vector``
         writes them at a single time (after ``arguments``, which packs the slots)."""
         index, columns = [], []
-        for block, where in self._values[3]:
+        for block, where in self._values.slots:
             for name, rows in _time_rows(block, t_evals, steady).items():
                 for start, end, column in where[name]:
                     index.append(np.arange(start, end))
