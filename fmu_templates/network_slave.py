@@ -271,12 +271,9 @@ class Rom2fmuNetworkSlave(SlaveCalls, Fmi2Slave, ValueSetters):
                 sim.step(dt)
             if short:
                 sim.step(rest)
-            # the solver's clock lands on the master's communication point. The steps were
-            # once counted from what was left to the master's time instead, and the two
-            # clocks (the master's k h or sum of h, the solver's) part by rounding: once that
-            # exceeded tol (after about 10,000 doSteps at 1 ms) the FMU took a step of 1e-12 s
-            # every few doSteps, whose generalized-alpha system is ill-conditioned enough to
-            # move the outputs by 1e-2 or fail Newton
+            # the solver's clock lands on the master's communication point: the two clocks
+            # (the master's k h or sum of h, the solver's k dt) part by rounding, and the next
+            # step's inflow and activations are to be taken at the master's time
             sim.t = t_end
         except Exception as err:  # Newton divergence and the like: the master may retry smaller steps
             if before is not None:
