@@ -1,11 +1,16 @@
 """The compiled ensemble path: a chunk's rows stepped side by side by ``kernels.rows_step``.
 
-Each row is the network with its own parameters. Per time step one kernel call runs the
-compiled Newton step of a single run (``kernels.newton_step``) once per row on that row's
-arrays, so each row converges, reuses and refactorises its Jacobian, and fails, on its own, as
-its single run on the compiled path does; a row that diverges is marked with its reason and
-frozen while the others go on. Steps as ``Simulator.initialize`` and ``batch.last_cycle`` do
-(the steady start, the clock, the initial state after it).
+Each row is the network with its own parameters. Per time step one kernel call advances every
+row through the compiled Newton step of a single run (``kernels._newton``: the predictor, the
+stopping rule, its own Jacobian reused and refactorised when that run would), the rows
+iterating side by side: at each iteration the rows' residuals come from one pass over the
+blocks' tapes for all of them, and the rows whose factors share one pattern solve together.
+The factorisations prefer the pivots of the network's own Jacobian (``_network_pivots``), so
+the rows' factors share one pattern and a row's bits do not depend on the rows beside it; a
+row differs from its single run by rounding (threshold against partial pivoting), within
+svZeroDSolver's 1e-7 rule. A row that diverges is marked with its reason and frozen while the
+others go on. Steps as ``Simulator.initialize`` and ``batch.last_cycle`` do (the steady
+start, the clock, the initial state after it).
 
 The rows' arrays come from one ``Assembly`` of the network and its tapes (``CompiledNetwork``,
 recorded once per chunk): per row its values are set into the blocks and the constant part,
@@ -147,32 +152,55 @@ class _Rows:
         self.active = np.ones(count, dtype=np.bool_)
         self.stale = np.ones(count, dtype=np.bool_)
         self.last_iterations = np.zeros(count, dtype=np.int64)
-        self.lu, self.piv = np.zeros((count, n, n)), np.zeros((count, n), dtype=np.int64)
+        self.lu, self.piv = np.zeros((count, n * (n + 1))), np.zeros((count, n), dtype=np.int64)
         self.pat_ptr, self.pat_idx = np.zeros((count, n + 1), dtype=np.int64), np.zeros((count, n * n), dtype=np.int64)
+        self.shared = np.zeros(count, dtype=np.bool_)  # whether a row's factors have the reference pattern
+        self.ref_piv, self.ref_ptr = np.zeros(n, dtype=np.int64), np.full(n + 1, -1, dtype=np.int64)
+        self.ref_idx = np.zeros(n * n, dtype=np.int64)
         self.failure = np.zeros((count, 3))
         self.failed_at = np.full(count, np.nan)  # the failing step's time [s]
 
+    def invalidate(self) -> None:
+        """Every row refactorises at its next step (the integrator's invalidate after the
+        steady start), and the first to do so gives the new reference pattern."""
+        self.stale[:] = True
+        self.ref_ptr[-1] = -1
+
+
+def _network_pivots(sim: Simulator, compiled: "CompiledNetwork", steady: bool) -> np.ndarray:
+    """The pivots of the network's own Jacobian (its values, its initial state, the step size
+    of mode ``steady``): those every row's factorisations prefer (``kernels._lu_factor``), so
+    that the rows' factors share one pattern and a row's bits are the same in any chunk."""
+    ga = sim.integrator
+    dt = sim.period * STEADY_FRACTION if steady else sim.dt
+    compiled.factorise(sim.y, sim.ydot, Context(0.0, steady, sim.period), ga.alpha_m, ga.alpha_f * ga.gamma * dt)
+    return compiled.piv.copy()
+
 
 class _Stepper:
-    """One generalized-alpha step of all rows (the integrator's coefficients, the network's flags)."""
+    """One generalized-alpha step of all rows (the integrator's coefficients, the network's
+    flags, its preferred pivots in each mode: made before any row's values are set)."""
 
-    def __init__(self, sim: Simulator, kernels) -> None:
+    def __init__(self, sim: Simulator, compiled: "CompiledNetwork") -> None:
         ga, asm = sim.integrator, sim.assembly
-        self.kernel = kernels.rows_step
+        self.kernel = compiled.kernels.rows_step
+        self.prefer = {steady: _network_pivots(sim, compiled, steady) for steady in (True, False)}
         self.coefficients = (ga.alpha_m, ga.alpha_f, ga.gamma)
         self.settings = (ga.atol, ga.max_iter, asm.exact_newton)
         self.general = bool(asm.general)
         self.compiled = False  # whether a step ran (the first one compiles, or loads numba's cache)
 
-    def step(self, rows: _Rows, arguments: list, t: float, dt: float) -> None:
-        """Advance every active row from ``t`` by ``dt`` [s]; rows that fail get ``failed_at`` = t."""
+    def step(self, rows: _Rows, arguments: list, t: float, dt: float, steady: bool) -> None:
+        """Advance every active row from ``t`` by ``dt`` [s] (in steady mode or not); rows that
+        fail get ``failed_at`` = t."""
         active = int(rows.active.sum())
         am, af, gamma = self.coefficients
         atol, max_iter, exact = self.settings
         try:
             self.kernel(rows.active, rows.y, rows.ydot, *arguments[:_TIME], t + af * dt, *arguments[_TIME + 1:], am, af,
                         gamma, dt, atol, max_iter, exact, rows.stale, rows.last_iterations, _STALL_RATIO, _SLOW_STEP,
-                        self.general, rows.lu, rows.piv, rows.pat_ptr, rows.pat_idx, rows.failure)
+                        self.general, rows.lu, rows.piv, rows.pat_ptr, rows.pat_idx, self.prefer[steady], rows.shared,
+                        rows.ref_piv, rows.ref_ptr, rows.ref_idx, rows.failure)
         except Exception as err:
             if self.compiled:
                 raise
@@ -199,7 +227,7 @@ def solve_rows(network: Network, rows: list[dict[ParameterRef, float]], waveform
         compiled = CompiledNetwork(asm)
     except Exception as err:  # numba imports but its kernels do not load
         raise Unavailable(f"numba's kernels do not load ({type(err).__name__}: {err})") from None
-    values, stepper = _RowValues(asm), _Stepper(sim, compiled.kernels)
+    stepper, values = _Stepper(sim, compiled), _RowValues(asm)
     per_pass = max(1, FACTOR_BYTES // (16 * asm.size ** 2))
     parts = [_solve_pass(sim, compiled, values, stepper, rows[b:b + per_pass], waveforms)
              for b in range(0, len(rows), per_pass)]
@@ -230,8 +258,8 @@ def _solve_pass(sim: Simulator, compiled: "CompiledNetwork", values: _RowValues,
             arguments = _stack(per_mode[True])
             dt = sim.period * STEADY_FRACTION
             for i in range(STEADY_STEPS):
-                stepper.step(state, arguments, dt * i, dt)
-            state.stale[:] = True  # the integrator's invalidate after the steady start
+                stepper.step(state, arguments, dt * i, dt, True)
+            state.invalidate()
         if with_initial:  # each row's initial state after its steady start (as Simulator.initialize)
             per_mode[False] = []
             for k, row in enumerate(rows):
@@ -271,7 +299,7 @@ def _last_cycle(sim: Simulator, state: _Rows, stepper: _Stepper, arguments: list
     if start_last == 0:
         kept[0] = state.y[:, cols]
     for i in range(1, num_steps):
-        stepper.step(state, arguments, sim.dt * (i - 1), sim.dt)
+        stepper.step(state, arguments, sim.dt * (i - 1), sim.dt, False)
         if i >= start_last:
             kept[i - start_last] = state.y[:, cols]
     return kept

@@ -209,7 +209,7 @@ class CompiledNetwork:
         self._linear: dict[bool, tuple[int, tuple]] = {}
         self._arguments: tuple | None = None   # ((version, steady), leading and trailing arguments, packed)
         n = assembly.size
-        self.lu = np.zeros((n, n))
+        self.lu = np.zeros(n * (n + 1))  # the packed factors (kernels._lu_factor)
         self.piv = np.zeros(n, dtype=np.int64)
         self.pattern = (np.zeros(n + 1, dtype=np.int64), np.zeros(n * n, dtype=np.int64))  # nonzeros of the LU
 

@@ -1,6 +1,7 @@
 """The compiled Newton step of the 0D solver (numba): the network's residual and Jacobian
-from the blocks' tapes (``trace.py``) fused with the constant part, a dense LU reused while
-Newton converges, and the generalized-alpha update, all in one call per time step.
+from the blocks' tapes (``trace.py``) fused with the constant part, an LU over the nonzeros
+(packed, reused while Newton converges), and the generalized-alpha update, all in one call
+per time step; and an ensemble's rows side by side (``rows_step``).
 
 It follows ``GeneralizedAlpha._newton`` line by line (same predictor, same stopping rule,
 same refactorisation rule, same post-solve zeroing), so both paths give the same steps.
@@ -37,6 +38,9 @@ CONST, Y, YDOT, ADD, SUB, MUL, DIV, POW, NEG, ABS, SQRT, TANH, EXP, LOG, COS, SI
 
 #: status codes of ``newton_step``
 CONVERGED, DIVERGED = 0, 1
+#: a preferred pivot is kept when its |a| is at least this fraction of the column's largest
+#: (``_lu_factor``; UMFPACK's default threshold for unsymmetric matrices)
+PIVOT_TOLERANCE = 0.1
 
 
 @njit(cache=True, error_model="numpy")
@@ -260,18 +264,27 @@ def _no_structure():
 
 
 @njit(cache=True, error_model="numpy")
-def _lu_factor(ws, lu, piv, pat_ptr, pat_idx):
+def _lu_factor(ws, lu, piv, pat_ptr, pat_idx, prefer):
     """LU with partial pivoting (P L U, L unit lower) of the Jacobian assembled in ``ws[0]``
-    (left zero) into ``lu``/``piv`` as LAPACK's getrf lays them out, and the nonzeros of each
-    row of the factors in ``pat_ptr``/``pat_idx`` (ascending columns; the solves read these
-    and the diagonal only).
+    (left zero), packed: ``piv`` the row swaps as LAPACK's getrf gives them, ``lu[:n]`` U's
+    diagonal, and each row's other nonzeros of the factors (L's left of the diagonal, U's
+    right of it) in ascending columns: row i's p-th, for p in ``pat_ptr[i]``..
+    ``pat_ptr[i + 1] - 1``, in column ``pat_idx[p]`` with value ``lu[n + p]`` (so the solves
+    stream through memory: ``lu`` holds n (n + 1) values, of which the nonzeros are used).
 
     It is the dense elimination with partial pivoting over the nonzeros only: the rows keep
     their storage and their positions are swapped; the pivot of column k is the largest
     |a| among the rows at positions k.. (the first in position order on ties), each row
     below with a nonzero in column k subtracts f times the pivot row's nonzeros right of
     k; a network's Jacobian is sparse, and subtracting f * 0 changes no bit of a finite
-    entry, so this gives the dense elimination's bits at the cost of its nonzeros."""
+    entry, so this gives the dense elimination's bits at the cost of its nonzeros.
+
+    ``prefer`` (empty: none) is a pivot sequence to keep where it is good enough: at column
+    k the row at position ``prefer[k]`` is the pivot if its |a| is at least
+    ``PIVOT_TOLERANCE`` times the largest (threshold pivoting). An ensemble's rows, whose
+    Jacobians differ in their values only, all prefer the pivots of the network's own
+    Jacobian: their choices then depend on no other row, and rarely differ, so their
+    factors share one pattern."""
     a, base_cols, base_len, row_cols, row_len, col_rows, col_len, mark, gen, row_at, pos_of = ws
     n = a.shape[0]
     gen[0] += 1
@@ -301,6 +314,8 @@ def _lu_factor(ws, lu, piv, pat_ptr, pat_idx):
                 v = abs(a[i, k])
                 if v > best or (p != k and v == best and at < p):
                     best, p = v, at
+        if prefer.size and prefer[k] != p and prefer[k] >= k and abs(a[row_at[prefer[k]], k]) >= PIVOT_TOLERANCE * best:
+            p = prefer[k]
         piv[k] = p
         if p != k:
             rp = row_at[p]
@@ -332,27 +347,28 @@ def _lu_factor(ws, lu, piv, pat_ptr, pat_idx):
     for pos in range(n):
         r = row_at[pos]
         pat_ptr[pos] = at
-        lu[pos, pos] = a[r, pos]
+        lu[pos] = a[r, pos]
         for s in range(row_len[r]):
             j = row_cols[r, s]
             v = a[r, j]
-            lu[pos, j] = v
             a[r, j] = 0.0
             if j != pos and v != 0.0:
                 m = at
                 while m > pat_ptr[pos] and pat_idx[m - 1] > j:
                     pat_idx[m] = pat_idx[m - 1]
+                    lu[n + m] = lu[n + m - 1]
                     m -= 1
                 pat_idx[m] = j
+                lu[n + m] = v
                 at += 1
     pat_ptr[n] = at
 
 
 @njit(cache=True, error_model="numpy")
-def _lu_solve(a, piv, x, ptr, idx):
-    """x = a^-1 x from ``_lu_factor``'s factors, over their nonzeros (skipping exact zeros
+def _lu_solve(lu, piv, x, ptr, idx):
+    """x = A^-1 x from ``_lu_factor``'s factors, over their nonzeros (skipping exact zeros
     changes no bit)."""
-    n = a.shape[0]
+    n = x.size
     for k in range(n):
         p = piv[k]
         if p != k:
@@ -363,15 +379,15 @@ def _lu_solve(a, piv, x, ptr, idx):
             j = idx[k]
             if j >= i:
                 break
-            s -= a[i, j] * x[j]
+            s -= lu[n + k] * x[j]
         x[i] = s
     for i in range(n - 1, -1, -1):
         s = x[i]
         for k in range(ptr[i], ptr[i + 1]):
             j = idx[k]
             if j > i:
-                s -= a[i, j] * x[j]
-        x[i] = s / a[i, i]
+                s -= lu[n + k] * x[j]
+        x[i] = s / lu[i]
 
 
 @njit(cache=True, error_model="numpy")
@@ -524,7 +540,7 @@ def _newton(y_n, ydot_n, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, lin_
                 _start_jacobian(ws, lin_rows, lin_cols, lin_dE, lin_dF, c_rate, c_value)
                 _residual(y_af, ydot_am, c, lin_dense, lin_ptr, lin_idx, lin_val, meta, tapes, consts, params, cols,
                           eq_rows, outs, zeros, zero_out, ws[0], c_rate, c_value, True, tw)
-            _lu_factor(ws, lu, piv, pat_ptr, pat_idx)
+            _lu_factor(ws, lu, piv, pat_ptr, pat_idx, piv[:0])
             factor_y[:] = y_af
             factor_ydot[:] = ydot_am
             factorisations += 1
@@ -610,59 +626,372 @@ def factorise(y_af, ydot_am, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, 
     _start_jacobian(ws, lin_rows, lin_cols, lin_dE, lin_dF, c_rate, c_value)
     _residual(y_af, ydot_am, c, lin_dense, lin_ptr, lin_idx, lin_val, meta, tapes, consts, params, cols, eq_rows, outs, zeros,
               tw[11], ws[0], c_rate, c_value, True, tw)
-    _lu_factor(ws, lu, piv, pat_ptr, pat_idx)
+    _lu_factor(ws, lu, piv, pat_ptr, pat_idx, piv[:0])
 
 
 # -- an ensemble's rows, one step each (rom2fmu/ensemble/compiled_rows.py) ------------------------
 
 @njit(cache=True, error_model="numpy")
+def _run_tape_rows(tape, consts, cbase, params, pbase, n, i, yl, ydl, val, work, nw):
+    """``_run_tape``'s values, without derivatives, of instance ``i`` for the rows
+    ``work[:nw]`` at once: column w of ``yl``, ``ydl`` and ``val`` belongs to row ``work[w]``
+    (``params[work[w]]`` its parameters). Each operation is decoded once for all the rows and
+    computed as ``_run_tape`` computes it, so every row gets the bits of its own pass."""
+    for m in range(tape.shape[0]):
+        op, a, b, c = tape[m, 0], tape[m, 1], tape[m, 2], tape[m, 3]
+        out, x, z = val[m], val[a], val[b]
+        if op == CONST:
+            v = consts[cbase + a * n + i]
+            for w in range(nw):
+                out[w] = v
+        elif op == PARAM:
+            s = pbase + a * n + i
+            for w in range(nw):
+                out[w] = params[work[w], s]
+        elif op == Y:
+            for w in range(nw):
+                out[w] = yl[a, w]
+        elif op == YDOT:
+            for w in range(nw):
+                out[w] = ydl[a, w]
+        elif op == ADD:
+            for w in range(nw):
+                out[w] = x[w] + z[w]
+        elif op == SUB:
+            for w in range(nw):
+                out[w] = x[w] - z[w]
+        elif op == MUL:
+            for w in range(nw):
+                out[w] = x[w] * z[w]
+        elif op == DIV:
+            for w in range(nw):
+                out[w] = x[w] / z[w]
+        elif op == POW:
+            for w in range(nw):
+                out[w] = x[w] ** z[w]
+        elif op == NEG:
+            for w in range(nw):
+                out[w] = -x[w]
+        elif op == ABS:
+            for w in range(nw):
+                out[w] = abs(x[w])
+        elif op == SQRT:
+            for w in range(nw):
+                out[w] = math.sqrt(x[w])
+        elif op == TANH:
+            for w in range(nw):
+                out[w] = math.tanh(x[w])
+        elif op == EXP:
+            for w in range(nw):
+                out[w] = math.exp(x[w])
+        elif op == LOG:
+            for w in range(nw):
+                out[w] = math.log(x[w])
+        elif op == COS:
+            for w in range(nw):
+                out[w] = math.cos(x[w])
+        elif op == SIN:
+            for w in range(nw):
+                out[w] = math.sin(x[w])
+        elif op == SIGN:
+            for w in range(nw):
+                out[w] = 1.0 if x[w] > 0.0 else (-1.0 if x[w] < 0.0 else 0.0)
+        elif op == MAX:
+            for w in range(nw):
+                out[w] = x[w] if x[w] >= z[w] else z[w]
+        elif op == MIN:
+            for w in range(nw):
+                out[w] = x[w] if x[w] <= z[w] else z[w]
+        elif op == LT:
+            for w in range(nw):
+                out[w] = 1.0 if x[w] < z[w] else 0.0
+        elif op == LE:
+            for w in range(nw):
+                out[w] = 1.0 if x[w] <= z[w] else 0.0
+        elif op == GT:
+            for w in range(nw):
+                out[w] = 1.0 if x[w] > z[w] else 0.0
+        elif op == GE:
+            for w in range(nw):
+                out[w] = 1.0 if x[w] >= z[w] else 0.0
+        elif op == AND:
+            for w in range(nw):
+                out[w] = 1.0 if (x[w] != 0.0 and z[w] != 0.0) else 0.0
+        elif op == OR:
+            for w in range(nw):
+                out[w] = 1.0 if (x[w] != 0.0 or z[w] != 0.0) else 0.0
+        elif op == WHERE:
+            e = val[c]
+            for w in range(nw):
+                out[w] = z[w] if x[w] != 0.0 else e[w]
+        else:  # DETACH
+            for w in range(nw):
+                out[w] = x[w]
+
+
+@njit(cache=True, error_model="numpy")
+def _residual_rows(work, nw, y_af, ydot_am, cs, lin_ptr, lin_idx, lin_val, meta, tapes, consts, params, cols, eq_rows,
+                   outs, zeros, zero_out, r, val, yl, ydl):
+    """``_residual`` without the Jacobian, into ``r[k]``, of every row k in ``work[:nw]`` (its
+    c(t) ``cs[k]``, the constant part as CSR with the row's values ``lin_val[k]``): the
+    blocks' tapes run for all the rows together (``_run_tape_rows``); ``zero_out[k]`` as
+    ``_residual`` sets it. ``val``, ``yl``, ``ydl``: buffers of (registers | locals, rows)."""
+    n = y_af.shape[1]
+    for w in range(nw):
+        k = work[w]
+        for row in range(n):
+            s = 0.0
+            for e in range(lin_ptr[row], lin_ptr[row + 1]):
+                col = lin_idx[e]
+                s += lin_val[k, e] * (ydot_am[k, col] if col < n else y_af[k, col - n])
+            r[k, row] = cs[k, row] + s
+            zero_out[k, row] = False
+    for g in range(meta.shape[0]):
+        if meta[g, 12] != 0:
+            continue
+        ng, nl, neq = meta[g, 0], meta[g, 1], meta[g, 2]
+        tape = tapes[meta[g, 3]:meta[g, 3] + meta[g, 4]]
+        cb, colb, rowb, outb, zb, nz = meta[g, 5], meta[g, 6], meta[g, 7], meta[g, 8], meta[g, 9], meta[g, 10]
+        for i in range(ng):
+            for j in range(nl):
+                col = cols[colb + j * ng + i]
+                for w in range(nw):
+                    yl[j, w] = y_af[work[w], col]
+                    ydl[j, w] = ydot_am[work[w], col]
+            _run_tape_rows(tape, consts, cb, params, meta[g, 11], ng, i, yl, ydl, val, work, nw)
+            for e in range(neq):
+                reg, row = outs[outb + e], eq_rows[rowb + e * ng + i]
+                for w in range(nw):
+                    r[work[w], row] += val[reg, w]
+            for q in range(nz):
+                reg, col = zeros[zb + 2 * q + 1], cols[colb + zeros[zb + 2 * q] * ng + i]
+                for w in range(nw):
+                    if val[reg, w] < 0.5:
+                        zero_out[work[w], col] = True
+
+
+@njit(cache=True, error_model="numpy")
+def _lu_solve_rows(lu, work, nw, x, piv, ptr, idx):
+    """``_lu_solve`` for the rows ``work[:nw]`` at once, all with factors of one pattern
+    (``piv``, ``ptr``, ``idx``): column w of ``x`` (unknowns, rows) is row ``work[w]``'s
+    right-hand side, its factors ``lu[work[w]]``. The rows' eliminations are independent,
+    so they interleave; each row's operations are ``_lu_solve``'s, in its order."""
+    n = x.shape[0]
+    for k in range(n):
+        p = piv[k]
+        if p != k:
+            for w in range(nw):
+                x[k, w], x[p, w] = x[p, w], x[k, w]
+    for i in range(n):
+        for q in range(ptr[i], ptr[i + 1]):
+            j = idx[q]
+            if j >= i:
+                break
+            for w in range(nw):
+                x[i, w] -= lu[work[w], n + q] * x[j, w]
+    for i in range(n - 1, -1, -1):
+        for q in range(ptr[i], ptr[i + 1]):
+            j = idx[q]
+            if j > i:
+                for w in range(nw):
+                    x[i, w] -= lu[work[w], n + q] * x[j, w]
+        for w in range(nw):
+            x[i, w] = x[i, w] / lu[work[w], i]
+
+
+@njit(cache=True, error_model="numpy")
+def _same_pattern(piv, ptr, idx, ref_piv, ref_ptr, ref_idx):
+    """Whether factors of pattern (piv, ptr, idx) have the reference's; the first pattern
+    given becomes the reference (``ref_ptr[-1]`` < 0: none yet)."""
+    n = piv.size
+    if ref_ptr[n] < 0:
+        ref_piv[:] = piv
+        ref_ptr[:] = ptr
+        ref_idx[:ptr[n]] = idx[:ptr[n]]
+        return True
+    for i in range(n):
+        if piv[i] != ref_piv[i]:
+            return False
+    for i in range(n + 1):
+        if ptr[i] != ref_ptr[i]:
+            return False
+    for q in range(ptr[n]):
+        if idx[q] != ref_idx[q]:
+            return False
+    return True
+
+
+@njit(cache=True, error_model="numpy")
 def rows_step(active, y, ydot, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF,
               meta, tapes, consts, params, cols, eq_rows, outs, zeros, max_regs, max_local, t, s_idx, s_f, s_data,
               am, af, gamma, dt, atol, max_iter, exact, stale, last_iterations, stall_ratio, slow_step, general,
-              lu, piv, pat_ptr, pat_idx, failure):
+              lu, piv, pat_ptr, pat_idx, prefer, shared, ref_piv, ref_ptr, ref_idx, failure):
     """One generalized-alpha step of every active row k of an ensemble of one network.
 
     Row k's arrays are index k of the stacked ones (``y``, ``ydot``, ``c``, ``lin_dense``,
     ``lin_val``, ``lin_dE``, ``lin_dF``, ``params``, ``s_f``, ``s_data``, ``stale``,
-    ``last_iterations``, ``lu``, ``piv``, ``pat_ptr``, ``pat_idx``); the others are the
-    network's. Each row is one ``newton_step`` as ``GeneralizedAlpha._step_on`` calls it: once
-    more with exact Newton where it diverged (unless ``exact``), its own factorisation reused.
-    The new state replaces ``y[k]``, ``ydot[k]``. A row that still diverges keeps its state,
-    becomes inactive and gets ``failure[k]`` = (row of the largest finite |residual| (0 if
-    none), the largest |residual| (NaN if one is), iterations)."""
-    n = y.shape[1]
-    y_out, ydot_out, r, fy, fyd = np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n)
-    for k in range(y.shape[0]):
+    ``last_iterations``, ``lu``, ``piv``, ``pat_ptr``, ``pat_idx``, ``shared``); the others
+    are the network's; the constant part is CSR (``lin_dense[k]`` empty). Each row takes the
+    steps of ``_newton`` as ``GeneralizedAlpha._step_on`` calls it (the predictor, the
+    stopping rule, when to refactorise, its own factorisation reused; once more with exact
+    Newton where it diverged, unless ``exact``), but the rows iterate side by side: at each
+    iteration the residuals of the rows that need no Jacobian from that pass are evaluated
+    together (``_residual_rows``: the tapes decoded once for all rows), and the rows whose
+    factors have the reference pattern (``ref_piv``, ``ref_ptr``, ``ref_idx``: the first
+    factorised row's, kept from call to call; ``shared[k]``: row k's have it) solve together
+    (``_lu_solve_rows``); the rest, and every factorisation, row by row. The factorisations
+    prefer the pivots ``prefer`` (``_lu_factor``'s threshold pivoting, where a single run
+    pivots partially: the rows differ from their single runs by rounding, within
+    svZeroDSolver's 1e-7 rule), so a row's bits depend on no other row. The new state
+    replaces ``y[k]``, ``ydot[k]``. A row that still diverges
+    keeps its state, becomes inactive and gets ``failure[k]`` = (row of the largest finite
+    |residual| (0 if none), the largest |residual| (NaN if one is), iterations)."""
+    count, n = y.shape
+    ws, tw = _no_structure(), _scratch(n, max_regs, max_local)
+    y_out, ydot_out, y_af, ydot_am = np.empty((count, n)), np.empty((count, n)), np.empty((count, n)), np.empty((count, n))
+    r, cs, dydot, dx = np.empty((count, n)), np.empty((count, n)), np.empty(n), np.empty((n, count))
+    zero_out = np.zeros((count, n), dtype=np.bool_)
+    val, yl, ydl = np.empty((max_regs, count)), np.empty((max_local, count)), np.empty((max_local, count))
+    previous, iterations = np.full(count, np.inf), np.zeros(count, dtype=np.int64)
+    converged = np.zeros(count, dtype=np.bool_)
+    work, batch, fy, fyd = np.empty(count, dtype=np.int64), np.empty(count, dtype=np.int64), np.empty(n), np.empty(n)
+    solving = np.empty(count, dtype=np.int64)
+    c_rate, c_value = am, af * gamma * dt
+    nw = 0
+    for k in range(count):
         if not active[k]:
             continue
-        status, iterations = DIVERGED, 0
-        for attempt in range(1 if exact else 2):
-            exact_newton = exact or attempt == 1
-            status, iterations, factorisations = newton_step(
+        cs[k] = _with_offsets(c[k], meta, tapes, consts, params[k], cols, eq_rows, outs, zeros, t, s_idx, s_f[k],
+                              s_data[k], tw)
+        for j in range(n):
+            if exact:
+                ydot_out[k, j] = ydot[k, j] * (1.0 - 1.0 / gamma)
+                y_out[k, j] = y[k, j]
+            else:
+                ydot_out[k, j] = ydot[k, j]
+                y_out[k, j] = y[k, j] + dt * ydot[k, j]
+        work[nw] = k
+        nw += 1
+    for i in range(max_iter):
+        nb = 0
+        for w in range(nw):
+            k = work[w]
+            for j in range(n):
+                y_af[k, j] = y[k, j] + (y_out[k, j] - y[k, j]) * af
+                ydot_am[k, j] = ydot[k, j] + (ydot_out[k, j] - ydot[k, j]) * am
+            if not ((exact or stale[k]) and not (exact and i == last_iterations[k])):
+                batch[nb] = k
+                nb += 1
+        _residual_rows(batch, nb, y_af, ydot_am, cs, lin_ptr, lin_idx, lin_val, meta, tapes, consts, params, cols,
+                       eq_rows, outs, zeros, zero_out, r, val, yl, ydl)
+        left = 0
+        for w in range(nw):
+            k = work[w]
+            must_factor = exact or stale[k]
+            with_jac = must_factor and not (exact and i == last_iterations[k])
+            if with_jac:  # this row's residual and Jacobian from one pass, alone
+                if ws[0].shape[0] == 0:
+                    ws = _structure(n, lin_rows, lin_cols, meta, tapes, cols, eq_rows, outs)
+                _start_jacobian(ws, lin_rows, lin_cols, lin_dE[k], lin_dF[k], c_rate, c_value)
+                r[k] = _residual(y_af[k], ydot_am[k], cs[k], lin_dense[k], lin_ptr, lin_idx, lin_val[k], meta, tapes,
+                                 consts, params[k], cols, eq_rows, outs, zeros, zero_out[k], ws[0], c_rate, c_value, True,
+                                 tw)
+            norm, finite = 0.0, True
+            for j in range(n):
+                a = abs(r[k, j])
+                if not a < np.inf:
+                    finite = False
+                elif a > norm:
+                    norm = a
+            if finite and norm < atol:
+                converged[k], iterations[k] = True, i
+                continue
+            if not finite or i == max_iter - 1:
+                iterations[k] = i + 1
+                continue
+            slow = general and (norm > stall_ratio * previous[k] or (i == 0 and last_iterations[k] > slow_step))
+            if must_factor or slow:
+                if not with_jac:
+                    if ws[0].shape[0] == 0:
+                        ws = _structure(n, lin_rows, lin_cols, meta, tapes, cols, eq_rows, outs)
+                    _start_jacobian(ws, lin_rows, lin_cols, lin_dE[k], lin_dF[k], c_rate, c_value)
+                    _residual(y_af[k], ydot_am[k], cs[k], lin_dense[k], lin_ptr, lin_idx, lin_val[k], meta, tapes, consts,
+                              params[k], cols, eq_rows, outs, zeros, zero_out[k], ws[0], c_rate, c_value, True, tw)
+                _lu_factor(ws, lu[k], piv[k], pat_ptr[k], pat_idx[k], prefer)
+                shared[k] = _same_pattern(piv[k], pat_ptr[k], pat_idx[k], ref_piv, ref_ptr, ref_idx)
+                stale[k] = False
+            previous[k] = norm
+            if shared[k]:
+                for j in range(n):
+                    dx[j, left] = -r[k, j]
+            else:
+                for j in range(n):
+                    dydot[j] = -r[k, j]
+                _lu_solve(lu[k], piv[k], dydot, pat_ptr[k], pat_idx[k])
+                for j in range(n):
+                    dx[j, left] = dydot[j]
+            work[left] = k
+            left += 1
+        ns = 0
+        for w in range(left):
+            if shared[work[w]]:
+                solving[ns] = work[w]
+                ns += 1
+        if ns == left:
+            _lu_solve_rows(lu, work, left, dx, ref_piv, ref_ptr, ref_idx)
+        elif ns:  # the rows of the reference pattern apart (rare: a row pivoted otherwise)
+            sub = np.empty((n, ns))
+            m = 0
+            for w in range(left):
+                if shared[work[w]]:
+                    sub[:, m] = dx[:, w]
+                    m += 1
+            _lu_solve_rows(lu, solving, ns, sub, ref_piv, ref_ptr, ref_idx)
+            m = 0
+            for w in range(left):
+                if shared[work[w]]:
+                    dx[:, w] = sub[:, m]
+                    m += 1
+        for w in range(left):
+            k = work[w]
+            for j in range(n):
+                if zero_out[k, j]:
+                    y_out[k, j] = 0.0
+            for j in range(n):
+                ydot_out[k, j] += dx[j, w]
+                y_out[k, j] += dx[j, w] * (gamma * dt)
+        nw = left
+        if nw == 0:
+            break
+    for k in range(count):
+        if not active[k]:
+            continue
+        if not converged[k] and not exact:  # once more with exact Newton, as GeneralizedAlpha._step_on
+            status, its, factorisations, ws = _newton(
                 y[k], ydot[k], c[k], lin_dense[k], lin_ptr, lin_idx, lin_val[k], lin_rows, lin_cols, lin_dE[k],
                 lin_dF[k], meta, tapes, consts, params[k], cols, eq_rows, outs, zeros, max_regs, max_local, t, s_idx,
-                s_f[k], s_data[k], am, af, gamma, dt, atol, max_iter, exact_newton, stale[k],
-                last_iterations[k], stall_ratio, slow_step, general, lu[k], piv[k], pat_ptr[k], pat_idx[k], y_out,
-                ydot_out, r, fy, fyd)
+                s_f[k], s_data[k], am, af, gamma, dt, atol, max_iter, True, stale[k], last_iterations[k], stall_ratio,
+                slow_step, general, lu[k], piv[k], pat_ptr[k], pat_idx[k], y_out[k], ydot_out[k], r[k], fy, fyd, ws,
+                tw)
             if factorisations:
                 stale[k] = False
-            if status == CONVERGED:
-                break
-        if status == CONVERGED:
-            last_iterations[k] = iterations
-            y[k, :] = y_out
-            ydot[k, :] = ydot_out
+                shared[k] = _same_pattern(piv[k], pat_ptr[k], pat_idx[k], ref_piv, ref_ptr, ref_idx)
+            converged[k], iterations[k] = status == CONVERGED, its
+        if converged[k]:
+            last_iterations[k] = iterations[k]
+            y[k, :] = y_out[k]
+            ydot[k, :] = ydot_out[k]
             continue
         active[k] = False
         worst, largest, norm, finite = 0, -1.0, 0.0, False
-        for i in range(n):
-            a = abs(r[i])
+        for j in range(n):
+            a = abs(r[k, j])
             if a != a:
                 norm = np.nan
                 continue
             finite = finite or a < np.inf
             if a > largest:
-                worst, largest = i, a
+                worst, largest = j, a
             if a > norm:
                 norm = a
-        failure[k, 0], failure[k, 1], failure[k, 2] = worst if finite else 0, norm, iterations
+        failure[k, 0], failure[k, 1], failure[k, 2] = worst if finite else 0, norm, iterations[k]
