@@ -38,6 +38,8 @@ CONST, Y, YDOT, ADD, SUB, MUL, DIV, POW, NEG, ABS, SQRT, TANH, EXP, LOG, COS, SI
 
 #: status codes of ``newton_step``
 CONVERGED, DIVERGED = 0, 1
+#: rows an ensemble's step iterates at once (their factors, residuals and unknowns stay in cache)
+ROWS_BLOCK = 32
 #: a preferred pivot is kept when its |a| is at least this fraction of the column's largest
 #: (``_lu_factor``; UMFPACK's default threshold for unsymmetric matrices)
 PIVOT_TOLERANCE = 0.1
@@ -730,24 +732,14 @@ def _run_tape_rows(tape, consts, cbase, params, pbase, n, i, yl, ydl, val, work,
 
 
 @njit(cache=True, error_model="numpy")
-def _residual_rows(work, nw, y_af, ydot_am, cs, lin_ptr, lin_idx, lin_val, meta, tapes, consts, params, cols, eq_rows,
-                   outs, zeros, zero_out, r, val, yl, ydl):
-    """``_residual`` without the Jacobian, into ``r[k]``, of every row k in ``work[:nw]`` (its
-    c(t) ``cs[k]``, the constant part as CSR with the row's values ``lin_val[k]``): the
-    blocks' tapes run for all the rows together (``_run_tape_rows``); ``zero_out[k]`` as
-    ``_residual`` sets it. ``val``, ``yl``, ``ydl``: buffers of (registers | locals, rows)."""
-    n = y_af.shape[1]
-    for w in range(nw):
-        k = work[w]
-        for row in range(n):
-            s = 0.0
-            for e in range(lin_ptr[row], lin_ptr[row + 1]):
-                col = lin_idx[e]
-                s += lin_val[k, e] * (ydot_am[k, col] if col < n else y_af[k, col - n])
-            r[k, row] = cs[k, row] + s
-            zero_out[k, row] = False
+def _tapes_rows(work, nw, y, ydot, meta, tapes, consts, params, cols, eq_rows, outs, zeros, offset, r, zero_out, val, yl,
+                ydl):
+    """``evaluate`` without the Jacobian for the rows ``work[:nw]`` at once: row k's residuals
+    of the groups whose offset flag is ``offset`` at (``y[k]``, ``ydot[k]``) added to ``r[k]``,
+    ``zero_out[k]`` set as ``evaluate`` sets it; the tapes run for all the rows together
+    (``_run_tape_rows``). ``val``, ``yl``, ``ydl``: buffers of (registers | locals, rows)."""
     for g in range(meta.shape[0]):
-        if meta[g, 12] != 0:
+        if meta[g, 12] != offset:
             continue
         ng, nl, neq = meta[g, 0], meta[g, 1], meta[g, 2]
         tape = tapes[meta[g, 3]:meta[g, 3] + meta[g, 4]]
@@ -756,8 +748,8 @@ def _residual_rows(work, nw, y_af, ydot_am, cs, lin_ptr, lin_idx, lin_val, meta,
             for j in range(nl):
                 col = cols[colb + j * ng + i]
                 for w in range(nw):
-                    yl[j, w] = y_af[work[w], col]
-                    ydl[j, w] = ydot_am[work[w], col]
+                    yl[j, w] = y[work[w], col]
+                    ydl[j, w] = ydot[work[w], col]
             _run_tape_rows(tape, consts, cb, params, meta[g, 11], ng, i, yl, ydl, val, work, nw)
             for e in range(neq):
                 reg, row = outs[outb + e], eq_rows[rowb + e * ng + i]
@@ -768,6 +760,40 @@ def _residual_rows(work, nw, y_af, ydot_am, cs, lin_ptr, lin_idx, lin_val, meta,
                 for w in range(nw):
                     if val[reg, w] < 0.5:
                         zero_out[work[w], col] = True
+
+
+@njit(cache=True, error_model="numpy")
+def _residual_rows(work, nw, y_af, ydot_am, cs, lin_ptr, lin_idx, lin_val, meta, tapes, consts, params, cols, eq_rows,
+                   outs, zeros, zero_out, r, val, yl, ydl):
+    """``_residual`` without the Jacobian, into ``r[k]``, of every row k in ``work[:nw]`` (its
+    c(t) ``cs[k]``, the constant part as CSR with the row's values ``lin_val[k]``), the
+    blocks' tapes for all the rows together (``_tapes_rows``)."""
+    n = y_af.shape[1]
+    for w in range(nw):
+        k = work[w]
+        for row in range(n):
+            s = 0.0
+            for e in range(lin_ptr[row], lin_ptr[row + 1]):
+                col = lin_idx[e]
+                s += lin_val[k, e] * (ydot_am[k, col] if col < n else y_af[k, col - n])
+            r[k, row] = cs[k, row] + s
+            zero_out[k, row] = False
+    _tapes_rows(work, nw, y_af, ydot_am, meta, tapes, consts, params, cols, eq_rows, outs, zeros, 0, r, zero_out, val, yl,
+                ydl)
+
+
+@njit(cache=True, error_model="numpy")
+def _offsets_rows(work, nw, c, meta, tapes, consts, params, cols, eq_rows, outs, zeros, t, s_idx, s_f, s_data, cs,
+                  zero, ignored, val, yl, ydl):
+    """``_with_offsets`` of the rows ``work[:nw]`` into ``cs[k]``: row k's series at ``t`` into
+    ``params[k]``, then its static offsets ``c[k]`` plus its varying constant groups at zero
+    (``zero``: zeros of the rows' shape; ``ignored``: where their switches go)."""
+    for w in range(nw):
+        k = work[w]
+        fill_series(t, params[k], s_idx, s_f[k], s_data[k])
+        cs[k] = c[k]
+    _tapes_rows(work, nw, zero, zero, meta, tapes, consts, params, cols, eq_rows, outs, zeros, 1, cs, ignored, val, yl,
+                ydl)
 
 
 @njit(cache=True, error_model="numpy")
@@ -849,120 +875,122 @@ def rows_step(active, y, ydot, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows
     count, n = y.shape
     ws, tw = _no_structure(), _scratch(n, max_regs, max_local)
     y_out, ydot_out, y_af, ydot_am = np.empty((count, n)), np.empty((count, n)), np.empty((count, n)), np.empty((count, n))
-    r, cs, dydot, dx = np.empty((count, n)), np.empty((count, n)), np.empty(n), np.empty((n, count))
-    zero_out = np.zeros((count, n), dtype=np.bool_)
-    val, yl, ydl = np.empty((max_regs, count)), np.empty((max_local, count)), np.empty((max_local, count))
+    width = max(1, min(count, ROWS_BLOCK))
+    r, cs, dydot, dx = np.empty((count, n)), np.empty((count, n)), np.empty(n), np.empty((n, width))
+    zero_out, ignored, zero = np.zeros((count, n), dtype=np.bool_), np.zeros((count, n), dtype=np.bool_), np.zeros((count, n))
+    val, yl, ydl = np.empty((max_regs, width)), np.empty((max_local, width)), np.empty((max_local, width))
     previous, iterations = np.full(count, np.inf), np.zeros(count, dtype=np.int64)
     converged = np.zeros(count, dtype=np.bool_)
     work, batch, fy, fyd = np.empty(count, dtype=np.int64), np.empty(count, dtype=np.int64), np.empty(n), np.empty(n)
     solving = np.empty(count, dtype=np.int64)
     c_rate, c_value = am, af * gamma * dt
-    nw = 0
-    for k in range(count):
-        if not active[k]:
-            continue
-        cs[k] = _with_offsets(c[k], meta, tapes, consts, params[k], cols, eq_rows, outs, zeros, t, s_idx, s_f[k],
-                              s_data[k], tw)
-        for j in range(n):
-            if exact:
-                ydot_out[k, j] = ydot[k, j] * (1.0 - 1.0 / gamma)
-                y_out[k, j] = y[k, j]
-            else:
-                ydot_out[k, j] = ydot[k, j]
-                y_out[k, j] = y[k, j] + dt * ydot[k, j]
-        work[nw] = k
-        nw += 1
-    for i in range(max_iter):
-        nb = 0
-        for w in range(nw):
-            k = work[w]
-            for j in range(n):
-                y_af[k, j] = y[k, j] + (y_out[k, j] - y[k, j]) * af
-                ydot_am[k, j] = ydot[k, j] + (ydot_out[k, j] - ydot[k, j]) * am
-            if not ((exact or stale[k]) and not (exact and i == last_iterations[k])):
-                batch[nb] = k
-                nb += 1
-        _residual_rows(batch, nb, y_af, ydot_am, cs, lin_ptr, lin_idx, lin_val, meta, tapes, consts, params, cols,
-                       eq_rows, outs, zeros, zero_out, r, val, yl, ydl)
-        left = 0
-        for w in range(nw):
-            k = work[w]
-            must_factor = exact or stale[k]
-            with_jac = must_factor and not (exact and i == last_iterations[k])
-            if with_jac:  # this row's residual and Jacobian from one pass, alone
-                if ws[0].shape[0] == 0:
-                    ws = _structure(n, lin_rows, lin_cols, meta, tapes, cols, eq_rows, outs)
-                _start_jacobian(ws, lin_rows, lin_cols, lin_dE[k], lin_dF[k], c_rate, c_value)
-                r[k] = _residual(y_af[k], ydot_am[k], cs[k], lin_dense[k], lin_ptr, lin_idx, lin_val[k], meta, tapes,
-                                 consts, params[k], cols, eq_rows, outs, zeros, zero_out[k], ws[0], c_rate, c_value, True,
-                                 tw)
-            norm, finite = 0.0, True
-            for j in range(n):
-                a = abs(r[k, j])
-                if not a < np.inf:
-                    finite = False
-                elif a > norm:
-                    norm = a
-            if finite and norm < atol:
-                converged[k], iterations[k] = True, i
+    for first in range(0, count, width):  # blocks of rows small enough to stay in cache
+        nw = 0
+        for k in range(first, min(count, first + width)):
+            if not active[k]:
                 continue
-            if not finite or i == max_iter - 1:
-                iterations[k] = i + 1
-                continue
-            slow = general and (norm > stall_ratio * previous[k] or (i == 0 and last_iterations[k] > slow_step))
-            if must_factor or slow:
-                if not with_jac:
+            for j in range(n):
+                if exact:
+                    ydot_out[k, j] = ydot[k, j] * (1.0 - 1.0 / gamma)
+                    y_out[k, j] = y[k, j]
+                else:
+                    ydot_out[k, j] = ydot[k, j]
+                    y_out[k, j] = y[k, j] + dt * ydot[k, j]
+            work[nw] = k
+            nw += 1
+        _offsets_rows(work, nw, c, meta, tapes, consts, params, cols, eq_rows, outs, zeros, t, s_idx, s_f, s_data, cs, zero,
+                      ignored, val, yl, ydl)
+        for i in range(max_iter):
+            nb = 0
+            for w in range(nw):
+                k = work[w]
+                for j in range(n):
+                    y_af[k, j] = y[k, j] + (y_out[k, j] - y[k, j]) * af
+                    ydot_am[k, j] = ydot[k, j] + (ydot_out[k, j] - ydot[k, j]) * am
+                if not ((exact or stale[k]) and not (exact and i == last_iterations[k])):
+                    batch[nb] = k
+                    nb += 1
+            _residual_rows(batch, nb, y_af, ydot_am, cs, lin_ptr, lin_idx, lin_val, meta, tapes, consts, params, cols,
+                           eq_rows, outs, zeros, zero_out, r, val, yl, ydl)
+            left = 0
+            for w in range(nw):
+                k = work[w]
+                must_factor = exact or stale[k]
+                with_jac = must_factor and not (exact and i == last_iterations[k])
+                if with_jac:  # this row's residual and Jacobian from one pass, alone
                     if ws[0].shape[0] == 0:
                         ws = _structure(n, lin_rows, lin_cols, meta, tapes, cols, eq_rows, outs)
                     _start_jacobian(ws, lin_rows, lin_cols, lin_dE[k], lin_dF[k], c_rate, c_value)
-                    _residual(y_af[k], ydot_am[k], cs[k], lin_dense[k], lin_ptr, lin_idx, lin_val[k], meta, tapes, consts,
-                              params[k], cols, eq_rows, outs, zeros, zero_out[k], ws[0], c_rate, c_value, True, tw)
-                _lu_factor(ws, lu[k], piv[k], pat_ptr[k], pat_idx[k], prefer)
-                shared[k] = _same_pattern(piv[k], pat_ptr[k], pat_idx[k], ref_piv, ref_ptr, ref_idx)
-                stale[k] = False
-            previous[k] = norm
-            if shared[k]:
+                    r[k] = _residual(y_af[k], ydot_am[k], cs[k], lin_dense[k], lin_ptr, lin_idx, lin_val[k], meta, tapes,
+                                     consts, params[k], cols, eq_rows, outs, zeros, zero_out[k], ws[0], c_rate, c_value, True,
+                                     tw)
+                norm, finite = 0.0, True
                 for j in range(n):
-                    dx[j, left] = -r[k, j]
-            else:
-                for j in range(n):
-                    dydot[j] = -r[k, j]
-                _lu_solve(lu[k], piv[k], dydot, pat_ptr[k], pat_idx[k])
-                for j in range(n):
-                    dx[j, left] = dydot[j]
-            work[left] = k
-            left += 1
-        ns = 0
-        for w in range(left):
-            if shared[work[w]]:
-                solving[ns] = work[w]
-                ns += 1
-        if ns == left:
-            _lu_solve_rows(lu, work, left, dx, ref_piv, ref_ptr, ref_idx)
-        elif ns:  # the rows of the reference pattern apart (rare: a row pivoted otherwise)
-            sub = np.empty((n, ns))
-            m = 0
+                    a = abs(r[k, j])
+                    if not a < np.inf:
+                        finite = False
+                    elif a > norm:
+                        norm = a
+                if finite and norm < atol:
+                    converged[k], iterations[k] = True, i
+                    continue
+                if not finite or i == max_iter - 1:
+                    iterations[k] = i + 1
+                    continue
+                slow = general and (norm > stall_ratio * previous[k] or (i == 0 and last_iterations[k] > slow_step))
+                if must_factor or slow:
+                    if not with_jac:
+                        if ws[0].shape[0] == 0:
+                            ws = _structure(n, lin_rows, lin_cols, meta, tapes, cols, eq_rows, outs)
+                        _start_jacobian(ws, lin_rows, lin_cols, lin_dE[k], lin_dF[k], c_rate, c_value)
+                        _residual(y_af[k], ydot_am[k], cs[k], lin_dense[k], lin_ptr, lin_idx, lin_val[k], meta, tapes, consts,
+                                  params[k], cols, eq_rows, outs, zeros, zero_out[k], ws[0], c_rate, c_value, True, tw)
+                    _lu_factor(ws, lu[k], piv[k], pat_ptr[k], pat_idx[k], prefer)
+                    shared[k] = _same_pattern(piv[k], pat_ptr[k], pat_idx[k], ref_piv, ref_ptr, ref_idx)
+                    stale[k] = False
+                previous[k] = norm
+                if shared[k]:
+                    for j in range(n):
+                        dx[j, left] = -r[k, j]
+                else:
+                    for j in range(n):
+                        dydot[j] = -r[k, j]
+                    _lu_solve(lu[k], piv[k], dydot, pat_ptr[k], pat_idx[k])
+                    for j in range(n):
+                        dx[j, left] = dydot[j]
+                work[left] = k
+                left += 1
+            ns = 0
             for w in range(left):
                 if shared[work[w]]:
-                    sub[:, m] = dx[:, w]
-                    m += 1
-            _lu_solve_rows(lu, solving, ns, sub, ref_piv, ref_ptr, ref_idx)
-            m = 0
+                    solving[ns] = work[w]
+                    ns += 1
+            if ns == left:
+                _lu_solve_rows(lu, work, left, dx, ref_piv, ref_ptr, ref_idx)
+            elif ns:  # the rows of the reference pattern apart (rare: a row pivoted otherwise)
+                sub = np.empty((n, ns))
+                m = 0
+                for w in range(left):
+                    if shared[work[w]]:
+                        sub[:, m] = dx[:, w]
+                        m += 1
+                _lu_solve_rows(lu, solving, ns, sub, ref_piv, ref_ptr, ref_idx)
+                m = 0
+                for w in range(left):
+                    if shared[work[w]]:
+                        dx[:, w] = sub[:, m]
+                        m += 1
             for w in range(left):
-                if shared[work[w]]:
-                    dx[:, w] = sub[:, m]
-                    m += 1
-        for w in range(left):
-            k = work[w]
-            for j in range(n):
-                if zero_out[k, j]:
-                    y_out[k, j] = 0.0
-            for j in range(n):
-                ydot_out[k, j] += dx[j, w]
-                y_out[k, j] += dx[j, w] * (gamma * dt)
-        nw = left
-        if nw == 0:
-            break
+                k = work[w]
+                for j in range(n):
+                    if zero_out[k, j]:
+                        y_out[k, j] = 0.0
+                for j in range(n):
+                    ydot_out[k, j] += dx[j, w]
+                    y_out[k, j] += dx[j, w] * (gamma * dt)
+            nw = left
+            if nw == 0:
+                break
     for k in range(count):
         if not active[k]:
             continue
