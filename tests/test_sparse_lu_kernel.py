@@ -72,8 +72,9 @@ def test_a_preferred_pivot_is_kept_when_large_enough_and_refused_when_small():
 
 
 def test_rows_solved_together_give_each_rows_own_bits():
-    """Rows of one pattern (the same matrix scaled per row, as an ensemble's Jacobians differ
-    in their values only) solved by ``_lu_solve_rows`` against ``_lu_solve`` one by one."""
+    """A block of rows of one pattern (the same matrix scaled per row, as an ensemble's
+    Jacobians differ in their values only), their factors column by column, solved by
+    ``_lu_solve_block`` against ``_lu_solve`` one by one."""
     base = sparse_matrix(30, 7)
     rng = np.random.default_rng(8)
     mats = [base * rng.lognormal(0.0, 0.1, base.shape) for _ in range(5)]
@@ -82,10 +83,9 @@ def test_rows_solved_together_give_each_rows_own_bits():
     for f in per_row:  # one pivot sequence and pattern
         for mine, first in zip(f[1:], per_row[0][1:]):
             np.testing.assert_array_equal(mine, first)
-    lu = np.stack([f[0] for f in per_row])
+    lu = np.stack([f[0] for f in per_row], axis=1)
     b = rng.standard_normal((5, 30))
-    work = np.array([3, 0, 4], dtype=np.int64)  # any subset, in any order
-    x = b[work].T.copy()
-    kernels._lu_solve_rows(lu, work, work.size, x, *per_row[0][1:])
-    for w, k in enumerate(work):
-        np.testing.assert_array_equal(x[:, w], solve(per_row[k], b[k]))
+    x = b.T.copy()
+    kernels._lu_solve_block(lu, x, *per_row[0][1:])
+    for k in range(5):
+        np.testing.assert_array_equal(x[:, k], solve(per_row[k], b[k]))

@@ -146,13 +146,15 @@ def _sparse(arguments: list) -> list:
 class _Rows:
     """The rows' state and per-row Newton data (``kernels.rows_step``'s stacked arrays)."""
 
-    def __init__(self, sim: Simulator, count: int) -> None:
+    def __init__(self, sim: Simulator, count: int, block: int) -> None:
         n = sim.assembly.size
         self.y, self.ydot = np.tile(sim.y, (count, 1)), np.tile(sim.ydot, (count, 1))
         self.active = np.ones(count, dtype=np.bool_)
         self.stale = np.ones(count, dtype=np.bool_)
         self.last_iterations = np.zeros(count, dtype=np.int64)
-        self.lu, self.piv = np.zeros((count, n * (n + 1))), np.zeros((count, n), dtype=np.int64)
+        width = max(1, min(count, block))  # rows a block of the kernel iterates; row k's factors: column k % width
+        self.blocks = np.zeros((-(-count // width), n * (n + 1), width))
+        self.piv = np.zeros((count, n), dtype=np.int64)
         self.pat_ptr, self.pat_idx = np.zeros((count, n + 1), dtype=np.int64), np.zeros((count, n * n), dtype=np.int64)
         self.shared = np.zeros(count, dtype=np.bool_)  # whether a row's factors have the reference pattern
         self.ref_piv, self.ref_ptr = np.zeros(n, dtype=np.int64), np.full(n + 1, -1, dtype=np.int64)
@@ -199,7 +201,7 @@ class _Stepper:
         try:
             self.kernel(rows.active, rows.y, rows.ydot, *arguments[:_TIME], t + af * dt, *arguments[_TIME + 1:], am, af,
                         gamma, dt, atol, max_iter, exact, rows.stale, rows.last_iterations, _STALL_RATIO, _SLOW_STEP,
-                        self.general, rows.lu, rows.piv, rows.pat_ptr, rows.pat_idx, self.prefer[steady], rows.shared,
+                        self.general, rows.blocks, rows.piv, rows.pat_ptr, rows.pat_idx, self.prefer[steady], rows.shared,
                         rows.ref_piv, rows.ref_ptr, rows.ref_idx, rows.failure)
         except Exception as err:
             if self.compiled:
@@ -252,7 +254,7 @@ def _solve_pass(sim: Simulator, compiled: "CompiledNetwork", values: _RowValues,
                 per_mode[mode].append(compiled.arguments(Context(0.0, mode, sim.period)))
     except UntraceableError as err:
         raise Unavailable(f"a block's equations cannot be compiled ({err})") from None
-    state = _Rows(sim, len(rows))
+    state = _Rows(sim, len(rows), compiled.kernels.ROWS_BLOCK)
     with np.errstate(all="ignore"):
         if steady:
             arguments = _stack(per_mode[True])

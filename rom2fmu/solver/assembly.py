@@ -144,6 +144,8 @@ class Assembly:
         #: the groups whose blocks have switches, in the order ``switches`` returns theirs
         self.switched = [g for g in self.general if g.block.switch_names]
         self._linear: dict[bool, _Linear] = {}
+        #: each constant group's part of it: (id(group), steady) -> (its block's revision, derivatives)
+        self._group_linear: dict[tuple[int, bool], tuple[int, list]] = {}
         self._offset_cache: dict[bool, np.ndarray] = {}
         self._varying_offset: tuple[Any, np.ndarray | None] = (None, None)
         self._constant_split: tuple[list[Group], list[Group]] | None = None
@@ -223,7 +225,11 @@ class Assembly:
             r_, c_, e_, f_ = [], [], [], []
             for g in self.groups:
                 if g.constant:
-                    for rows, cols, dE, dF in self._derivatives(g, zeros, zeros, ctx):
+                    kept = self._group_linear.get((id(g), steady))
+                    if kept is None or kept[0] != g.block.revision:  # an ensemble's rows change few blocks
+                        kept = self._group_linear[(id(g), steady)] = (g.block.revision,
+                                                                      list(self._derivatives(g, zeros, zeros, ctx)))
+                    for rows, cols, dE, dF in kept[1]:
                         r_.append(rows), c_.append(cols), e_.append(dE), f_.append(dF)
             def cat(xs: list) -> np.ndarray:
                 return np.concatenate(xs) if xs else np.zeros(0)

@@ -165,6 +165,8 @@ class Block:
         self.bound: dict[str, np.ndarray] = {}
         #: values fixed by the initial state: name -> array over instances
         self.initial: dict[str, np.ndarray] = {name: np.zeros(self.n) for name in self.initial_params}
+        #: counts the changes of the block's values (what is computed from them can be kept until it moves)
+        self.revision = 0
         self._refresh()
         self.setup()
 
@@ -256,6 +258,7 @@ class Block:
         return Params(values)
 
     def _refresh(self) -> None:
+        self.revision += 1
         self._varying = {name for name, items in self._params.items() if any(not isinstance(x, float) for x in items)}
         self._constant_arrays: dict[bool, dict[str, np.ndarray]] = {}
         self._constant_params: dict[bool, Params] = {}

@@ -632,197 +632,183 @@ def factorise(y_af, ydot_am, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, 
 
 
 # -- an ensemble's rows, one step each (rom2fmu/ensemble/compiled_rows.py) ------------------------
+#
+# The rows iterate in blocks held column-wise: entry [j, w] of a block's array (unknowns or
+# registers or slots, rows) belongs to the block's row w, so that every loop over the rows runs
+# over contiguous memory and vectorises. Rows that have converged or failed stay in their
+# columns, masked, rather than compacted.
 
 @njit(cache=True, error_model="numpy")
-def _run_tape_rows(tape, consts, cbase, params, pbase, n, i, yl, ydl, val, work, nw):
-    """``_run_tape``'s values, without derivatives, of instance ``i`` for the rows
-    ``work[:nw]`` at once: column w of ``yl``, ``ydl`` and ``val`` belongs to row ``work[w]``
-    (``params[work[w]]`` its parameters). Each operation is decoded once for all the rows and
-    computed as ``_run_tape`` computes it, so every row gets the bits of its own pass."""
+def _run_tape_block(tape, consts, cbase, params, pbase, n, i, y, ydot, cols, colb, val):
+    """``_run_tape``'s values, without derivatives, of instance ``i`` for a block of rows:
+    ``y``, ``ydot`` (unknowns, rows), ``params`` (slots, rows), ``val`` (registers, rows);
+    local j of the instance is unknown ``cols[colb + j n + i]``. Each operation is decoded
+    once for the block and computed as ``_run_tape`` computes it, so every row gets the bits
+    of its own pass."""
+    width = val.shape[1]
     for m in range(tape.shape[0]):
         op, a, b, c = tape[m, 0], tape[m, 1], tape[m, 2], tape[m, 3]
         out, x, z = val[m], val[a], val[b]
         if op == CONST:
             v = consts[cbase + a * n + i]
-            for w in range(nw):
+            for w in range(width):
                 out[w] = v
-        elif op == PARAM:
-            s = pbase + a * n + i
-            for w in range(nw):
-                out[w] = params[work[w], s]
-        elif op == Y:
-            for w in range(nw):
-                out[w] = yl[a, w]
-        elif op == YDOT:
-            for w in range(nw):
-                out[w] = ydl[a, w]
+        elif op == PARAM or op == Y or op == YDOT:
+            src = params[pbase + a * n + i] if op == PARAM else (y if op == Y else ydot)[cols[colb + a * n + i]]
+            for w in range(width):
+                out[w] = src[w]
         elif op == ADD:
-            for w in range(nw):
+            for w in range(width):
                 out[w] = x[w] + z[w]
         elif op == SUB:
-            for w in range(nw):
+            for w in range(width):
                 out[w] = x[w] - z[w]
         elif op == MUL:
-            for w in range(nw):
+            for w in range(width):
                 out[w] = x[w] * z[w]
         elif op == DIV:
-            for w in range(nw):
+            for w in range(width):
                 out[w] = x[w] / z[w]
         elif op == POW:
-            for w in range(nw):
+            for w in range(width):
                 out[w] = x[w] ** z[w]
         elif op == NEG:
-            for w in range(nw):
+            for w in range(width):
                 out[w] = -x[w]
         elif op == ABS:
-            for w in range(nw):
+            for w in range(width):
                 out[w] = abs(x[w])
         elif op == SQRT:
-            for w in range(nw):
+            for w in range(width):
                 out[w] = math.sqrt(x[w])
         elif op == TANH:
-            for w in range(nw):
+            for w in range(width):
                 out[w] = math.tanh(x[w])
         elif op == EXP:
-            for w in range(nw):
+            for w in range(width):
                 out[w] = math.exp(x[w])
         elif op == LOG:
-            for w in range(nw):
+            for w in range(width):
                 out[w] = math.log(x[w])
         elif op == COS:
-            for w in range(nw):
+            for w in range(width):
                 out[w] = math.cos(x[w])
         elif op == SIN:
-            for w in range(nw):
+            for w in range(width):
                 out[w] = math.sin(x[w])
         elif op == SIGN:
-            for w in range(nw):
+            for w in range(width):
                 out[w] = 1.0 if x[w] > 0.0 else (-1.0 if x[w] < 0.0 else 0.0)
         elif op == MAX:
-            for w in range(nw):
+            for w in range(width):
                 out[w] = x[w] if x[w] >= z[w] else z[w]
         elif op == MIN:
-            for w in range(nw):
+            for w in range(width):
                 out[w] = x[w] if x[w] <= z[w] else z[w]
         elif op == LT:
-            for w in range(nw):
+            for w in range(width):
                 out[w] = 1.0 if x[w] < z[w] else 0.0
         elif op == LE:
-            for w in range(nw):
+            for w in range(width):
                 out[w] = 1.0 if x[w] <= z[w] else 0.0
         elif op == GT:
-            for w in range(nw):
+            for w in range(width):
                 out[w] = 1.0 if x[w] > z[w] else 0.0
         elif op == GE:
-            for w in range(nw):
+            for w in range(width):
                 out[w] = 1.0 if x[w] >= z[w] else 0.0
         elif op == AND:
-            for w in range(nw):
+            for w in range(width):
                 out[w] = 1.0 if (x[w] != 0.0 and z[w] != 0.0) else 0.0
         elif op == OR:
-            for w in range(nw):
+            for w in range(width):
                 out[w] = 1.0 if (x[w] != 0.0 or z[w] != 0.0) else 0.0
         elif op == WHERE:
             e = val[c]
-            for w in range(nw):
+            for w in range(width):
                 out[w] = z[w] if x[w] != 0.0 else e[w]
         else:  # DETACH
-            for w in range(nw):
+            for w in range(width):
                 out[w] = x[w]
 
 
 @njit(cache=True, error_model="numpy")
-def _tapes_rows(work, nw, y, ydot, meta, tapes, consts, params, cols, eq_rows, outs, zeros, offset, r, zero_out, val, yl,
-                ydl):
-    """``evaluate`` without the Jacobian for the rows ``work[:nw]`` at once: row k's residuals
-    of the groups whose offset flag is ``offset`` at (``y[k]``, ``ydot[k]``) added to ``r[k]``,
-    ``zero_out[k]`` set as ``evaluate`` sets it; the tapes run for all the rows together
-    (``_run_tape_rows``). ``val``, ``yl``, ``ydl``: buffers of (registers | locals, rows)."""
+def _tapes_block(y, ydot, meta, tapes, consts, params, cols, eq_rows, outs, zeros, offset, r, zero_out, val):
+    """``evaluate`` without the Jacobian for a block of rows (``_run_tape_block``'s layout):
+    the residuals of the groups whose offset flag is ``offset`` added to ``r``, ``zero_out``
+    set as ``evaluate`` sets it."""
+    width = val.shape[1]
     for g in range(meta.shape[0]):
         if meta[g, 12] != offset:
             continue
-        ng, nl, neq = meta[g, 0], meta[g, 1], meta[g, 2]
+        ng, neq = meta[g, 0], meta[g, 2]
         tape = tapes[meta[g, 3]:meta[g, 3] + meta[g, 4]]
         cb, colb, rowb, outb, zb, nz = meta[g, 5], meta[g, 6], meta[g, 7], meta[g, 8], meta[g, 9], meta[g, 10]
         for i in range(ng):
-            for j in range(nl):
-                col = cols[colb + j * ng + i]
-                for w in range(nw):
-                    yl[j, w] = y[work[w], col]
-                    ydl[j, w] = ydot[work[w], col]
-            _run_tape_rows(tape, consts, cb, params, meta[g, 11], ng, i, yl, ydl, val, work, nw)
+            _run_tape_block(tape, consts, cb, params, meta[g, 11], ng, i, y, ydot, cols, colb, val)
             for e in range(neq):
-                reg, row = outs[outb + e], eq_rows[rowb + e * ng + i]
-                for w in range(nw):
-                    r[work[w], row] += val[reg, w]
+                dst, src = r[eq_rows[rowb + e * ng + i]], val[outs[outb + e]]
+                for w in range(width):
+                    dst[w] += src[w]
             for q in range(nz):
-                reg, col = zeros[zb + 2 * q + 1], cols[colb + zeros[zb + 2 * q] * ng + i]
-                for w in range(nw):
-                    if val[reg, w] < 0.5:
-                        zero_out[work[w], col] = True
+                switch, out = val[zeros[zb + 2 * q + 1]], zero_out[cols[colb + zeros[zb + 2 * q] * ng + i]]
+                for w in range(width):
+                    if switch[w] < 0.5:
+                        out[w] = True
 
 
 @njit(cache=True, error_model="numpy")
-def _residual_rows(work, nw, y_af, ydot_am, cs, lin_ptr, lin_idx, lin_val, meta, tapes, consts, params, cols, eq_rows,
-                   outs, zeros, zero_out, r, val, yl, ydl):
-    """``_residual`` without the Jacobian, into ``r[k]``, of every row k in ``work[:nw]`` (its
-    c(t) ``cs[k]``, the constant part as CSR with the row's values ``lin_val[k]``), the
-    blocks' tapes for all the rows together (``_tapes_rows``)."""
-    n = y_af.shape[1]
-    for w in range(nw):
-        k = work[w]
-        for row in range(n):
-            s = 0.0
-            for e in range(lin_ptr[row], lin_ptr[row + 1]):
-                col = lin_idx[e]
-                s += lin_val[k, e] * (ydot_am[k, col] if col < n else y_af[k, col - n])
-            r[k, row] = cs[k, row] + s
-            zero_out[k, row] = False
-    _tapes_rows(work, nw, y_af, ydot_am, meta, tapes, consts, params, cols, eq_rows, outs, zeros, 0, r, zero_out, val, yl,
-                ydl)
+def _residual_block(y_af, ydot_am, cs, lin_ptr, lin_idx, lin_val, meta, tapes, consts, params, cols, eq_rows, outs, zeros,
+                    zero_out, r, val, acc):
+    """``_residual`` without the Jacobian for a block of rows (``_run_tape_block``'s layout;
+    ``cs`` c(t), ``lin_val`` (nonzeros, rows) the constant part's CSR values) into ``r``."""
+    n, width = y_af.shape
+    for row in range(n):
+        for w in range(width):
+            acc[w] = 0.0
+        for e in range(lin_ptr[row], lin_ptr[row + 1]):
+            col = lin_idx[e]
+            x, v = ydot_am[col] if col < n else y_af[col - n], lin_val[e]
+            for w in range(width):
+                acc[w] += v[w] * x[w]
+        for w in range(width):
+            r[row, w] = cs[row, w] + acc[w]
+            zero_out[row, w] = False
+    _tapes_block(y_af, ydot_am, meta, tapes, consts, params, cols, eq_rows, outs, zeros, 0, r, zero_out, val)
 
 
 @njit(cache=True, error_model="numpy")
-def _offsets_rows(work, nw, c, meta, tapes, consts, params, cols, eq_rows, outs, zeros, t, s_idx, s_f, s_data, cs,
-                  zero, ignored, val, yl, ydl):
-    """``_with_offsets`` of the rows ``work[:nw]`` into ``cs[k]``: row k's series at ``t`` into
-    ``params[k]``, then its static offsets ``c[k]`` plus its varying constant groups at zero
-    (``zero``: zeros of the rows' shape; ``ignored``: where their switches go)."""
-    for w in range(nw):
-        k = work[w]
-        fill_series(t, params[k], s_idx, s_f[k], s_data[k])
-        cs[k] = c[k]
-    _tapes_rows(work, nw, zero, zero, meta, tapes, consts, params, cols, eq_rows, outs, zeros, 1, cs, ignored, val, yl,
-                ydl)
-
-
-@njit(cache=True, error_model="numpy")
-def _lu_solve_rows(lu, work, nw, x, piv, ptr, idx):
-    """``_lu_solve`` for the rows ``work[:nw]`` at once, all with factors of one pattern
-    (``piv``, ``ptr``, ``idx``): column w of ``x`` (unknowns, rows) is row ``work[w]``'s
-    right-hand side, its factors ``lu[work[w]]``. The rows' eliminations are independent,
-    so they interleave; each row's operations are ``_lu_solve``'s, in its order."""
-    n = x.shape[0]
+def _lu_solve_block(lu, x, piv, ptr, idx):
+    """``_lu_solve`` for a block of rows whose factors have one pattern (``piv``, ``ptr``,
+    ``idx``): column w of ``x`` (unknowns, rows) is row w's right-hand side, column w of
+    ``lu`` (packed values, rows) its factors. Each row's operations are ``_lu_solve``'s, in
+    its order."""
+    n, width = x.shape
     for k in range(n):
         p = piv[k]
         if p != k:
-            for w in range(nw):
+            for w in range(width):
                 x[k, w], x[p, w] = x[p, w], x[k, w]
     for i in range(n):
+        xi = x[i]
         for q in range(ptr[i], ptr[i + 1]):
             j = idx[q]
             if j >= i:
                 break
-            for w in range(nw):
-                x[i, w] -= lu[work[w], n + q] * x[j, w]
+            f, xj = lu[n + q], x[j]
+            for w in range(width):
+                xi[w] -= f[w] * xj[w]
     for i in range(n - 1, -1, -1):
+        xi = x[i]
         for q in range(ptr[i], ptr[i + 1]):
             j = idx[q]
             if j > i:
-                for w in range(nw):
-                    x[i, w] -= lu[work[w], n + q] * x[j, w]
-        for w in range(nw):
-            x[i, w] = x[i, w] / lu[work[w], i]
+                f, xj = lu[n + q], x[j]
+                for w in range(width):
+                    xi[w] -= f[w] * xj[w]
+        d = lu[i]
+        for w in range(width):
+            xi[w] = xi[w] / d[w]
 
 
 @njit(cache=True, error_model="numpy")
@@ -851,175 +837,183 @@ def _same_pattern(piv, ptr, idx, ref_piv, ref_ptr, ref_idx):
 def rows_step(active, y, ydot, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF,
               meta, tapes, consts, params, cols, eq_rows, outs, zeros, max_regs, max_local, t, s_idx, s_f, s_data,
               am, af, gamma, dt, atol, max_iter, exact, stale, last_iterations, stall_ratio, slow_step, general,
-              lu, piv, pat_ptr, pat_idx, prefer, shared, ref_piv, ref_ptr, ref_idx, failure):
+              blocks, piv, pat_ptr, pat_idx, prefer, shared, ref_piv, ref_ptr, ref_idx, failure):
     """One generalized-alpha step of every active row k of an ensemble of one network.
 
     Row k's arrays are index k of the stacked ones (``y``, ``ydot``, ``c``, ``lin_dense``,
     ``lin_val``, ``lin_dE``, ``lin_dF``, ``params``, ``s_f``, ``s_data``, ``stale``,
-    ``last_iterations``, ``lu``, ``piv``, ``pat_ptr``, ``pat_idx``, ``shared``); the others
-    are the network's; the constant part is CSR (``lin_dense[k]`` empty). Each row takes the
-    steps of ``_newton`` as ``GeneralizedAlpha._step_on`` calls it (the predictor, the
-    stopping rule, when to refactorise, its own factorisation reused; once more with exact
-    Newton where it diverged, unless ``exact``), but the rows iterate side by side: at each
-    iteration the residuals of the rows that need no Jacobian from that pass are evaluated
-    together (``_residual_rows``: the tapes decoded once for all rows), and the rows whose
-    factors have the reference pattern (``ref_piv``, ``ref_ptr``, ``ref_idx``: the first
-    factorised row's, kept from call to call; ``shared[k]``: row k's have it) solve together
-    (``_lu_solve_rows``); the rest, and every factorisation, row by row. The factorisations
+    ``last_iterations``, ``piv``, ``pat_ptr``, ``pat_idx``, ``shared``); its packed factors
+    (``_lu_factor``) are column k % B of ``blocks[k // B]`` (blocks, n (n + 1), B rows);
+    the others are the network's; the constant part is CSR (``lin_dense[k]`` empty).
+
+    Each row takes the steps of ``_newton`` as ``GeneralizedAlpha._step_on`` calls it (the
+    predictor, the stopping rule, when to refactorise, its own factorisation reused; once
+    more with exact Newton where it diverged, unless ``exact``), but the rows iterate side by
+    side in blocks of B, column-wise (see above): a block's residuals come from one pass over
+    the tapes (``_residual_block``), and its rows whose factors have the reference pattern
+    (``ref_piv``, ``ref_ptr``, ``ref_idx``: the first factorised row's, kept from call to
+    call; ``shared[k]``: row k's have it) solve together (``_lu_solve_block``); the
+    Jacobians, factorisations and the other rows' solves go row by row. The factorisations
     prefer the pivots ``prefer`` (``_lu_factor``'s threshold pivoting, where a single run
     pivots partially: the rows differ from their single runs by rounding, within
-    svZeroDSolver's 1e-7 rule), so a row's bits depend on no other row. The new state
-    replaces ``y[k]``, ``ydot[k]``. A row that still diverges
-    keeps its state, becomes inactive and gets ``failure[k]`` = (row of the largest finite
-    |residual| (0 if none), the largest |residual| (NaN if one is), iterations)."""
+    svZeroDSolver's 1e-7 rule), so a row's bits depend on no other row.
+
+    The new state replaces ``y[k]``, ``ydot[k]``. A row that still diverges keeps its state,
+    becomes inactive and gets ``failure[k]`` = (row of the largest finite |residual| (0 if
+    none), the largest |residual| (NaN if one is), iterations)."""
     count, n = y.shape
+    width, nval, nlin, npar = blocks.shape[2], blocks.shape[1], lin_val.shape[1], params.shape[1]
     ws, tw = _no_structure(), _scratch(n, max_regs, max_local)
-    y_out, ydot_out, y_af, ydot_am = np.empty((count, n)), np.empty((count, n)), np.empty((count, n)), np.empty((count, n))
-    width = max(1, min(count, ROWS_BLOCK))
-    r, cs, dydot, dx = np.empty((count, n)), np.empty((count, n)), np.empty(n), np.empty((n, width))
-    zero_out, ignored, zero = np.zeros((count, n), dtype=np.bool_), np.zeros((count, n), dtype=np.bool_), np.zeros((count, n))
-    val, yl, ydl = np.empty((max_regs, width)), np.empty((max_local, width)), np.empty((max_local, width))
-    previous, iterations = np.full(count, np.inf), np.zeros(count, dtype=np.int64)
-    converged = np.zeros(count, dtype=np.bool_)
-    work, batch, fy, fyd = np.empty(count, dtype=np.int64), np.empty(count, dtype=np.int64), np.empty(n), np.empty(n)
-    solving = np.empty(count, dtype=np.int64)
-    c_rate, c_value = am, af * gamma * dt
-    for first in range(0, count, width):  # blocks of rows small enough to stay in cache
-        nw = 0
-        for k in range(first, min(count, first + width)):
-            if not active[k]:
-                continue
+    # the block's columns
+    y0, yd0, yo, ydo = np.zeros((n, width)), np.zeros((n, width)), np.zeros((n, width)), np.zeros((n, width))
+    yaf, ydam, r, cs, dx = np.zeros((n, width)), np.zeros((n, width)), np.zeros((n, width)), np.zeros((n, width)), \
+        np.zeros((n, width))
+    zero_out, ignored, zero = np.zeros((n, width), dtype=np.bool_), np.zeros((n, width), dtype=np.bool_), \
+        np.zeros((n, width))
+    lv, pv, val, acc = np.zeros((nlin, width)), np.zeros((npar, width)), np.zeros((max_regs, width)), np.zeros(width)
+    previous = np.zeros(width)
+    live, moving, converged = np.zeros(width, dtype=np.bool_), np.zeros(width, dtype=np.bool_), np.zeros(count, dtype=np.bool_)
+    iterations = np.zeros(count, dtype=np.int64)
+    # one row's vectors, for the steps taken row by row
+    ya, yda, ck, zk, xk, lu_k = np.empty(n), np.empty(n), np.empty(n), np.zeros(n, dtype=np.bool_), np.empty(n), \
+        np.empty(nval)
+    r_last, fy, fyd = np.zeros((count, n)), np.empty(n), np.empty(n)
+    c_rate, c_value, gdt = am, af * gamma * dt, gamma * dt
+    for first in range(0, count, width):
+        lu = blocks[first // width]
+        rows = min(width, count - first)
+        for w in range(width):
+            k = first + w
+            live[w], previous[w] = False, np.inf
+            if w >= rows or not active[k]:
+                continue  # its columns keep what they held (zeros, or another row's)
+            live[w] = True
+            fill_series(t, params[k], s_idx, s_f[k], s_data[k])
             for j in range(n):
+                y0[j, w], yd0[j, w], cs[j, w] = y[k, j], ydot[k, j], c[k, j]
+            for e in range(nlin):
+                lv[e, w] = lin_val[k, e]
+            for e in range(npar):
+                pv[e, w] = params[k, e]
+        _tapes_block(zero, zero, meta, tapes, consts, pv, cols, eq_rows, outs, zeros, 1, cs, ignored, val)
+        for j in range(n):
+            for w in range(width):
                 if exact:
-                    ydot_out[k, j] = ydot[k, j] * (1.0 - 1.0 / gamma)
-                    y_out[k, j] = y[k, j]
+                    ydo[j, w] = yd0[j, w] * (1.0 - 1.0 / gamma)
+                    yo[j, w] = y0[j, w]
                 else:
-                    ydot_out[k, j] = ydot[k, j]
-                    y_out[k, j] = y[k, j] + dt * ydot[k, j]
-            work[nw] = k
-            nw += 1
-        _offsets_rows(work, nw, c, meta, tapes, consts, params, cols, eq_rows, outs, zeros, t, s_idx, s_f, s_data, cs, zero,
-                      ignored, val, yl, ydl)
+                    ydo[j, w] = yd0[j, w]
+                    yo[j, w] = y0[j, w] + dt * yd0[j, w]
         for i in range(max_iter):
-            nb = 0
-            for w in range(nw):
-                k = work[w]
-                for j in range(n):
-                    y_af[k, j] = y[k, j] + (y_out[k, j] - y[k, j]) * af
-                    ydot_am[k, j] = ydot[k, j] + (ydot_out[k, j] - ydot[k, j]) * am
-                if not ((exact or stale[k]) and not (exact and i == last_iterations[k])):
-                    batch[nb] = k
-                    nb += 1
-            _residual_rows(batch, nb, y_af, ydot_am, cs, lin_ptr, lin_idx, lin_val, meta, tapes, consts, params, cols,
-                           eq_rows, outs, zeros, zero_out, r, val, yl, ydl)
-            left = 0
-            for w in range(nw):
-                k = work[w]
+            for j in range(n):
+                for w in range(width):
+                    yaf[j, w] = y0[j, w] + (yo[j, w] - y0[j, w]) * af
+                    ydam[j, w] = yd0[j, w] + (ydo[j, w] - yd0[j, w]) * am
+            batched = False
+            for w in range(width):
+                if live[w]:
+                    k = first + w
+                    batched = batched or not ((exact or stale[k]) and not (exact and i == last_iterations[k]))
+            if batched:
+                _residual_block(yaf, ydam, cs, lin_ptr, lin_idx, lv, meta, tapes, consts, pv, cols, eq_rows, outs, zeros,
+                                zero_out, r, val, acc)
+            any_moving = False
+            for w in range(width):
+                moving[w] = False
+                if not live[w]:
+                    continue
+                k = first + w
                 must_factor = exact or stale[k]
                 with_jac = must_factor and not (exact and i == last_iterations[k])
                 if with_jac:  # this row's residual and Jacobian from one pass, alone
+                    ya[:], yda[:], ck[:] = yaf[:, w], ydam[:, w], cs[:, w]
                     if ws[0].shape[0] == 0:
                         ws = _structure(n, lin_rows, lin_cols, meta, tapes, cols, eq_rows, outs)
                     _start_jacobian(ws, lin_rows, lin_cols, lin_dE[k], lin_dF[k], c_rate, c_value)
-                    r[k] = _residual(y_af[k], ydot_am[k], cs[k], lin_dense[k], lin_ptr, lin_idx, lin_val[k], meta, tapes,
-                                     consts, params[k], cols, eq_rows, outs, zeros, zero_out[k], ws[0], c_rate, c_value, True,
-                                     tw)
-                norm, finite = 0.0, True
+                    r[:, w] = _residual(ya, yda, ck, lin_dense[k], lin_ptr, lin_idx, lin_val[k], meta, tapes, consts,
+                                        params[k], cols, eq_rows, outs, zeros, zk, ws[0], c_rate, c_value, True, tw)
+                    zero_out[:, w] = zk
+                nrm, fin = 0.0, True
                 for j in range(n):
-                    a = abs(r[k, j])
+                    a = abs(r[j, w])
                     if not a < np.inf:
-                        finite = False
-                    elif a > norm:
-                        norm = a
-                if finite and norm < atol:
-                    converged[k], iterations[k] = True, i
+                        fin = False
+                    elif a > nrm:
+                        nrm = a
+                if fin and nrm < atol:
+                    converged[k], iterations[k], live[w] = True, i, False
                     continue
-                if not finite or i == max_iter - 1:
-                    iterations[k] = i + 1
+                if not fin or i == max_iter - 1:
+                    iterations[k], live[w] = i + 1, False
+                    r_last[k] = r[:, w]
                     continue
-                slow = general and (norm > stall_ratio * previous[k] or (i == 0 and last_iterations[k] > slow_step))
+                slow = general and (nrm > stall_ratio * previous[w] or (i == 0 and last_iterations[k] > slow_step))
                 if must_factor or slow:
-                    if not with_jac:
+                    if not with_jac:  # the Jacobian at this iterate: a pass again, alone
+                        ya[:], yda[:], ck[:] = yaf[:, w], ydam[:, w], cs[:, w]
                         if ws[0].shape[0] == 0:
                             ws = _structure(n, lin_rows, lin_cols, meta, tapes, cols, eq_rows, outs)
                         _start_jacobian(ws, lin_rows, lin_cols, lin_dE[k], lin_dF[k], c_rate, c_value)
-                        _residual(y_af[k], ydot_am[k], cs[k], lin_dense[k], lin_ptr, lin_idx, lin_val[k], meta, tapes, consts,
-                                  params[k], cols, eq_rows, outs, zeros, zero_out[k], ws[0], c_rate, c_value, True, tw)
-                    _lu_factor(ws, lu[k], piv[k], pat_ptr[k], pat_idx[k], prefer)
+                        _residual(ya, yda, ck, lin_dense[k], lin_ptr, lin_idx, lin_val[k], meta, tapes, consts, params[k],
+                                  cols, eq_rows, outs, zeros, zk, ws[0], c_rate, c_value, True, tw)
+                    _lu_factor(ws, lu_k, piv[k], pat_ptr[k], pat_idx[k], prefer)
+                    lu[:, w] = lu_k
                     shared[k] = _same_pattern(piv[k], pat_ptr[k], pat_idx[k], ref_piv, ref_ptr, ref_idx)
                     stale[k] = False
-                previous[k] = norm
-                if shared[k]:
-                    for j in range(n):
-                        dx[j, left] = -r[k, j]
-                else:
-                    for j in range(n):
-                        dydot[j] = -r[k, j]
-                    _lu_solve(lu[k], piv[k], dydot, pat_ptr[k], pat_idx[k])
-                    for j in range(n):
-                        dx[j, left] = dydot[j]
-                work[left] = k
-                left += 1
-            ns = 0
-            for w in range(left):
-                if shared[work[w]]:
-                    solving[ns] = work[w]
-                    ns += 1
-            if ns == left:
-                _lu_solve_rows(lu, work, left, dx, ref_piv, ref_ptr, ref_idx)
-            elif ns:  # the rows of the reference pattern apart (rare: a row pivoted otherwise)
-                sub = np.empty((n, ns))
-                m = 0
-                for w in range(left):
-                    if shared[work[w]]:
-                        sub[:, m] = dx[:, w]
-                        m += 1
-                _lu_solve_rows(lu, solving, ns, sub, ref_piv, ref_ptr, ref_idx)
-                m = 0
-                for w in range(left):
-                    if shared[work[w]]:
-                        dx[:, w] = sub[:, m]
-                        m += 1
-            for w in range(left):
-                k = work[w]
-                for j in range(n):
-                    if zero_out[k, j]:
-                        y_out[k, j] = 0.0
-                for j in range(n):
-                    ydot_out[k, j] += dx[j, w]
-                    y_out[k, j] += dx[j, w] * (gamma * dt)
-            nw = left
-            if nw == 0:
+                previous[w] = nrm
+                moving[w], any_moving = True, True
+            if not any_moving:
                 break
-    for k in range(count):
-        if not active[k]:
-            continue
-        if not converged[k] and not exact:  # once more with exact Newton, as GeneralizedAlpha._step_on
-            status, its, factorisations, ws = _newton(
-                y[k], ydot[k], c[k], lin_dense[k], lin_ptr, lin_idx, lin_val[k], lin_rows, lin_cols, lin_dE[k],
-                lin_dF[k], meta, tapes, consts, params[k], cols, eq_rows, outs, zeros, max_regs, max_local, t, s_idx,
-                s_f[k], s_data[k], am, af, gamma, dt, atol, max_iter, True, stale[k], last_iterations[k], stall_ratio,
-                slow_step, general, lu[k], piv[k], pat_ptr[k], pat_idx[k], y_out[k], ydot_out[k], r[k], fy, fyd, ws,
-                tw)
-            if factorisations:
-                stale[k] = False
-                shared[k] = _same_pattern(piv[k], pat_ptr[k], pat_idx[k], ref_piv, ref_ptr, ref_idx)
-            converged[k], iterations[k] = status == CONVERGED, its
-        if converged[k]:
-            last_iterations[k] = iterations[k]
-            y[k, :] = y_out[k]
-            ydot[k, :] = ydot_out[k]
-            continue
-        active[k] = False
-        worst, largest, norm, finite = 0, -1.0, 0.0, False
-        for j in range(n):
-            a = abs(r[k, j])
-            if a != a:
-                norm = np.nan
+            for j in range(n):
+                for w in range(width):
+                    dx[j, w] = -r[j, w]
+            _lu_solve_block(lu, dx, ref_piv, ref_ptr, ref_idx)
+            for w in range(width):
+                k = first + w
+                if moving[w] and not shared[k]:  # factors of another pattern: alone
+                    xk[:], lu_k[:] = -r[:, w], lu[:, w]
+                    _lu_solve(lu_k, piv[k], xk, pat_ptr[k], pat_idx[k])
+                    dx[:, w] = xk
+            for j in range(n):
+                for w in range(width):
+                    if moving[w]:
+                        if zero_out[j, w]:
+                            yo[j, w] = 0.0
+                        ydo[j, w] += dx[j, w]
+                        yo[j, w] += dx[j, w] * gdt
+        for w in range(min(width, count - first)):
+            k = first + w
+            if not active[k]:
                 continue
-            finite = finite or a < np.inf
-            if a > largest:
-                worst, largest = j, a
-            if a > norm:
-                norm = a
-        failure[k, 0], failure[k, 1], failure[k, 2] = worst if finite else 0, norm, iterations[k]
+            if not converged[k] and not exact:  # once more with exact Newton, as GeneralizedAlpha._step_on
+                lu_k[:] = lu[:, w]
+                status, its, factorisations, ws = _newton(
+                    y[k], ydot[k], c[k], lin_dense[k], lin_ptr, lin_idx, lin_val[k], lin_rows, lin_cols, lin_dE[k],
+                    lin_dF[k], meta, tapes, consts, params[k], cols, eq_rows, outs, zeros, max_regs, max_local, t, s_idx,
+                    s_f[k], s_data[k], am, af, gamma, dt, atol, max_iter, True, stale[k], last_iterations[k], stall_ratio,
+                    slow_step, general, lu_k, piv[k], pat_ptr[k], pat_idx[k], ya, yda, r_last[k], fy, fyd, ws, tw)
+                if factorisations:
+                    lu[:, w] = lu_k
+                    stale[k] = False
+                    shared[k] = _same_pattern(piv[k], pat_ptr[k], pat_idx[k], ref_piv, ref_ptr, ref_idx)
+                converged[k], iterations[k] = status == CONVERGED, its
+                if converged[k]:
+                    yo[:, w], ydo[:, w] = ya, yda
+            if converged[k]:
+                last_iterations[k] = iterations[k]
+                y[k, :] = yo[:, w]
+                ydot[k, :] = ydo[:, w]
+                continue
+            active[k] = False
+            worst, largest, nrm, fin = 0, -1.0, 0.0, False
+            for j in range(n):
+                a = abs(r_last[k, j])
+                if a != a:
+                    nrm = np.nan
+                    continue
+                fin = fin or a < np.inf
+                if a > largest:
+                    worst, largest = j, a
+                if a > nrm:
+                    nrm = a
+            failure[k, 0], failure[k, 1], failure[k, 2] = worst if fin else 0, nrm, iterations[k]
