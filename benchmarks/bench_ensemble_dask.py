@@ -28,6 +28,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 import rom2fmu.ensemble as ens  # noqa: E402
+from rom2fmu.ensemble.cluster import local_cluster  # noqa: E402
 from rom2fmu.pipeline import as_network  # noqa: E402
 from testkit.trees import binary_tree  # noqa: E402
 
@@ -56,7 +57,6 @@ def main() -> None:
     parser.add_argument("--pts", type=int, default=200)
     parser.add_argument("--overhead-chunks", type=int, default=200)
     args = parser.parse_args()
-    import distributed
 
     print(f"load before: {' '.join(f'{x:.2f}' for x in os.getloadavg())} ({os.cpu_count()} cores)")
     net = as_network(binary_tree(args.depth, outlets="RCR", pts_per_cycle=args.pts, cycles=2))
@@ -65,8 +65,7 @@ def main() -> None:
     here, t_here = timed(lambda: ens.ensemble(net, design, chunk_size=args.chunk))
     walls, results = {}, {}
     for workers in (1, 2):
-        with distributed.LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                      dashboard_address=":0") as cluster, distributed.Client(cluster) as client:
+        with local_cluster(workers) as client:  # as `rom2fmu ensemble --scheduler local` makes it
             warm = ens.make_design(net, ["INFLOW.scale=uniform(0.8,1.2)"], n=workers * args.chunk, seed=2)
             ens.ensemble(net, warm, chunk_size=args.chunk, executor=client)
             results[workers], walls[workers] = timed(lambda c=client: ens.ensemble(net, design, chunk_size=args.chunk,

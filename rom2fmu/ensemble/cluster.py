@@ -80,11 +80,25 @@ def executor_for(scheduler: str | None = "local", scheduler_file: str | os.PathL
             log.info("ensemble: Dask is not installed (pip install 'rom2fmu[ensemble]'); the chunks run in this process")
         yield None
         return
-    distributed = _distributed()
     n_workers = min(n_workers, chunks) if chunks else n_workers
     log.info("ensemble: a local Dask cluster of %d worker processes", n_workers)
-    with distributed.LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
-                                  dashboard_address=":0") as cluster, distributed.Client(cluster) as client:
+    with local_cluster(n_workers) as client:
+        yield client
+
+
+@contextlib.contextmanager
+def local_cluster(n_workers: int) -> Iterator[Any]:
+    """A client of a ``LocalCluster`` of ``n_workers`` single-threaded worker processes, closed
+    on exit. Its workers run without Dask's statistical profiler: it samples the task's stack
+    every 10 ms and took a third of a compiled chunk's time here (a 31-vessel tree's chunk of
+    32 rows: 0.16 s against 0.11 s with it off and 0.13 s in this process). A cluster of your
+    own keeps its configuration (``distributed.worker.profile.enabled``)."""
+    import dask  # noqa: PLC0415 - with Dask only
+
+    distributed = _distributed()
+    with dask.config.set({"distributed.worker.profile.enabled": False}), \
+            distributed.LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
+                                     dashboard_address=":0") as cluster, distributed.Client(cluster) as client:
         yield client
 
 

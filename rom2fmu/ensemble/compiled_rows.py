@@ -180,37 +180,37 @@ def _network_pivots(sim: Simulator, compiled: "CompiledNetwork", steady: bool) -
 
 
 class _Stepper:
-    """One generalized-alpha step of all rows (the integrator's coefficients, the network's
+    """Generalized-alpha steps of all rows (the integrator's coefficients, the network's
     flags, its preferred pivots in each mode: made before any row's values are set)."""
 
     def __init__(self, sim: Simulator, compiled: "CompiledNetwork") -> None:
         ga, asm = sim.integrator, sim.assembly
-        self.kernel = compiled.kernels.rows_step
+        self.kernel = compiled.kernels.rows_steps
         self.prefer = {steady: _network_pivots(sim, compiled, steady) for steady in (True, False)}
         self.coefficients = (ga.alpha_m, ga.alpha_f, ga.gamma)
         self.settings = (ga.atol, ga.max_iter, asm.exact_newton)
         self.general = bool(asm.general)
-        self.compiled = False  # whether a step ran (the first one compiles, or loads numba's cache)
 
-    def step(self, rows: _Rows, arguments: list, t: float, dt: float, steady: bool) -> None:
-        """Advance every active row from ``t`` by ``dt`` [s] (in steady mode or not); rows that
-        fail get ``failed_at`` = t."""
-        active = int(rows.active.sum())
+    def run(self, rows: _Rows, arguments: list, starts: np.ndarray, dt: float, steady: bool,
+            keep: tuple[int, np.ndarray, np.ndarray] | None = None) -> None:
+        """Advance every active row by steps of ``dt`` [s] from the times ``starts`` (in steady
+        mode or not); rows that fail get ``failed_at`` = the start of the failing step. With
+        ``keep`` = (m0, columns, out): out[m - m0, k] = unknowns ``columns`` of row k after
+        step m >= m0."""
         am, af, gamma = self.coefficients
         atol, max_iter, exact = self.settings
+        m0, columns, out = keep if keep is not None else (starts.size, np.zeros(0, dtype=np.int64), np.zeros((0, 0, 0)))
+        failed_step = np.full(rows.y.shape[0], -1, dtype=np.int64)
         try:
-            self.kernel(rows.active, rows.y, rows.ydot, *arguments[:_TIME], t + af * dt, *arguments[_TIME + 1:], am, af,
-                        gamma, dt, atol, max_iter, exact, rows.stale, rows.last_iterations, _STALL_RATIO, _SLOW_STEP,
+            self.kernel(rows.active, rows.y, rows.ydot, *arguments[:_TIME], starts + af * dt, *arguments[_TIME + 1:], am,
+                        af, gamma, dt, atol, max_iter, exact, rows.stale, rows.last_iterations, _STALL_RATIO, _SLOW_STEP,
                         self.general, rows.blocks, rows.piv, rows.pat_ptr, rows.pat_idx, self.prefer[steady], rows.shared,
-                        rows.ref_piv, rows.ref_ptr, rows.ref_idx, rows.failure)
-        except Exception as err:
-            if self.compiled:
-                raise
+                        rows.ref_piv, rows.ref_ptr, rows.ref_idx, rows.failure, failed_step, m0, columns, out)
+        except Exception as err:  # a kernel that does not compile fails before its first step
             log.warning("the compiled ensemble step failed (%s: %s); running the rows as copies", type(err).__name__, err)
             raise Unavailable("the compiled ensemble step does not compile") from None
-        self.compiled = True
-        if int(rows.active.sum()) != active:
-            rows.failed_at[~rows.active & np.isnan(rows.failed_at)] = t
+        now = failed_step >= 0
+        rows.failed_at[now] = starts[failed_step[now]]
 
 
 def solve_rows(network: Network, rows: list[dict[ParameterRef, float]], waveforms: bool):
@@ -259,8 +259,7 @@ def _solve_pass(sim: Simulator, compiled: "CompiledNetwork", values: _RowValues,
         if steady:
             arguments = _stack(per_mode[True])
             dt = sim.period * STEADY_FRACTION
-            for i in range(STEADY_STEPS):
-                stepper.step(state, arguments, dt * i, dt, True)
+            stepper.run(state, arguments, np.array([dt * i for i in range(STEADY_STEPS)]), dt, True)
             state.invalidate()
         if with_initial:  # each row's initial state after its steady start (as Simulator.initialize)
             per_mode[False] = []
@@ -292,16 +291,17 @@ def _solve_pass(sim: Simulator, compiled: "CompiledNetwork", values: _RowValues,
 
 def _last_cycle(sim: Simulator, state: _Rows, stepper: _Stepper, arguments: list, cols: np.ndarray) -> np.ndarray:
     """The unknowns ``cols`` (caps, 2) of every row at the time points of the last cycle:
-    (points, rows, caps, 2); steps as ``batch.last_cycle``."""
+    (points, rows, caps, 2); steps as ``batch.last_cycle`` (its clock: step i starts at
+    (i - 1) dt)."""
     sp = sim.network.simulation_parameters
     pts = sp.number_of_time_pts_per_cardiac_cycle
     num_steps = (pts - 1) * sp.number_of_cardiac_cycles + 1
     start_last = num_steps - pts
-    kept = np.empty((pts, state.y.shape[0]) + cols.shape)
+    count = state.y.shape[0]
+    kept = np.empty((pts, count, cols.size))
     if start_last == 0:
-        kept[0] = state.y[:, cols]
-    for i in range(1, num_steps):
-        stepper.step(state, arguments, sim.dt * (i - 1), sim.dt, False)
-        if i >= start_last:
-            kept[i - start_last] = state.y[:, cols]
-    return kept
+        kept[0] = state.y[:, cols.ravel()]
+    first = 1 if start_last == 0 else 0  # the first kept point that a step gives
+    stepper.run(state, arguments, np.array([sim.dt * (i - 1) for i in range(1, num_steps)]), sim.dt, False,
+                (max(start_last - 1, 0), cols.ravel().astype(np.int64), kept[first:]))
+    return kept.reshape((pts, count) + cols.shape)

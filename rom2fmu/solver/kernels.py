@@ -833,12 +833,14 @@ def _same_pattern(piv, ptr, idx, ref_piv, ref_ptr, ref_idx):
     return True
 
 
-@njit(cache=True, error_model="numpy")
-def rows_step(active, y, ydot, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF,
-              meta, tapes, consts, params, cols, eq_rows, outs, zeros, max_regs, max_local, t, s_idx, s_f, s_data,
-              am, af, gamma, dt, atol, max_iter, exact, stale, last_iterations, stall_ratio, slow_step, general,
-              blocks, piv, pat_ptr, pat_idx, prefer, shared, ref_piv, ref_ptr, ref_idx, failure):
-    """One generalized-alpha step of every active row k of an ensemble of one network.
+@njit(cache=True, error_model="numpy", nogil=True)  # a Dask worker's event loop runs on meanwhile
+def rows_steps(active, y, ydot, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF,
+               meta, tapes, consts, params, cols, eq_rows, outs, zeros, max_regs, max_local, t_evals, s_idx, s_f, s_data,
+               am, af, gamma, dt, atol, max_iter, exact, stale, last_iterations, stall_ratio, slow_step, general,
+               blocks, piv, pat_ptr, pat_idx, prefer, shared, ref_piv, ref_ptr, ref_idx, failure, failed_step,
+               keep_from, keep_cols, kept):
+    """Generalized-alpha steps of ``dt`` of every active row k of an ensemble of one network,
+    step m evaluated at ``t_evals[m]``.
 
     Row k's arrays are index k of the stacked ones (``y``, ``ydot``, ``c``, ``lin_dense``,
     ``lin_val``, ``lin_dE``, ``lin_dF``, ``params``, ``s_f``, ``s_data``, ``stale``,
@@ -858,9 +860,11 @@ def rows_step(active, y, ydot, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows
     pivots partially: the rows differ from their single runs by rounding, within
     svZeroDSolver's 1e-7 rule), so a row's bits depend on no other row.
 
-    The new state replaces ``y[k]``, ``ydot[k]``. A row that still diverges keeps its state,
-    becomes inactive and gets ``failure[k]`` = (row of the largest finite |residual| (0 if
-    none), the largest |residual| (NaN if one is), iterations)."""
+    The new state replaces ``y[k]``, ``ydot[k]``; after step m >= ``keep_from``,
+    ``kept[m - keep_from, k]`` = ``y[k, keep_cols]``. A row that diverges keeps its state,
+    becomes inactive and gets ``failed_step[k]`` = m and ``failure[k]`` = (row of the largest
+    finite |residual| (0 if none), the largest |residual| (NaN if one is), iterations). The
+    buffers are made once for all the steps."""
     count, n = y.shape
     width, nval, nlin, npar = blocks.shape[2], blocks.shape[1], lin_val.shape[1], params.shape[1]
     ws, tw = _no_structure(), _scratch(n, max_regs, max_local)
@@ -878,6 +882,35 @@ def rows_step(active, y, ydot, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows
     ya, yda, ck, zk, xk, lu_k = np.empty(n), np.empty(n), np.empty(n), np.zeros(n, dtype=np.bool_), np.empty(n), \
         np.empty(nval)
     r_last, fy, fyd = np.zeros((count, n)), np.empty(n), np.empty(n)
+    for m in range(t_evals.size):
+        t = t_evals[m]
+        converged[:] = False
+        ws = _rows_step(active, y, ydot, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF,
+                        meta, tapes, consts, params, cols, eq_rows, outs, zeros, max_regs, max_local, t, s_idx, s_f,
+                        s_data, am, af, gamma, dt, atol, max_iter, exact, stale, last_iterations, stall_ratio, slow_step,
+                        general, blocks, piv, pat_ptr, pat_idx, prefer, shared, ref_piv, ref_ptr, ref_idx, failure,
+                        (y0, yd0, yo, ydo, yaf, ydam, r, cs, dx, zero_out, ignored, zero, lv, pv, val, acc, previous,
+                         live, moving, converged, iterations, ya, yda, ck, zk, xk, lu_k, r_last, fy, fyd), ws, tw)
+        for k in range(count):
+            if not active[k] and failed_step[k] < 0:
+                failed_step[k] = m
+        if m >= keep_from:
+            for k in range(count):
+                for q in range(keep_cols.size):
+                    kept[m - keep_from, k, q] = y[k, keep_cols[q]]
+
+
+@njit(cache=True, error_model="numpy")
+def _rows_step(active, y, ydot, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF,
+               meta, tapes, consts, params, cols, eq_rows, outs, zeros, max_regs, max_local, t, s_idx, s_f, s_data,
+               am, af, gamma, dt, atol, max_iter, exact, stale, last_iterations, stall_ratio, slow_step, general,
+               blocks, piv, pat_ptr, pat_idx, prefer, shared, ref_piv, ref_ptr, ref_idx, failure, buffers, ws, tw):
+    """One step of ``rows_steps`` at ``t`` with its ``buffers``; returns the factorisation's
+    workspace (``_structure``, built at the first factorisation)."""
+    y0, yd0, yo, ydo, yaf, ydam, r, cs, dx, zero_out, ignored, zero, lv, pv, val, acc, previous, live, moving, \
+        converged, iterations, ya, yda, ck, zk, xk, lu_k, r_last, fy, fyd = buffers
+    count, n = y.shape
+    width, nlin, npar = blocks.shape[2], lin_val.shape[1], params.shape[1]
     c_rate, c_value, gdt = am, af * gamma * dt, gamma * dt
     for first in range(0, count, width):
         lu = blocks[first // width]
@@ -1017,3 +1050,4 @@ def rows_step(active, y, ydot, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows
                 if a > nrm:
                     nrm = a
             failure[k, 0], failure[k, 1], failure[k, 2] = worst if fin else 0, nrm, iterations[k]
+    return ws
