@@ -9,9 +9,10 @@
             (submission, pickling the network and rows, the result back, as_completed).
 
 The results of (i), (ii), (iii) are checked equal to 1e-12 before any time is printed. The
-machine may be shared: the load is printed; 2 workers cannot beat 1 by more than the free cores.
+machine may be shared: the load is printed, and how much two CPU-bound processes do together
+against one (2 workers cannot beat 1 by more than that).
 
-    .venv/bin/python benchmarks/bench_ensemble_dask.py [--rows 64] [--chunk 8] [--depth 5] [--overhead-chunks 200]
+    .venv/bin/python benchmarks/bench_ensemble_dask.py [--rows 512] [--chunk 32] [--depth 5] [--overhead-chunks 200]
 """
 from __future__ import annotations
 
@@ -39,6 +40,29 @@ def timed(fn):
     return out, time.perf_counter() - start
 
 
+def _burn(_: int = 0) -> float:
+    """Seconds of a fixed pure-Python loop (the machine's parallelism check)."""
+    start = time.perf_counter()
+    total = 0
+    for i in range(10_000_000):
+        total += i
+    return time.perf_counter() - start
+
+
+def free_cores() -> float:
+    """How much more two CPU-bound processes do together than one alone (2.0 on two free
+    cores): what 2 workers can gain over 1 at best, at this moment of a shared machine."""
+    import multiprocessing  # noqa: PLC0415
+
+    with multiprocessing.get_context("spawn").Pool(2) as pool:
+        pool.map(_burn, range(2))  # started
+        alone = pool.apply(_burn)
+        start = time.perf_counter()
+        pool.map(_burn, range(2))
+        together = time.perf_counter() - start
+    return 2.0 * alone / together
+
+
 def tiny() -> dict:
     return {"simulation_parameters": {"number_of_cardiac_cycles": 1, "number_of_time_pts_per_cardiac_cycle": 2},
             "boundary_conditions": [{"bc_name": "INFLOW", "bc_type": "FLOW", "bc_values": {"Q": [1.0, 1.0], "t": [0, 1]}},
@@ -51,8 +75,8 @@ def tiny() -> dict:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--rows", type=int, default=64)
-    parser.add_argument("--chunk", type=int, default=8)
+    parser.add_argument("--rows", type=int, default=512)
+    parser.add_argument("--chunk", type=int, default=32)
     parser.add_argument("--depth", type=int, default=5, help="binary tree depth (2^depth - 1 vessels)")
     parser.add_argument("--pts", type=int, default=200)
     parser.add_argument("--overhead-chunks", type=int, default=200)
@@ -85,7 +109,8 @@ def main() -> None:
     print(f"{'where':22} {'wall s':>8} {'rows/s':>8}")
     for label, wall in (("this process", t_here), ("Dask, 1 worker", walls[1]), ("Dask, 2 workers", walls[2])):
         print(f"{label:22} {wall:8.2f} {args.rows / wall:8.1f}")
-    print(f"speed-up 2 workers / 1 worker: {walls[1] / walls[2]:.2f}x")
+    print(f"speed-up 2 workers / 1 worker: {walls[1] / walls[2]:.2f}x; two CPU-bound processes against one, "
+          f"just after: {free_cores():.2f}x (the most 2 workers can give here)")
     print(f"overhead per chunk (1-row chunks of a 1-vessel network, {args.overhead_chunks} chunks): "
           f"{1e3 * (t_dask - t_local) / args.overhead_chunks:.1f} ms (Dask {1e3 * t_dask / args.overhead_chunks:.1f} ms, "
           f"here {1e3 * t_local / args.overhead_chunks:.1f} ms a chunk)")

@@ -1,10 +1,11 @@
-"""The compiled ensemble path: a chunk's rows stepped side by side by ``kernels.rows_step``.
+"""The compiled ensemble path: a chunk's rows stepped side by side by ``kernels.rows_steps``.
 
-Each row is the network with its own parameters. Per time step one kernel call advances every
-row through the compiled Newton step of a single run (``kernels._newton``: the predictor, the
-stopping rule, its own Jacobian reused and refactorised when that run would), the rows
-iterating side by side: at each iteration the rows' residuals come from one pass over the
-blocks' tapes for all of them, and the rows whose factors share one pattern solve together.
+Each row is the network with its own parameters. One kernel call runs all the steps of a phase
+(the steady start, then the cycles) for every row, each step the compiled Newton step of a
+single run (``kernels._newton``: the predictor, the stopping rule, its own Jacobian reused and
+refactorised when that run would), the rows iterating side by side in blocks held column-wise:
+at each iteration a block's residuals come from one pass over the blocks' tapes, and its rows
+whose factors share one pattern solve together.
 The factorisations prefer the pivots of the network's own Jacobian (``_network_pivots``), so
 the rows' factors share one pattern and a row's bits do not depend on the rows beside it; a
 row differs from its single run by rounding (threshold against partial pivoting), within
@@ -144,7 +145,7 @@ def _sparse(arguments: list) -> list:
 
 
 class _Rows:
-    """The rows' state and per-row Newton data (``kernels.rows_step``'s stacked arrays)."""
+    """The rows' state and per-row Newton data (``kernels.rows_steps``'s stacked arrays)."""
 
     def __init__(self, sim: Simulator, count: int, block: int) -> None:
         n = sim.assembly.size

@@ -1,7 +1,7 @@
 """The compiled Newton step of the 0D solver (numba): the network's residual and Jacobian
 from the blocks' tapes (``trace.py``) fused with the constant part, an LU over the nonzeros
 (packed, reused while Newton converges), and the generalized-alpha update, all in one call
-per time step; and an ensemble's rows side by side (``rows_step``).
+per time step; and an ensemble's rows side by side (``rows_steps``).
 
 It follows ``GeneralizedAlpha._newton`` line by line (same predictor, same stopping rule,
 same refactorisation rule, same post-solve zeroing), so both paths give the same steps.
