@@ -38,8 +38,10 @@ CONST, Y, YDOT, ADD, SUB, MUL, DIV, POW, NEG, ABS, SQRT, TANH, EXP, LOG, COS, SI
 
 #: status codes of ``newton_step``
 CONVERGED, DIVERGED = 0, 1
-#: rows an ensemble's step iterates at once (their factors, residuals and unknowns stay in cache)
-ROWS_BLOCK = 32
+#: rows an ensemble's step iterates at once, as the columns of its arrays: each operation of a
+#: tape or a solve is decoded once for them (VMR 0104, 128 rows: 8.8 us a row-step row by row,
+#: 4.5 in blocks of 32, 4.4 of 128; blocks of 8 took 12.9)
+ROWS_BLOCK = 128
 #: a preferred pivot is kept when its |a| is at least this fraction of the column's largest
 #: (``_lu_factor``; UMFPACK's default threshold for unsymmetric matrices)
 PIVOT_TOLERANCE = 0.1
@@ -648,88 +650,94 @@ def _run_tape_block(tape, consts, cbase, params, pbase, n, i, y, ydot, cols, col
     width = val.shape[1]
     for m in range(tape.shape[0]):
         op, a, b, c = tape[m, 0], tape[m, 1], tape[m, 2], tape[m, 3]
-        out, x, z = val[m], val[a], val[b]
         if op == CONST:
             v = consts[cbase + a * n + i]
             for w in range(width):
-                out[w] = v
-        elif op == PARAM or op == Y or op == YDOT:
-            src = params[pbase + a * n + i] if op == PARAM else (y if op == Y else ydot)[cols[colb + a * n + i]]
+                val[m, w] = v
+        elif op == PARAM:
+            s = pbase + a * n + i
             for w in range(width):
-                out[w] = src[w]
+                val[m, w] = params[s, w]
+        elif op == Y:
+            s = cols[colb + a * n + i]
+            for w in range(width):
+                val[m, w] = y[s, w]
+        elif op == YDOT:
+            s = cols[colb + a * n + i]
+            for w in range(width):
+                val[m, w] = ydot[s, w]
         elif op == ADD:
             for w in range(width):
-                out[w] = x[w] + z[w]
+                val[m, w] = val[a, w] + val[b, w]
         elif op == SUB:
             for w in range(width):
-                out[w] = x[w] - z[w]
+                val[m, w] = val[a, w] - val[b, w]
         elif op == MUL:
             for w in range(width):
-                out[w] = x[w] * z[w]
+                val[m, w] = val[a, w] * val[b, w]
         elif op == DIV:
             for w in range(width):
-                out[w] = x[w] / z[w]
+                val[m, w] = val[a, w] / val[b, w]
         elif op == POW:
             for w in range(width):
-                out[w] = x[w] ** z[w]
+                val[m, w] = val[a, w] ** val[b, w]
         elif op == NEG:
             for w in range(width):
-                out[w] = -x[w]
+                val[m, w] = -val[a, w]
         elif op == ABS:
             for w in range(width):
-                out[w] = abs(x[w])
+                val[m, w] = abs(val[a, w])
         elif op == SQRT:
             for w in range(width):
-                out[w] = math.sqrt(x[w])
+                val[m, w] = math.sqrt(val[a, w])
         elif op == TANH:
             for w in range(width):
-                out[w] = math.tanh(x[w])
+                val[m, w] = math.tanh(val[a, w])
         elif op == EXP:
             for w in range(width):
-                out[w] = math.exp(x[w])
+                val[m, w] = math.exp(val[a, w])
         elif op == LOG:
             for w in range(width):
-                out[w] = math.log(x[w])
+                val[m, w] = math.log(val[a, w])
         elif op == COS:
             for w in range(width):
-                out[w] = math.cos(x[w])
+                val[m, w] = math.cos(val[a, w])
         elif op == SIN:
             for w in range(width):
-                out[w] = math.sin(x[w])
+                val[m, w] = math.sin(val[a, w])
         elif op == SIGN:
             for w in range(width):
-                out[w] = 1.0 if x[w] > 0.0 else (-1.0 if x[w] < 0.0 else 0.0)
+                val[m, w] = 1.0 if val[a, w] > 0.0 else (-1.0 if val[a, w] < 0.0 else 0.0)
         elif op == MAX:
             for w in range(width):
-                out[w] = x[w] if x[w] >= z[w] else z[w]
+                val[m, w] = val[a, w] if val[a, w] >= val[b, w] else val[b, w]
         elif op == MIN:
             for w in range(width):
-                out[w] = x[w] if x[w] <= z[w] else z[w]
+                val[m, w] = val[a, w] if val[a, w] <= val[b, w] else val[b, w]
         elif op == LT:
             for w in range(width):
-                out[w] = 1.0 if x[w] < z[w] else 0.0
+                val[m, w] = 1.0 if val[a, w] < val[b, w] else 0.0
         elif op == LE:
             for w in range(width):
-                out[w] = 1.0 if x[w] <= z[w] else 0.0
+                val[m, w] = 1.0 if val[a, w] <= val[b, w] else 0.0
         elif op == GT:
             for w in range(width):
-                out[w] = 1.0 if x[w] > z[w] else 0.0
+                val[m, w] = 1.0 if val[a, w] > val[b, w] else 0.0
         elif op == GE:
             for w in range(width):
-                out[w] = 1.0 if x[w] >= z[w] else 0.0
+                val[m, w] = 1.0 if val[a, w] >= val[b, w] else 0.0
         elif op == AND:
             for w in range(width):
-                out[w] = 1.0 if (x[w] != 0.0 and z[w] != 0.0) else 0.0
+                val[m, w] = 1.0 if (val[a, w] != 0.0 and val[b, w] != 0.0) else 0.0
         elif op == OR:
             for w in range(width):
-                out[w] = 1.0 if (x[w] != 0.0 or z[w] != 0.0) else 0.0
+                val[m, w] = 1.0 if (val[a, w] != 0.0 or val[b, w] != 0.0) else 0.0
         elif op == WHERE:
-            e = val[c]
             for w in range(width):
-                out[w] = z[w] if x[w] != 0.0 else e[w]
+                val[m, w] = val[b, w] if val[a, w] != 0.0 else val[c, w]
         else:  # DETACH
             for w in range(width):
-                out[w] = x[w]
+                val[m, w] = val[a, w]
 
 
 @njit(cache=True, error_model="numpy")
@@ -747,14 +755,14 @@ def _tapes_block(y, ydot, meta, tapes, consts, params, cols, eq_rows, outs, zero
         for i in range(ng):
             _run_tape_block(tape, consts, cb, params, meta[g, 11], ng, i, y, ydot, cols, colb, val)
             for e in range(neq):
-                dst, src = r[eq_rows[rowb + e * ng + i]], val[outs[outb + e]]
+                row, reg = eq_rows[rowb + e * ng + i], outs[outb + e]
                 for w in range(width):
-                    dst[w] += src[w]
+                    r[row, w] += val[reg, w]
             for q in range(nz):
-                switch, out = val[zeros[zb + 2 * q + 1]], zero_out[cols[colb + zeros[zb + 2 * q] * ng + i]]
+                reg, col = zeros[zb + 2 * q + 1], cols[colb + zeros[zb + 2 * q] * ng + i]
                 for w in range(width):
-                    if switch[w] < 0.5:
-                        out[w] = True
+                    if val[reg, w] < 0.5:
+                        zero_out[col, w] = True
 
 
 @njit(cache=True, error_model="numpy")
@@ -768,9 +776,12 @@ def _residual_block(y_af, ydot_am, cs, lin_ptr, lin_idx, lin_val, meta, tapes, c
             acc[w] = 0.0
         for e in range(lin_ptr[row], lin_ptr[row + 1]):
             col = lin_idx[e]
-            x, v = ydot_am[col] if col < n else y_af[col - n], lin_val[e]
-            for w in range(width):
-                acc[w] += v[w] * x[w]
+            if col < n:
+                for w in range(width):
+                    acc[w] += lin_val[e, w] * ydot_am[col, w]
+            else:
+                for w in range(width):
+                    acc[w] += lin_val[e, w] * y_af[col - n, w]
         for w in range(width):
             r[row, w] = cs[row, w] + acc[w]
             zero_out[row, w] = False
@@ -790,25 +801,20 @@ def _lu_solve_block(lu, x, piv, ptr, idx):
             for w in range(width):
                 x[k, w], x[p, w] = x[p, w], x[k, w]
     for i in range(n):
-        xi = x[i]
         for q in range(ptr[i], ptr[i + 1]):
             j = idx[q]
             if j >= i:
                 break
-            f, xj = lu[n + q], x[j]
             for w in range(width):
-                xi[w] -= f[w] * xj[w]
+                x[i, w] -= lu[n + q, w] * x[j, w]
     for i in range(n - 1, -1, -1):
-        xi = x[i]
         for q in range(ptr[i], ptr[i + 1]):
             j = idx[q]
             if j > i:
-                f, xj = lu[n + q], x[j]
                 for w in range(width):
-                    xi[w] -= f[w] * xj[w]
-        d = lu[i]
+                    x[i, w] -= lu[n + q, w] * x[j, w]
         for w in range(width):
-            xi[w] = xi[w] / d[w]
+            x[i, w] = x[i, w] / lu[i, w]
 
 
 @njit(cache=True, error_model="numpy")
@@ -868,20 +874,27 @@ def rows_steps(active, y, ydot, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_row
     count, n = y.shape
     width, nval, nlin, npar = blocks.shape[2], blocks.shape[1], lin_val.shape[1], params.shape[1]
     ws, tw = _no_structure(), _scratch(n, max_regs, max_local)
-    # the block's columns
-    y0, yd0, yo, ydo = np.zeros((n, width)), np.zeros((n, width)), np.zeros((n, width)), np.zeros((n, width))
+    # every block's rows as columns for all the steps: the state, c, the constant part, the values
+    nb = blocks.shape[0]
+    ys, ydots, cb, lvb, pvb = np.zeros((nb, n, width)), np.zeros((nb, n, width)), np.zeros((nb, n, width)), \
+        np.zeros((nb, nlin, width)), np.zeros((nb, npar, width))
+    for k in range(count):
+        b, w = k // width, k % width
+        ys[b, :, w], ydots[b, :, w], cb[b, :, w], lvb[b, :, w], pvb[b, :, w] = y[k], ydot[k], c[k], lin_val[k], params[k]
+    # a block's columns in a step
+    yo, ydo = np.zeros((n, width)), np.zeros((n, width))
     yaf, ydam, r, cs, dx = np.zeros((n, width)), np.zeros((n, width)), np.zeros((n, width)), np.zeros((n, width)), \
         np.zeros((n, width))
     zero_out, ignored, zero = np.zeros((n, width), dtype=np.bool_), np.zeros((n, width), dtype=np.bool_), \
         np.zeros((n, width))
-    lv, pv, val, acc = np.zeros((nlin, width)), np.zeros((npar, width)), np.zeros((max_regs, width)), np.zeros(width)
-    previous = np.zeros(width)
+    val, acc = np.zeros((max_regs, width)), np.zeros(width)
+    previous, norm, finite = np.zeros(width), np.zeros(width), np.zeros(width, dtype=np.bool_)
     live, moving, converged = np.zeros(width, dtype=np.bool_), np.zeros(width, dtype=np.bool_), np.zeros(count, dtype=np.bool_)
     iterations = np.zeros(count, dtype=np.int64)
     # one row's vectors, for the steps taken row by row
     ya, yda, ck, zk, xk, lu_k = np.empty(n), np.empty(n), np.empty(n), np.zeros(n, dtype=np.bool_), np.empty(n), \
         np.empty(nval)
-    r_last, fy, fyd = np.zeros((count, n)), np.empty(n), np.empty(n)
+    r_last, fy, fyd, y_k, ydot_k = np.zeros((count, n)), np.empty(n), np.empty(n), np.empty(n), np.empty(n)
     for m in range(t_evals.size):
         t = t_evals[m]
         converged[:] = False
@@ -889,15 +902,18 @@ def rows_steps(active, y, ydot, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_row
                         meta, tapes, consts, params, cols, eq_rows, outs, zeros, max_regs, max_local, t, s_idx, s_f,
                         s_data, am, af, gamma, dt, atol, max_iter, exact, stale, last_iterations, stall_ratio, slow_step,
                         general, blocks, piv, pat_ptr, pat_idx, prefer, shared, ref_piv, ref_ptr, ref_idx, failure,
-                        (y0, yd0, yo, ydo, yaf, ydam, r, cs, dx, zero_out, ignored, zero, lv, pv, val, acc, previous,
-                         live, moving, converged, iterations, ya, yda, ck, zk, xk, lu_k, r_last, fy, fyd), ws, tw)
+                        (ys, ydots, cb, lvb, pvb, yo, ydo, yaf, ydam, r, cs, dx, zero_out, ignored, zero, val, acc,
+                         previous, norm, finite, live, moving, converged, iterations, ya, yda, ck, zk, xk, lu_k, r_last,
+                         fy, fyd, y_k, ydot_k), ws, tw)
         for k in range(count):
             if not active[k] and failed_step[k] < 0:
                 failed_step[k] = m
         if m >= keep_from:
             for k in range(count):
                 for q in range(keep_cols.size):
-                    kept[m - keep_from, k, q] = y[k, keep_cols[q]]
+                    kept[m - keep_from, k, q] = ys[k // width, keep_cols[q], k % width]
+    for k in range(count):
+        y[k], ydot[k] = ys[k // width, :, k % width], ydots[k // width, :, k % width]
 
 
 @njit(cache=True, error_model="numpy")
@@ -907,27 +923,25 @@ def _rows_step(active, y, ydot, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_row
                blocks, piv, pat_ptr, pat_idx, prefer, shared, ref_piv, ref_ptr, ref_idx, failure, buffers, ws, tw):
     """One step of ``rows_steps`` at ``t`` with its ``buffers``; returns the factorisation's
     workspace (``_structure``, built at the first factorisation)."""
-    y0, yd0, yo, ydo, yaf, ydam, r, cs, dx, zero_out, ignored, zero, lv, pv, val, acc, previous, live, moving, \
-        converged, iterations, ya, yda, ck, zk, xk, lu_k, r_last, fy, fyd = buffers
+    ys, ydots, cb, lvb, pvb, yo, ydo, yaf, ydam, r, cs, dx, zero_out, ignored, zero, val, acc, previous, norm, finite, \
+        live, moving, converged, iterations, ya, yda, ck, zk, xk, lu_k, r_last, fy, fyd, y_k, ydot_k = buffers
     count, n = y.shape
-    width, nlin, npar = blocks.shape[2], lin_val.shape[1], params.shape[1]
+    width = blocks.shape[2]
     c_rate, c_value, gdt = am, af * gamma * dt, gamma * dt
     for first in range(0, count, width):
-        lu = blocks[first // width]
+        b = first // width
+        lu, y0, yd0, lv, pv = blocks[b], ys[b], ydots[b], lvb[b], pvb[b]
         rows = min(width, count - first)
         for w in range(width):
             k = first + w
             live[w], previous[w] = False, np.inf
             if w >= rows or not active[k]:
-                continue  # its columns keep what they held (zeros, or another row's)
+                continue  # its columns keep what they held (zeros, or the row's last state)
             live[w] = True
             fill_series(t, params[k], s_idx, s_f[k], s_data[k])
-            for j in range(n):
-                y0[j, w], yd0[j, w], cs[j, w] = y[k, j], ydot[k, j], c[k, j]
-            for e in range(nlin):
-                lv[e, w] = lin_val[k, e]
-            for e in range(npar):
-                pv[e, w] = params[k, e]
+            for q in range(s_idx.shape[0]):
+                pv[s_idx[q, 0], w] = params[k, s_idx[q, 0]]
+        cs[:] = cb[b]
         _tapes_block(zero, zero, meta, tapes, consts, pv, cols, eq_rows, outs, zeros, 1, cs, ignored, val)
         for j in range(n):
             for w in range(width):
@@ -950,6 +964,15 @@ def _rows_step(active, y, ydot, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_row
             if batched:
                 _residual_block(yaf, ydam, cs, lin_ptr, lin_idx, lv, meta, tapes, consts, pv, cols, eq_rows, outs, zeros,
                                 zero_out, r, val, acc)
+            for w in range(width):
+                norm[w], finite[w] = 0.0, True
+            for j in range(n):
+                for w in range(width):
+                    a = abs(r[j, w])
+                    if not a < np.inf:
+                        finite[w] = False
+                    elif a > norm[w]:
+                        norm[w] = a
             any_moving = False
             for w in range(width):
                 moving[w] = False
@@ -966,13 +989,14 @@ def _rows_step(active, y, ydot, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_row
                     r[:, w] = _residual(ya, yda, ck, lin_dense[k], lin_ptr, lin_idx, lin_val[k], meta, tapes, consts,
                                         params[k], cols, eq_rows, outs, zeros, zk, ws[0], c_rate, c_value, True, tw)
                     zero_out[:, w] = zk
-                nrm, fin = 0.0, True
-                for j in range(n):
-                    a = abs(r[j, w])
-                    if not a < np.inf:
-                        fin = False
-                    elif a > nrm:
-                        nrm = a
+                    norm[w], finite[w] = 0.0, True
+                    for j in range(n):
+                        a = abs(r[j, w])
+                        if not a < np.inf:
+                            finite[w] = False
+                        elif a > norm[w]:
+                            norm[w] = a
+                nrm, fin = norm[w], finite[w]
                 if fin and nrm < atol:
                     converged[k], iterations[k], live[w] = True, i, False
                     continue
@@ -1019,9 +1043,9 @@ def _rows_step(active, y, ydot, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_row
             if not active[k]:
                 continue
             if not converged[k] and not exact:  # once more with exact Newton, as GeneralizedAlpha._step_on
-                lu_k[:] = lu[:, w]
+                lu_k[:], y_k[:], ydot_k[:] = lu[:, w], y0[:, w], yd0[:, w]
                 status, its, factorisations, ws = _newton(
-                    y[k], ydot[k], c[k], lin_dense[k], lin_ptr, lin_idx, lin_val[k], lin_rows, lin_cols, lin_dE[k],
+                    y_k, ydot_k, c[k], lin_dense[k], lin_ptr, lin_idx, lin_val[k], lin_rows, lin_cols, lin_dE[k],
                     lin_dF[k], meta, tapes, consts, params[k], cols, eq_rows, outs, zeros, max_regs, max_local, t, s_idx,
                     s_f[k], s_data[k], am, af, gamma, dt, atol, max_iter, True, stale[k], last_iterations[k], stall_ratio,
                     slow_step, general, lu_k, piv[k], pat_ptr[k], pat_idx[k], ya, yda, r_last[k], fy, fyd, ws, tw)
@@ -1034,8 +1058,6 @@ def _rows_step(active, y, ydot, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_row
                     yo[:, w], ydo[:, w] = ya, yda
             if converged[k]:
                 last_iterations[k] = iterations[k]
-                y[k, :] = yo[:, w]
-                ydot[k, :] = ydo[:, w]
                 continue
             active[k] = False
             worst, largest, nrm, fin = 0, -1.0, 0.0, False
@@ -1050,4 +1072,8 @@ def _rows_step(active, y, ydot, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_row
                 if a > nrm:
                     nrm = a
             failure[k, 0], failure[k, 1], failure[k, 2] = worst if fin else 0, nrm, iterations[k]
+        for j in range(n):  # the converged rows' new state
+            for w in range(rows):
+                if converged[first + w]:
+                    y0[j, w], yd0[j, w] = yo[j, w], ydo[j, w]
     return ws
