@@ -650,6 +650,7 @@ def _run_tape_block(tape, consts, cbase, params, pbase, n, i, y, ydot, cols, col
     width = val.shape[1]
     for m in range(tape.shape[0]):
         op, a, b, c = tape[m, 0], tape[m, 1], tape[m, 2], tape[m, 3]
+        # a loop over the rows per operation, the branch outside it: each loop vectorises
         if op == CONST:
             v = consts[cbase + a * n + i]
             for w in range(width):
