@@ -39,8 +39,8 @@ CONST, Y, YDOT, ADD, SUB, MUL, DIV, POW, NEG, ABS, SQRT, TANH, EXP, LOG, COS, SI
 #: status codes of ``newton_step``
 CONVERGED, DIVERGED = 0, 1
 #: rows an ensemble's step iterates at once, as the columns of its arrays: each operation of a
-#: tape or a solve is decoded once for them (VMR 0104, 128 rows: 8.8 us a row-step row by row,
-#: 4.5 in blocks of 32, 4.4 of 128; blocks of 8 took 12.9)
+#: tape or a solve is decoded once for them (VMR 0104, 128 rows: 4.5 us a row-step in blocks of
+#: 32, 4.4 in one of 128)
 ROWS_BLOCK = 128
 #: a preferred pivot is kept when its |a| is at least this fraction of the column's largest
 #: (``_lu_factor``; UMFPACK's default threshold for unsymmetric matrices)
