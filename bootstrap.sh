@@ -29,10 +29,12 @@ if [ ! -x .venv/bin/python ]; then
 fi
 .venv/bin/python -m pip install --quiet --upgrade pip
 .venv/bin/python -m pip install --quiet -e '.[test]'
-# numba compiles the Newton step's kernels once into its cache (about a minute), so that the
-# first run of a network with stenoses, valves or chambers does not; a failure is not fatal
+# numba compiles the Newton step's kernels, and the ensemble's, once into its cache (about a
+# minute each), so that the first run of a network with stenoses, valves or chambers, and the
+# first ensemble, do not; a failure is not fatal
 echo "bootstrap: compiling the solver's kernels (once)"
 .venv/bin/python -m rom2fmu.solver.warm_up || true
+.venv/bin/python -m rom2fmu.ensemble.warm_up || true
 
 if [ "${1:-}" != "--no-demo" ]; then
     mkdir -p out

@@ -84,3 +84,12 @@ def test_a_row_making_a_linear_vessel_nonlinear_goes_to_the_copies_path():
     result = rom2fmu.ensemble(config, frame)
     for i in range(2):
         assert_rule(result, i, cap_summaries(config, rom2fmu.simulate(with_row(config, frame.iloc[i].to_dict()))))
+
+
+def test_the_install_warm_up_compiles_the_compiled_rows(capsys):
+    """``bootstrap.sh`` runs it so that a user's first ensemble does not compile the kernel:
+    it must take the compiled rows (1 when it cannot), not the copies."""
+    from rom2fmu.ensemble import warm_up
+
+    assert warm_up.main() == 0
+    assert "the ensemble's kernel is in numba's cache" in capsys.readouterr().out

@@ -1,11 +1,12 @@
 """Compile the solver's numba kernels into numba's cache once, at installation.
 
 ``python -m rom2fmu.solver.warm_up`` (``bootstrap.sh`` runs it) takes a few steps of a
-one-vessel network with a stenosis on the compiled path, one at a time (the FMU's and the
-ensemble's calls) and in runs (``simulate``'s), so that a user's first compiled run loads the
+one-vessel network with a stenosis on the compiled path, one at a time (the FMU's calls) and
+in runs (``simulate``'s), so that a user's first compiled run loads the
 kernels (about a second) instead of compiling them (about a minute). The kernels' argument
 types are the same for every network, so one tiny network compiles what all of them use.
-An FMU's copy of the solver has its own cache (``kernel_cache.py``), filled at its first start.
+An FMU's copy of the solver has its own cache (``kernel_cache.py``), filled at its first start;
+the ensemble's kernel has its warm-up in ``rom2fmu.ensemble.warm_up``.
 """
 from __future__ import annotations
 
@@ -18,7 +19,8 @@ from ..network.svzerod_reader import network_from_dict
 from .compiled import compiled_unavailable
 from .simulator import Simulator
 
-_STENOSED_VESSEL = {
+#: the network whose few steps compile the kernels (the ensemble's warm-up runs it too)
+STENOSED_VESSEL = {
     "boundary_conditions": [
         {"bc_name": "INFLOW", "bc_type": "FLOW", "bc_values": {"Q": [5.0, 6.0, 5.0], "t": [0.0, 0.5, 1.0]}},
         {"bc_name": "OUT", "bc_type": "RESISTANCE", "bc_values": {"Pd": 100.0, "R": 100.0}},
@@ -35,12 +37,12 @@ _STENOSED_VESSEL = {
 def main() -> int:
     """Compile (or load) the kernels; 0 when they ran, 1 when numba cannot run here."""
     start = time.perf_counter()
-    sim = Simulator(network_from_dict(_STENOSED_VESSEL, "<warm-up network>"), backend="numpy")
+    sim = Simulator(network_from_dict(STENOSED_VESSEL, "<warm-up network>"), backend="numpy")
     reason = compiled_unavailable(sim.assembly)
     if reason is not None:
         print(f"rom2fmu: the compiled solver cannot run here ({reason}); runs take the numpy path", file=sys.stderr)
         return 1
-    sim = Simulator(network_from_dict(_STENOSED_VESSEL, "<warm-up network>"), backend="numba")
+    sim = Simulator(network_from_dict(STENOSED_VESSEL, "<warm-up network>"), backend="numba")
     sim.initialize()
     sim.step()
     sim.run_steps(sim.t + sim.dt * np.arange(1, 4, dtype=float))
