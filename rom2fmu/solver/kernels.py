@@ -487,6 +487,20 @@ def _scratch(n, max_regs, max_local):
 
 
 @njit(cache=True, error_model="numpy")
+def _jacobian_pass(ws, y_af, ydot_am, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF, meta,
+                   tapes, consts, params, cols, eq_rows, outs, zeros, zero_out, c_rate, c_value, tw):
+    """The residual at (y_af, ydot_am) (into ``tw[7]``) with its Jacobian c_rate dr/dydot +
+    c_value dr/dy assembled into ``ws[0]``, the factorisation's workspace (``_structure``,
+    built first when empty): (the workspace, the residual)."""
+    if ws[0].shape[0] == 0:
+        ws = _structure(y_af.size, lin_rows, lin_cols, meta, tapes, cols, eq_rows, outs)
+    _start_jacobian(ws, lin_rows, lin_cols, lin_dE, lin_dF, c_rate, c_value)
+    r = _residual(y_af, ydot_am, c, lin_dense, lin_ptr, lin_idx, lin_val, meta, tapes, consts, params, cols, eq_rows, outs,
+                  zeros, zero_out, ws[0], c_rate, c_value, True, tw)
+    return ws, r
+
+
+@njit(cache=True, error_model="numpy")
 def _newton(y_n, ydot_n, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF,
                 meta, tapes, consts, params, cols, eq_rows, outs, zeros, max_regs, max_local, t, s_idx, s_f, s_data,
                 am, af, gamma, dt, atol, max_iter, exact, stale, last_iterations, stall_ratio, slow_step,
@@ -518,11 +532,12 @@ def _newton(y_n, ydot_n, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, lin_
         must_factor = exact or stale
         with_jac = must_factor and not (exact and i == last_iterations)
         if with_jac:
-            if ws[0].shape[0] == 0:
-                ws = _structure(n, lin_rows, lin_cols, meta, tapes, cols, eq_rows, outs)
-            _start_jacobian(ws, lin_rows, lin_cols, lin_dE, lin_dF, c_rate, c_value)
-        r = _residual(y_af, ydot_am, c, lin_dense, lin_ptr, lin_idx, lin_val, meta, tapes, consts, params, cols, eq_rows, outs,
-                      zeros, zero_out, ws[0] if with_jac else no_jac, c_rate, c_value, with_jac, tw)
+            ws, r = _jacobian_pass(ws, y_af, ydot_am, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE,
+                                   lin_dF, meta, tapes, consts, params, cols, eq_rows, outs, zeros, zero_out, c_rate,
+                                   c_value, tw)
+        else:
+            r = _residual(y_af, ydot_am, c, lin_dense, lin_ptr, lin_idx, lin_val, meta, tapes, consts, params, cols,
+                          eq_rows, outs, zeros, zero_out, no_jac, c_rate, c_value, False, tw)
         norm = 0.0
         finite = True
         for k in range(n):
@@ -539,11 +554,9 @@ def _newton(y_n, ydot_n, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, lin_
         slow = general and (norm > stall_ratio * previous or (i == 0 and last_iterations > slow_step))
         if must_factor or slow:
             if not with_jac:
-                if ws[0].shape[0] == 0:
-                    ws = _structure(n, lin_rows, lin_cols, meta, tapes, cols, eq_rows, outs)
-                _start_jacobian(ws, lin_rows, lin_cols, lin_dE, lin_dF, c_rate, c_value)
-                _residual(y_af, ydot_am, c, lin_dense, lin_ptr, lin_idx, lin_val, meta, tapes, consts, params, cols,
-                          eq_rows, outs, zeros, zero_out, ws[0], c_rate, c_value, True, tw)
+                ws, _ = _jacobian_pass(ws, y_af, ydot_am, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols,
+                                       lin_dE, lin_dF, meta, tapes, consts, params, cols, eq_rows, outs, zeros, zero_out,
+                                       c_rate, c_value, tw)
             _lu_factor(ws, lu, piv, pat_ptr, pat_idx, piv[:0])
             factor_y[:] = y_af
             factor_ydot[:] = ydot_am
@@ -626,10 +639,9 @@ def factorise(y_af, ydot_am, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, 
     n = y_af.size
     tw = _scratch(n, max_regs, max_local)
     c = _with_offsets(c, meta, tapes, consts, params, cols, eq_rows, outs, zeros, t, s_idx, s_f, s_data, tw)
-    ws = _structure(n, lin_rows, lin_cols, meta, tapes, cols, eq_rows, outs)
-    _start_jacobian(ws, lin_rows, lin_cols, lin_dE, lin_dF, c_rate, c_value)
-    _residual(y_af, ydot_am, c, lin_dense, lin_ptr, lin_idx, lin_val, meta, tapes, consts, params, cols, eq_rows, outs, zeros,
-              tw[11], ws[0], c_rate, c_value, True, tw)
+    ws, _ = _jacobian_pass(_no_structure(), y_af, ydot_am, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols,
+                           lin_dE, lin_dF, meta, tapes, consts, params, cols, eq_rows, outs, zeros, tw[11], c_rate, c_value,
+                           tw)
     _lu_factor(ws, lu, piv, pat_ptr, pat_idx, piv[:0])
 
 
@@ -984,12 +996,10 @@ def _rows_step(active, y, ydot, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_row
                 with_jac = must_factor and not (exact and i == last_iterations[k])
                 if with_jac:  # this row's residual and Jacobian from one pass, alone
                     ya[:], yda[:], ck[:] = yaf[:, w], ydam[:, w], cs[:, w]
-                    if ws[0].shape[0] == 0:
-                        ws = _structure(n, lin_rows, lin_cols, meta, tapes, cols, eq_rows, outs)
-                    _start_jacobian(ws, lin_rows, lin_cols, lin_dE[k], lin_dF[k], c_rate, c_value)
-                    r[:, w] = _residual(ya, yda, ck, lin_dense[k], lin_ptr, lin_idx, lin_val[k], meta, tapes, consts,
-                                        params[k], cols, eq_rows, outs, zeros, zk, ws[0], c_rate, c_value, True, tw)
-                    zero_out[:, w] = zk
+                    ws, rk = _jacobian_pass(ws, ya, yda, ck, lin_dense[k], lin_ptr, lin_idx, lin_val[k], lin_rows, lin_cols,
+                                            lin_dE[k], lin_dF[k], meta, tapes, consts, params[k], cols, eq_rows, outs,
+                                            zeros, zk, c_rate, c_value, tw)
+                    r[:, w], zero_out[:, w] = rk, zk
                     norm[w], finite[w] = 0.0, True
                     for j in range(n):
                         a = abs(r[j, w])
@@ -1009,11 +1019,9 @@ def _rows_step(active, y, ydot, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_row
                 if must_factor or slow:
                     if not with_jac:  # the Jacobian at this iterate: a pass again, alone
                         ya[:], yda[:], ck[:] = yaf[:, w], ydam[:, w], cs[:, w]
-                        if ws[0].shape[0] == 0:
-                            ws = _structure(n, lin_rows, lin_cols, meta, tapes, cols, eq_rows, outs)
-                        _start_jacobian(ws, lin_rows, lin_cols, lin_dE[k], lin_dF[k], c_rate, c_value)
-                        _residual(ya, yda, ck, lin_dense[k], lin_ptr, lin_idx, lin_val[k], meta, tapes, consts, params[k],
-                                  cols, eq_rows, outs, zeros, zk, ws[0], c_rate, c_value, True, tw)
+                        ws, _ = _jacobian_pass(ws, ya, yda, ck, lin_dense[k], lin_ptr, lin_idx, lin_val[k], lin_rows,
+                                               lin_cols, lin_dE[k], lin_dF[k], meta, tapes, consts, params[k], cols,
+                                               eq_rows, outs, zeros, zk, c_rate, c_value, tw)
                     _lu_factor(ws, lu_k, piv[k], pat_ptr[k], pat_idx[k], prefer)
                     lu[:, w] = lu_k
                     shared[k] = _same_pattern(piv[k], pat_ptr[k], pat_idx[k], ref_piv, ref_ptr, ref_idx)
