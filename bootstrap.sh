@@ -31,10 +31,14 @@ fi
 .venv/bin/python -m pip install --quiet -e '.[test]'
 # numba compiles the Newton step's kernels, and the ensemble's, once into its cache (about a
 # minute each), so that the first run of a network with stenoses, valves or chambers, and the
-# first ensemble, do not; a failure is not fatal
+# first ensemble, do not; the solver's warm-up also builds the single run's Newton step ahead
+# of time, which a run loads without importing numba; a failure is not fatal
 echo "bootstrap: compiling the solver's kernels (once)"
 .venv/bin/python -m rom2fmu.solver.warm_up || true
 .venv/bin/python -m rom2fmu.ensemble.warm_up || true
+# bytecode of rom2fmu's own modules, which an environment with PYTHONDONTWRITEBYTECODE never
+# writes for an editable install (about 0.1 s of every command's start-up)
+.venv/bin/python -m compileall -q rom2fmu > /dev/null || true
 
 if [ "${1:-}" != "--no-demo" ]; then
     mkdir -p out

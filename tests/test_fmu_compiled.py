@@ -162,13 +162,15 @@ def test_inputs_set_at_every_step_give_the_numpy_results(stenosed, monkeypatch):
 def test_the_choice_follows_the_numpy_step_estimate(stenosed, monkeypatch):
     """The heart's default experiment (8 s at 1 ms) is long enough for the compiled path once
     its kernels are cached (the old estimate, 80 us + 1.5 us per unknown, kept it on numpy);
-    a short FMU run stays on numpy and logs why."""
+    a short FMU run stays on numpy and logs why. (An FMU carries no Newton step built ahead
+    of time, so the estimate is checked here without rom2fmu's own.)"""
     from rom2fmu.closed_loop.heart import heart_network
     from rom2fmu.fmu.fmpy_host import open_slave
     from rom2fmu.solver import compiled
     from rom2fmu.solver.simulator import STEADY_STEPS, Simulator
 
     monkeypatch.setattr(compiled, "is_warm", lambda package: True)
+    monkeypatch.setenv("ROM2FMU_AOT", "0")
     heart = Simulator(heart_network(), open_ended=True).assembly
     assert compiled.short_run(heart, 8000 + STEADY_STEPS) is None
     assert "a short run (831 steps: about 0.35 s on numpy at about 424 us a step" in compiled.short_run(heart, 831)

@@ -40,7 +40,10 @@ def test_kernel_series_equal_series_at_bit_for_bit():
 
 
 def test_short_runs_stay_on_the_numpy_path(monkeypatch):
+    """Where the Newton step is not built ahead of time (else it loads at once and every
+    nonlinear run goes compiled: ``test_ahead_of_time.py``)."""
     monkeypatch.delenv("ROM2FMU_SOLVER", raising=False)
+    monkeypatch.setenv("ROM2FMU_AOT", "0")
     pytest.importorskip("numba")
     short = network_from_dict(binary_tree(2, stenosis=True, seed=1, pts_per_cycle=101, cycles=2))
     long = network_from_dict(binary_tree(2, stenosis=True, seed=1, pts_per_cycle=1000, cycles=20))

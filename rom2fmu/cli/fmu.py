@@ -32,7 +32,9 @@ def _network_info(path: str) -> str:
     network = rom2fmu.load_network(path)
     sim = Simulator(network)
     if sim.backend == "numba":
-        why = "compiled with numba (nonlinear or time-dependent blocks)"
+        built = sim.integrator.compiled.ahead_of_time
+        why = (f"compiled with numba ({'built ahead of time at installation' if built else 'its JIT'}; "
+               "nonlinear or time-dependent blocks)")
     elif not sim.assembly.general:
         why = "numpy: a linear network, factorised once"
     else:

@@ -45,10 +45,10 @@ if TYPE_CHECKING:
     from ..solver.compiled import CompiledNetwork
 
 #: positions in ``CompiledNetwork.arguments`` of what differs per row (offsets, the constant
-#: part's dense matrix, CSR values and Jacobian entries, the parameter vector, the series'
+#: part's CSR values and Jacobian entries, the parameter vector, the series'
 #: scalars and samples); the time is position ``_TIME``; the rest is the network's
-_PER_ROW = frozenset((0, 1, 4, 7, 8, 12, 21, 22))
-_TIME = 19
+_PER_ROW = frozenset((0, 3, 6, 7, 11, 20, 21))
+_TIME = 18
 #: at most this many bytes of the rows' factorisations (LU and its pattern, 16 n^2 a row) at once
 FACTOR_BYTES = 256 * 2**20
 
@@ -126,22 +126,7 @@ def _stack(arguments: list[tuple]) -> list:
             if j != _TIME and any(not np.array_equal(a[j], first) for a in arguments[1:]):
                 raise Unavailable("the rows' tapes or patterns differ")
             out.append(first)
-    return _sparse(out)
-
-
-def _sparse(arguments: list) -> list:
-    """The constant part as CSR where it came dense (small networks: the single run's dense
-    product, kept there for numpy's bits; a row needs only the 1e-7 rule, and the product over
-    the nonzeros of any row is a fraction of the dense one's cost)."""
-    dense = arguments[1]
-    if dense.shape[1] == 0:
-        return arguments
-    mask = (dense != 0.0).any(axis=0)
-    arguments[1] = np.zeros((dense.shape[0], 0, 0))
-    arguments[2] = np.concatenate([[0], np.cumsum(mask.sum(axis=1))]).astype(np.int64)
-    arguments[3] = np.nonzero(mask)[1].astype(np.int64)
-    arguments[4] = np.ascontiguousarray(dense[:, mask])
-    return arguments
+    return out
 
 
 class _Rows:
@@ -185,8 +170,10 @@ class _Stepper:
     flags, its preferred pivots in each mode: made before any row's values are set)."""
 
     def __init__(self, sim: Simulator, compiled: "CompiledNetwork") -> None:
+        from ..solver import kernels  # noqa: PLC0415 - imports numba
+
         ga, asm = sim.integrator, sim.assembly
-        self.kernel = compiled.kernels.rows_steps
+        self.kernel, self.rows_block = kernels.rows_steps, kernels.ROWS_BLOCK
         self.prefer = {steady: _network_pivots(sim, compiled, steady) for steady in (True, False)}
         self.coefficients = (ga.alpha_m, ga.alpha_f, ga.gamma)
         self.settings = (ga.atol, ga.max_iter, asm.exact_newton)
@@ -255,7 +242,7 @@ def _solve_pass(sim: Simulator, compiled: "CompiledNetwork", values: _RowValues,
                 per_mode[mode].append(compiled.arguments(Context(0.0, mode, sim.period)))
     except UntraceableError as err:
         raise Unavailable(f"a block's equations cannot be compiled ({err})") from None
-    state = _Rows(sim, len(rows), compiled.kernels.ROWS_BLOCK)
+    state = _Rows(sim, len(rows), stepper.rows_block)
     with np.errstate(all="ignore"):
         if steady:
             arguments = _stack(per_mode[True])

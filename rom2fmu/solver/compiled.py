@@ -17,9 +17,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InputError
+from . import ahead_of_time
 from .assembly import Assembly
 from .block import Context, Ramp
 from .kernel_cache import is_warm, use_stable_cache
+from .newton_status import DIVERGED
 from .parameters import Series
 from .trace import UntraceableError, param_vector, trace_group
 
@@ -60,7 +62,7 @@ def compiled_unavailable(assembly: Assembly) -> str | None:
     """Why the compiled path cannot run ``assembly`` (None when it can)."""
     if assembly.size > COMPILED_MAX_SIZE:
         return f"the network has {assembly.size} unknowns, more than the compiled path's {COMPILED_MAX_SIZE}"
-    if not numba_available():
+    if ahead_of_time.load() is None and not numba_available():
         return "numba is not installed"
     try:
         compiled = CompiledNetwork(assembly)
@@ -85,12 +87,14 @@ def numpy_step_cost(assembly: Assembly) -> float:
 def short_run(assembly: Assembly, steps: int | None) -> str | None:
     """Why a run of ``steps`` time steps ends sooner on the numpy path, which starts at once,
     than on the compiled one, which first imports numba and loads its cached kernels, or, in
-    an FMU whose kernels are not cached yet, compiles them (None when it does not, or the
-    run's length is not known)."""
+    an FMU whose kernels are not cached yet, compiles them (None when it does not, when the
+    kernels are built ahead of time, or when the run's length is not known)."""
     if steps is None:
         return None
     per_step = numpy_step_cost(assembly)
     estimate = steps * per_step
+    if ahead_of_time.load() is not None:
+        return None  # loads in a millisecond
     warm = is_warm(__package__)
     start = COMPILED_START if warm else COMPILED_FIRST_START
     if estimate >= start:
@@ -117,6 +121,30 @@ def backend_for(assembly: Assembly, requested: str | None = None, steps: int | N
         raise InputError(f"backend='numba': the compiled solver cannot run this network: {reason}; use numpy",
                          option="backend")
     return "numpy" if reason is not None else "numba"
+
+
+def _jit_kernels():
+    """``kernels.py`` through numba's JIT (imports numba; an FMU's copy caches per user)."""
+    use_stable_cache(__package__)
+    from . import kernels  # noqa: PLC0415 - numba is imported only when this path runs
+    return kernels
+
+
+def _csr(ef, rows: np.ndarray, cols: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """[E | F] (n, 2n) as CSR arrays (indptr, indices, data) for the kernel's product. The numpy
+    path holds it dense for small networks and multiplies with BLAS; the kernel multiplies
+    over the blocks' entries (rows, cols of E and cols + n of F, whatever their values, so that
+    an ensemble's rows share the pattern) instead, because numba's BLAS binding imports
+    scipy.linalg when the kernels load: 0.3 s, most of what a small network's run costs
+    in a fresh process. The two products round differently (the paths agree to 1e-12)."""
+    if not isinstance(ef, np.ndarray):
+        ef = ef.tocsr()
+        ef.sort_indices()
+        return ef.indptr.astype(np.int64), ef.indices.astype(np.int64), ef.data.astype(float)
+    n = ef.shape[0]
+    keys = np.unique(np.concatenate([rows * (2 * n) + cols, rows * (2 * n) + cols + n]).astype(np.int64))
+    indptr = np.searchsorted(keys, np.arange(n + 1, dtype=np.int64) * (2 * n)).astype(np.int64)
+    return indptr, keys % (2 * n), np.ascontiguousarray(ef.ravel()[keys], dtype=float)
 
 
 def _time_rows(block, times: np.ndarray, steady: bool) -> dict[str, np.ndarray]:
@@ -199,10 +227,11 @@ class CompiledNetwork:
     additive terms vary in time), and their values at each call."""
 
     def __init__(self, assembly: Assembly) -> None:
-        use_stable_cache(__package__)
-        from . import kernels  # noqa: PLC0415 - numba is imported only when this path runs
-
-        self.kernels = kernels
+        #: the entry points of the Newton step: built ahead of time when they are (no numba
+        #: import), else numba's JIT of ``kernels.py``
+        built = ahead_of_time.load()
+        self.kernels = built or _jit_kernels()
+        self.ahead_of_time = built is not None
         self.assembly = assembly
         self._packed: dict[tuple, _Packed] = {}
         self._values: _Values | None = None
@@ -297,22 +326,15 @@ class CompiledNetwork:
                        max([len(g.local) for g in groups], default=1), [t[4] for t in traces])
 
     def linear(self, steady: bool) -> tuple:
-        """The constant part: [E | F] dense (as the numpy path has it for small systems; else
-        empty) and as CSR, and its Jacobian triplets."""
+        """The constant part: [E | F] as CSR (``_csr``) and its Jacobian triplets."""
         asm = self.assembly
         cached = self._linear.get(steady)
         if cached is None or cached[0] != asm.version:
             part = asm._linear_part(steady)
             rows, cols, dE, dF = part.triplets
-            if isinstance(part.EF, np.ndarray):  # the kernel's dense product; no CSR
-                dense, indptr, indices, data = part.EF, np.zeros(1), np.zeros(0), np.zeros(0)
-            else:
-                ef = part.EF.tocsr()
-                ef.sort_indices()
-                dense, indptr, indices, data = np.zeros((0, 0)), ef.indptr, ef.indices, ef.data
-            cached = (asm.version, (np.ascontiguousarray(dense, dtype=float), indptr.astype(np.int64),
-                                    indices.astype(np.int64), data.astype(float),
-                                    rows.astype(np.int64), cols.astype(np.int64), dE.astype(float), dF.astype(float)))
+            indptr, indices, data = _csr(part.EF, rows, cols)
+            cached = (asm.version, (indptr, indices, data, rows.astype(np.int64), cols.astype(np.int64),
+                                    dE.astype(float), dF.astype(float)))
             self._linear[steady] = cached
         return cached[1]
 
@@ -347,7 +369,7 @@ class CompiledNetwork:
             y_n, ydot_n, *self.arguments(ctx), am, af, gamma, dt, atol, max_iter, exact, stale, last_iterations,
             refactor_rule[0], refactor_rule[1], bool(self.assembly.general), self.lu, self.piv, *self.pattern,
             y, ydot, r, fy, fyd)
-        return status == self.kernels.DIVERGED, iterations, factorisations, y, ydot, r, (fy, fyd)
+        return status == DIVERGED, iterations, factorisations, y, ydot, r, (fy, fyd)
 
     def time_table(self, t_evals: np.ndarray, steady: bool) -> tuple[np.ndarray, np.ndarray]:
         """The parameter slots the blocks with time values (activations) fill from Python, and
@@ -378,7 +400,7 @@ class CompiledNetwork:
             y_0, ydot_0, *lead, params, *trail, t_evals, *series, time_slots, time_table, am, af, gamma, dt, atol,
             max_iter, exact, stale, last_iterations, refactor_rule[0], refactor_rule[1], bool(self.assembly.general),
             self.lu, self.piv, *self.pattern, ys, ydots, r, fy, fyd)
-        return done, status == self.kernels.DIVERGED, iterations, last_factor, ys, ydots, r, (fy, fyd)
+        return done, status == DIVERGED, iterations, last_factor, ys, ydots, r, (fy, fyd)
 
     def factorise(self, y_af: np.ndarray, ydot_am: np.ndarray, ctx: Context, c_rate: float, c_value: float) -> None:
         """Factorise the Jacobian c_rate dr/dydot + c_value dr/dy at (y_af, ydot_am)."""

@@ -32,12 +32,12 @@ import math
 import numpy as np
 from numba import njit
 
+from .newton_status import CONVERGED, DIVERGED
+
 # op codes, as trace.py numbers them
 CONST, Y, YDOT, ADD, SUB, MUL, DIV, POW, NEG, ABS, SQRT, TANH, EXP, LOG, COS, SIN, SIGN, \
     MAX, MIN, LT, LE, GT, GE, AND, OR, WHERE, DETACH, PARAM = range(28)
 
-#: status codes of ``newton_step``
-CONVERGED, DIVERGED = 0, 1
 #: rows an ensemble's step iterates at once, as the columns of its arrays: each operation of a
 #: tape or a solve is decoded once for them (VMR 0104, 128 rows: 4.5 us a row-step in blocks of
 #: 32, 4.4 in one of 128)
@@ -425,36 +425,32 @@ def fill_series(t, params, s_idx, s_f, s_data):
 
 @njit(cache=True, error_model="numpy")
 def _with_offsets(c_static, meta, tapes, consts, params, cols, eq_rows, outs, zeros, t, s_idx, s_f, s_data, tw):
-    """c(t) (into ``tw[9]``): the static offsets plus the varying constant groups' residuals
+    """c(t) (into ``tw[8]``): the static offsets plus the varying constant groups' residuals
     at zero (with the series written into ``params`` first)."""
     fill_series(t, params, s_idx, s_f, s_data)
-    c, zero = tw[9], tw[10]
+    c, zero = tw[8], tw[9]
     c[:] = c_static
-    evaluate(zero, zero, meta, tapes, consts, params, cols, eq_rows, outs, zeros, c, tw[14], 0.0, 0.0, False, tw[11], 1,
+    evaluate(zero, zero, meta, tapes, consts, params, cols, eq_rows, outs, zeros, c, tw[13], 0.0, 0.0, False, tw[10], 1,
              tw)
     return c
 
 
-@njit(cache=True, error_model="numpy")
-def _residual(y_af, ydot_am, c, lin_dense, lin_ptr, lin_idx, lin_val, meta, tapes, consts, params, cols, eq_rows, outs, zeros,
+# "contract" lets the product's multiply-adds fuse (FMA, as BLAS's kernels do; no reordering):
+# with separate roundings, svZeroDSolver's pulsatileFlow_R_coronary_cycle_error (tolerance
+# 1e-9) stalled at a residual of 2.6e-9 where the fused product converges
+@njit(cache=True, error_model="numpy", fastmath={"contract"})
+def _residual(y_af, ydot_am, c, lin_ptr, lin_idx, lin_val, meta, tapes, consts, params, cols, eq_rows, outs, zeros,
               zero_out, jac, c_rate, c_value, want_jac, tw):
-    """The residual at (y_af, ydot_am) into ``tw[7]`` (and its Jacobian into ``jac``)."""
+    """The residual at (y_af, ydot_am) into ``tw[6]`` (and its Jacobian into ``jac``)."""
     n = y_af.size
-    r = tw[7]
-    if lin_dense.shape[0]:  # [E | F] @ [ydot; y] as numpy's dense product (the same BLAS call)
-        vec = tw[6]
-        vec[:n] = ydot_am
-        vec[n:] = y_af
-        np.dot(lin_dense, vec, r)
-        r += c
-    else:
-        r[:] = c
-        for row in range(n):  # row by row as scipy's CSR product
-            s = 0.0
-            for k in range(lin_ptr[row], lin_ptr[row + 1]):
-                col = lin_idx[k]
-                s += lin_val[k] * (ydot_am[col] if col < n else y_af[col - n])
-            r[row] += s
+    r = tw[6]
+    r[:] = c
+    for row in range(n):  # [E | F] @ [ydot; y] row by row as scipy's CSR product (no BLAS: compiled._csr)
+        s = 0.0
+        for k in range(lin_ptr[row], lin_ptr[row + 1]):
+            col = lin_idx[k]
+            s += lin_val[k] * (ydot_am[col] if col < n else y_af[col - n])
+        r[row] += s
     for k in range(n):
         zero_out[k] = False
     evaluate(y_af, ydot_am, meta, tapes, consts, params, cols, eq_rows, outs, zeros, r, jac, c_rate, c_value, want_jac,
@@ -478,30 +474,30 @@ def _start_jacobian(ws, rows, cols, dE, dF, c_rate, c_value):
 def _scratch(n, max_regs, max_local):
     """The buffers of a Newton solve, kept from step to step: a tape's registers, which
     depend on the unknowns, their derivatives and slots (``_run_tape``), one instance's
-    unknowns and rates, [ydot; y], the residual, the right-hand side and increment, c(t),
+    unknowns and rates, the residual, the right-hand side and increment, c(t),
     zeros, the unknowns zeroed after the solve, y_af, ydot_am, and no Jacobian."""
     return (np.empty(max_regs), np.empty(max_regs, dtype=np.bool_), np.empty((max_regs, 2 * max_local)),
-            np.empty((max_regs, 2), dtype=np.int64), np.empty(max_local), np.empty(max_local), np.empty(2 * n),
+            np.empty((max_regs, 2), dtype=np.int64), np.empty(max_local), np.empty(max_local),
             np.empty(n), np.empty(n), np.empty(n), np.zeros(n), np.zeros(n, dtype=np.bool_), np.empty(n), np.empty(n),
             np.zeros((1, 1)))
 
 
 @njit(cache=True, error_model="numpy")
-def _jacobian_pass(ws, y_af, ydot_am, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF, meta,
+def _jacobian_pass(ws, y_af, ydot_am, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF, meta,
                    tapes, consts, params, cols, eq_rows, outs, zeros, zero_out, c_rate, c_value, tw):
-    """The residual at (y_af, ydot_am) (into ``tw[7]``) with its Jacobian c_rate dr/dydot +
+    """The residual at (y_af, ydot_am) (into ``tw[6]``) with its Jacobian c_rate dr/dydot +
     c_value dr/dy assembled into ``ws[0]``, the factorisation's workspace (``_structure``,
     built first when empty): (the workspace, the residual)."""
     if ws[0].shape[0] == 0:
         ws = _structure(y_af.size, lin_rows, lin_cols, meta, tapes, cols, eq_rows, outs)
     _start_jacobian(ws, lin_rows, lin_cols, lin_dE, lin_dF, c_rate, c_value)
-    r = _residual(y_af, ydot_am, c, lin_dense, lin_ptr, lin_idx, lin_val, meta, tapes, consts, params, cols, eq_rows, outs,
+    r = _residual(y_af, ydot_am, c, lin_ptr, lin_idx, lin_val, meta, tapes, consts, params, cols, eq_rows, outs,
                   zeros, zero_out, ws[0], c_rate, c_value, True, tw)
     return ws, r
 
 
 @njit(cache=True, error_model="numpy")
-def _newton(y_n, ydot_n, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF,
+def _newton(y_n, ydot_n, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF,
                 meta, tapes, consts, params, cols, eq_rows, outs, zeros, max_regs, max_local, t, s_idx, s_f, s_data,
                 am, af, gamma, dt, atol, max_iter, exact, stale, last_iterations, stall_ratio, slow_step,
                 general, lu, piv, pat_ptr, pat_idx, y_out, ydot_out, r_out, factor_y, factor_ydot, ws, tw):
@@ -517,7 +513,7 @@ def _newton(y_n, ydot_n, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, lin_
         for k in range(n):
             ydot_out[k] = ydot_n[k]
             y_out[k] = y_n[k] + dt * ydot_n[k]
-    zero_out, y_af, ydot_am, no_jac, dydot = tw[11], tw[12], tw[13], tw[14], tw[8]
+    zero_out, y_af, ydot_am, no_jac, dydot = tw[10], tw[11], tw[12], tw[13], tw[7]
     c_rate, c_value = am, af * gamma * dt
     previous = np.inf
     factorisations = 0
@@ -532,11 +528,11 @@ def _newton(y_n, ydot_n, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, lin_
         must_factor = exact or stale
         with_jac = must_factor and not (exact and i == last_iterations)
         if with_jac:
-            ws, r = _jacobian_pass(ws, y_af, ydot_am, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE,
+            ws, r = _jacobian_pass(ws, y_af, ydot_am, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE,
                                    lin_dF, meta, tapes, consts, params, cols, eq_rows, outs, zeros, zero_out, c_rate,
                                    c_value, tw)
         else:
-            r = _residual(y_af, ydot_am, c, lin_dense, lin_ptr, lin_idx, lin_val, meta, tapes, consts, params, cols,
+            r = _residual(y_af, ydot_am, c, lin_ptr, lin_idx, lin_val, meta, tapes, consts, params, cols,
                           eq_rows, outs, zeros, zero_out, no_jac, c_rate, c_value, False, tw)
         norm = 0.0
         finite = True
@@ -554,7 +550,7 @@ def _newton(y_n, ydot_n, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, lin_
         slow = general and (norm > stall_ratio * previous or (i == 0 and last_iterations > slow_step))
         if must_factor or slow:
             if not with_jac:
-                ws, _ = _jacobian_pass(ws, y_af, ydot_am, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols,
+                ws, _ = _jacobian_pass(ws, y_af, ydot_am, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols,
                                        lin_dE, lin_dF, meta, tapes, consts, params, cols, eq_rows, outs, zeros, zero_out,
                                        c_rate, c_value, tw)
             _lu_factor(ws, lu, piv, pat_ptr, pat_idx, piv[:0])
@@ -576,7 +572,7 @@ def _newton(y_n, ydot_n, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, lin_
 
 
 @njit(cache=True, error_model="numpy")
-def newton_step(y_n, ydot_n, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF,
+def newton_step(y_n, ydot_n, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF,
                 meta, tapes, consts, params, cols, eq_rows, outs, zeros, max_regs, max_local, t, s_idx, s_f, s_data,
                 am, af, gamma, dt, atol, max_iter, exact, stale, last_iterations, stall_ratio, slow_step,
                 general, lu, piv, pat_ptr, pat_idx, y_out, ydot_out, r_out, factor_y, factor_ydot):
@@ -586,7 +582,7 @@ def newton_step(y_n, ydot_n, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, 
     the last residual in ``r_out``, the LU in ``lu``/``piv`` (its nonzeros in ``pat_ptr``/
     ``pat_idx``) and the point of the last factorisation in ``factor_y``/``factor_ydot``."""
     status, iterations, factorisations, _ = _newton(
-        y_n, ydot_n, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF, meta, tapes, consts,
+        y_n, ydot_n, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF, meta, tapes, consts,
         params, cols, eq_rows, outs, zeros, max_regs, max_local, t, s_idx, s_f, s_data, am, af, gamma, dt, atol,
         max_iter, exact, stale, last_iterations, stall_ratio, slow_step, general, lu, piv, pat_ptr, pat_idx, y_out,
         ydot_out, r_out, factor_y, factor_ydot, _no_structure(), _scratch(y_n.size, max_regs, max_local))
@@ -594,7 +590,7 @@ def newton_step(y_n, ydot_n, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, 
 
 
 @njit(cache=True, error_model="numpy")
-def newton_steps(y_0, ydot_0, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF,
+def newton_steps(y_0, ydot_0, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF,
                  meta, tapes, consts, params, cols, eq_rows, outs, zeros, max_regs, max_local, t_evals, s_idx, s_f,
                  s_data, time_slots, time_table, am, af, gamma, dt, atol, max_iter, exact, stale, last_iterations,
                  stall_ratio, slow_step, general, lu, piv, pat_ptr, pat_idx, ys, ydots, r_out, factor_y, factor_ydot):
@@ -614,7 +610,7 @@ def newton_steps(y_0, ydot_0, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows,
             params[time_slots[j]] = time_table[m, j]
         for attempt in (exact, True):
             status, iterations, factorisations, ws = _newton(
-                y_n, ydot_n, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF, meta, tapes,
+                y_n, ydot_n, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF, meta, tapes,
                 consts, params, cols, eq_rows, outs, zeros, max_regs, max_local, t_evals[m], s_idx, s_f, s_data, am,
                 af, gamma, dt, atol, max_iter, attempt, stale, last_iterations, stall_ratio, slow_step, general, lu,
                 piv, pat_ptr, pat_idx, ys[m], ydots[m], r_out, factor_y, factor_ydot, ws, tw)
@@ -631,7 +627,7 @@ def newton_steps(y_0, ydot_0, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows,
 
 
 @njit(cache=True, error_model="numpy")
-def factorise(y_af, ydot_am, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF,
+def factorise(y_af, ydot_am, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF,
               meta, tapes, consts, params, cols, eq_rows, outs, zeros, max_regs, max_local, t, s_idx, s_f, s_data,
               c_rate, c_value, lu, piv,
               pat_ptr, pat_idx):
@@ -639,8 +635,8 @@ def factorise(y_af, ydot_am, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, 
     n = y_af.size
     tw = _scratch(n, max_regs, max_local)
     c = _with_offsets(c, meta, tapes, consts, params, cols, eq_rows, outs, zeros, t, s_idx, s_f, s_data, tw)
-    ws, _ = _jacobian_pass(_no_structure(), y_af, ydot_am, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols,
-                           lin_dE, lin_dF, meta, tapes, consts, params, cols, eq_rows, outs, zeros, tw[11], c_rate, c_value,
+    ws, _ = _jacobian_pass(_no_structure(), y_af, ydot_am, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols,
+                           lin_dE, lin_dF, meta, tapes, consts, params, cols, eq_rows, outs, zeros, tw[10], c_rate, c_value,
                            tw)
     _lu_factor(ws, lu, piv, pat_ptr, pat_idx, piv[:0])
 
@@ -853,7 +849,7 @@ def _same_pattern(piv, ptr, idx, ref_piv, ref_ptr, ref_idx):
 
 
 @njit(cache=True, error_model="numpy", nogil=True)  # a Dask worker's event loop runs on meanwhile
-def rows_steps(active, y, ydot, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF,
+def rows_steps(active, y, ydot, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF,
                meta, tapes, consts, params, cols, eq_rows, outs, zeros, max_regs, max_local, t_evals, s_idx, s_f, s_data,
                am, af, gamma, dt, atol, max_iter, exact, stale, last_iterations, stall_ratio, slow_step, general,
                blocks, piv, pat_ptr, pat_idx, prefer, shared, ref_piv, ref_ptr, ref_idx, failure, failed_step,
@@ -861,11 +857,11 @@ def rows_steps(active, y, ydot, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_row
     """Generalized-alpha steps of ``dt`` of every active row k of an ensemble of one network,
     step m evaluated at ``t_evals[m]``.
 
-    Row k's arrays are index k of the stacked ones (``y``, ``ydot``, ``c``, ``lin_dense``,
-    ``lin_val``, ``lin_dE``, ``lin_dF``, ``params``, ``s_f``, ``s_data``, ``stale``,
-    ``last_iterations``, ``piv``, ``pat_ptr``, ``pat_idx``, ``shared``); its packed factors
+    Row k's arrays are index k of the stacked ones (``y``, ``ydot``, ``c``, ``lin_val``,
+    ``lin_dE``, ``lin_dF``, ``params``, ``s_f``, ``s_data``, ``stale``, ``last_iterations``,
+    ``piv``, ``pat_ptr``, ``pat_idx``, ``shared``); its packed factors
     (``_lu_factor``) are column k % B of ``blocks[k // B]`` (blocks, n (n + 1), B rows);
-    the others are the network's; the constant part is CSR (``lin_dense[k]`` empty).
+    the others are the network's.
 
     Each row takes the steps of ``_newton`` as ``GeneralizedAlpha._step_on`` calls it (the
     predictor, the stopping rule, when to refactorise, its own factorisation reused; once
@@ -911,7 +907,7 @@ def rows_steps(active, y, ydot, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_row
     for m in range(t_evals.size):
         t = t_evals[m]
         converged[:] = False
-        ws = _rows_step(active, y, ydot, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF,
+        ws = _rows_step(active, y, ydot, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF,
                         meta, tapes, consts, params, cols, eq_rows, outs, zeros, max_regs, max_local, t, s_idx, s_f,
                         s_data, am, af, gamma, dt, atol, max_iter, exact, stale, last_iterations, stall_ratio, slow_step,
                         general, blocks, piv, pat_ptr, pat_idx, prefer, shared, ref_piv, ref_ptr, ref_idx, failure,
@@ -930,7 +926,7 @@ def rows_steps(active, y, ydot, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_row
 
 
 @njit(cache=True, error_model="numpy")
-def _rows_step(active, y, ydot, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF,
+def _rows_step(active, y, ydot, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF,
                meta, tapes, consts, params, cols, eq_rows, outs, zeros, max_regs, max_local, t, s_idx, s_f, s_data,
                am, af, gamma, dt, atol, max_iter, exact, stale, last_iterations, stall_ratio, slow_step, general,
                blocks, piv, pat_ptr, pat_idx, prefer, shared, ref_piv, ref_ptr, ref_idx, failure, buffers, ws, tw):
@@ -996,7 +992,7 @@ def _rows_step(active, y, ydot, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_row
                 with_jac = must_factor and not (exact and i == last_iterations[k])
                 if with_jac:  # this row's residual and Jacobian from one pass, alone
                     ya[:], yda[:], ck[:] = yaf[:, w], ydam[:, w], cs[:, w]
-                    ws, rk = _jacobian_pass(ws, ya, yda, ck, lin_dense[k], lin_ptr, lin_idx, lin_val[k], lin_rows, lin_cols,
+                    ws, rk = _jacobian_pass(ws, ya, yda, ck, lin_ptr, lin_idx, lin_val[k], lin_rows, lin_cols,
                                             lin_dE[k], lin_dF[k], meta, tapes, consts, params[k], cols, eq_rows, outs,
                                             zeros, zk, c_rate, c_value, tw)
                     r[:, w], zero_out[:, w] = rk, zk
@@ -1019,7 +1015,7 @@ def _rows_step(active, y, ydot, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_row
                 if must_factor or slow:
                     if not with_jac:  # the Jacobian at this iterate: a pass again, alone
                         ya[:], yda[:], ck[:] = yaf[:, w], ydam[:, w], cs[:, w]
-                        ws, _ = _jacobian_pass(ws, ya, yda, ck, lin_dense[k], lin_ptr, lin_idx, lin_val[k], lin_rows,
+                        ws, _ = _jacobian_pass(ws, ya, yda, ck, lin_ptr, lin_idx, lin_val[k], lin_rows,
                                                lin_cols, lin_dE[k], lin_dF[k], meta, tapes, consts, params[k], cols,
                                                eq_rows, outs, zeros, zk, c_rate, c_value, tw)
                     _lu_factor(ws, lu_k, piv[k], pat_ptr[k], pat_idx[k], prefer)
@@ -1054,7 +1050,7 @@ def _rows_step(active, y, ydot, c, lin_dense, lin_ptr, lin_idx, lin_val, lin_row
             if not converged[k] and not exact:  # once more with exact Newton, as GeneralizedAlpha._step_on
                 lu_k[:], y_k[:], ydot_k[:] = lu[:, w], y0[:, w], yd0[:, w]
                 status, its, factorisations, ws = _newton(
-                    y_k, ydot_k, c[k], lin_dense[k], lin_ptr, lin_idx, lin_val[k], lin_rows, lin_cols, lin_dE[k],
+                    y_k, ydot_k, c[k], lin_ptr, lin_idx, lin_val[k], lin_rows, lin_cols, lin_dE[k],
                     lin_dF[k], meta, tapes, consts, params[k], cols, eq_rows, outs, zeros, max_regs, max_local, t, s_idx,
                     s_f[k], s_data[k], am, af, gamma, dt, atol, max_iter, True, stale[k], last_iterations[k], stall_ratio,
                     slow_step, general, lu_k, piv[k], pat_ptr[k], pat_idx[k], ya, yda, r_last[k], fy, fyd, ws, tw)

@@ -5,17 +5,22 @@ one-vessel network with a stenosis on the compiled path, one at a time (the FMU'
 in runs (``simulate``'s), so that a user's first compiled run loads the
 kernels (about a second) instead of compiling them (about a minute). The kernels' argument
 types are the same for every network, so one tiny network compiles what all of them use.
-An FMU's copy of the solver has its own cache (``kernel_cache.py``), filled at its first start;
+Then the single run's entry points are built ahead of time (``ahead_of_time.py``), so that a
+run loads them without importing numba. An FMU's copy of the solver has its own cache
+(``kernel_cache.py``), filled at its first start;
 the ensemble's kernel has its warm-up in ``rom2fmu.ensemble.warm_up``.
 """
 from __future__ import annotations
 
+import os
 import sys
 import time
 
 import numpy as np
 
 from ..network.svzerod_reader import network_from_dict
+from . import ahead_of_time
+from .block import Context
 from .compiled import compiled_unavailable
 from .simulator import Simulator
 
@@ -42,14 +47,27 @@ def main() -> int:
     if reason is not None:
         print(f"rom2fmu: the compiled solver cannot run here ({reason}); runs take the numpy path", file=sys.stderr)
         return 1
+    os.environ["ROM2FMU_AOT"] = "0"  # the JIT runs the entry points, which gives their argument types
     sim = Simulator(network_from_dict(STENOSED_VESSEL, "<warm-up network>"), backend="numba")
     sim.initialize()
     sim.step()
     sim.run_steps(sim.t + sim.dt * np.arange(1, 4, dtype=float))
+    sim.integrator.factorise(sim.y, sim.ydot, Context(sim.t, False, sim.period), sim.dt)
     if sim.backend != "numba":  # numba failed to compile and the step was redone on numpy (logged)
         print("rom2fmu: the compiled solver did not compile here; runs take the numpy path", file=sys.stderr)
         return 1
     print(f"rom2fmu: the compiled solver's kernels are in numba's cache ({time.perf_counter() - start:.0f} s)")
+    start = time.perf_counter()
+    from . import kernels  # noqa: PLC0415 - after the JIT compiled them
+
+    try:
+        built = ahead_of_time.build({name: getattr(kernels, name).nopython_signatures[0]
+                                     for name in ahead_of_time.ENTRY_POINTS})
+    except Exception as err:  # pycc missing (a later numba) or no C compiler: the JIT serves
+        print(f"rom2fmu: the Newton step was not built ahead of time ({type(err).__name__}: {err}); "
+              "compiled runs import numba's JIT (about 0.6 s more per process)", file=sys.stderr)
+        return 0
+    print(f"rom2fmu: the Newton step is built ahead of time in {built.name} ({time.perf_counter() - start:.0f} s)")
     return 0
 
 

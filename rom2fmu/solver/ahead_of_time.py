@@ -1,0 +1,103 @@
+"""The compiled Newton step built ahead of time, so that a run need not import numba.
+
+A fresh process that runs ``kernels.py`` through numba's JIT spends 0.5-0.9 s before its first
+step: importing numba (about 0.25 s), then loading the cached kernels, which installs numba's
+typing and lowering registries and imports scipy.linalg for its BLAS check. On a network that
+solves in 0.03 s that start-up is the whole command's time. So at installation
+(``python -m rom2fmu.solver.warm_up``) numba's ahead-of-time compiler (``numba.pycc``) also
+builds the three entry points the single run calls (``ENTRY_POINTS``), with the argument types
+the JIT compiled them for, into an extension module beside ``kernels.py``; importing it takes
+under a millisecond and needs only numpy.
+
+The module is named for a hash of ``kernels.py`` (``_aot_<hash>``): an edited ``kernels.py``
+finds no module of its own and runs on the JIT until the next build, which also removes the
+modules of earlier sources. Its file name carries Python's ABI tag, so another Python (an
+FMU's host) does not load it either. ``ROM2FMU_AOT=0`` turns it off (the JIT runs).
+
+Why pycc, which numba marks as pending deprecation: it is the one compiler that turns these
+numba functions into machine code loadable without numba. Where it is gone or fails, the build
+says so and the JIT path runs as before; both compile the same functions from the same
+source for this machine's CPU, without fast-math, so their results are bit for bit the same
+(``tests/test_ahead_of_time.py``).
+"""
+from __future__ import annotations
+
+import functools
+import hashlib
+import importlib
+import os
+from pathlib import Path
+from types import ModuleType
+
+#: the kernels a single run calls (``compiled.CompiledNetwork``); the ensemble's ``rows_steps``
+#: runs long enough to repay the JIT's start-up and releases the GIL, which pycc's cannot
+ENTRY_POINTS = ("newton_step", "newton_steps", "factorise")
+KERNELS_SOURCE = Path(__file__).with_name("kernels.py")
+MODULE_PREFIX = "_aot_"
+
+
+def module_name(source: Path = KERNELS_SOURCE) -> str:
+    """The extension module's name for ``source``'s current text."""
+    return MODULE_PREFIX + hashlib.sha256(source.read_bytes()).hexdigest()[:16]
+
+
+@functools.cache
+def _name_at_import() -> str | None:
+    """``module_name()`` of ``kernels.py`` as this process first read it. Read once: an FMU's
+    copy is imported from the folder its master unpacked, which a master may delete while the
+    module stays imported (fmpy does, and a later FMU of the same content reuses the module);
+    None when the source cannot be read."""
+    try:
+        return module_name()
+    except OSError:
+        return None
+
+
+def load() -> ModuleType | None:
+    """The ahead-of-time kernels of the current ``kernels.py``, or None (not built for this
+    source and Python, or ``ROM2FMU_AOT=0``)."""
+    name = _name_at_import()
+    if os.environ.get("ROM2FMU_AOT", "1") == "0" or name is None:
+        return None
+    try:
+        return importlib.import_module(f".{name}", __package__)
+    except ImportError:
+        return None
+
+
+def build(signatures: dict[str, object], folder: Path = KERNELS_SOURCE.parent) -> Path:
+    """Compile ``ENTRY_POINTS`` of ``kernels.py`` with their numba ``signatures`` (name ->
+    ``Dispatcher.nopython_signatures[0]`` after the JIT ran them) into ``folder``, for this
+    machine's CPU; returns the module's path and removes the modules of other sources."""
+    import warnings  # noqa: PLC0415 - the build runs once, at installation
+
+    from numba.core.errors import NumbaPendingDeprecationWarning  # noqa: PLC0415
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", NumbaPendingDeprecationWarning)
+        from numba.pycc import CC  # noqa: PLC0415
+
+    from . import kernels  # noqa: PLC0415
+
+    name = module_name()
+    cc = CC(name)
+    cc.output_dir = str(folder)
+    cc.target_cpu = "host"  # as the JIT compiles: built where it runs
+    cc.verbose = False
+    for entry in ENTRY_POINTS:
+        cc.export(entry, signatures[entry])(getattr(kernels, entry).py_func)
+    cc.compile()
+    built = [p for p in folder.glob(f"{name}.*") if p.suffix in (".so", ".pyd")]
+    if not built:
+        raise RuntimeError(f"numba's pycc wrote no module {name} in {folder}")
+    remove_stale(folder)
+    importlib.invalidate_caches()
+    return built[0]
+
+
+def remove_stale(folder: Path = KERNELS_SOURCE.parent) -> list[Path]:
+    """Remove the modules in ``folder`` built from other texts of ``kernels.py``; returns them."""
+    keep = module_name() + "."
+    stale = [p for p in folder.glob(f"{MODULE_PREFIX}*") if not p.name.startswith(keep)]
+    for path in stale:
+        path.unlink()
+    return stale
