@@ -12,6 +12,8 @@ It knows nothing about physics: blocks state their equations (``block.py``).
 """
 from __future__ import annotations
 
+import functools
+
 from dataclasses import dataclass
 from typing import Any
 
@@ -75,10 +77,27 @@ class Group:
 
 @dataclass
 class _Linear:
-    """The assembled part of constant groups for one mode (steady or not)."""
+    """The assembled part of constant groups for one mode (steady or not): the blocks' entries,
+    and [E | F] made from them when the numpy path first multiplies (the compiled path reads
+    the entries alone, so a network over DENSE_SIZE unknowns does not import scipy there)."""
 
-    EF: Any  # [E | F]: r_linear = EF @ [ydot; y]; an ndarray up to DENSE_SIZE unknowns, else a scipy CSR matrix
+    size: int
     triplets: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]  # rows, cols, dE, dF
+
+    @functools.cached_property
+    def EF(self) -> Any:
+        """[E | F]: r_linear = EF @ [ydot; y]; an ndarray up to DENSE_SIZE unknowns, else a
+        scipy CSR matrix."""
+        rows, cols, dE, dF = self.triplets
+        values = np.concatenate([dE, dF])
+        at = (np.concatenate([rows, rows]), np.concatenate([cols, cols + self.size]))
+        if self.size <= DENSE_SIZE:  # duplicates summed in order, as the sparse constructor does
+            ef = np.zeros((self.size, 2 * self.size))
+            np.add.at(ef, at, values)
+            return ef
+        import scipy.sparse as sp  # noqa: PLC0415 - large networks only (its import is slow)
+
+        return sp.csr_matrix((values, at), shape=(self.size, 2 * self.size))
 
 
 class Assembly:
@@ -235,16 +254,7 @@ class Assembly:
                 return np.concatenate(xs) if xs else np.zeros(0)
 
             rows, cols, dE, dF = cat(r_).astype(np.int64), cat(c_).astype(np.int64), cat(e_), cat(f_)
-            values = np.concatenate([dE, dF])
-            at = (np.concatenate([rows, rows]), np.concatenate([cols, cols + self.size]))
-            if self.size <= DENSE_SIZE:  # duplicates summed in order, as the sparse constructor does
-                ef = np.zeros((self.size, 2 * self.size))
-                np.add.at(ef, at, values)
-            else:
-                import scipy.sparse as sp  # noqa: PLC0415 - large networks only (its import is slow)
-
-                ef = sp.csr_matrix((values, at), shape=(self.size, 2 * self.size))
-            part = _Linear(ef, (rows, cols, dE, dF))
+            part = _Linear(self.size, (rows, cols, dE, dF))
             self._linear[steady] = part
         return part
 

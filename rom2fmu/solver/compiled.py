@@ -130,21 +130,20 @@ def _jit_kernels():
     return kernels
 
 
-def _csr(ef, rows: np.ndarray, cols: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """[E | F] (n, 2n) as CSR arrays (indptr, indices, data) for the kernel's product. The numpy
-    path holds it dense for small networks and multiplies with BLAS; the kernel multiplies
-    over the blocks' entries (rows, cols of E and cols + n of F, whatever their values, so that
-    an ensemble's rows share the pattern) instead, because numba's BLAS binding imports
-    scipy.linalg when the kernels load: 0.3 s, most of what a small network's run costs
-    in a fresh process. The two products round differently (the paths agree to 1e-12)."""
-    if not isinstance(ef, np.ndarray):
-        ef = ef.tocsr()
-        ef.sort_indices()
-        return ef.indptr.astype(np.int64), ef.indices.astype(np.int64), ef.data.astype(float)
-    n = ef.shape[0]
-    keys = np.unique(np.concatenate([rows * (2 * n) + cols, rows * (2 * n) + cols + n]).astype(np.int64))
-    indptr = np.searchsorted(keys, np.arange(n + 1, dtype=np.int64) * (2 * n)).astype(np.int64)
-    return indptr, keys % (2 * n), np.ascontiguousarray(ef.ravel()[keys], dtype=float)
+def _csr(size: int, rows: np.ndarray, cols: np.ndarray, dE: np.ndarray, dF: np.ndarray):
+    """[E | F] (size, 2 size) as CSR arrays (indptr, indices, data) from the blocks' entries
+    (E at rows, cols; F at rows, cols + size; duplicates summed in order, as the numpy path's
+    [E | F] has them), over every entry whatever its value, so an ensemble's rows share the
+    pattern. The numpy path multiplies its dense [E | F] with BLAS for small networks; the
+    kernel runs over these entries instead, because numba's BLAS binding imports scipy.linalg
+    when the kernels load (0.3 s, most of what a small network's run costs in a fresh process).
+    The two products round differently; the paths agree to 1e-12."""
+    width = 2 * size
+    keys = np.concatenate([rows * width + cols, rows * width + cols + size]).astype(np.int64)
+    at, where = np.unique(keys, return_inverse=True)
+    data = np.bincount(where, weights=np.concatenate([dE, dF]), minlength=at.size)
+    indptr = np.searchsorted(at, np.arange(size + 1, dtype=np.int64) * width).astype(np.int64)
+    return indptr, at % width, np.ascontiguousarray(data, dtype=float)
 
 
 def _time_rows(block, times: np.ndarray, steady: bool) -> dict[str, np.ndarray]:
@@ -332,7 +331,7 @@ class CompiledNetwork:
         if cached is None or cached[0] != asm.version:
             part = asm._linear_part(steady)
             rows, cols, dE, dF = part.triplets
-            indptr, indices, data = _csr(part.EF, rows, cols)
+            indptr, indices, data = _csr(asm.size, rows, cols, dE, dF)
             cached = (asm.version, (indptr, indices, data, rows.astype(np.int64), cols.astype(np.int64),
                                     dE.astype(float), dF.astype(float)))
             self._linear[steady] = cached
