@@ -1,6 +1,13 @@
-"""Chamber activation functions A(t) in [0, 1] (svZeroDSolver's ``activation_function``)."""
+"""Chamber activation functions A(t) in [0, 1] (svZeroDSolver's ``activation_function``).
+
+Each takes one time or an array of times, each value as at a single time. A single time (an
+FMU's step, one step at a time) skips numpy's array machinery, about 1 us per operation:
+the same operations on a float, the cosine still numpy's (its SIMD loops may round apart
+from ``math.cos``) and ``math.fmod`` (exact, as ``np.fmod``), so the same bits.
+"""
 from __future__ import annotations
 
+import math
 from typing import Any, Callable
 
 import numpy as np
@@ -59,6 +66,10 @@ def make_activation(spec: dict[str, Any], period: float) -> Callable[[Any], Any]
         t_active, t_twitch = spec["t_active"], spec["t_twitch"]
 
         def half_cosine(t: Any) -> Any:
+            if isinstance(t, float):  # one step's time: the array form's operations on a float
+                tc = math.fmod(t, period)
+                contract = tc - t_active if tc >= t_active else 0.0
+                return -0.5 * float(np.cos(2.0 * np.pi * contract / t_twitch)) + 0.5 if contract <= t_twitch else 0.0
             tc = np.fmod(t, period)
             contract = np.where(tc >= t_active, tc - t_active, 0.0)
             return _plain(np.where(contract <= t_twitch, -0.5 * np.cos(2.0 * np.pi * contract / t_twitch) + 0.5, 0.0))
@@ -69,6 +80,11 @@ def make_activation(spec: dict[str, Any], period: float) -> Callable[[Any], Any]
         cd, rd = spec["contract_duration"], spec["relax_duration"]
 
         def piecewise_cosine(t: Any) -> Any:
+            if isinstance(t, float):  # one step's time: the array form's operations on a float
+                c, r = math.fmod(t - c0, period), math.fmod(t - r0, period)
+                if 0.0 <= c < cd:
+                    return 0.5 * (1.0 - float(np.cos(np.pi * c / cd)))
+                return 0.5 * (1.0 + float(np.cos(np.pi * r / rd))) if 0.0 <= r < rd else 0.0
             c, r = np.fmod(t - c0, period), np.fmod(t - r0, period)
             return _plain(np.where((0.0 <= c) & (c < cd), 0.5 * (1.0 - np.cos(np.pi * c / cd)),
                                    np.where((0.0 <= r) & (r < rd), 0.5 * (1.0 + np.cos(np.pi * r / rd)), 0.0)))

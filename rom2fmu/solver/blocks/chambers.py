@@ -25,7 +25,7 @@ class _ActivatedChamber(Block):
     def time_values(self, p: Params, t: "float | np.ndarray") -> dict[str, np.ndarray]:
         """A over the instances at ``t`` [s]; at a column of times (m, 1), rows over them (m, n)."""
         values = [a(t) for a in self._activations]
-        return {"A": np.concatenate(values, axis=-1) if np.ndim(t) else np.array(values)}
+        return {"A": np.array(values) if isinstance(t, float) or np.ndim(t) == 0 else np.concatenate(values, axis=-1)}
 
 
 class ChamberElastanceInductor(_ActivatedChamber):
