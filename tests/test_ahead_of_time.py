@@ -81,14 +81,28 @@ def test_an_edited_source_finds_no_module_of_its_own(tmp_path):
     assert ahead_of_time.module_name(source) != ahead_of_time.module_name()
 
 
+def test_another_cpu_looks_for_another_module(tmp_path):
+    ours, other = tmp_path / "ours", tmp_path / "other"
+    ours.write_text("processor\t: 0\nflags\t\t: fpu sse2 avx2 fma\n")
+    other.write_text("processor\t: 0\nflags\t\t: fpu sse2\n")
+    assert ahead_of_time.module_name(cpuinfo=ours) != ahead_of_time.module_name(cpuinfo=other)
+    assert ahead_of_time.module_name(cpuinfo=ours) == ahead_of_time.module_name(cpuinfo=ours)
+    (tmp_path / "none").write_text("processor\t: 0\n")
+    with pytest.raises(OSError):
+        ahead_of_time.module_name(cpuinfo=tmp_path / "none")
+
+
 def test_a_build_removes_the_modules_of_other_sources(tmp_path):
     current = tmp_path / f"{ahead_of_time.module_name()}.cpython-312-x86_64-linux-gnu.so"
     stale = tmp_path / f"{ahead_of_time.MODULE_PREFIX}0123456789abcdef.cpython-312-x86_64-linux-gnu.so"
     other = tmp_path / "kernels.py"
     for path in (current, stale, other):
         path.write_bytes(b"")
-    assert ahead_of_time.remove_stale(tmp_path) == [stale]
-    assert current.exists() and other.exists() and not stale.exists()
+    killed = tmp_path / f"{ahead_of_time.SCRATCH_PREFIX}x1y2"  # a build killed mid-way (kill -9)
+    killed.mkdir()
+    (killed / "half.so").write_bytes(b"\x7fELF")
+    assert ahead_of_time.remove_stale(tmp_path) == [stale, killed]
+    assert current.exists() and other.exists() and not stale.exists() and not killed.exists()
 
 
 def test_switched_off_or_not_built_the_jit_runs(monkeypatch):

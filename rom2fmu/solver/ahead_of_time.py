@@ -9,10 +9,12 @@ builds the three entry points the single run calls (``ENTRY_POINTS``), with the 
 the JIT compiled them for, into an extension module beside ``kernels.py``; importing it takes
 under a millisecond and needs only numpy.
 
-The module is named for a hash of ``kernels.py`` (``_aot_<hash>``): an edited ``kernels.py``
-finds no module of its own and runs on the JIT until the next build, which also removes the
-modules of earlier sources. Its file name carries Python's ABI tag, so another Python (an
-FMU's host) does not load it either. ``ROM2FMU_AOT=0`` turns it off (the JIT runs).
+The module is named for a hash of ``kernels.py`` and one of the CPU's feature flags
+(``_aot_<source>_<cpu>``): an edited ``kernels.py``, or the install copied to a CPU with other
+features, finds no module of its own and runs on the JIT until the next build, which also
+removes the modules of other names. Its file name carries Python's ABI tag, so another Python
+(an FMU's host) does not load it either. The build writes it in a scratch folder first and
+renames it into place. ``ROM2FMU_AOT=0`` turns it off (the JIT runs).
 
 Why pycc, which numba marks as pending deprecation: it is the one compiler that turns these
 numba functions into machine code loadable without numba. Where it is gone or fails, the build
@@ -26,6 +28,8 @@ import functools
 import hashlib
 import importlib
 import os
+import shutil
+import tempfile
 from pathlib import Path
 from types import ModuleType
 
@@ -34,11 +38,26 @@ from types import ModuleType
 ENTRY_POINTS = ("newton_step", "newton_steps", "factorise")
 KERNELS_SOURCE = Path(__file__).with_name("kernels.py")
 MODULE_PREFIX = "_aot_"
+#: a build's scratch folder beside the module (renamed from there when complete)
+SCRATCH_PREFIX = ".aot-build-"
 
 
-def module_name(source: Path = KERNELS_SOURCE) -> str:
-    """The extension module's name for ``source``'s current text."""
-    return MODULE_PREFIX + hashlib.sha256(source.read_bytes()).hexdigest()[:16]
+def cpu_key(cpuinfo: Path = Path("/proc/cpuinfo")) -> str:
+    """A hash of this CPU's feature flags (the first ``flags``/``Features`` line of
+    ``cpuinfo``); OSError where there is none (not Linux: no module is built or loaded)."""
+    with open(cpuinfo, encoding="utf-8", errors="replace") as f:
+        for line in f:
+            if line.startswith(("flags", "Features")):
+                return hashlib.sha256(line.split(":", 1)[-1].strip().encode()).hexdigest()[:8]
+    raise OSError(f"{cpuinfo} lists no CPU flags")
+
+
+def module_name(source: Path = KERNELS_SOURCE, cpuinfo: Path = Path("/proc/cpuinfo")) -> str:
+    """The extension module's name for ``source``'s current text on this CPU: the module is
+    compiled for the CPU it is built on, so a copy of the install on a CPU with other
+    features (a container image moved to an older machine) looks for another name and runs
+    the JIT instead of faulting on an instruction its CPU lacks."""
+    return f"{MODULE_PREFIX}{hashlib.sha256(source.read_bytes()).hexdigest()[:16]}_{cpu_key(cpuinfo)}"
 
 
 @functools.cache
@@ -80,24 +99,31 @@ def build(signatures: dict[str, object], folder: Path = KERNELS_SOURCE.parent) -
 
     name = module_name()
     cc = CC(name)
-    cc.output_dir = str(folder)
-    cc.target_cpu = "host"  # as the JIT compiles: built where it runs
+    cc.target_cpu = "host"  # as the JIT compiles: built where it runs (hence cpu_key in the name)
     cc.verbose = False
     for entry in ENTRY_POINTS:
         cc.export(entry, signatures[entry])(getattr(kernels, entry).py_func)
-    cc.compile()
-    built = [p for p in folder.glob(f"{name}.*") if p.suffix in (".so", ".pyd")]
-    if not built:
-        raise RuntimeError(f"numba's pycc wrote no module {name} in {folder}")
+    with tempfile.TemporaryDirectory(dir=folder, prefix=SCRATCH_PREFIX) as scratch:
+        cc.output_dir = scratch
+        cc.compile()
+        built = [p for p in Path(scratch).glob(f"{name}.*") if p.suffix in (".so", ".pyd")]
+        if not built:
+            raise RuntimeError(f"numba's pycc wrote no module {name} in {scratch}")
+        target = folder / built[0].name
+        os.replace(built[0], target)  # a run never imports a half-written module
     remove_stale(folder)
     importlib.invalidate_caches()
-    return built[0]
+    return target
 
 
 def remove_stale(folder: Path = KERNELS_SOURCE.parent) -> list[Path]:
-    """Remove the modules in ``folder`` built from other texts of ``kernels.py``; returns them."""
+    """Remove the modules in ``folder`` of other names (other sources or CPUs) and the scratch
+    folders of builds that were killed; returns what it removed."""
     keep = module_name() + "."
     stale = [p for p in folder.glob(f"{MODULE_PREFIX}*") if not p.name.startswith(keep)]
     for path in stale:
         path.unlink()
-    return stale
+    scratch = list(folder.glob(f"{SCRATCH_PREFIX}*"))
+    for path in scratch:
+        shutil.rmtree(path, ignore_errors=True)
+    return stale + scratch
