@@ -29,6 +29,9 @@ overhead. svzerod 3.2's Python module has no per-step call (only ``Solver(config
 cycles minus that of one, over the steps between (best of ``--repeat``, same time step of 1 ms,
 last cycle written in both, so the output costs cancel).
 
+The path "numba" is the compiled Newton step: the one built ahead of time where the FMU carries
+it for this machine (``solver/ahead_of_time.py``), else numba's JIT.
+
 ``--calibrate``: the numpy path's measured step against ``solver/compiled.numpy_step_cost``
 (the estimate that decides numpy or compiled) on the networks it was fitted to.
 """
@@ -60,7 +63,7 @@ result = fmpy.simulate_fmu(fmu, stop_time=stop, output_interval=h, start_values=
 t2 = time.perf_counter()
 np.save(out, np.array([[float(v) for v in row] for row in result]))
 print(json.dumps({"start": t1 - t0, "run": t2 - t1, "steps": len(result) - 1,
-                  "compiled": any(m.endswith(".solver.kernels") for m in sys.modules)}))
+                  "compiled": any(m.endswith(".solver.kernels") or "._aot_" in m for m in sys.modules)}))
 """
 
 
@@ -110,7 +113,7 @@ for k in range(steps):
     slave.doStep(k * h, h)
     slave.getReal(outputs)
     times[k] = clock() - t0
-compiled = any(m.endswith(".solver.kernels") for m in sys.modules)
+compiled = any(m.endswith(".solver.kernels") or "._aot_" in m for m in sys.modules)
 slave.terminate()
 slave.freeInstance()
 archive = zipfile.ZipFile(fmu)

@@ -25,6 +25,7 @@ from rom2fmu.fmu.monolithic import monolithic_fmu
 from rom2fmu.fmu.outlet import rcr_network
 from rom2fmu.network.svzerod_json import load_network, network_from_dict, network_to_dict
 from rom2fmu.physics import MMHG
+from rom2fmu.solver import ahead_of_time
 from rom2fmu.solver.simulator import Simulator
 from testkit.demo_network import demo_network
 from testkit.outlet_parts import external_outlet_parts
@@ -41,6 +42,12 @@ def heart(tmp_path_factory):
     path = tmp_path_factory.mktemp("circulation") / "heart.fmu"
     assert main(["heart", "--model", "closed-loop", "-o", str(path), "--quiet"]) == 0
     return path
+
+
+#: the Newton step the loop FMU runs here: compiled where it carries the step built ahead of
+#: time on this machine; else numpy (numba's JIT would compile first, about 20 s: too long for
+#: the FMU's 8 s run). The valves make the two part by up to 1e-4 (docs/closed-loop.md).
+LOOP_FMU_BACKEND = "numba" if ahead_of_time.built_path() is not None else "numpy"
 
 
 def _last_beat(t: np.ndarray) -> np.ndarray:
@@ -65,7 +72,7 @@ def builtin_loop():
     with the FMU's backend: (network, times, every unknown)."""
     loop = circulation_network(demo_network())
     names = Simulator(loop, backend="numpy").variable_names
-    return loop, *run_monolithic(loop, BEATS * PERIOD, 1e-3, names, backend="numpy")
+    return loop, *run_monolithic(loop, BEATS * PERIOD, 1e-3, names, backend=LOOP_FMU_BACKEND)
 
 
 def test_closed_loop_is_svzerods_network(builtin_loop):
@@ -160,7 +167,9 @@ def test_couple_closes_the_loop_with_the_builtin_bifurcation(heart, builtin_loop
     for _ in range(8):  # one beat
         assert execution.step(100)
         got.append(observer.last_real_values(index, [vr[out]])[0])
-    np.testing.assert_allclose(got, result[out][100:801:100], rtol=1e-9)
+    # the masters' communication points differ in their last bits (libcosim counts nanoseconds)
+    # and the valves amplify that: measured 6e-10 on the numpy path, 1.7e-9 on the compiled one
+    np.testing.assert_allclose(got, result[out][100:801:100], rtol=1e-8)
 
 
 def test_couple_closes_the_loop_with_a_vmr_network(heart, shared_data, tmp_path):

@@ -31,6 +31,7 @@ import fmpy
 result = fmpy.simulate_fmu(sys.argv[1], stop_time=float(sys.argv[2]), output_interval=1e-3,
                            start_values={"inflow_source": 1})
 print(json.dumps({"kernels": any(m.endswith(".solver.kernels") for m in sys.modules),
+                  "built": any("._aot_" in m for m in sys.modules),
                   "outputs": [list(map(float, row)) for row in result]}))
 """
 
@@ -53,9 +54,14 @@ def stenosed(tmp_path_factory, request):
     return path, cache.mkdir("rom2fmu_numba") if cache else tmp_path_factory.mktemp("rom2fmu_numba")
 
 
-def run(fmu: Path, stop: float, cache: Path, solver: str | None = None, hide: bool = False) -> dict:
-    env = {k: v for k, v in os.environ.items() if k != "ROM2FMU_SOLVER"}
+def run(fmu: Path, stop: float, cache: Path, solver: str | None = None, hide: bool = False,
+        built: bool = False) -> dict:
+    """The FMU run by a fresh Python; ``built``: with the Newton step it carries built ahead of
+    time, if any (else ROM2FMU_AOT=0: numba's JIT, whose per-user cache these tests check)."""
+    env = {k: v for k, v in os.environ.items() if k not in ("ROM2FMU_SOLVER", "ROM2FMU_AOT")}
     env.update(ROM2FMU_CACHE_DIR=str(cache), PYTHONPATH=os.pathsep.join([str(ROOT), env.get("PYTHONPATH", "")]))
+    if not built:
+        env["ROM2FMU_AOT"] = "0"
     if solver:
         env["ROM2FMU_SOLVER"] = solver
     proc = subprocess.run([sys.executable, "-c", RUN, str(fmu), repr(stop), "hide" if hide else "show"],
@@ -79,6 +85,7 @@ def test_compiled_fmu_gives_the_numpy_fmus_results_and_caches_per_user(stenosed,
     assert worst(compiled["outputs"], numpy_["outputs"]) <= 1e-11
     # the kernels are cached under the FMU's package name, not in the unpacked folder fmpy removed
     assert any((cache / package).glob("kernels.newton_step-*.nbi"))
+    monkeypatch.setenv("ROM2FMU_AOT", "0")  # as run() ran it
     assert "its kernels are cached on this machine" in newton_line(fmu, cache, monkeypatch)
 
 
@@ -100,6 +107,7 @@ def newton_line(fmu: Path, cache: Path, monkeypatch) -> str:
 
 
 def test_info_states_the_path(tmp_path, monkeypatch):
+    monkeypatch.setenv("ROM2FMU_AOT", "0")  # an FMU without the Newton step built ahead of time
     stenosed = tmp_path / "stenosed.fmu"
     build_fmu(network_from_dict(binary_tree(2, stenosis=True, seed=1, pts_per_cycle=101, cycles=1)), stenosed,
               with_loader=False)
@@ -110,6 +118,28 @@ def test_info_states_the_path(tmp_path, monkeypatch):
     build_fmu(network_from_dict(binary_tree(2, pts_per_cycle=101, cycles=1)), linear, with_loader=False)
     assert newton_line(linear, tmp_path, monkeypatch) == ("  Newton step: numpy (a network of linear blocks: factorised "
                                                    "once, one solve per step)")
+
+
+def test_an_fmu_carries_the_step_built_here_and_runs_it_without_numba(stenosed, monkeypatch):
+    """Where the install built the Newton step ahead of time, an FMU carries it: a host with
+    the same CPU and Python runs it without numba (and without compiling or loading numba's
+    cache), the JIT's bits; ``rom2fmu info`` says so."""
+    from rom2fmu.solver import ahead_of_time
+
+    built = ahead_of_time.built_path()
+    if built is None:
+        pytest.skip("the Newton step is not built here (python -m rom2fmu.solver.warm_up builds it)")
+    fmu, cache = stenosed
+    package = json.loads(zipfile.ZipFile(fmu).read("resources/interface.json"))["package"]
+    assert f"resources/{package}/solver/{built.name}" in zipfile.ZipFile(fmu).namelist()
+    carried = run(fmu, 2.0, cache, solver="numba", hide=True, built=True)  # numba cannot import
+    jit = run(fmu, 2.0, cache, solver="numba")
+    assert carried["built"] and not carried["kernels"] and jit["kernels"] and not jit["built"]
+    assert np.array_equal(carried["outputs"], jit["outputs"])
+    monkeypatch.delenv("ROM2FMU_AOT", raising=False)
+    line = newton_line(fmu, cache, monkeypatch)
+    assert line.startswith("  Newton step: compiled, built ahead of time for this machine's CPU and Python")
+    assert built.name in line
 
 
 def test_a_compiled_step_that_fails_hands_over_to_numpy(monkeypatch, caplog):

@@ -41,6 +41,10 @@ def _solver_path(path: str | os.PathLike[str]) -> str:
             return "not a rom2fmu network FMU"
         package = json.loads(archive.read("resources/interface.json")).get("package", "")
         network = json.loads(archive.read("resources/network.json"))
+        kernels = f"resources/{package}/solver/kernels.py"
+        source = archive.read(kernels) if kernels in names else b""
+    built = sorted(n.rsplit("/", 1)[-1] for n in names if n.startswith(f"resources/{package}/solver/_aot_"))
+    here = _built_here(source, built)
     if f"resources/{package}/solver/generalized_alpha.py" not in names:
         return "not a rom2fmu network FMU"
     if f"resources/{package}/solver/compiled.py" not in names:
@@ -49,6 +53,10 @@ def _solver_path(path: str | os.PathLike[str]) -> str:
     assembly = Assembly(net, cardiac_period(net))
     if not assembly.general:
         return "numpy (a network of linear blocks: factorised once, one solve per step)"
+    if here:
+        return (f"compiled, built ahead of time for this machine's CPU and Python (it carries {here}): runs here "
+                "without numba; on another CPU or Python, as an FMU without it (numba's JIT where the host has "
+                "numba, else numpy); ROM2FMU_SOLVER=numba or =numpy in the host's environment forces one")
     per_step = compiled.numpy_step_cost(assembly)
     warm = kernel_cache.is_warm(package)
     start = compiled.COMPILED_START if warm else compiled.COMPILED_FIRST_START
@@ -58,6 +66,22 @@ def _solver_path(path: str | os.PathLike[str]) -> str:
     return (f"compiled (numba) for runs of more than about {start / per_step:,.0f} steps (a numpy step of this "
             f"network: about {per_step * 1e6:,.0f} us) when the host's Python has numba ({kernels}, in {cache}), "
             f"else numpy; ROM2FMU_SOLVER=numba or =numpy in the host's environment forces one")
+
+
+def _built_here(source: bytes, built: list[str]) -> str | None:
+    """Which of the FMU's Newton steps built ahead of time (file names) loads on this machine:
+    its name for the FMU's ``kernels.py`` on this CPU, with this Python's extension suffix."""
+    from importlib.machinery import EXTENSION_SUFFIXES  # noqa: PLC0415
+
+    from rom2fmu.solver import ahead_of_time  # noqa: PLC0415
+
+    if not ahead_of_time.enabled():
+        return None
+    try:
+        name = ahead_of_time.name_for(source)
+    except OSError:
+        return None
+    return next((f for f in built if any(f == name + suffix for suffix in EXTENSION_SUFFIXES)), None)
 
 
 def describe_fmu(path: str | os.PathLike[str]) -> str:

@@ -11,6 +11,10 @@ Layout of a rom2fmu network FMU (FMI 2.0 co-simulation, linux64)::
     resources/<package>/          rom2fmu's network model and solver, renamed (relative imports),
                                   and the slave (fmu_templates/network_slave.py, slave_protocol.py,
                                   slave_state.py, slave_calls.py, slave_values.py)
+    resources/<package>/solver/_aot_*.so
+                                  the Newton step built ahead of time on this machine, when it is
+                                  (solver/ahead_of_time.py): a host with the same CPU features
+                                  and Python runs it without numba; any other ignores it
     resources/pythonfmu/          pythonfmu's Python runtime (base class of the slave)
     resources/network.json        the network the FMU simulates (svZeroDSolver JSON)
     resources/interface.json      every value reference and what it is bound to
@@ -53,6 +57,7 @@ import pythonfmu
 import scipy
 
 from rom2fmu.fmu.interface import UNITS, FmuInterface
+from rom2fmu.solver import ahead_of_time
 
 PACKAGE_ROOT = Path(__file__).resolve().parents[1]  # rom2fmu/
 
@@ -272,10 +277,12 @@ def write_fmu(target: Path, iface: FmuInterface, network_dict: dict, *, model_na
         raise RuntimeError(f"rom2fmu's FMU templates are missing (looked for {SLAVE_TEMPLATE}); "
                            f"reinstall rom2fmu (pip install .) from a complete source tree")
     sources = carried_sources()
+    built_step = ahead_of_time.built_path()
     network_json = json.dumps(network_dict, indent=1, sort_keys=True)
     content = hashlib.sha256()
     for part in [version, network_json, *(path.read_text(encoding="utf-8") for path in templates),
-                 json.dumps(iface.to_json_dict(), sort_keys=True), repr(dt), model_name, description]:
+                 json.dumps(iface.to_json_dict(), sort_keys=True), repr(dt), model_name, description,
+                 built_step.name if built_step else ""]:
         content.update(part.encode("utf-8"))
     for rel in sources:
         content.update(str(rel).encode() + b"\0" + (PACKAGE_ROOT / rel).read_bytes())
@@ -299,6 +306,8 @@ def write_fmu(target: Path, iface: FmuInterface, network_dict: dict, *, model_na
         }
         for rel in sources:
             files[f"resources/{package}/{rel.as_posix()}"] = (PACKAGE_ROOT / rel).read_bytes()
+        if built_step is not None:
+            files[f"resources/{package}/solver/{built_step.name}"] = built_step.read_bytes()
         for module in SLAVE_MODULES:
             files[f"resources/{package}/{module.name}"] = module.read_bytes()
         add_runtime(files, model_identifier, loader if has_loader else None)

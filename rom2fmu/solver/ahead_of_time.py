@@ -57,7 +57,12 @@ def module_name(source: Path = KERNELS_SOURCE, cpuinfo: Path = Path("/proc/cpuin
     compiled for the CPU it is built on, so a copy of the install on a CPU with other
     features (a container image moved to an older machine) looks for another name and runs
     the JIT instead of faulting on an instruction its CPU lacks."""
-    return f"{MODULE_PREFIX}{hashlib.sha256(source.read_bytes()).hexdigest()[:16]}_{cpu_key(cpuinfo)}"
+    return name_for(source.read_bytes(), cpuinfo)
+
+
+def name_for(source_text: bytes, cpuinfo: Path = Path("/proc/cpuinfo")) -> str:
+    """``module_name`` of a ``kernels.py`` whose bytes are ``source_text`` (an FMU's copy)."""
+    return f"{MODULE_PREFIX}{hashlib.sha256(source_text).hexdigest()[:16]}_{cpu_key(cpuinfo)}"
 
 
 @functools.cache
@@ -72,16 +77,27 @@ def _name_at_import() -> str | None:
         return None
 
 
+def enabled() -> bool:
+    """False where ``ROM2FMU_AOT=0`` (the host's environment, for an FMU) turns it off."""
+    return os.environ.get("ROM2FMU_AOT", "1") != "0"
+
+
 def load() -> ModuleType | None:
     """The ahead-of-time kernels of the current ``kernels.py``, or None (not built for this
     source and Python, or ``ROM2FMU_AOT=0``)."""
     name = _name_at_import()
-    if os.environ.get("ROM2FMU_AOT", "1") == "0" or name is None:
+    if not enabled() or name is None:
         return None
     try:
         return importlib.import_module(f".{name}", __package__)
     except ImportError:
         return None
+
+
+def built_path() -> Path | None:
+    """The file of ``load()``'s module (an FMU carries it, ``fmu/packaging.py``), or None."""
+    module = load()
+    return None if module is None else Path(module.__file__)
 
 
 def build(signatures: dict[str, object], folder: Path = KERNELS_SOURCE.parent) -> Path:
