@@ -9,7 +9,7 @@ builds the three entry points the single run calls (``ENTRY_POINTS``), with the 
 the JIT compiled them for, into an extension module beside ``kernels.py``; importing it takes
 under a millisecond and needs only numpy.
 
-The module is named for a hash of ``kernels.py`` and one of the CPU's feature flags
+The module is named for a hash of ``kernels.py`` and one of the CPU's feature flags line
 (``_aot_<source>_<cpu>``): an edited ``kernels.py``, or the install copied to a CPU with other
 features, finds no module of its own and runs on the JIT until the next build, which also
 removes the modules of other names. Its file name carries Python's ABI tag, so another Python
@@ -19,8 +19,9 @@ renames it into place. ``ROM2FMU_AOT=0`` turns it off (the JIT runs).
 Why pycc, which numba marks as pending deprecation: it is the one compiler that turns these
 numba functions into machine code loadable without numba. Where it is gone or fails, the build
 says so and the JIT path runs as before; both compile the same functions from the same
-source for this machine's CPU, without fast-math, so their results are bit for bit the same
-(``tests/test_ahead_of_time.py``).
+source with the same flags (the product's multiply-add contraction in ``_residual`` included)
+for this machine's CPU, so their results are bit for bit the same (``tests/test_ahead_of_time.py``).
+An FMU carries the module (``fmu/packaging.py``); its host loads it only where both names match.
 """
 from __future__ import annotations
 
@@ -34,7 +35,7 @@ from pathlib import Path
 from types import ModuleType
 
 #: the kernels a single run calls (``compiled.CompiledNetwork``); the ensemble's ``rows_steps``
-#: runs long enough to repay the JIT's start-up and releases the GIL, which pycc's cannot
+#: stays on the JIT: an ensemble runs long enough to repay its start-up
 ENTRY_POINTS = ("newton_step", "newton_steps", "factorise")
 KERNELS_SOURCE = Path(__file__).with_name("kernels.py")
 MODULE_PREFIX = "_aot_"
