@@ -167,8 +167,9 @@ def test_couple_closes_the_loop_with_the_builtin_bifurcation(heart, builtin_loop
     for _ in range(8):  # one beat
         assert execution.step(100)
         got.append(observer.last_real_values(index, [vr[out]])[0])
-    # the masters' communication points differ in their last bits (libcosim counts nanoseconds)
-    # and the valves amplify that: measured 6e-10 on the numpy path, 1.7e-9 on the compiled one
+    # libcosim (no stop time, times counted in nanoseconds) and fmpy (stop time 8 s) part by
+    # 6e-10 on the numpy path and 1.7e-9 on the compiled one, each path the same in both; the
+    # valves amplify some difference of the two runs' time points or plans (not traced further)
     np.testing.assert_allclose(got, result[out][100:801:100], rtol=1e-8)
 
 
