@@ -15,7 +15,8 @@ file and a bare ``python -c "import numpy"`` (the floor any numpy program pays),
 (the difference between two rows is the layer's cost): Python alone, numpy, the modules
 ``rom2fmu simulate`` imports, numba's import, numba's first call of a cached kernel (which
 loads numba's typing and lowering registries, and with them scipy.linalg, before it loads
-the kernel), and scipy.linalg alone.
+the kernel), and scipy.linalg alone; and, instead of numba, the Newton step built ahead of
+time (``solver/ahead_of_time.py``), which is what a compiled run loads where the install built it.
 
 ``--before DIR`` also times a checkout of rom2fmu in DIR (e.g. ``git archive COMMIT | tar -x
 -C DIR``), run with ``PYTHONPATH=DIR``, for a before/after table.
@@ -49,6 +50,8 @@ LAYERS = {
     "+ the modules rom2fmu simulate imports": f"import numpy; {_SIMULATE_IMPORTS}",
     "+ import numba": f"import numpy; {_SIMULATE_IMPORTS}; import numba",
     "+ numba's first cached kernel": f"import numpy; {_SIMULATE_IMPORTS}; import numba; {_FIRST_KERNEL}",
+    "the modules + the Newton step built ahead of time (no numba)":
+        f"import numpy; {_SIMULATE_IMPORTS}; from rom2fmu.solver import ahead_of_time; assert ahead_of_time.load()",
     "import numpy, scipy.linalg": "import numpy, scipy.linalg",
 }
 BY_SUFFIX = ("import sys; from rom2fmu.network.svzerod_json import load_network; "
