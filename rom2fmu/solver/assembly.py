@@ -13,7 +13,6 @@ It knows nothing about physics: blocks state their equations (``block.py``).
 from __future__ import annotations
 
 import functools
-
 from dataclasses import dataclass
 from typing import Any
 

@@ -1,13 +1,16 @@
 """The compiled Newton step: a network's tapes packed for ``kernels.newton_step``.
 
 Which path runs: ``backend_for(assembly, requested, steps)`` picks ``"numba"`` for networks with
-nonlinear or time-dependent blocks when numba imports, the run is not short (``short_run``), the network has at most
+nonlinear or time-dependent blocks when the Newton step is built ahead of time
+(``ahead_of_time.py``: then it runs without numba) or numba imports and the run is not short
+(``short_run``), the network has at most
 ``COMPILED_MAX_SIZE`` unknowns (the compiled step factorises densely) and every block's
 equations can be recorded (``trace.py``); else ``"numpy"``, the pure
 numpy/scipy path of ``assembly.py`` (``compiled_unavailable`` says why).
 ``ROM2FMU_SOLVER=numpy`` (or ``backend="numpy"``) forces the numpy path. An FMU's copy of
-the solver carries this module too and runs it when the host's Python has numba; its kernels
-are cached per user, not beside the unpacked copy (``kernel_cache.py``).
+the solver carries this module too, and the step built ahead of time where the exporting
+install had it; where that does not load, it runs numba's JIT when the host's Python has
+numba, its kernels cached per user, not beside the unpacked copy (``kernel_cache.py``).
 """
 from __future__ import annotations
 
@@ -89,12 +92,10 @@ def short_run(assembly: Assembly, steps: int | None) -> str | None:
     than on the compiled one, which first imports numba and loads its cached kernels, or, in
     an FMU whose kernels are not cached yet, compiles them (None when it does not, when the
     kernels are built ahead of time, or when the run's length is not known)."""
-    if steps is None:
+    if steps is None or ahead_of_time.load() is not None:  # built ahead of time: loads in a millisecond
         return None
     per_step = numpy_step_cost(assembly)
     estimate = steps * per_step
-    if ahead_of_time.load() is not None:
-        return None  # loads in a millisecond
     warm = is_warm(__package__)
     start = COMPILED_START if warm else COMPILED_FIRST_START
     if estimate >= start:
