@@ -135,3 +135,14 @@ def test_a_run_with_the_installed_module_imports_neither_numba_nor_scipy(tmp_pat
                          text=True, check=True)
     assert out.stdout.strip().splitlines()[-1] == "[]"
     assert (tmp_path / "r.csv").stat().st_size > 0
+
+
+def test_a_module_that_does_not_load_leaves_the_jit(monkeypatch):
+    """A corrupt file or one built against another numpy raises at import (seen by hand: a
+    module overwritten with text); the run goes on with the JIT."""
+    def broken(name, package=None):
+        raise RuntimeError("module compiled against ABI version 0x2000000")
+
+    monkeypatch.setattr(ahead_of_time.importlib, "import_module", broken)
+    assert ahead_of_time.load() is None
+    assert not compiled.CompiledNetwork(compiled.Assembly(network_from_dict(STENOSED_VESSEL), 1.0)).ahead_of_time

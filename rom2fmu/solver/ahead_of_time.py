@@ -91,7 +91,7 @@ def load() -> ModuleType | None:
         return None
     try:
         return importlib.import_module(f".{name}", __package__)
-    except ImportError:
+    except Exception:  # not built here, or it does not load (built against another numpy): the JIT runs
         return None
 
 
