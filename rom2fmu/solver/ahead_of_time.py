@@ -104,7 +104,9 @@ def built_path() -> Path | None:
 def build(signatures: dict[str, object], folder: Path = KERNELS_SOURCE.parent) -> Path:
     """Compile ``ENTRY_POINTS`` of ``kernels.py`` with their numba ``signatures`` (name ->
     ``Dispatcher.nopython_signatures[0]`` after the JIT ran them) into ``folder``, for this
-    machine's CPU; returns the module's path and removes the modules of other sources."""
+    machine's CPU; returns the module's path and removes the modules of other names (other
+    sources, other CPUs: an install shared by machines of different CPUs keeps only the last
+    builder's, and the others run the JIT)."""
     import warnings  # noqa: PLC0415 - the build runs once, at installation
 
     from numba.core.errors import NumbaPendingDeprecationWarning  # noqa: PLC0415
