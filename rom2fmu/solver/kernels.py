@@ -848,6 +848,22 @@ def _same_pattern(piv, ptr, idx, ref_piv, ref_ptr, ref_idx):
     return True
 
 
+@njit(cache=True, error_model="numpy")
+def _max_norms(r, n, w0, w1, norm, finite):
+    """Columns w0 <= w < w1 of a block's residuals ``r`` (n, B): the largest |r[j, w]| into
+    ``norm[w]`` and whether all are finite into ``finite[w]`` (the rows' loop innermost, over
+    contiguous memory)."""
+    for w in range(w0, w1):
+        norm[w], finite[w] = 0.0, True
+    for j in range(n):
+        for w in range(w0, w1):
+            a = abs(r[j, w])
+            if not a < np.inf:
+                finite[w] = False
+            elif a > norm[w]:
+                norm[w] = a
+
+
 @njit(cache=True, error_model="numpy", nogil=True)  # a Dask worker's event loop runs on meanwhile
 def rows_steps(active, y, ydot, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF,
                meta, tapes, consts, params, cols, eq_rows, outs, zeros, max_regs, max_local, t_evals, s_idx, s_f, s_data,
@@ -973,15 +989,7 @@ def _rows_step(active, y, ydot, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols
             if batched:
                 _residual_block(yaf, ydam, cs, lin_ptr, lin_idx, lv, meta, tapes, consts, pv, cols, eq_rows, outs, zeros,
                                 zero_out, r, val, acc)
-            for w in range(width):
-                norm[w], finite[w] = 0.0, True
-            for j in range(n):
-                for w in range(width):
-                    a = abs(r[j, w])
-                    if not a < np.inf:
-                        finite[w] = False
-                    elif a > norm[w]:
-                        norm[w] = a
+            _max_norms(r, n, 0, width, norm, finite)
             any_moving = False
             for w in range(width):
                 moving[w] = False
@@ -996,13 +1004,7 @@ def _rows_step(active, y, ydot, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols
                                             lin_dE[k], lin_dF[k], meta, tapes, consts, params[k], cols, eq_rows, outs,
                                             zeros, zk, c_rate, c_value, tw)
                     r[:, w], zero_out[:, w] = rk, zk
-                    norm[w], finite[w] = 0.0, True
-                    for j in range(n):
-                        a = abs(r[j, w])
-                        if not a < np.inf:
-                            finite[w] = False
-                        elif a > norm[w]:
-                            norm[w] = a
+                    _max_norms(r, n, w, w + 1, norm, finite)
                 nrm, fin = norm[w], finite[w]
                 if fin and nrm < atol:
                     converged[k], iterations[k], live[w] = True, i, False
