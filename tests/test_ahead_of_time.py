@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from rom2fmu.network.svzerod_json import load_network, network_from_dict
-from rom2fmu.solver import ahead_of_time, compiled
+from rom2fmu.solver import ahead_of_time, compiled, warm_up
 from rom2fmu.solver.simulate import simulate_network
 from rom2fmu.solver.warm_up import STENOSED_VESSEL
 from tests.conftest import SHARED_DATA
@@ -24,21 +24,11 @@ CASES = SHARED_DATA / "svzerod_cases"
 @pytest.fixture(scope="module")
 def built(tmp_path_factory):
     """The entry points built into a folder of this test's (as the install builds them beside
-    kernels.py), from the types the JIT compiled them for."""
-    from rom2fmu.solver import kernels
-    from rom2fmu.solver.simulator import Simulator
-
-    sim = Simulator(network_from_dict(STENOSED_VESSEL), backend="numba")
-    if sim.integrator.compiled.ahead_of_time:  # the install's module: the JIT must run to give the types
-        sim.integrator.compiled.kernels = kernels
-    sim.initialize()
-    sim.step()
-    sim.run_steps(sim.t + sim.dt * np.arange(1, 3, dtype=float))
-    from rom2fmu.solver.block import Context
-    sim.integrator.factorise(sim.y, sim.ydot, Context(sim.t, False, sim.period), sim.dt)
-    folder = tmp_path_factory.mktemp("aot")
-    path = ahead_of_time.build({name: getattr(kernels, name).nopython_signatures[0]
-                                for name in ahead_of_time.ENTRY_POINTS}, folder)
+    kernels.py), from the types the JIT compiled them for (the install's own steps)."""
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setenv("ROM2FMU_AOT", "0")  # the install's module off: the JIT must run to give the types
+        assert warm_up.run_jit()
+    path = ahead_of_time.build(warm_up.jit_signatures(), tmp_path_factory.mktemp("aot"))
     spec = importlib.util.spec_from_file_location(ahead_of_time.module_name(), path)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)

@@ -39,6 +39,27 @@ STENOSED_VESSEL = {
 }
 
 
+def run_jit() -> bool:
+    """A few steps of ``STENOSED_VESSEL`` on numba's JIT, one at a time, in a run and a
+    factorisation: every entry point the single run calls compiles (or loads from the cache).
+    The step built ahead of time must be off (``ROM2FMU_AOT=0``). False when numba failed to
+    compile and the step was redone on numpy (logged)."""
+    sim = Simulator(network_from_dict(STENOSED_VESSEL, "<warm-up network>"), backend="numba")
+    sim.initialize()
+    sim.step()
+    sim.run_steps(sim.t + sim.dt * np.arange(1, 4, dtype=float))
+    sim.integrator.factorise(sim.y, sim.ydot, Context(sim.t, False, sim.period), sim.dt)
+    return sim.backend == "numba"
+
+
+def jit_signatures() -> dict[str, object]:
+    """The argument types the JIT compiled each of ``ahead_of_time.ENTRY_POINTS`` for (after
+    ``run_jit``)."""
+    from . import kernels  # noqa: PLC0415 - imports numba
+
+    return {name: getattr(kernels, name).nopython_signatures[0] for name in ahead_of_time.ENTRY_POINTS}
+
+
 def main() -> int:
     """Compile (or load) the kernels; 0 when they ran, 1 when numba cannot run here."""
     start = time.perf_counter()
@@ -48,21 +69,13 @@ def main() -> int:
         print(f"rom2fmu: the compiled solver cannot run here ({reason}); runs take the numpy path", file=sys.stderr)
         return 1
     os.environ["ROM2FMU_AOT"] = "0"  # the JIT runs the entry points, which gives their argument types
-    sim = Simulator(network_from_dict(STENOSED_VESSEL, "<warm-up network>"), backend="numba")
-    sim.initialize()
-    sim.step()
-    sim.run_steps(sim.t + sim.dt * np.arange(1, 4, dtype=float))
-    sim.integrator.factorise(sim.y, sim.ydot, Context(sim.t, False, sim.period), sim.dt)
-    if sim.backend != "numba":  # numba failed to compile and the step was redone on numpy (logged)
+    if not run_jit():
         print("rom2fmu: the compiled solver did not compile here; runs take the numpy path", file=sys.stderr)
         return 1
     print(f"rom2fmu: the compiled solver's kernels are in numba's cache ({time.perf_counter() - start:.0f} s)")
     start = time.perf_counter()
-    from . import kernels  # noqa: PLC0415 - after the JIT compiled them
-
     try:
-        built = ahead_of_time.build({name: getattr(kernels, name).nopython_signatures[0]
-                                     for name in ahead_of_time.ENTRY_POINTS})
+        built = ahead_of_time.build(jit_signatures())
     except Exception as err:  # pycc missing (a later numba) or no C compiler: the JIT serves
         print(f"rom2fmu: the Newton step was not built ahead of time ({type(err).__name__}: {err}); "
               "compiled runs import numba's JIT (about 0.6 s more per process)", file=sys.stderr)
