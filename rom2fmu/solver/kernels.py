@@ -202,6 +202,26 @@ def evaluate(y, ydot, meta, tapes, consts, params, cols, eq_rows, outs, zeros, r
 
 
 @njit(cache=True, error_model="numpy")
+def evaluate_values(y, ydot, meta, tapes, consts, params, cols, eq_rows, outs, zeros, r, zero_out, offset, val):
+    """``evaluate`` without the Jacobian, each group's tape run over all its instances at once
+    (``_run_tape_instances``, ``val``: registers by instances); the residuals are added in
+    ``evaluate``'s order, so ``r`` gets the same bits."""
+    for g in range(meta.shape[0]):
+        if meta[g, 12] != offset:
+            continue
+        n, neq = meta[g, 0], meta[g, 2]
+        tape = tapes[meta[g, 3]:meta[g, 3] + meta[g, 4]]
+        cb, colb, rowb, outb, zb, nz = meta[g, 5], meta[g, 6], meta[g, 7], meta[g, 8], meta[g, 9], meta[g, 10]
+        _run_tape_instances(tape, consts, cb, params, meta[g, 11], n, y, ydot, cols, colb, val)
+        for i in range(n):
+            for e in range(neq):
+                r[eq_rows[rowb + e * n + i]] += val[outs[outb + e], i]
+            for z in range(nz):
+                if val[zeros[zb + 2 * z + 1], i] < 0.5:
+                    zero_out[cols[colb + zeros[zb + 2 * z] * n + i]] = True
+
+
+@njit(cache=True, error_model="numpy")
 def _static_spans(tape, n_slots):
     """The derivative slots each register of ``tape`` can hold (``_run_tape``'s spans for
     every value: the union over the arguments a derivative can come from)."""
@@ -430,8 +450,7 @@ def _with_offsets(c_static, meta, tapes, consts, params, cols, eq_rows, outs, ze
     fill_series(t, params, s_idx, s_f, s_data)
     c, zero = tw[8], tw[9]
     c[:] = c_static
-    evaluate(zero, zero, meta, tapes, consts, params, cols, eq_rows, outs, zeros, c, tw[13], 0.0, 0.0, False, tw[10], 1,
-             tw)
+    evaluate_values(zero, zero, meta, tapes, consts, params, cols, eq_rows, outs, zeros, c, tw[10], 1, tw[14])
     return c
 
 
@@ -453,8 +472,11 @@ def _residual(y_af, ydot_am, c, lin_ptr, lin_idx, lin_val, meta, tapes, consts, 
         r[row] += s
     for k in range(n):
         zero_out[k] = False
-    evaluate(y_af, ydot_am, meta, tapes, consts, params, cols, eq_rows, outs, zeros, r, jac, c_rate, c_value, want_jac,
-             zero_out, 0, tw)
+    if want_jac:
+        evaluate(y_af, ydot_am, meta, tapes, consts, params, cols, eq_rows, outs, zeros, r, jac, c_rate, c_value, True,
+                 zero_out, 0, tw)
+    else:
+        evaluate_values(y_af, ydot_am, meta, tapes, consts, params, cols, eq_rows, outs, zeros, r, zero_out, 0, tw[14])
     return r
 
 
@@ -471,15 +493,19 @@ def _start_jacobian(ws, rows, cols, dE, dF, c_rate, c_value):
 
 
 @njit(cache=True, error_model="numpy")
-def _scratch(n, max_regs, max_local):
+def _scratch(n, max_regs, max_local, meta):
     """The buffers of a Newton solve, kept from step to step: a tape's registers, which
     depend on the unknowns, their derivatives and slots (``_run_tape``), one instance's
     unknowns and rates, the residual, the right-hand side and increment, c(t),
-    zeros, the unknowns zeroed after the solve, y_af, ydot_am, and no Jacobian."""
+    zeros, the unknowns zeroed after the solve, y_af, ydot_am, no Jacobian, and the
+    registers of a group's instances at once (``evaluate_values``)."""
+    instances = 1
+    for g in range(meta.shape[0]):
+        instances = max(instances, meta[g, 0])
     return (np.empty(max_regs), np.empty(max_regs, dtype=np.bool_), np.empty((max_regs, 2 * max_local)),
             np.empty((max_regs, 2), dtype=np.int64), np.empty(max_local), np.empty(max_local),
             np.empty(n), np.empty(n), np.empty(n), np.zeros(n), np.zeros(n, dtype=np.bool_), np.empty(n), np.empty(n),
-            np.zeros((1, 1)))
+            np.zeros((1, 1)), np.empty((max_regs, instances)))
 
 
 @njit(cache=True, error_model="numpy")
@@ -585,7 +611,7 @@ def newton_step(y_n, ydot_n, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, l
         y_n, ydot_n, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF, meta, tapes, consts,
         params, cols, eq_rows, outs, zeros, max_regs, max_local, t, s_idx, s_f, s_data, am, af, gamma, dt, atol,
         max_iter, exact, stale, last_iterations, stall_ratio, slow_step, general, lu, piv, pat_ptr, pat_idx, y_out,
-        ydot_out, r_out, factor_y, factor_ydot, _no_structure(), _scratch(y_n.size, max_regs, max_local))
+        ydot_out, r_out, factor_y, factor_ydot, _no_structure(), _scratch(y_n.size, max_regs, max_local, meta))
     return status, iterations, factorisations
 
 
@@ -604,7 +630,7 @@ def newton_steps(y_0, ydot_0, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, 
     steps done are those before the failing one and ``r_out`` holds its last residual."""
     y_n, ydot_n = y_0, ydot_0
     last_factor = -1
-    ws, tw = _no_structure(), _scratch(y_0.size, max_regs, max_local)
+    ws, tw = _no_structure(), _scratch(y_0.size, max_regs, max_local, meta)
     for m in range(t_evals.size):
         for j in range(time_slots.size):
             params[time_slots[j]] = time_table[m, j]
@@ -633,7 +659,7 @@ def factorise(y_af, ydot_am, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, l
               pat_ptr, pat_idx):
     """The LU of the Jacobian at (y_af, ydot_am) (to restore a saved factorisation)."""
     n = y_af.size
-    tw = _scratch(n, max_regs, max_local)
+    tw = _scratch(n, max_regs, max_local, meta)
     c = _with_offsets(c, meta, tapes, consts, params, cols, eq_rows, outs, zeros, t, s_idx, s_f, s_data, tw)
     ws, _ = _jacobian_pass(_no_structure(), y_af, ydot_am, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols,
                            lin_dE, lin_dF, meta, tapes, consts, params, cols, eq_rows, outs, zeros, tw[10], c_rate, c_value,
@@ -675,78 +701,111 @@ def _run_tape_block(tape, consts, cbase, params, pbase, n, i, y, ydot, cols, col
             s = cols[colb + a * n + i]
             for w in range(width):
                 val[m, w] = ydot[s, w]
-        elif op == ADD:
-            for w in range(width):
-                val[m, w] = val[a, w] + val[b, w]
-        elif op == SUB:
-            for w in range(width):
-                val[m, w] = val[a, w] - val[b, w]
-        elif op == MUL:
-            for w in range(width):
-                val[m, w] = val[a, w] * val[b, w]
-        elif op == DIV:
-            for w in range(width):
-                val[m, w] = val[a, w] / val[b, w]
-        elif op == POW:
-            for w in range(width):
-                val[m, w] = val[a, w] ** val[b, w]
-        elif op == NEG:
-            for w in range(width):
-                val[m, w] = -val[a, w]
-        elif op == ABS:
-            for w in range(width):
-                val[m, w] = abs(val[a, w])
-        elif op == SQRT:
-            for w in range(width):
-                val[m, w] = math.sqrt(val[a, w])
-        elif op == TANH:
-            for w in range(width):
-                val[m, w] = math.tanh(val[a, w])
-        elif op == EXP:
-            for w in range(width):
-                val[m, w] = math.exp(val[a, w])
-        elif op == LOG:
-            for w in range(width):
-                val[m, w] = math.log(val[a, w])
-        elif op == COS:
-            for w in range(width):
-                val[m, w] = math.cos(val[a, w])
-        elif op == SIN:
-            for w in range(width):
-                val[m, w] = math.sin(val[a, w])
-        elif op == SIGN:
-            for w in range(width):
-                val[m, w] = 1.0 if val[a, w] > 0.0 else (-1.0 if val[a, w] < 0.0 else 0.0)
-        elif op == MAX:
-            for w in range(width):
-                val[m, w] = val[a, w] if val[a, w] >= val[b, w] else val[b, w]
-        elif op == MIN:
-            for w in range(width):
-                val[m, w] = val[a, w] if val[a, w] <= val[b, w] else val[b, w]
-        elif op == LT:
-            for w in range(width):
-                val[m, w] = 1.0 if val[a, w] < val[b, w] else 0.0
-        elif op == LE:
-            for w in range(width):
-                val[m, w] = 1.0 if val[a, w] <= val[b, w] else 0.0
-        elif op == GT:
-            for w in range(width):
-                val[m, w] = 1.0 if val[a, w] > val[b, w] else 0.0
-        elif op == GE:
-            for w in range(width):
-                val[m, w] = 1.0 if val[a, w] >= val[b, w] else 0.0
-        elif op == AND:
-            for w in range(width):
-                val[m, w] = 1.0 if (val[a, w] != 0.0 and val[b, w] != 0.0) else 0.0
-        elif op == OR:
-            for w in range(width):
-                val[m, w] = 1.0 if (val[a, w] != 0.0 or val[b, w] != 0.0) else 0.0
-        elif op == WHERE:
-            for w in range(width):
-                val[m, w] = val[b, w] if val[a, w] != 0.0 else val[c, w]
-        else:  # DETACH
-            for w in range(width):
-                val[m, w] = val[a, w]
+        else:
+            _operation_block(op, a, b, c, m, val, width)
+
+
+@njit(cache=True, error_model="numpy")
+def _run_tape_instances(tape, consts, cbase, params, pbase, n, y, ydot, cols, colb, val):
+    """``_run_tape``'s values, without derivatives, of all ``n`` instances of a group at once:
+    ``val[m, i]`` register m of instance i. Each operation is decoded once for the group and
+    computed as ``_run_tape`` computes it (``_operation_block``), so every instance gets the
+    bits of its own pass."""
+    for m in range(tape.shape[0]):
+        op, a, b, c = tape[m, 0], tape[m, 1], tape[m, 2], tape[m, 3]
+        if op == CONST:
+            for i in range(n):
+                val[m, i] = consts[cbase + a * n + i]
+        elif op == PARAM:
+            for i in range(n):
+                val[m, i] = params[pbase + a * n + i]
+        elif op == Y:
+            for i in range(n):
+                val[m, i] = y[cols[colb + a * n + i]]
+        elif op == YDOT:
+            for i in range(n):
+                val[m, i] = ydot[cols[colb + a * n + i]]
+        else:
+            _operation_block(op, a, b, c, m, val, n)
+
+
+@njit(cache=True, error_model="numpy")
+def _operation_block(op, a, b, c, m, val, width):
+    """Register m = operation ``op`` of registers a, b (c: WHERE's other branch) for columns
+    0..width-1 of ``val``, as ``_run_tape`` computes one value: a loop per operation, the
+    branch outside it, so each loop vectorises."""
+    if op == ADD:
+        for w in range(width):
+            val[m, w] = val[a, w] + val[b, w]
+    elif op == SUB:
+        for w in range(width):
+            val[m, w] = val[a, w] - val[b, w]
+    elif op == MUL:
+        for w in range(width):
+            val[m, w] = val[a, w] * val[b, w]
+    elif op == DIV:
+        for w in range(width):
+            val[m, w] = val[a, w] / val[b, w]
+    elif op == POW:
+        for w in range(width):
+            val[m, w] = val[a, w] ** val[b, w]
+    elif op == NEG:
+        for w in range(width):
+            val[m, w] = -val[a, w]
+    elif op == ABS:
+        for w in range(width):
+            val[m, w] = abs(val[a, w])
+    elif op == SQRT:
+        for w in range(width):
+            val[m, w] = math.sqrt(val[a, w])
+    elif op == TANH:
+        for w in range(width):
+            val[m, w] = math.tanh(val[a, w])
+    elif op == EXP:
+        for w in range(width):
+            val[m, w] = math.exp(val[a, w])
+    elif op == LOG:
+        for w in range(width):
+            val[m, w] = math.log(val[a, w])
+    elif op == COS:
+        for w in range(width):
+            val[m, w] = math.cos(val[a, w])
+    elif op == SIN:
+        for w in range(width):
+            val[m, w] = math.sin(val[a, w])
+    elif op == SIGN:
+        for w in range(width):
+            val[m, w] = 1.0 if val[a, w] > 0.0 else (-1.0 if val[a, w] < 0.0 else 0.0)
+    elif op == MAX:
+        for w in range(width):
+            val[m, w] = val[a, w] if val[a, w] >= val[b, w] else val[b, w]
+    elif op == MIN:
+        for w in range(width):
+            val[m, w] = val[a, w] if val[a, w] <= val[b, w] else val[b, w]
+    elif op == LT:
+        for w in range(width):
+            val[m, w] = 1.0 if val[a, w] < val[b, w] else 0.0
+    elif op == LE:
+        for w in range(width):
+            val[m, w] = 1.0 if val[a, w] <= val[b, w] else 0.0
+    elif op == GT:
+        for w in range(width):
+            val[m, w] = 1.0 if val[a, w] > val[b, w] else 0.0
+    elif op == GE:
+        for w in range(width):
+            val[m, w] = 1.0 if val[a, w] >= val[b, w] else 0.0
+    elif op == AND:
+        for w in range(width):
+            val[m, w] = 1.0 if (val[a, w] != 0.0 and val[b, w] != 0.0) else 0.0
+    elif op == OR:
+        for w in range(width):
+            val[m, w] = 1.0 if (val[a, w] != 0.0 or val[b, w] != 0.0) else 0.0
+    elif op == WHERE:
+        for w in range(width):
+            val[m, w] = val[b, w] if val[a, w] != 0.0 else val[c, w]
+    else:  # DETACH
+        for w in range(width):
+            val[m, w] = val[a, w]
 
 
 @njit(cache=True, error_model="numpy")
@@ -898,7 +957,7 @@ def rows_steps(active, y, ydot, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols
     buffers are made once for all the steps."""
     count, n = y.shape
     width, nval, nlin, npar = blocks.shape[2], blocks.shape[1], lin_val.shape[1], params.shape[1]
-    ws, tw = _no_structure(), _scratch(n, max_regs, max_local)
+    ws, tw = _no_structure(), _scratch(n, max_regs, max_local, meta)
     # every block's rows as columns for all the steps: the state, c, the constant part, the values
     nb = blocks.shape[0]
     ys, ydots, cb, lvb, pvb = np.zeros((nb, n, width)), np.zeros((nb, n, width)), np.zeros((nb, n, width)), \
