@@ -296,8 +296,14 @@ class Block:
     def set_parameter(self, index: int, name: str, value: float | Series | Ramp) -> None:
         if name not in self._params:
             raise KeyError(name)
-        self._params[name][index] = value
-        self._refresh()
+        items = self._params[name]
+        old, items[index] = items[index], value
+        if isinstance(old, float) or isinstance(value, float):
+            self._refresh()
+        else:  # a series or ramp for another (an FMU's input set again): the same ones vary
+            self.revision += 1
+            self._constant_arrays.pop(True, None)  # steady mode holds their means
+            self._constant_params.pop(True, None)
 
     def subset(self, mask: np.ndarray) -> "Block":
         """A block of the same kind holding only the instances where ``mask`` is True."""

@@ -241,6 +241,8 @@ class CompiledNetwork:
         self.lu = np.zeros(n * (n + 1))  # the packed factors (kernels._lu_factor)
         self.piv = np.zeros(n, dtype=np.int64)
         self.pattern = (np.zeros(n + 1, dtype=np.int64), np.zeros(n * n, dtype=np.int64))  # nonzeros of the LU
+        #: a single step's last residual and factorisation point (``step``; read before the next)
+        self._step_out = (np.empty(n), np.empty(n), np.empty(n))
 
     def pack(self, ctx: Context) -> tuple[np.ndarray, _Packed]:
         """The static offsets and the packed tapes (recorded once per mode and set of groups)
@@ -291,8 +293,7 @@ class CompiledNetwork:
                 scalars[row] = ramp.value, ramp.slope, ramp.t0
             kept.ramp_version = asm.ramp_version
         vector, slots = kept.vector, kept.slots
-        if slots:
-            vector = vector.copy()
+        if slots:  # written in place, as the kernel writes the series: every call rewrites them all
             for block, where in slots:
                 for name, value in block.varying_values(ctx.t, ctx.steady).items():
                     for start, end, column in where[name]:
@@ -361,10 +362,11 @@ class CompiledNetwork:
     def step(self, y_n: np.ndarray, ydot_n: np.ndarray, ctx: Context, dt: float, coefficients: tuple,
              exact: bool, stale: bool, last_iterations: int, refactor_rule: tuple[float, int]):
         """One Newton solve of a step in ``kernels.newton_step``: (status, iterations,
-        factorisations, y, ydot, last residual, factorisation point (y_af, ydot_am))."""
+        factorisations, y, ydot, last residual, factorisation point (y_af, ydot_am)); the last
+        two are this network's buffers, overwritten by the next step."""
         am, af, gamma, atol, max_iter = coefficients
-        n = y_n.size
-        y, ydot, r, fy, fyd = np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+        y, ydot = np.empty(y_n.size), np.empty(y_n.size)
+        r, fy, fyd = self._step_out
         status, iterations, factorisations = self.kernels.newton_step(
             y_n, ydot_n, *self.arguments(ctx), am, af, gamma, dt, atol, max_iter, exact, stale, last_iterations,
             refactor_rule[0], refactor_rule[1], bool(self.assembly.general), self.lu, self.piv, *self.pattern,

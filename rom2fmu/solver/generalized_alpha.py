@@ -242,7 +242,7 @@ class GeneralizedAlpha:
             y_n, ydot_n, ctx, dt, self._scheme(), exact, self._factor_key != (dt, steady), self.last_iterations,
             (_STALL_RATIO, _SLOW_STEP))
         if factorisations:
-            self._factored_at(fy, fyd, ctx.t, dt, steady)
+            self._factored_at(fy.copy(), fyd.copy(), ctx.t, dt, steady)
         if diverged:
             raise self._divergence(t, r, iterations)
         self.last_iterations = iterations
