@@ -22,9 +22,12 @@ once, with the stop time of the run (so it chooses its Newton step as it does fo
 its kernels cached by a warm-up start first); each step sets the FMU's input (a smooth
 waveform around its start value, as a master passes on a signal), does one doStep of 1 ms and
 gets every output; the figure is the median over the steps after the first tenth, the best of
-``--repeat`` children. The same child then times the solver itself on the FMU's network
-(``Simulator.set_input`` + ``step`` on the path the FMU chose): FMU - solver is the FMU's own
-overhead. svzerod 3.2's Python module has no per-step call (only ``Solver(config).run()`` and
+``--repeat`` children. "fmpy" is that step through fmpy's FMU2Slave (whose Python wrappers of
+fmi2SetReal, fmi2DoStep and fmi2GetReal cost about 10 us of it); "lean" the same steps again
+(the same instance, on from there) as a lean master makes them, calling the binary's three
+functions through ctypes with arrays made once. The same child then times the solver itself on
+the FMU's network (``Simulator.set_input`` + ``step`` on the path the FMU chose): lean - solver
+is the FMU's own overhead. svzerod 3.2's Python module has no per-step call (only ``Solver(config).run()`` and
 ``simulate(config)``), so its per-step cost is the marginal one: the run time of K cardiac
 cycles minus that of one, over the steps between (best of ``--repeat``, same time step of 1 ms,
 last cycle written in both, so the output costs cancel).
@@ -87,7 +90,7 @@ def make_fmus(workdir: Path) -> dict[str, tuple[Path, float]]:
 
 #: one FMU's doStep through fmpy, then its solver alone (argv: fmu, steps, h [s]); prints JSON
 STEP_CHILD = """
-import json, math, sys, time, zipfile
+import ctypes, json, math, sys, time, zipfile
 import numpy as np
 import fmpy
 from fmpy.fmi2 import FMU2Slave
@@ -103,16 +106,30 @@ signal = [(start * (1.0 + 0.05 * math.sin(2 * math.pi * k * h / 0.8))).tolist() 
 slave = FMU2Slave(guid=md.guid, unzipDirectory=fmpy.extract(fmu), modelIdentifier=md.coSimulation.modelIdentifier,
                   instanceName="bench")
 slave.instantiate()
-slave.setupExperiment(startTime=0.0, stopTime=steps * h)
+slave.setupExperiment(startTime=0.0, stopTime=2 * steps * h)
 slave.enterInitializationMode()
 slave.exitInitializationMode()
-clock, times = time.perf_counter, np.empty(steps)
+clock, times, lean = time.perf_counter, np.empty(steps), np.empty(steps)
 for k in range(steps):
     t0 = clock()
     slave.setReal(in_vrs, signal[k])
     slave.doStep(k * h, h)
     slave.getReal(outputs)
     times[k] = clock() - t0
+# then as a lean master calls the binary (ctypes, arrays made once): the FMU's own cost
+dll, component = slave.dll, ctypes.c_void_p(slave.component)
+set_real, do_step, get_real = dll.fmi2SetReal, dll.fmi2DoStep, dll.fmi2GetReal
+set_real.argtypes = get_real.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t, ctypes.c_void_p]
+do_step.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_int]
+vr_in, vr_out = (ctypes.c_uint * len(in_vrs))(*in_vrs), (ctypes.c_uint * len(outputs))(*outputs)
+out_buf, in_bufs = (ctypes.c_double * len(outputs))(), [(ctypes.c_double * len(in_vrs))(*row) for row in signal]
+for k in range(steps):
+    t0 = clock()
+    status = set_real(component, vr_in, len(in_vrs), in_bufs[k])
+    status |= do_step(component, (steps + k) * h, h, 1)
+    status |= get_real(component, vr_out, len(outputs), out_buf)
+    lean[k] = clock() - t0
+    assert status == 0, status
 compiled = any(m.endswith(".solver.kernels") or "._aot_" in m for m in sys.modules)
 slave.terminate()
 slave.freeInstance()
@@ -132,8 +149,8 @@ for k in range(steps):
     sim.step()
     solver[k] = clock() - t0
 skip = steps // 10
-print(json.dumps({"fmu": float(np.median(times[skip:])), "solver": float(np.median(solver[skip:])),
-                  "compiled": compiled}))
+print(json.dumps({"fmu": float(np.median(times[skip:])), "lean": float(np.median(lean[skip:])),
+                  "solver": float(np.median(solver[skip:])), "compiled": compiled}))
 """
 
 
@@ -179,8 +196,8 @@ def svzerod_marginal(fmu: Path, period: float, h: float, cycles: int, repeat: in
 def per_step(workdir: Path, steps: int, repeat: int) -> None:
     """``--per-step``: the table of the module docstring."""
     h = 1e-3
-    print(f"{'FMU':<26} {'path':<6} {'FMU doStep':>10} {'solver':>7} {'overhead':>8} {'svZeroD':>8} {'ratio':>6}"
-          f"   (us per 1 ms step; ratio = FMU doStep / svZeroDSolver)")
+    print(f"{'FMU':<26} {'path':<6} {'fmpy':>7} {'lean':>7} {'solver':>7} {'overhead':>8} {'svZeroD':>8} {'ratio':>6}"
+          f" {'lean':>5}   (us per 1 ms step with set and get; ratios: fmpy, lean / svZeroDSolver)")
     for label, (fmu, period) in per_step_fmus(workdir).items():
         cache = workdir / f"cache-{fmu.stem}"
         env = dict(os.environ, ROM2FMU_CACHE_DIR=str(cache), PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get(
@@ -192,11 +209,12 @@ def per_step(workdir: Path, steps: int, repeat: int) -> None:
         runs = [json.loads(subprocess.run([sys.executable, "-c", STEP_CHILD, str(fmu), str(steps), repr(h)], env=env,
                                           check=True, capture_output=True, text=True).stdout.splitlines()[-1])
                 for _ in range(repeat)]
-        fmu_us, solver_us = min(r["fmu"] for r in runs) * 1e6, min(r["solver"] for r in runs) * 1e6
+        fmu_us, lean_us, solver_us = (min(r[key] for r in runs) * 1e6 for key in ("fmu", "lean", "solver"))
         marginal = svzerod_marginal(fmu, period, h, cycles=6, repeat=repeat)
-        svz = f"{marginal * 1e6:8.1f} {fmu_us / (marginal * 1e6):6.2f}" if marginal else f"{'-':>8} {'-':>6}"
-        print(f"{label:<26} {'numba' if runs[0]['compiled'] else 'numpy':<6} {fmu_us:10.1f} {solver_us:7.1f} "
-              f"{fmu_us - solver_us:8.1f} {svz}")
+        svz = (f"{marginal * 1e6:8.1f} {fmu_us / (marginal * 1e6):6.2f} {lean_us / (marginal * 1e6):5.2f}" if marginal
+               else f"{'-':>8} {'-':>6} {'-':>5}")
+        print(f"{label:<26} {'numba' if runs[0]['compiled'] else 'numpy':<6} {fmu_us:7.1f} {lean_us:7.1f} "
+              f"{solver_us:7.1f} {lean_us - solver_us:8.1f} {svz}")
 
 
 def calibrate() -> None:
