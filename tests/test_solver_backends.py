@@ -49,6 +49,33 @@ def test_calibrated_vmr_network_agrees_to_rounding(shared_data):
     assert worst_difference(simulate_network(net, backend="numba"), simulate_network(net, backend="numpy")) <= 1e-10
 
 
+def test_networks_above_400_unknowns_factorise_reordered_and_agree_to_rounding():
+    """A 127-vessel stenosed tree (551 unknowns): the compiled step factorises it in reverse
+    Cuthill-McKee order (3,529 nonzeros in the factors; 15,270 in the natural order), with the
+    numpy path's results."""
+    net = network_from_dict(binary_tree(7, outlets="mixed", stenosis=True, seed=2, pts_per_cycle=101, cycles=1))
+    sim = Simulator(net)
+    assert sim.assembly.size > compiled.ORDERED_FROM and sim.backend == "numba"
+    order = compiled.fill_reducing_order(sim.assembly)
+    assert sorted(order.tolist()) == list(range(sim.assembly.size))
+    assert compiled.fill_reducing_order(Simulator(network_from_dict(binary_tree(3, stenosis=True))).assembly).size == 0
+    ours = simulate_network(net, backend="numba")
+    assert worst_difference(ours, simulate_network(net, backend="numpy")) <= 1e-11
+    sim.initialize()
+    sim.step()
+    n = sim.assembly.size
+    assert 0 < sim.integrator.compiled.pattern[0][n] < 5000  # nonzeros of the reordered factors
+
+
+def test_large_networks_with_valves_stay_on_numpy(shared_data, monkeypatch):
+    """Exact Newton refactorises at every step: above ORDERED_FROM unknowns not compiled."""
+    net = load_network(CASES / "closedLoopHeart_singleVessel.json")
+    assert Simulator(net).backend == "numba"
+    monkeypatch.setattr(compiled, "ORDERED_FROM", 10)
+    assert Simulator(net).backend == "numpy"
+    assert "valves" in compiled.compiled_unavailable(Simulator(net, backend="numpy").assembly)
+
+
 def test_backend_is_chosen_forced_and_reported(monkeypatch):
     net = network_from_dict(binary_tree(2, stenosis=True, seed=1))
     assert Simulator(net).backend == "numba"

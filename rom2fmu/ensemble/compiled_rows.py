@@ -62,12 +62,12 @@ class Unavailable(Exception):
 def unavailable(assembly: Assembly) -> str | None:
     """Why the compiled path cannot run ``assembly``'s rows (None when it can, as far as the
     network tells: the tapes and rows are checked as they are read)."""
-    from ..solver.compiled import COMPILED_MAX_SIZE, numba_available  # noqa: PLC0415 - imports numba's helpers
+    from ..solver.compiled import ORDERED_FROM, numba_available  # noqa: PLC0415 - imports numba's helpers
 
     if os.environ.get("ROM2FMU_SOLVER") == "numpy":
         return "ROM2FMU_SOLVER=numpy"
-    if assembly.size > COMPILED_MAX_SIZE:
-        return f"{assembly.size} unknowns, more than the compiled path's {COMPILED_MAX_SIZE}"
+    if assembly.size > ORDERED_FROM:
+        return f"{assembly.size} unknowns, more than the compiled ensemble path's {ORDERED_FROM}"
     if not numba_available():
         return "numba is not installed"
     timed = sorted({g.block.names[0] for g in assembly.groups if g.block.time_names})

@@ -28,8 +28,14 @@ from .newton_status import DIVERGED
 from .parameters import Series
 from .trace import UntraceableError, param_vector, trace_group
 
-#: the compiled step factorises densely: up to this many unknowns
-COMPILED_MAX_SIZE = 400
+#: the compiled step factorises in a dense workspace (six n x n arrays, 108 MB at this size):
+#: up to this many unknowns
+COMPILED_MAX_SIZE = 1500
+#: networks with more unknowns are factorised in a fill-reducing order (``fill_reducing_order``);
+#: at most this many in an ensemble (``ensemble/compiled_rows.py`` solves in the natural order)
+#: or with valves (exact Newton refactorises at every step, and a single step, as an FMU's,
+#: rebuilds that workspace at each)
+ORDERED_FROM = 400
 #: the compiled path's start-up in a fresh process [s] (importing numba, loading the cached
 #: kernels), as measured on the development machine: runs estimated to take less on numpy
 #: (``numpy_step_cost``) stay there
@@ -65,6 +71,9 @@ def compiled_unavailable(assembly: Assembly) -> str | None:
     """Why the compiled path cannot run ``assembly`` (None when it can)."""
     if assembly.size > COMPILED_MAX_SIZE:
         return f"the network has {assembly.size} unknowns, more than the compiled path's {COMPILED_MAX_SIZE}"
+    if assembly.size > ORDERED_FROM and assembly.exact_newton:
+        return (f"the network has {assembly.size} unknowns and valves (Newton refactorises at every step), more "
+                f"than the compiled path's {ORDERED_FROM} for that")
     if ahead_of_time.load() is None and not numba_available():
         return "numba is not installed"
     try:
@@ -122,6 +131,33 @@ def backend_for(assembly: Assembly, requested: str | None = None, steps: int | N
         raise InputError(f"backend='numba': the compiled solver cannot run this network: {reason}; use numpy",
                          option="backend")
     return "numpy" if reason is not None else "numba"
+
+
+def fill_reducing_order(assembly: Assembly) -> np.ndarray:
+    """Where the compiled step puts each equation and unknown k of a network of more than
+    ``ORDERED_FROM`` unknowns in the matrix it factorises (``kernels._structure``): reverse
+    Cuthill-McKee (scipy's, imported only here) on the symmetrised pattern the Jacobian can
+    have (the constant part's, and every equation of a non-constant instance against every
+    unknown it reads). Empty for smaller networks: the natural order, whose factors these
+    networks' numbering keeps sparse (VMR 0104_0001: 552 nonzeros for 77 unknowns)."""
+    n = assembly.size
+    if n <= ORDERED_FROM:
+        return np.zeros(0, dtype=np.int64)
+    from scipy.sparse import coo_matrix  # noqa: PLC0415 - a network this large runs for seconds
+    from scipy.sparse.csgraph import reverse_cuthill_mckee  # noqa: PLC0415
+
+    lin_rows, lin_cols = assembly._linear_part(False).triplets[:2]
+    rows, cols = [np.asarray(lin_rows, dtype=np.int64)], [np.asarray(lin_cols, dtype=np.int64)]
+    for g in assembly.general:
+        pairs = np.broadcast_arrays(g.rows[:, None, :], g.cols[None, :, :])
+        rows.append(pairs[0].ravel())
+        cols.append(pairs[1].ravel())
+    r, c = np.concatenate(rows), np.concatenate(cols)
+    pattern = coo_matrix((np.ones(2 * r.size), (np.concatenate([r, c]), np.concatenate([c, r]))), shape=(n, n))
+    sequence = reverse_cuthill_mckee(pattern.tocsr(), symmetric_mode=True)
+    order = np.empty(n, dtype=np.int64)
+    order[sequence] = np.arange(n)
+    return order
 
 
 def _jit_kernels():
@@ -240,7 +276,8 @@ class CompiledNetwork:
         n = assembly.size
         self.lu = np.zeros(n * (n + 1))  # the packed factors (kernels._lu_factor)
         self.piv = np.zeros(n, dtype=np.int64)
-        self.pattern = (np.zeros(n + 1, dtype=np.int64), np.zeros(n * n, dtype=np.int64))  # nonzeros of the LU
+        #: the nonzeros of the LU (``kernels._lu_factor``) and the order it factorises in
+        self.pattern = (np.zeros(n + 1, dtype=np.int64), np.zeros(n * n, dtype=np.int64), fill_reducing_order(assembly))
         #: a single step's last residual and factorisation point (``step``; read before the next)
         self._step_out = (np.empty(n), np.empty(n), np.empty(n))
 

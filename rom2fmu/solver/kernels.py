@@ -167,10 +167,11 @@ def _run_tape(tape, consts, cbase, params, pbase, n, i, yl, ydl, val, grad, span
 
 
 @njit(cache=True, error_model="numpy")
-def evaluate(y, ydot, meta, tapes, consts, params, cols, eq_rows, outs, zeros, r, jac, c_rate, c_value, want_jac,
-             zero_out, offset, tw):
+def evaluate(y, ydot, meta, tapes, consts, params, cols, eq_rows, outs, zeros, r, jac, order, c_rate, c_value,
+             want_jac, zero_out, offset, tw):
     """Add the residuals of the groups whose offset flag is ``offset`` to ``r`` (and
-    c_rate dr/dydot + c_value dr/dy to ``jac``); ``zero_out[k]`` is set True for each unknown
+    c_rate dr/dydot + c_value dr/dy to ``jac``, at row and column ``order[k]`` for equation
+    and unknown k when ``order`` is not empty: see ``_structure``); ``zero_out[k]`` is set True for each unknown
     a switch zeroes after the linear solve. ``tw``: the buffers (``_scratch``)."""
     val, has, grad, span, yl, ydl = tw[0], tw[1], tw[2], tw[3], tw[4], tw[5]
     for g in range(meta.shape[0]):
@@ -191,11 +192,12 @@ def evaluate(y, ydot, meta, tapes, consts, params, cols, eq_rows, outs, zeros, r
                 r[row] += val[reg]
                 if want_jac and has[reg]:
                     lo, hi = span[reg, 0], span[reg, 1]
+                    at = order[row] if order.size else row
                     for j in range(lo // 2, (hi + 1) // 2):
                         col = cols[colb + j * n + i]
                         dy = grad[reg, 2 * j] if lo <= 2 * j else 0.0
                         dyd = grad[reg, 2 * j + 1] if 2 * j + 1 < hi else 0.0
-                        jac[row, col] += c_value * dy + c_rate * dyd
+                        jac[at, order[col] if order.size else col] += c_value * dy + c_rate * dyd
             for z in range(nz):
                 if val[zeros[zb + 2 * z + 1]] < 0.5:
                     zero_out[cols[colb + zeros[zb + 2 * z] * n + i]] = True
@@ -245,17 +247,22 @@ def _static_spans(tape, n_slots):
 
 
 @njit(cache=True, error_model="numpy")
-def _structure(n, lin_rows, lin_cols, meta, tapes, cols, eq_rows, outs):
+def _structure(n, lin_rows, lin_cols, meta, tapes, cols, eq_rows, outs, order):
     """The factorisation's workspace: a zero Jacobian to assemble into, the entries it can
     hold (each row's columns: the constant part's, and those of the unknowns each equation
     of a block evaluated at every iterate can have derivatives in), and the lists, marks and
-    row positions the factorisation keeps."""
+    row positions the factorisation keeps, and ``order``.
+
+    With ``order`` (not empty; ``compiled.fill_reducing_order``) the matrix factorised is the
+    Jacobian with equation and unknown k at row and column ``order[k]``: a large network's
+    natural numbering fills its factors (a 255-vessel tree: 78,000 nonzeros, 9,200 reordered)."""
     jac = np.zeros((n, n))
     base_cols = np.empty((n, n), dtype=np.int64)
     base_len = np.zeros(n, dtype=np.int64)
     mark = np.zeros((n, n), dtype=np.int64)
+    pos = order if order.size else np.arange(n)
     for k in range(lin_rows.size):
-        i, j = lin_rows[k], lin_cols[k]
+        i, j = pos[lin_rows[k]], pos[lin_cols[k]]
         if mark[i, j] == 0:
             mark[i, j] = 1
             base_cols[i, base_len[i]] = j
@@ -268,23 +275,23 @@ def _structure(n, lin_rows, lin_cols, meta, tapes, cols, eq_rows, outs):
         for e in range(neq):
             reg = outs[outb + e]
             for i in range(ng):
-                row = eq_rows[rowb + e * ng + i]
+                row = pos[eq_rows[rowb + e * ng + i]]
                 for j in range(span[reg, 0] // 2, (span[reg, 1] + 1) // 2):
-                    col = cols[colb + j * ng + i]
+                    col = pos[cols[colb + j * ng + i]]
                     if mark[row, col] == 0:
                         mark[row, col] = 1
                         base_cols[row, base_len[row]] = col
                         base_len[row] += 1
     return (jac, base_cols, base_len, np.empty((n, n), dtype=np.int64), np.zeros(n, dtype=np.int64),
             np.empty((n, n), dtype=np.int64), np.zeros(n, dtype=np.int64), mark, np.ones(1, dtype=np.int64),
-            np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64))
+            np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64), order)
 
 
 @njit(cache=True, error_model="numpy")
 def _no_structure():
     """``_structure``'s types with nothing in them (built at the first factorisation)."""
     e2, e1 = np.zeros((0, 0), dtype=np.int64), np.zeros(0, dtype=np.int64)
-    return (np.zeros((0, 0)), e2, e1, e2, e1, e2, e1, e2, np.ones(1, dtype=np.int64), e1, e1)
+    return (np.zeros((0, 0)), e2, e1, e2, e1, e2, e1, e2, np.ones(1, dtype=np.int64), e1, e1, e1)
 
 
 @njit(cache=True, error_model="numpy")
@@ -309,7 +316,7 @@ def _lu_factor(ws, lu, piv, pat_ptr, pat_idx, prefer):
     Jacobians differ in their values only, all prefer the pivots of the network's own
     Jacobian: their choices then depend on no other row, and rarely differ, so their
     factors share one pattern."""
-    a, base_cols, base_len, row_cols, row_len, col_rows, col_len, mark, gen, row_at, pos_of = ws
+    a, base_cols, base_len, row_cols, row_len, col_rows, col_len, mark, gen, row_at, pos_of, _ = ws
     n = a.shape[0]
     gen[0] += 1
     g = gen[0]
@@ -459,8 +466,9 @@ def _with_offsets(c_static, meta, tapes, consts, params, cols, eq_rows, outs, ze
 # 1e-9) stalled at a residual of 2.6e-9 where the fused product converges
 @njit(cache=True, error_model="numpy", fastmath={"contract"})
 def _residual(y_af, ydot_am, c, lin_ptr, lin_idx, lin_val, meta, tapes, consts, params, cols, eq_rows, outs, zeros,
-              zero_out, jac, c_rate, c_value, want_jac, tw):
-    """The residual at (y_af, ydot_am) into ``tw[6]`` (and its Jacobian into ``jac``)."""
+              zero_out, jac, order, c_rate, c_value, want_jac, tw):
+    """The residual at (y_af, ydot_am) into ``tw[6]`` (and its Jacobian into ``jac``, ordered
+    by ``order``: ``evaluate``)."""
     n = y_af.size
     r = tw[6]
     r[:] = c
@@ -473,8 +481,8 @@ def _residual(y_af, ydot_am, c, lin_ptr, lin_idx, lin_val, meta, tapes, consts, 
     for k in range(n):
         zero_out[k] = False
     if want_jac:
-        evaluate(y_af, ydot_am, meta, tapes, consts, params, cols, eq_rows, outs, zeros, r, jac, c_rate, c_value, True,
-                 zero_out, 0, tw)
+        evaluate(y_af, ydot_am, meta, tapes, consts, params, cols, eq_rows, outs, zeros, r, jac, order, c_rate, c_value,
+                 True, zero_out, 0, tw)
     else:
         evaluate_values(y_af, ydot_am, meta, tapes, consts, params, cols, eq_rows, outs, zeros, r, zero_out, 0, tw[14])
     return r
@@ -484,12 +492,13 @@ def _residual(y_af, ydot_am, c, lin_ptr, lin_idx, lin_val, meta, tapes, consts, 
 def _start_jacobian(ws, rows, cols, dE, dF, c_rate, c_value):
     """``ws[0]`` = the constant part's c_rate dr/dydot + c_value dr/dy (the tapes add the
     rest); only the entries it can hold are cleared (``_lu_factor`` leaves the rest zero)."""
-    jac, base_cols, base_len = ws[0], ws[1], ws[2]
+    jac, base_cols, base_len, order = ws[0], ws[1], ws[2], ws[11]
     for i in range(jac.shape[0]):
         for q in range(base_len[i]):
             jac[i, base_cols[i, q]] = 0.0
     for k in range(rows.size):
-        jac[rows[k], cols[k]] += c_rate * dE[k] + c_value * dF[k]
+        i, j = (order[rows[k]], order[cols[k]]) if order.size else (rows[k], cols[k])
+        jac[i, j] += c_rate * dE[k] + c_value * dF[k]
 
 
 @njit(cache=True, error_model="numpy")
@@ -509,16 +518,16 @@ def _scratch(n, max_regs, max_local, meta):
 
 
 @njit(cache=True, error_model="numpy")
-def _jacobian_pass(ws, y_af, ydot_am, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF, meta,
+def _jacobian_pass(ws, order, y_af, ydot_am, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF, meta,
                    tapes, consts, params, cols, eq_rows, outs, zeros, zero_out, c_rate, c_value, tw):
     """The residual at (y_af, ydot_am) (into ``tw[6]``) with its Jacobian c_rate dr/dydot +
     c_value dr/dy assembled into ``ws[0]``, the factorisation's workspace (``_structure``,
-    built first when empty): (the workspace, the residual)."""
+    built first when empty, in ``order``): (the workspace, the residual)."""
     if ws[0].shape[0] == 0:
-        ws = _structure(y_af.size, lin_rows, lin_cols, meta, tapes, cols, eq_rows, outs)
+        ws = _structure(y_af.size, lin_rows, lin_cols, meta, tapes, cols, eq_rows, outs, order)
     _start_jacobian(ws, lin_rows, lin_cols, lin_dE, lin_dF, c_rate, c_value)
     r = _residual(y_af, ydot_am, c, lin_ptr, lin_idx, lin_val, meta, tapes, consts, params, cols, eq_rows, outs,
-                  zeros, zero_out, ws[0], c_rate, c_value, True, tw)
+                  zeros, zero_out, ws[0], ws[11], c_rate, c_value, True, tw)
     return ws, r
 
 
@@ -526,7 +535,7 @@ def _jacobian_pass(ws, y_af, ydot_am, c, lin_ptr, lin_idx, lin_val, lin_rows, li
 def _newton(y_n, ydot_n, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF,
                 meta, tapes, consts, params, cols, eq_rows, outs, zeros, max_regs, max_local, t, s_idx, s_f, s_data,
                 am, af, gamma, dt, atol, max_iter, exact, stale, last_iterations, stall_ratio, slow_step,
-                general, lu, piv, pat_ptr, pat_idx, y_out, ydot_out, r_out, factor_y, factor_ydot, ws, tw):
+                general, lu, piv, pat_ptr, pat_idx, order, y_out, ydot_out, r_out, factor_y, factor_ydot, ws, tw):
     """``newton_step`` with the factorisation's workspace ``ws`` (``_structure``; built at the
     first factorisation when empty; returned too) and the buffers ``tw`` (``_scratch``)."""
     n = y_n.size
@@ -554,12 +563,12 @@ def _newton(y_n, ydot_n, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_d
         must_factor = exact or stale
         with_jac = must_factor and not (exact and i == last_iterations)
         if with_jac:
-            ws, r = _jacobian_pass(ws, y_af, ydot_am, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE,
+            ws, r = _jacobian_pass(ws, order, y_af, ydot_am, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE,
                                    lin_dF, meta, tapes, consts, params, cols, eq_rows, outs, zeros, zero_out, c_rate,
                                    c_value, tw)
         else:
             r = _residual(y_af, ydot_am, c, lin_ptr, lin_idx, lin_val, meta, tapes, consts, params, cols,
-                          eq_rows, outs, zeros, zero_out, no_jac, c_rate, c_value, False, tw)
+                          eq_rows, outs, zeros, zero_out, no_jac, order, c_rate, c_value, False, tw)
         norm = 0.0
         finite = True
         for k in range(n):
@@ -576,7 +585,7 @@ def _newton(y_n, ydot_n, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_d
         slow = general and (norm > stall_ratio * previous or (i == 0 and last_iterations > slow_step))
         if must_factor or slow:
             if not with_jac:
-                ws, _ = _jacobian_pass(ws, y_af, ydot_am, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols,
+                ws, _ = _jacobian_pass(ws, order, y_af, ydot_am, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols,
                                        lin_dE, lin_dF, meta, tapes, consts, params, cols, eq_rows, outs, zeros, zero_out,
                                        c_rate, c_value, tw)
             _lu_factor(ws, lu, piv, pat_ptr, pat_idx, piv[:0])
@@ -585,9 +594,17 @@ def _newton(y_n, ydot_n, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_d
             factorisations += 1
             stale = False
         previous = norm
-        for k in range(n):
-            dydot[k] = -r[k]
-        _lu_solve(lu, piv, dydot, pat_ptr, pat_idx)
+        if order.size:  # factors of the reordered Jacobian (_structure): b and x in its order
+            for k in range(n):
+                dydot[order[k]] = -r[k]
+            _lu_solve(lu, piv, dydot, pat_ptr, pat_idx)
+            for k in range(n):
+                r[k] = dydot[order[k]]
+            dydot[:] = r
+        else:
+            for k in range(n):
+                dydot[k] = -r[k]
+            _lu_solve(lu, piv, dydot, pat_ptr, pat_idx)
         for k in range(n):
             if zero_out[k]:
                 y_out[k] = 0.0
@@ -601,16 +618,17 @@ def _newton(y_n, ydot_n, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_d
 def newton_step(y_n, ydot_n, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF,
                 meta, tapes, consts, params, cols, eq_rows, outs, zeros, max_regs, max_local, t, s_idx, s_f, s_data,
                 am, af, gamma, dt, atol, max_iter, exact, stale, last_iterations, stall_ratio, slow_step,
-                general, lu, piv, pat_ptr, pat_idx, y_out, ydot_out, r_out, factor_y, factor_ydot):
+                general, lu, piv, pat_ptr, pat_idx, order, y_out, ydot_out, r_out, factor_y, factor_ydot):
     """One generalized-alpha step (see ``GeneralizedAlpha._newton``).
 
     Returns (status, iterations, factorisations); the new state in ``y_out``/``ydot_out``,
     the last residual in ``r_out``, the LU in ``lu``/``piv`` (its nonzeros in ``pat_ptr``/
-    ``pat_idx``) and the point of the last factorisation in ``factor_y``/``factor_ydot``."""
+    ``pat_idx``; of the Jacobian reordered by ``order`` if not empty, ``_structure``) and the
+    point of the last factorisation in ``factor_y``/``factor_ydot``."""
     status, iterations, factorisations, _ = _newton(
         y_n, ydot_n, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF, meta, tapes, consts,
         params, cols, eq_rows, outs, zeros, max_regs, max_local, t, s_idx, s_f, s_data, am, af, gamma, dt, atol,
-        max_iter, exact, stale, last_iterations, stall_ratio, slow_step, general, lu, piv, pat_ptr, pat_idx, y_out,
+        max_iter, exact, stale, last_iterations, stall_ratio, slow_step, general, lu, piv, pat_ptr, pat_idx, order, y_out,
         ydot_out, r_out, factor_y, factor_ydot, _no_structure(), _scratch(y_n.size, max_regs, max_local, meta))
     return status, iterations, factorisations
 
@@ -619,7 +637,8 @@ def newton_step(y_n, ydot_n, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, l
 def newton_steps(y_0, ydot_0, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF,
                  meta, tapes, consts, params, cols, eq_rows, outs, zeros, max_regs, max_local, t_evals, s_idx, s_f,
                  s_data, time_slots, time_table, am, af, gamma, dt, atol, max_iter, exact, stale, last_iterations,
-                 stall_ratio, slow_step, general, lu, piv, pat_ptr, pat_idx, ys, ydots, r_out, factor_y, factor_ydot):
+                 stall_ratio, slow_step, general, lu, piv, pat_ptr, pat_idx, order, ys, ydots, r_out, factor_y,
+                 factor_ydot):
     """Time steps of ``dt`` from (y_0, ydot_0) in one call, step m evaluated at ``t_evals[m]``
     with ``params[time_slots]`` = ``time_table[m]`` (the values Python gives at that time),
     each as ``GeneralizedAlpha._step_on`` runs ``newton_step``: a step that diverges without
@@ -639,7 +658,7 @@ def newton_steps(y_0, ydot_0, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, 
                 y_n, ydot_n, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF, meta, tapes,
                 consts, params, cols, eq_rows, outs, zeros, max_regs, max_local, t_evals[m], s_idx, s_f, s_data, am,
                 af, gamma, dt, atol, max_iter, attempt, stale, last_iterations, stall_ratio, slow_step, general, lu,
-                piv, pat_ptr, pat_idx, ys[m], ydots[m], r_out, factor_y, factor_ydot, ws, tw)
+                piv, pat_ptr, pat_idx, order, ys[m], ydots[m], r_out, factor_y, factor_ydot, ws, tw)
             if factorisations:
                 stale = False
                 last_factor = m
@@ -655,13 +674,12 @@ def newton_steps(y_0, ydot_0, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, 
 @njit(cache=True, error_model="numpy")
 def factorise(y_af, ydot_am, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF,
               meta, tapes, consts, params, cols, eq_rows, outs, zeros, max_regs, max_local, t, s_idx, s_f, s_data,
-              c_rate, c_value, lu, piv,
-              pat_ptr, pat_idx):
+              c_rate, c_value, lu, piv, pat_ptr, pat_idx, order):
     """The LU of the Jacobian at (y_af, ydot_am) (to restore a saved factorisation)."""
     n = y_af.size
     tw = _scratch(n, max_regs, max_local, meta)
     c = _with_offsets(c, meta, tapes, consts, params, cols, eq_rows, outs, zeros, t, s_idx, s_f, s_data, tw)
-    ws, _ = _jacobian_pass(_no_structure(), y_af, ydot_am, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols,
+    ws, _ = _jacobian_pass(_no_structure(), order, y_af, ydot_am, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols,
                            lin_dE, lin_dF, meta, tapes, consts, params, cols, eq_rows, outs, zeros, tw[10], c_rate, c_value,
                            tw)
     _lu_factor(ws, lu, piv, pat_ptr, pat_idx, piv[:0])
@@ -988,7 +1006,7 @@ def rows_steps(active, y, ydot, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols
                         general, blocks, piv, pat_ptr, pat_idx, prefer, shared, ref_piv, ref_ptr, ref_idx, failure,
                         (ys, ydots, cb, lvb, pvb, yo, ydo, yaf, ydam, r, cs, dx, zero_out, ignored, zero, val, acc,
                          previous, norm, finite, live, moving, converged, iterations, ya, yda, ck, zk, xk, lu_k, r_last,
-                         fy, fyd, y_k, ydot_k), ws, tw)
+                         fy, fyd, y_k, ydot_k, np.zeros(0, dtype=np.int64)), ws, tw)
         for k in range(count):
             if not active[k] and failed_step[k] < 0:
                 failed_step[k] = m
@@ -1008,7 +1026,7 @@ def _rows_step(active, y, ydot, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols
     """One step of ``rows_steps`` at ``t`` with its ``buffers``; returns the factorisation's
     workspace (``_structure``, built at the first factorisation)."""
     ys, ydots, cb, lvb, pvb, yo, ydo, yaf, ydam, r, cs, dx, zero_out, ignored, zero, val, acc, previous, norm, finite, \
-        live, moving, converged, iterations, ya, yda, ck, zk, xk, lu_k, r_last, fy, fyd, y_k, ydot_k = buffers
+        live, moving, converged, iterations, ya, yda, ck, zk, xk, lu_k, r_last, fy, fyd, y_k, ydot_k, no_order = buffers
     count, n = y.shape
     width = blocks.shape[2]
     c_rate, c_value, gdt = am, af * gamma * dt, gamma * dt
@@ -1059,7 +1077,7 @@ def _rows_step(active, y, ydot, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols
                 with_jac = must_factor and not (exact and i == last_iterations[k])
                 if with_jac:  # this row's residual and Jacobian from one pass, alone
                     ya[:], yda[:], ck[:] = yaf[:, w], ydam[:, w], cs[:, w]
-                    ws, rk = _jacobian_pass(ws, ya, yda, ck, lin_ptr, lin_idx, lin_val[k], lin_rows, lin_cols,
+                    ws, rk = _jacobian_pass(ws, no_order, ya, yda, ck, lin_ptr, lin_idx, lin_val[k], lin_rows, lin_cols,
                                             lin_dE[k], lin_dF[k], meta, tapes, consts, params[k], cols, eq_rows, outs,
                                             zeros, zk, c_rate, c_value, tw)
                     r[:, w], zero_out[:, w] = rk, zk
@@ -1076,7 +1094,7 @@ def _rows_step(active, y, ydot, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols
                 if must_factor or slow:
                     if not with_jac:  # the Jacobian at this iterate: a pass again, alone
                         ya[:], yda[:], ck[:] = yaf[:, w], ydam[:, w], cs[:, w]
-                        ws, _ = _jacobian_pass(ws, ya, yda, ck, lin_ptr, lin_idx, lin_val[k], lin_rows,
+                        ws, _ = _jacobian_pass(ws, no_order, ya, yda, ck, lin_ptr, lin_idx, lin_val[k], lin_rows,
                                                lin_cols, lin_dE[k], lin_dF[k], meta, tapes, consts, params[k], cols,
                                                eq_rows, outs, zeros, zk, c_rate, c_value, tw)
                     _lu_factor(ws, lu_k, piv[k], pat_ptr[k], pat_idx[k], prefer)
@@ -1114,7 +1132,8 @@ def _rows_step(active, y, ydot, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols
                     y_k, ydot_k, c[k], lin_ptr, lin_idx, lin_val[k], lin_rows, lin_cols, lin_dE[k],
                     lin_dF[k], meta, tapes, consts, params[k], cols, eq_rows, outs, zeros, max_regs, max_local, t, s_idx,
                     s_f[k], s_data[k], am, af, gamma, dt, atol, max_iter, True, stale[k], last_iterations[k], stall_ratio,
-                    slow_step, general, lu_k, piv[k], pat_ptr[k], pat_idx[k], ya, yda, r_last[k], fy, fyd, ws, tw)
+                    slow_step, general, lu_k, piv[k], pat_ptr[k], pat_idx[k], no_order, ya, yda, r_last[k], fy, fyd, ws,
+                    tw)
                 if factorisations:
                     lu[:, w] = lu_k
                     stale[k] = False
