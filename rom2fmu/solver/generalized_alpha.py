@@ -102,9 +102,9 @@ class GeneralizedAlpha:
         self.max_iter = max_iter
         self._factor: _Factor | None = None
         self._factor_key: tuple[float, bool] | None = None
+        #: where the factorisation held (the compiled path's, or ``_factor``) was taken:
+        #: (y_af, ydot_am, t_eval [s], dt [s], steady)
         self.factor_point: tuple | None = None
-        #: ``_point_key`` of the factorisation held (the compiled path's, or ``_factor``)
-        self._held: tuple | None = None
         #: Newton iterations of the last converged step (part of a saved state)
         self.last_iterations = 0
 
@@ -126,7 +126,6 @@ class GeneralizedAlpha:
         ones stay valid."""
         self._factor = None
         self._factor_key = None
-        self._held = None
         self.factor_point = None
 
     def _point_key(self, y_af: np.ndarray, ydot_am: np.ndarray, t_eval: float, dt: float, steady: bool) -> tuple:
@@ -150,10 +149,10 @@ class GeneralizedAlpha:
         if self.compiled is None and key in self._kept:
             self._factor = self._kept[key]
             self._kept.move_to_end(key)
-        elif key != self._held:
+        elif self.factor_point is None or key != self._point_key(*self.factor_point):
             self.factorise(y_af, ydot_am, Context(t_eval, steady, period), dt)
             return
-        self._held, self._factor_key = key, (dt, steady)
+        self._factor_key = (dt, steady)
         self.factor_point = (y_af.copy(), ydot_am.copy(), t_eval, dt, steady)
 
     def factorise(self, y_af: np.ndarray, ydot_am: np.ndarray, ctx: Context, dt: float,
@@ -174,7 +173,6 @@ class GeneralizedAlpha:
             else:
                 self._kept.move_to_end(key)
             self._factor = factor
-        self._held = key
         self._factor_key = (dt, ctx.steady)
         self.factor_point = (y_af.copy(), ydot_am.copy(), ctx.t, dt, ctx.steady)
 
@@ -255,7 +253,6 @@ class GeneralizedAlpha:
     def _factored_at(self, fy: np.ndarray, fyd: np.ndarray, t: float, dt: float, steady: bool) -> None:
         """A compiled call factorised its Jacobian last at (fy, fyd), time ``t`` [s]: hold it."""
         self._factor_key = (dt, steady)
-        self._held = self._point_key(fy, fyd, t, dt, steady)
         self.factor_point = (fy, fyd, t, dt, steady)
 
     def _divergence(self, t: float, r: np.ndarray, iterations: int) -> NewtonDivergence:
