@@ -32,7 +32,7 @@ def factor(a: np.ndarray, prefer: np.ndarray | None = None):
     empty = np.zeros((0, 13), dtype=np.int64)
     e1 = np.zeros(0, dtype=np.int64)
     ws = kernels._structure(n, rows.astype(np.int64), cols.astype(np.int64), empty, np.zeros((0, 4), dtype=np.int64),
-                            e1, e1, e1)
+                            e1, e1, e1, e1)
     ws[0][:] = a
     lu, piv = np.zeros(n * (n + 1)), np.zeros(n, dtype=np.int64)
     ptr, idx = np.zeros(n + 1, dtype=np.int64), np.zeros(n * n, dtype=np.int64)
@@ -89,3 +89,26 @@ def test_rows_solved_together_give_each_rows_own_bits():
     kernels._lu_solve_block(lu, x, *per_row[0][1:])
     for k in range(5):
         np.testing.assert_array_equal(x[:, k], solve(per_row[k], b[k]))
+
+
+def test_a_reordered_workspace_factorises_the_permuted_matrix():
+    """With ``order`` (``compiled.fill_reducing_order``), equation and unknown k sit at row and
+    column ``order[k]`` of the matrix factorised: its pattern must be the permuted one, or the
+    elimination misses entries."""
+    n = 40
+    a = sparse_matrix(n, 4)
+    b = np.random.default_rng(4).standard_normal(n)
+    order = np.random.default_rng(5).permutation(n).astype(np.int64)
+    rows, cols = np.nonzero(a)
+    e1 = np.zeros(0, dtype=np.int64)
+    ws = kernels._structure(n, rows.astype(np.int64), cols.astype(np.int64), np.zeros((0, 13), dtype=np.int64),
+                            np.zeros((0, 4), dtype=np.int64), e1, e1, e1, order)
+    ws[0][np.ix_(order, order)] = a
+    lu, piv = np.zeros(n * (n + 1)), np.zeros(n, dtype=np.int64)
+    ptr, idx = np.zeros(n + 1, dtype=np.int64), np.zeros(n * n, dtype=np.int64)
+    kernels._lu_factor(ws, lu, piv, ptr, idx, piv[:0])
+    z = np.empty(n)
+    z[order] = b
+    kernels._lu_solve(lu, piv, z, ptr, idx)
+    x = z[order]
+    np.testing.assert_allclose(a @ x, b, rtol=0, atol=1e-10 * np.abs(b).max())
