@@ -4,8 +4,9 @@ Which path runs: ``backend_for(assembly, requested, steps)`` picks ``"numba"`` f
 nonlinear or time-dependent blocks when the Newton step is built ahead of time
 (``ahead_of_time.py``: then it runs without numba) or numba imports and the run is not short
 (``short_run``), the network has at most
-``COMPILED_MAX_SIZE`` unknowns (the compiled step factorises densely) and every block's
-equations can be recorded (``trace.py``); else ``"numpy"``, the pure
+``COMPILED_MAX_SIZE`` unknowns (the compiled step factorises in a dense workspace, over
+``ORDERED_FROM`` in a fill-reducing order, ``fill_reducing_order``; not with valves there) and
+every block's equations can be recorded (``trace.py``); else ``"numpy"``, the pure
 numpy/scipy path of ``assembly.py`` (``compiled_unavailable`` says why).
 ``ROM2FMU_SOLVER=numpy`` (or ``backend="numpy"``) forces the numpy path. An FMU's copy of
 the solver carries this module too, and the step built ahead of time where the exporting
