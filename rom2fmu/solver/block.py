@@ -298,7 +298,7 @@ class Block:
             raise KeyError(name)
         items = self._params[name]
         old, items[index] = items[index], value
-        if isinstance(old, float) or isinstance(value, float):
+        if isinstance(old, (int, float)) or isinstance(value, (int, float)):
             self._refresh()
         else:  # a series or ramp for another (an FMU's input set again): the same ones vary
             self.revision += 1
