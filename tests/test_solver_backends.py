@@ -123,3 +123,31 @@ def test_equations_the_tape_cannot_hold_are_refused(kind, why):
     block = kind(g.block.specs, g.block.n_in, g.block.n_out, 1.0)
     with pytest.raises(UntraceableError, match=why):
         trace_group(block, g.local, block.params(0.0, False), Context(0.0, False, 1.0))
+
+
+@pytest.mark.parametrize("case", ["vmr", "heart"])
+def test_the_residual_over_instances_at_once_has_the_per_instance_passs_bits(shared_data, case):
+    """``kernels.evaluate_values`` (each group's tape over all its instances at once) against
+    ``kernels.evaluate`` without the Jacobian (instance by instance): the same residual bits and
+    the same unknowns zeroed, at a state off the solution (every term nonzero)."""
+    kernels = pytest.importorskip("rom2fmu.solver.kernels")
+    name = ("vmr_calibrated_0d/0104_0001_optimal_from_0d.json" if case == "vmr"
+            else "svzerod_cases/closedLoopHeart_singleVessel.json")
+    sim = Simulator(load_network(shared_data / name), backend="numba")
+    sim.initialize()
+    for _ in range(20):
+        sim.step()
+    cn = sim.integrator.compiled
+    (_, _, _, _, _, _, _, _, meta, tapes, consts, params, cols, eq_rows, outs, zeros, max_regs, max_local,
+     *_) = cn.arguments(Context(sim.t, False, sim.period))
+    rng = np.random.default_rng(3)
+    y, ydot = sim.y * (1 + 0.1 * rng.standard_normal(sim.y.size)), sim.ydot + rng.standard_normal(sim.y.size)
+    tw = kernels._scratch(y.size, max_regs, max_local, meta)
+    r_each, z_each = np.zeros(y.size), np.zeros(y.size, dtype=np.bool_)
+    kernels.evaluate(y, ydot, meta, tapes, consts, params, cols, eq_rows, outs, zeros, r_each, tw[13],
+                     np.zeros(0, dtype=np.int64), 0.0, 0.0, False, z_each, 0, tw)
+    r_all, z_all = np.zeros(y.size), np.zeros(y.size, dtype=np.bool_)
+    kernels.evaluate_values(y, ydot, meta, tapes, consts, params, cols, eq_rows, outs, zeros, r_all, z_all, 0, tw[14])
+    assert np.count_nonzero(r_each) > y.size // 3
+    np.testing.assert_array_equal(r_all, r_each)
+    np.testing.assert_array_equal(z_all, z_each)
