@@ -518,15 +518,17 @@ def _scratch(n, max_regs, max_local, meta):
 
 
 @njit(cache=True, error_model="numpy")
-def _jacobian_pass(ws, y_af, ydot_am, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF, meta,
+def _jacobian_pass(ws, order, y_af, ydot_am, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF, meta,
                    tapes, consts, params, cols, eq_rows, outs, zeros, zero_out, c_rate, c_value, tw):
-    """The residual at (y_af, ydot_am) (into ``tw[6]``, returned) with its Jacobian c_rate
-    dr/dydot + c_value dr/dy assembled into ``ws[0]``, the factorisation's workspace (built:
-    ``_structure``; not returned from here, which would count references to its twelve arrays
-    at every pass)."""
+    """The residual at (y_af, ydot_am) (into ``tw[6]``) with its Jacobian c_rate dr/dydot +
+    c_value dr/dy assembled into ``ws[0]``, the factorisation's workspace (``_structure``,
+    built first when empty, in ``order``): (the workspace, the residual)."""
+    if ws[0].shape[0] == 0:
+        ws = _structure(y_af.size, lin_rows, lin_cols, meta, tapes, cols, eq_rows, outs, order)
     _start_jacobian(ws, lin_rows, lin_cols, lin_dE, lin_dF, c_rate, c_value)
-    return _residual(y_af, ydot_am, c, lin_ptr, lin_idx, lin_val, meta, tapes, consts, params, cols, eq_rows, outs,
-                     zeros, zero_out, ws[0], ws[11], c_rate, c_value, True, tw)
+    r = _residual(y_af, ydot_am, c, lin_ptr, lin_idx, lin_val, meta, tapes, consts, params, cols, eq_rows, outs,
+                  zeros, zero_out, ws[0], ws[11], c_rate, c_value, True, tw)
+    return ws, r
 
 
 @njit(cache=True, error_model="numpy")
@@ -561,10 +563,9 @@ def _newton(y_n, ydot_n, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_d
         must_factor = exact or stale
         with_jac = must_factor and not (exact and i == last_iterations)
         if with_jac:
-            if ws[0].shape[0] == 0:  # the first factorisation of this call
-                ws = _structure(n, lin_rows, lin_cols, meta, tapes, cols, eq_rows, outs, order)
-            r = _jacobian_pass(ws, y_af, ydot_am, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF, meta,
-                               tapes, consts, params, cols, eq_rows, outs, zeros, zero_out, c_rate, c_value, tw)
+            ws, r = _jacobian_pass(ws, order, y_af, ydot_am, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE,
+                                   lin_dF, meta, tapes, consts, params, cols, eq_rows, outs, zeros, zero_out, c_rate,
+                                   c_value, tw)
         else:
             r = _residual(y_af, ydot_am, c, lin_ptr, lin_idx, lin_val, meta, tapes, consts, params, cols,
                           eq_rows, outs, zeros, zero_out, no_jac, order, c_rate, c_value, False, tw)
@@ -584,10 +585,9 @@ def _newton(y_n, ydot_n, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_d
         slow = general and (norm > stall_ratio * previous or (i == 0 and last_iterations > slow_step))
         if must_factor or slow:
             if not with_jac:
-                if ws[0].shape[0] == 0:
-                    ws = _structure(n, lin_rows, lin_cols, meta, tapes, cols, eq_rows, outs, order)
-                _jacobian_pass(ws, y_af, ydot_am, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF,
-                               meta, tapes, consts, params, cols, eq_rows, outs, zeros, zero_out, c_rate, c_value, tw)
+                ws, _ = _jacobian_pass(ws, order, y_af, ydot_am, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols,
+                                       lin_dE, lin_dF, meta, tapes, consts, params, cols, eq_rows, outs, zeros, zero_out,
+                                       c_rate, c_value, tw)
             _lu_factor(ws, lu, piv, pat_ptr, pat_idx, piv[:0])
             factor_y[:] = y_af
             factor_ydot[:] = ydot_am
@@ -679,9 +679,9 @@ def factorise(y_af, ydot_am, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, l
     n = y_af.size
     tw = _scratch(n, max_regs, max_local, meta)
     c = _with_offsets(c, meta, tapes, consts, params, cols, eq_rows, outs, zeros, t, s_idx, s_f, s_data, tw)
-    ws = _structure(n, lin_rows, lin_cols, meta, tapes, cols, eq_rows, outs, order)
-    _jacobian_pass(ws, y_af, ydot_am, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF, meta, tapes,
-                   consts, params, cols, eq_rows, outs, zeros, tw[10], c_rate, c_value, tw)
+    ws, _ = _jacobian_pass(_no_structure(), order, y_af, ydot_am, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols,
+                           lin_dE, lin_dF, meta, tapes, consts, params, cols, eq_rows, outs, zeros, tw[10], c_rate, c_value,
+                           tw)
     _lu_factor(ws, lu, piv, pat_ptr, pat_idx, piv[:0])
 
 
@@ -1077,11 +1077,9 @@ def _rows_step(active, y, ydot, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols
                 with_jac = must_factor and not (exact and i == last_iterations[k])
                 if with_jac:  # this row's residual and Jacobian from one pass, alone
                     ya[:], yda[:], ck[:] = yaf[:, w], ydam[:, w], cs[:, w]
-                    if ws[0].shape[0] == 0:
-                        ws = _structure(n, lin_rows, lin_cols, meta, tapes, cols, eq_rows, outs, no_order)
-                    rk = _jacobian_pass(ws, ya, yda, ck, lin_ptr, lin_idx, lin_val[k], lin_rows, lin_cols, lin_dE[k],
-                                        lin_dF[k], meta, tapes, consts, params[k], cols, eq_rows, outs, zeros, zk, c_rate,
-                                        c_value, tw)
+                    ws, rk = _jacobian_pass(ws, no_order, ya, yda, ck, lin_ptr, lin_idx, lin_val[k], lin_rows, lin_cols,
+                                            lin_dE[k], lin_dF[k], meta, tapes, consts, params[k], cols, eq_rows, outs,
+                                            zeros, zk, c_rate, c_value, tw)
                     r[:, w], zero_out[:, w] = rk, zk
                     _max_norms(r, n, w, w + 1, norm, finite)
                 nrm, fin = norm[w], finite[w]
@@ -1096,11 +1094,9 @@ def _rows_step(active, y, ydot, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols
                 if must_factor or slow:
                     if not with_jac:  # the Jacobian at this iterate: a pass again, alone
                         ya[:], yda[:], ck[:] = yaf[:, w], ydam[:, w], cs[:, w]
-                        if ws[0].shape[0] == 0:
-                            ws = _structure(n, lin_rows, lin_cols, meta, tapes, cols, eq_rows, outs, no_order)
-                        _jacobian_pass(ws, ya, yda, ck, lin_ptr, lin_idx, lin_val[k], lin_rows, lin_cols, lin_dE[k],
-                                       lin_dF[k], meta, tapes, consts, params[k], cols, eq_rows, outs, zeros, zk, c_rate,
-                                       c_value, tw)
+                        ws, _ = _jacobian_pass(ws, no_order, ya, yda, ck, lin_ptr, lin_idx, lin_val[k], lin_rows,
+                                               lin_cols, lin_dE[k], lin_dF[k], meta, tapes, consts, params[k], cols,
+                                               eq_rows, outs, zeros, zk, c_rate, c_value, tw)
                     _lu_factor(ws, lu_k, piv[k], pat_ptr[k], pat_idx[k], prefer)
                     lu[:, w] = lu_k
                     shared[k] = _same_pattern(piv[k], pat_ptr[k], pat_idx[k], ref_piv, ref_ptr, ref_idx)
