@@ -167,25 +167,33 @@ def _run_tape(tape, consts, cbase, params, pbase, n, i, yl, ydl, val, grad, span
 
 
 @njit(cache=True, error_model="numpy")
+def _group(meta, tapes, g):
+    """Group g's row of ``meta`` by name (see the module docstring): (instances, locals,
+    equations, its tape, const_start, cols_start, rows_start, outs_start, zero_start, n_zero,
+    param_start)."""
+    m = meta[g]
+    return m[0], m[1], m[2], tapes[m[3]:m[3] + m[4]], m[5], m[6], m[7], m[8], m[9], m[10], m[11]
+
+
+@njit(cache=True, error_model="numpy")
 def evaluate(y, ydot, meta, tapes, consts, params, cols, eq_rows, outs, zeros, r, jac, order, c_rate, c_value,
              want_jac, zero_out, offset, tw):
     """Add the residuals of the groups whose offset flag is ``offset`` to ``r`` (and
     c_rate dr/dydot + c_value dr/dy to ``jac``, at row and column ``order[k]`` for equation
-    and unknown k when ``order`` is not empty: see ``_structure``); ``zero_out[k]`` is set True for each unknown
-    a switch zeroes after the linear solve. ``tw``: the buffers (``_scratch``)."""
+    and unknown k when ``order`` is not empty: see ``_structure``); ``zero_out[k]`` is set
+    True for each unknown a switch zeroes after the linear solve. ``tw``: the buffers
+    (``_scratch``)."""
     val, has, grad, span, yl, ydl = tw[0], tw[1], tw[2], tw[3], tw[4], tw[5]
     for g in range(meta.shape[0]):
         if meta[g, 12] != offset:
             continue
-        n, nl, neq = meta[g, 0], meta[g, 1], meta[g, 2]
-        tape = tapes[meta[g, 3]:meta[g, 3] + meta[g, 4]]
-        cb, colb, rowb, outb, zb, nz = meta[g, 5], meta[g, 6], meta[g, 7], meta[g, 8], meta[g, 9], meta[g, 10]
+        n, nl, neq, tape, cb, colb, rowb, outb, zb, nz, pb = _group(meta, tapes, g)
         for i in range(n):
             for j in range(nl):
                 k = cols[colb + j * n + i]
                 yl[j] = y[k]
                 ydl[j] = ydot[k]
-            _run_tape(tape, consts, cb, params, meta[g, 11], n, i, yl, ydl, val, grad, span, has, want_jac)
+            _run_tape(tape, consts, cb, params, pb, n, i, yl, ydl, val, grad, span, has, want_jac)
             for e in range(neq):
                 reg = outs[outb + e]
                 row = eq_rows[rowb + e * n + i]
@@ -211,10 +219,8 @@ def evaluate_values(y, ydot, meta, tapes, consts, params, cols, eq_rows, outs, z
     for g in range(meta.shape[0]):
         if meta[g, 12] != offset:
             continue
-        n, neq = meta[g, 0], meta[g, 2]
-        tape = tapes[meta[g, 3]:meta[g, 3] + meta[g, 4]]
-        cb, colb, rowb, outb, zb, nz = meta[g, 5], meta[g, 6], meta[g, 7], meta[g, 8], meta[g, 9], meta[g, 10]
-        _run_tape_instances(tape, consts, cb, params, meta[g, 11], n, y, ydot, cols, colb, val)
+        n, _, neq, tape, cb, colb, rowb, outb, zb, nz, pb = _group(meta, tapes, g)
+        _run_tape_instances(tape, consts, cb, params, pb, n, y, ydot, cols, colb, val)
         for i in range(n):
             for e in range(neq):
                 r[eq_rows[rowb + e * n + i]] += val[outs[outb + e], i]
@@ -270,8 +276,8 @@ def _structure(n, lin_rows, lin_cols, meta, tapes, cols, eq_rows, outs, order):
     for g in range(meta.shape[0]):
         if meta[g, 12]:
             continue  # evaluated at zero for the offsets only: its Jacobian is in the constant part
-        ng, nl, neq, colb, rowb, outb = meta[g, 0], meta[g, 1], meta[g, 2], meta[g, 6], meta[g, 7], meta[g, 8]
-        span = _static_spans(tapes[meta[g, 3]:meta[g, 3] + meta[g, 4]], 2 * nl)
+        ng, nl, neq, tape, _, colb, rowb, outb, _, _, _ = _group(meta, tapes, g)
+        span = _static_spans(tape, 2 * nl)
         for e in range(neq):
             reg = outs[outb + e]
             for i in range(ng):
@@ -835,11 +841,9 @@ def _tapes_block(y, ydot, meta, tapes, consts, params, cols, eq_rows, outs, zero
     for g in range(meta.shape[0]):
         if meta[g, 12] != offset:
             continue
-        ng, neq = meta[g, 0], meta[g, 2]
-        tape = tapes[meta[g, 3]:meta[g, 3] + meta[g, 4]]
-        cb, colb, rowb, outb, zb, nz = meta[g, 5], meta[g, 6], meta[g, 7], meta[g, 8], meta[g, 9], meta[g, 10]
+        ng, _, neq, tape, cb, colb, rowb, outb, zb, nz, pb = _group(meta, tapes, g)
         for i in range(ng):
-            _run_tape_block(tape, consts, cb, params, meta[g, 11], ng, i, y, ydot, cols, colb, val)
+            _run_tape_block(tape, consts, cb, params, pb, ng, i, y, ydot, cols, colb, val)
             for e in range(neq):
                 row, reg = eq_rows[rowb + e * ng + i], outs[outb + e]
                 for w in range(width):
