@@ -15,6 +15,7 @@ numba, its kernels cached per user, not beside the unpacked copy (``kernel_cache
 """
 from __future__ import annotations
 
+import functools
 import os
 from dataclasses import dataclass
 
@@ -277,10 +278,15 @@ class CompiledNetwork:
         n = assembly.size
         self.lu = np.zeros(n * (n + 1))  # the packed factors (kernels._lu_factor)
         self.piv = np.zeros(n, dtype=np.int64)
-        #: the nonzeros of the LU (``kernels._lu_factor``) and the order it factorises in
-        self.pattern = (np.zeros(n + 1, dtype=np.int64), np.zeros(n * n, dtype=np.int64), fill_reducing_order(assembly))
         #: a single step's last residual and factorisation point (``step``; read before the next)
         self._step_out = (np.empty(n), np.empty(n), np.empty(n))
+
+    @functools.cached_property
+    def pattern(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The nonzeros of the LU (``kernels._lu_factor``) and the order it factorises in, made
+        at the first kernel call: ``compiled_unavailable``'s network never gets there."""
+        n = self.assembly.size
+        return np.zeros(n + 1, dtype=np.int64), np.zeros(n * n, dtype=np.int64), fill_reducing_order(self.assembly)
 
     def pack(self, ctx: Context) -> tuple[np.ndarray, _Packed]:
         """The static offsets and the packed tapes (recorded once per mode and set of groups)
