@@ -3,8 +3,10 @@ side in one run, both as a user runs it and in-process.
 
 Cases: the svZeroDSolver test cases that take svZeroDSolver more than 1 s and its closed-loop
 heart cases (../shared/data/svzerod_cases/), the three calibrated VMR networks, VMR 0075_1001,
-a 255-vessel RCR tree with and without stenoses (``testkit.trees.binary_tree``) and the demo
-surface's network (built through the whole pipeline before any clock starts).
+a 255-vessel RCR tree with and without stenoses (``testkit.trees.binary_tree``), the demo
+surface's network (built through the whole pipeline before any clock starts) and the
+whole-circulation heart closing VMR 0080_0001 (``circulation_network``, as ``rom2fmu couple``
+merges them; two beats).
 
 For each case, interleaved, best of --repeat:
 
@@ -45,7 +47,9 @@ VMR = {"vmr0080": "vmr_calibrated_0d/0080_0001_optimal_from_0d.json",
        "vmr0104": "vmr_calibrated_0d/0104_0001_optimal_from_0d.json",
        "vmr0140": "vmr_calibrated_0d/0140_2001_optimal_from_0d.json",
        "vmr0075": "vmr_0075_1001/0075_1001_standard_0d.json"}
-CASES = (*VMR, "tree255", "tree255_stenosed", "demo", *SVZEROD_CASES)
+#: the whole-circulation heart closing a patient network (as ``rom2fmu couple`` merges them)
+LOOPS = {"loop_vmr0080": "vmr0080"}
+CASES = (*VMR, "tree255", "tree255_stenosed", "demo", *SVZEROD_CASES, *LOOPS)
 #: the rule's tolerance where svZeroDSolver's suite loosens it (bench_solver's case e)
 LOOSE = {"coupledBlock_closedLoopHeart_withCoronaries": RULE["e"]}
 
@@ -58,6 +62,13 @@ def case_config(name: str) -> dict:
         from testkit.trees import binary_tree
 
         return binary_tree(8, outlets="RCR", stenosis=name.endswith("stenosed"), seed=1)
+    if name in LOOPS:  # two beats: 1,600 steps of exact Newton on 1,162 unknowns
+        from rom2fmu.closed_loop.circulation import circulation_network
+        from rom2fmu.network.svzerod_json import network_from_dict, network_to_dict
+
+        config = network_to_dict(circulation_network(network_from_dict(case_config(LOOPS[name]))))
+        config["simulation_parameters"]["number_of_cardiac_cycles"] = 2
+        return config
     if name == "demo":
         import rom2fmu
         from rom2fmu.geometry.idealized import demo_surface

@@ -7,6 +7,7 @@ import json
 import numpy as np
 import pytest
 
+from rom2fmu.closed_loop.circulation import circulation_network
 from rom2fmu.errors import InputError
 from rom2fmu.network.svzerod_json import load_network, network_from_dict
 from testkit.trees import binary_tree
@@ -67,13 +68,33 @@ def test_networks_above_400_unknowns_factorise_reordered_and_agree_to_rounding()
     assert 0 < sim.integrator.compiled.pattern[0][n] < 5000  # nonzeros of the reordered factors
 
 
-def test_large_networks_with_valves_stay_on_numpy(shared_data, monkeypatch):
-    """Exact Newton refactorises at every step: above ORDERED_FROM unknowns not compiled."""
-    net = load_network(CASES / "closedLoopHeart_singleVessel.json")
-    assert Simulator(net).backend == "numba"
-    monkeypatch.setattr(compiled, "ORDERED_FROM", 10)
-    assert Simulator(net).backend == "numpy"
-    assert "valves" in compiled.compiled_unavailable(Simulator(net, backend="numpy").assembly)
+def test_networks_with_valves_above_400_unknowns_run_compiled_and_agree_to_rounding():
+    """The whole-circulation heart closing a 127-vessel stenosed tree (563 unknowns, valves:
+    exact Newton refactorises at every iteration) runs the compiled step, reordered, its
+    factorisation workspace kept from step to step; one step at a time gives the bits of a run
+    of steps, and the numpy path's results to rounding."""
+    tree = binary_tree(7, outlets="RCR", stenosis=True, seed=4, pts_per_cycle=101, cycles=1)
+    loop = circulation_network(network_from_dict(tree))
+    sim = Simulator(loop)
+    assert sim.assembly.size > compiled.ORDERED_FROM and sim.assembly.exact_newton and sim.backend == "numba"
+    assert compiled.compiled_unavailable(sim.assembly) is None
+    runs = []
+    for backend, together in (("numba", True), ("numba", False), ("numpy", True)):
+        sim = Simulator(loop, backend=backend)
+        sim.initialize()
+        starts = sim.dt * np.arange(60, dtype=float)
+        if together:
+            runs.append(sim.run_steps(starts)[0])
+            continue
+        ys = []
+        for t in starts.tolist():
+            sim.t = t
+            sim.step()
+            ys.append(sim.y.copy())
+        runs.append(np.array(ys))
+        assert sim.integrator.compiled.pattern[2].size == sim.assembly.size  # factorised reordered
+    assert np.array_equal(runs[0], runs[1])
+    assert np.max(np.abs(runs[0] - runs[2]) / (1.0 + np.abs(runs[2]))) <= 1e-11
 
 
 def test_backend_is_chosen_forced_and_reported(monkeypatch):

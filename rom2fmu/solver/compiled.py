@@ -5,7 +5,7 @@ nonlinear or time-dependent blocks when the Newton step is built ahead of time
 (``ahead_of_time.py``: then it runs without numba) or numba imports and the run is not short
 (``short_run``), the network has at most
 ``COMPILED_MAX_SIZE`` unknowns (the compiled step factorises in a dense workspace, over
-``ORDERED_FROM`` in a fill-reducing order, ``fill_reducing_order``; not with valves there) and
+``ORDERED_FROM`` in a fill-reducing order, ``fill_reducing_order``) and
 every block's equations can be recorded (``trace.py``); else ``"numpy"``, the pure
 numpy/scipy path of ``assembly.py`` (``compiled_unavailable`` says why).
 ``ROM2FMU_SOLVER=numpy`` (or ``backend="numpy"``) forces the numpy path. An FMU's copy of
@@ -30,13 +30,11 @@ from .newton_status import DIVERGED
 from .parameters import Series
 from .trace import UntraceableError, param_vector, trace_group
 
-#: the compiled step factorises in a dense workspace (six n x n arrays, 108 MB at this size):
-#: up to this many unknowns
+#: the compiled step factorises in a dense workspace (six n x n arrays, 108 MB at this size,
+#: made once per network: ``CompiledNetwork.buffers``): up to this many unknowns
 COMPILED_MAX_SIZE = 1500
 #: networks with more unknowns are factorised in a fill-reducing order (``fill_reducing_order``);
 #: at most this many in an ensemble (``ensemble/compiled_rows.py`` solves in the natural order)
-#: or with valves (exact Newton refactorises at every step, and a single step, as an FMU's,
-#: rebuilds that workspace at each)
 ORDERED_FROM = 400
 #: the compiled path's start-up in a fresh process [s] (importing numba, loading the cached
 #: kernels), as measured on the development machine: runs estimated to take less on numpy
@@ -73,9 +71,6 @@ def compiled_unavailable(assembly: Assembly) -> str | None:
     """Why the compiled path cannot run ``assembly`` (None when it can)."""
     if assembly.size > COMPILED_MAX_SIZE:
         return f"the network has {assembly.size} unknowns, more than the compiled path's {COMPILED_MAX_SIZE}"
-    if assembly.size > ORDERED_FROM and assembly.exact_newton:
-        return (f"the network has {assembly.size} unknowns and valves (Newton refactorises at every step), more "
-                f"than the compiled path's {ORDERED_FROM} for that")
     if ahead_of_time.load() is None and not numba_available():
         return "numba is not installed"
     try:
@@ -275,6 +270,7 @@ class CompiledNetwork:
         self._values: _Values | None = None
         self._linear: dict[bool, tuple[int, tuple]] = {}
         self._arguments: tuple | None = None   # ((version, steady), leading and trailing arguments, packed)
+        self._workspace: tuple | None = None   # the kernels' workspace for ``_arguments`` (``buffers``)
         n = assembly.size
         self.lu = np.zeros(n * (n + 1))  # the packed factors (kernels._lu_factor)
         self.piv = np.zeros(n, dtype=np.int64)
@@ -398,10 +394,23 @@ class CompiledNetwork:
             static, p = self.pack(ctx)
             cached = self._arguments = (key, (static, *self.linear(ctx.steady), p.meta, p.tapes, p.consts),
                                         (p.cols, p.eq_rows, p.outs, p.zeros, p.max_regs, p.max_local), p)
+            self._workspace = None
             params, series = p.params, p.series
         else:
             params, series = self._param_vector(cached[3], ctx)
         return cached[1], params, cached[2], series
+
+    def buffers(self) -> tuple:
+        """The kernels' factorisation workspace and Newton buffers (``kernels.workspace``) for
+        the arguments last made (``_parts``; remade with them): kept from call to call, so
+        that a single step does not assemble them again."""
+        if self._workspace is None:
+            _, lead, trail, _ = self._arguments
+            _, _, _, _, lin_rows, lin_cols, _, _, meta, tapes, _ = lead
+            cols, eq_rows, outs, _, max_regs, max_local = trail
+            self._workspace = self.kernels.workspace(self.assembly.size, lin_rows, lin_cols, meta, tapes, cols, eq_rows,
+                                                     outs, max_regs, max_local, self.pattern[2])
+        return self._workspace
 
     def step(self, y_n: np.ndarray, ydot_n: np.ndarray, ctx: Context, dt: float, coefficients: tuple,
              exact: bool, stale: bool, last_iterations: int, refactor_rule: tuple[float, int]):
@@ -414,7 +423,7 @@ class CompiledNetwork:
         status, iterations, factorisations = self.kernels.newton_step(
             y_n, ydot_n, *self.arguments(ctx), am, af, gamma, dt, atol, max_iter, exact, stale, last_iterations,
             refactor_rule[0], refactor_rule[1], bool(self.assembly.general), self.lu, self.piv, *self.pattern,
-            y, ydot, r, fy, fyd)
+            y, ydot, r, fy, fyd, *self.buffers())
         return status == DIVERGED, iterations, factorisations, y, ydot, r, (fy, fyd)
 
     def time_table(self, t_evals: np.ndarray, steady: bool) -> tuple[np.ndarray, np.ndarray]:
@@ -445,9 +454,11 @@ class CompiledNetwork:
         done, status, iterations, last_factor = self.kernels.newton_steps(
             y_0, ydot_0, *lead, params, *trail, t_evals, *series, time_slots, time_table, am, af, gamma, dt, atol,
             max_iter, exact, stale, last_iterations, refactor_rule[0], refactor_rule[1], bool(self.assembly.general),
-            self.lu, self.piv, *self.pattern, ys, ydots, r, fy, fyd)
+            self.lu, self.piv, *self.pattern, ys, ydots, r, fy, fyd, *self.buffers())
         return done, status == DIVERGED, iterations, last_factor, ys, ydots, r, (fy, fyd)
 
     def factorise(self, y_af: np.ndarray, ydot_am: np.ndarray, ctx: Context, c_rate: float, c_value: float) -> None:
         """Factorise the Jacobian c_rate dr/dydot + c_value dr/dy at (y_af, ydot_am)."""
-        self.kernels.factorise(y_af, ydot_am, *self.arguments(ctx), c_rate, c_value, self.lu, self.piv, *self.pattern)
+        arguments = self.arguments(ctx)
+        self.kernels.factorise(y_af, ydot_am, *arguments, c_rate, c_value, self.lu, self.piv, *self.pattern,
+                               *self.buffers())

@@ -624,8 +624,9 @@ def _newton(y_n, ydot_n, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_d
 def newton_step(y_n, ydot_n, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF,
                 meta, tapes, consts, params, cols, eq_rows, outs, zeros, max_regs, max_local, t, s_idx, s_f, s_data,
                 am, af, gamma, dt, atol, max_iter, exact, stale, last_iterations, stall_ratio, slow_step,
-                general, lu, piv, pat_ptr, pat_idx, order, y_out, ydot_out, r_out, factor_y, factor_ydot):
-    """One generalized-alpha step (see ``GeneralizedAlpha._newton``).
+                general, lu, piv, pat_ptr, pat_idx, order, y_out, ydot_out, r_out, factor_y, factor_ydot, ws, tw):
+    """One generalized-alpha step (see ``GeneralizedAlpha._newton``) with the network's
+    factorisation workspace and buffers ``ws``, ``tw`` (``workspace``), kept from call to call.
 
     Returns (status, iterations, factorisations); the new state in ``y_out``/``ydot_out``,
     the last residual in ``r_out``, the LU in ``lu``/``piv`` (its nonzeros in ``pat_ptr``/
@@ -635,8 +636,20 @@ def newton_step(y_n, ydot_n, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, l
         y_n, ydot_n, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF, meta, tapes, consts,
         params, cols, eq_rows, outs, zeros, max_regs, max_local, t, s_idx, s_f, s_data, am, af, gamma, dt, atol,
         max_iter, exact, stale, last_iterations, stall_ratio, slow_step, general, lu, piv, pat_ptr, pat_idx, order, y_out,
-        ydot_out, r_out, factor_y, factor_ydot, _no_structure(), _scratch(y_n.size, max_regs, max_local, meta))
+        ydot_out, r_out, factor_y, factor_ydot, ws, tw)
     return status, iterations, factorisations
+
+
+@njit(cache=True, error_model="numpy")
+def workspace(n, lin_rows, lin_cols, meta, tapes, cols, eq_rows, outs, max_regs, max_local, order):
+    """The factorisation's workspace (``_structure``) and a Newton solve's buffers
+    (``_scratch``) of a network of ``n`` unknowns, for ``newton_step``, ``newton_steps`` and
+    ``factorise``: made once for a network's packed tapes and constant part, and kept. A
+    single step (an FMU's) would otherwise make them at every call, and assembling the
+    workspace's n x n arrays at each factorisation costs more than the step on a large
+    network (1,162 unknowns: about 5 ms)."""
+    return (_structure(n, lin_rows, lin_cols, meta, tapes, cols, eq_rows, outs, order),
+            _scratch(n, max_regs, max_local, meta))
 
 
 @njit(cache=True, error_model="numpy")
@@ -644,7 +657,7 @@ def newton_steps(y_0, ydot_0, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, 
                  meta, tapes, consts, params, cols, eq_rows, outs, zeros, max_regs, max_local, t_evals, s_idx, s_f,
                  s_data, time_slots, time_table, am, af, gamma, dt, atol, max_iter, exact, stale, last_iterations,
                  stall_ratio, slow_step, general, lu, piv, pat_ptr, pat_idx, order, ys, ydots, r_out, factor_y,
-                 factor_ydot):
+                 factor_ydot, ws, tw):
     """Time steps of ``dt`` from (y_0, ydot_0) in one call, step m evaluated at ``t_evals[m]``
     with ``params[time_slots]`` = ``time_table[m]`` (the values Python gives at that time),
     each as ``GeneralizedAlpha._step_on`` runs ``newton_step``: a step that diverges without
@@ -652,10 +665,10 @@ def newton_steps(y_0, ydot_0, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, 
 
     The state after step m goes to ``ys[m]``/``ydots[m]``. Returns (steps done, status,
     iterations of the last step, the last step that factorised or -1); on DIVERGED the
-    steps done are those before the failing one and ``r_out`` holds its last residual."""
+    steps done are those before the failing one and ``r_out`` holds its last residual.
+    ``ws``, ``tw``: as ``newton_step``'s."""
     y_n, ydot_n = y_0, ydot_0
     last_factor = -1
-    ws, tw = _no_structure(), _scratch(y_0.size, max_regs, max_local, meta)
     for m in range(t_evals.size):
         for j in range(time_slots.size):
             params[time_slots[j]] = time_table[m, j]
@@ -680,12 +693,11 @@ def newton_steps(y_0, ydot_0, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, 
 @njit(cache=True, error_model="numpy")
 def factorise(y_af, ydot_am, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF,
               meta, tapes, consts, params, cols, eq_rows, outs, zeros, max_regs, max_local, t, s_idx, s_f, s_data,
-              c_rate, c_value, lu, piv, pat_ptr, pat_idx, order):
-    """The LU of the Jacobian at (y_af, ydot_am) (to restore a saved factorisation)."""
-    n = y_af.size
-    tw = _scratch(n, max_regs, max_local, meta)
+              c_rate, c_value, lu, piv, pat_ptr, pat_idx, order, ws, tw):
+    """The LU of the Jacobian at (y_af, ydot_am) (to restore a saved factorisation); ``ws``,
+    ``tw``: as ``newton_step``'s."""
     c = _with_offsets(c, meta, tapes, consts, params, cols, eq_rows, outs, zeros, t, s_idx, s_f, s_data, tw)
-    ws, _ = _jacobian_pass(_no_structure(), order, y_af, ydot_am, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols,
+    ws, _ = _jacobian_pass(ws, order, y_af, ydot_am, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols,
                            lin_dE, lin_dF, meta, tapes, consts, params, cols, eq_rows, outs, zeros, tw[10], c_rate, c_value,
                            tw)
     _lu_factor(ws, lu, piv, pat_ptr, pat_idx, piv[:0])
