@@ -112,3 +112,32 @@ def test_a_reordered_workspace_factorises_the_permuted_matrix():
     kernels._lu_solve(lu, piv, z, ptr, idx)
     x = z[order]
     np.testing.assert_allclose(a @ x, b, rtol=0, atol=1e-10 * np.abs(b).max())
+
+
+@pytest.mark.parametrize("n", [30, 150])
+def test_packing_by_columns_gives_the_packing_by_rows(n):
+    """Small networks' factors are packed row by row, large ones' column by column
+    (``PACK_BY_COLUMNS_FROM``); from one elimination both give the same arrays, bit for bit,
+    and leave the workspace's matrix zero."""
+    a = sparse_matrix(n, 11)
+    rows, cols = np.nonzero(a)
+    e1 = np.zeros(0, dtype=np.int64)
+    ws = kernels._structure(n, rows.astype(np.int64), cols.astype(np.int64), np.zeros((0, 13), dtype=np.int64),
+                            np.zeros((0, 4), dtype=np.int64), e1, e1, e1, e1)
+    ws[0][:] = a
+    piv = np.zeros(n, dtype=np.int64)
+    kernels._eliminate(ws, piv, piv[:0])
+    packed = []
+    for pack in (kernels._pack_by_rows, kernels._pack_by_columns):
+        copy = tuple(x.copy() for x in ws)
+        lu, ptr, idx = np.zeros(n * (n + 1)), np.zeros(n + 1, dtype=np.int64), np.zeros(n * n, dtype=np.int64)
+        pack(copy, lu, ptr, idx)
+        assert not copy[0].any()
+        packed.append((lu, ptr, idx))
+    (lu_r, ptr_r, idx_r), (lu_c, ptr_c, idx_c) = packed
+    np.testing.assert_array_equal(ptr_r, ptr_c)
+    np.testing.assert_array_equal(idx_r[:ptr_r[n]], idx_c[:ptr_c[n]])
+    np.testing.assert_array_equal(lu_r[:n + ptr_r[n]], lu_c[:n + ptr_c[n]])
+    assert ptr_r[n] > 2 * n  # the rows filled
+    x = solve((lu_c, piv, ptr_c, idx_c), np.ones(n))
+    np.testing.assert_allclose(a @ x, np.ones(n), rtol=0, atol=1e-10)

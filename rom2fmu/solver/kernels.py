@@ -45,6 +45,9 @@ ROWS_BLOCK = 128
 #: a preferred pivot is kept when its |a| is at least this fraction of the column's largest
 #: (``_lu_factor``; UMFPACK's default threshold for unsymmetric matrices)
 PIVOT_TOLERANCE = 0.1
+#: above this many unknowns ``_lu_factor`` packs its factors column by column (``_pack_by_columns``):
+#: 25 % faster on a 200-unknown matrix whose rows fill, 5-10 % slower on the heart's 23 to 44
+PACK_BY_COLUMNS_FROM = 96
 
 
 @njit(cache=True, error_model="numpy")
@@ -322,6 +325,18 @@ def _lu_factor(ws, lu, piv, pat_ptr, pat_idx, prefer):
     Jacobians differ in their values only, all prefer the pivots of the network's own
     Jacobian: their choices then depend on no other row, and rarely differ, so their
     factors share one pattern."""
+    _eliminate(ws, piv, prefer)
+    if piv.size > PACK_BY_COLUMNS_FROM:
+        _pack_by_columns(ws, lu, pat_ptr, pat_idx)
+    else:
+        _pack_by_rows(ws, lu, pat_ptr, pat_idx)
+
+
+@njit(cache=True, error_model="numpy")
+def _eliminate(ws, piv, prefer):
+    """``_lu_factor``'s elimination in ``ws[0]``, its lists of each row's and column's
+    nonzeros and the rows' positions in the workspace; then packed (``_pack_by_rows``,
+    ``_pack_by_columns``)."""
     a, base_cols, base_len, row_cols, row_len, col_rows, col_len, mark, gen, row_at, pos_of, _ = ws
     n = a.shape[0]
     gen[0] += 1
@@ -380,6 +395,14 @@ def _lu_factor(ws, lu, piv, pat_ptr, pat_idx, prefer):
                     col_rows[j, col_len[j]] = i
                     col_len[j] += 1
                 a[i, j] -= f * u
+
+
+@njit(cache=True, error_model="numpy")
+def _pack_by_rows(ws, lu, pat_ptr, pat_idx):
+    """``_lu_factor``'s packing of the eliminated ``ws[0]`` (left zero): row by row in
+    position order, each entry inserted at its place among the row's (short rows)."""
+    a, _, _, row_cols, row_len, _, _, _, _, row_at, _, _ = ws
+    n = a.shape[0]
     at = 0
     for pos in range(n):
         r = row_at[pos]
@@ -399,6 +422,36 @@ def _lu_factor(ws, lu, piv, pat_ptr, pat_idx, prefer):
                 lu[n + m] = v
                 at += 1
     pat_ptr[n] = at
+
+
+@njit(cache=True, error_model="numpy")
+def _pack_by_columns(ws, lu, pat_ptr, pat_idx):
+    """``_pack_by_rows``'s result another way, for long rows: each row's count first, then the
+    columns in ascending order with their rows (the column lists hold the same entries as the
+    rows'), so that every row's entries arrive in order. A large network's rows gather their
+    fill out of order, and inserting each entry at its place costs the row's length."""
+    a, _, _, row_cols, row_len, col_rows, col_len, _, _, row_at, pos_of, _ = ws
+    n = a.shape[0]
+    at = 0
+    for pos in range(n):
+        r = row_at[pos]
+        pat_ptr[pos] = at
+        lu[pos] = a[r, pos]
+        for s in range(row_len[r]):
+            j = row_cols[r, s]
+            if j != pos and a[r, j] != 0.0:
+                at += 1
+        row_len[r] = pat_ptr[pos]  # from here: where row r's next entry goes
+    pat_ptr[n] = at
+    for j in range(n):
+        for q in range(col_len[j]):
+            i = col_rows[j, q]
+            v = a[i, j]
+            a[i, j] = 0.0
+            if pos_of[i] != j and v != 0.0:
+                pat_idx[row_len[i]] = j
+                lu[n + row_len[i]] = v
+                row_len[i] += 1
 
 
 @njit(cache=True, error_model="numpy")
