@@ -5,7 +5,7 @@ step: importing numba (about 0.25 s), then loading the cached kernels, which ins
 typing and lowering registries and imports scipy.linalg for its BLAS check. On a network that
 solves in 0.03 s that start-up is the whole command's time. So at installation
 (``python -m rom2fmu.solver.warm_up``) numba's ahead-of-time compiler (``numba.pycc``) also
-builds the four entry points the single run calls (``ENTRY_POINTS``), with the argument types
+builds the five entry points the single run calls (``ENTRY_POINTS``), with the argument types
 the JIT compiled them for, into an extension module beside ``kernels.py``; importing it takes
 under a millisecond and needs only numpy.
 
@@ -36,7 +36,7 @@ from types import ModuleType
 
 #: the kernels a single run calls (``compiled.CompiledNetwork``); the ensemble's ``rows_steps``
 #: stays on the JIT: an ensemble runs long enough to repay its start-up
-ENTRY_POINTS = ("newton_step", "newton_steps", "factorise", "workspace")
+ENTRY_POINTS = ("newton_step", "newton_step_kept", "newton_steps", "factorise", "workspace")
 KERNELS_SOURCE = Path(__file__).with_name("kernels.py")
 MODULE_PREFIX = "_aot_"
 #: a build's scratch folder beside the module (renamed from there when complete)

@@ -271,6 +271,9 @@ class CompiledNetwork:
         self._linear: dict[bool, tuple[int, tuple]] = {}
         self._arguments: tuple | None = None   # ((version, steady), leading and trailing arguments, packed)
         self._workspace: tuple | None = None   # the kernels' workspace for ``_arguments`` (``buffers``)
+        #: whether a single step takes the kept workspace (``kernels.newton_step_kept``): on large
+        #: networks only (``kernels.newton_step`` says why)
+        self.keeps_workspace = assembly.size > ORDERED_FROM
         n = assembly.size
         self.lu = np.zeros(n * (n + 1))  # the packed factors (kernels._lu_factor)
         self.piv = np.zeros(n, dtype=np.int64)
@@ -403,7 +406,8 @@ class CompiledNetwork:
     def buffers(self) -> tuple:
         """The kernels' factorisation workspace and Newton buffers (``kernels.workspace``) for
         the arguments last made (``_parts``; remade with them): kept from call to call, so
-        that a single step does not assemble them again."""
+        that neither a run of steps nor a large network's single step (``newton_step_kept``)
+        assembles them again."""
         if self._workspace is None:
             _, lead, trail, _ = self._arguments
             _, _, _, _, lin_rows, lin_cols, _, _, meta, tapes, _ = lead
@@ -420,10 +424,13 @@ class CompiledNetwork:
         am, af, gamma, atol, max_iter = coefficients
         y, ydot = np.empty(y_n.size), np.empty(y_n.size)
         r, fy, fyd = self._step_out
-        status, iterations, factorisations = self.kernels.newton_step(
-            y_n, ydot_n, *self.arguments(ctx), am, af, gamma, dt, atol, max_iter, exact, stale, last_iterations,
-            refactor_rule[0], refactor_rule[1], bool(self.assembly.general), self.lu, self.piv, *self.pattern,
-            y, ydot, r, fy, fyd, *self.buffers())
+        arguments = (y_n, ydot_n, *self.arguments(ctx), am, af, gamma, dt, atol, max_iter, exact, stale,
+                     last_iterations, refactor_rule[0], refactor_rule[1], bool(self.assembly.general), self.lu, self.piv,
+                     *self.pattern, y, ydot, r, fy, fyd)
+        if self.keeps_workspace:
+            status, iterations, factorisations = self.kernels.newton_step_kept(*arguments, *self.buffers())
+        else:
+            status, iterations, factorisations = self.kernels.newton_step(*arguments)
         return status == DIVERGED, iterations, factorisations, y, ydot, r, (fy, fyd)
 
     def time_table(self, t_evals: np.ndarray, steady: bool) -> tuple[np.ndarray, np.ndarray]:

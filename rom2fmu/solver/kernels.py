@@ -677,14 +677,33 @@ def _newton(y_n, ydot_n, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_d
 def newton_step(y_n, ydot_n, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF,
                 meta, tapes, consts, params, cols, eq_rows, outs, zeros, max_regs, max_local, t, s_idx, s_f, s_data,
                 am, af, gamma, dt, atol, max_iter, exact, stale, last_iterations, stall_ratio, slow_step,
-                general, lu, piv, pat_ptr, pat_idx, order, y_out, ydot_out, r_out, factor_y, factor_ydot, ws, tw):
-    """One generalized-alpha step (see ``GeneralizedAlpha._newton``) with the network's
-    factorisation workspace and buffers ``ws``, ``tw`` (``workspace``), kept from call to call.
+                general, lu, piv, pat_ptr, pat_idx, order, y_out, ydot_out, r_out, factor_y, factor_ydot):
+    """One generalized-alpha step (see ``GeneralizedAlpha._newton``).
 
     Returns (status, iterations, factorisations); the new state in ``y_out``/``ydot_out``,
     the last residual in ``r_out``, the LU in ``lu``/``piv`` (its nonzeros in ``pat_ptr``/
     ``pat_idx``; of the Jacobian reordered by ``order`` if not empty, ``_structure``) and the
-    point of the last factorisation in ``factor_y``/``factor_ydot``."""
+    point of the last factorisation in ``factor_y``/``factor_ydot``.
+
+    It makes its factorisation's workspace and buffers, which costs a small network less
+    than taking them as arguments (numba unboxes each array of an argument at every call:
+    the heart's step, 23 unknowns, took 5-15 % longer); a large network's single step keeps
+    them (``newton_step_kept``)."""
+    return newton_step_kept(
+        y_n, ydot_n, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF, meta, tapes, consts,
+        params, cols, eq_rows, outs, zeros, max_regs, max_local, t, s_idx, s_f, s_data, am, af, gamma, dt, atol,
+        max_iter, exact, stale, last_iterations, stall_ratio, slow_step, general, lu, piv, pat_ptr, pat_idx, order, y_out,
+        ydot_out, r_out, factor_y, factor_ydot, _no_structure(), _scratch(y_n.size, max_regs, max_local, meta))
+
+
+@njit(cache=True, error_model="numpy")
+def newton_step_kept(y_n, ydot_n, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF,
+                     meta, tapes, consts, params, cols, eq_rows, outs, zeros, max_regs, max_local, t, s_idx, s_f,
+                     s_data, am, af, gamma, dt, atol, max_iter, exact, stale, last_iterations, stall_ratio, slow_step,
+                     general, lu, piv, pat_ptr, pat_idx, order, y_out, ydot_out, r_out, factor_y, factor_ydot, ws, tw):
+    """``newton_step`` with the network's factorisation workspace and buffers ``ws``, ``tw``
+    (``workspace``), kept from call to call: a large network's (over ``compiled.ORDERED_FROM``
+    unknowns, whose workspace takes milliseconds to assemble: 5 ms at 1,162)."""
     status, iterations, factorisations, _ = _newton(
         y_n, ydot_n, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF, meta, tapes, consts,
         params, cols, eq_rows, outs, zeros, max_regs, max_local, t, s_idx, s_f, s_data, am, af, gamma, dt, atol,
