@@ -41,9 +41,10 @@ STENOSED_VESSEL = {
 
 def run_jit() -> bool:
     """A few steps of ``STENOSED_VESSEL`` on numba's JIT, one at a time (as a small and as a
-    large network takes them), in a run and a factorisation: every entry point the single run calls compiles (or loads from the cache).
-    The step built ahead of time must be off (``ROM2FMU_AOT=0``). False when numba failed to
-    compile and the step was redone on numpy (logged)."""
+    large network takes them), in a run and a factorisation: every entry point the single run
+    calls compiles (or loads from the cache). The step built ahead of time must be off
+    (``ROM2FMU_AOT=0``). False when numba failed to compile and the step was redone on numpy
+    (logged)."""
     sim = Simulator(network_from_dict(STENOSED_VESSEL, "<warm-up network>"), backend="numba")
     sim.initialize()
     sim.step()
