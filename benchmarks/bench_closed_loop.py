@@ -54,7 +54,8 @@ BEATS = 10
 VMR_0104 = Path(__file__).resolve().parents[2] / "shared/data/vmr_calibrated_0d/0104_0001_optimal_from_0d.json"
 #: the closed-loop heart's networks (``circulation_rows``)
 VMR = {"0075_1001": VMR_0104.parents[1] / "vmr_0075_1001/0075_1001_standard_0d.json",
-       "0104_0001": VMR_0104, "0140_2001": VMR_0104.parent / "0140_2001_optimal_from_0d.json"}
+       "0104_0001": VMR_0104, "0140_2001": VMR_0104.parent / "0140_2001_optimal_from_0d.json",
+       "0080_0001": VMR_0104.parent / "0080_0001_optimal_from_0d.json"}
 
 
 def _cap_nodes(network) -> dict[str, str]:
@@ -183,9 +184,8 @@ def circulation(work: Path, label: str, network_fmu: Path) -> dict:
     out["circulation_fmu_fmpy_s"] = time.perf_counter() - start
     one = circulation_network(network, p)
     start = time.perf_counter()
-    run_monolithic(one, t_end, 1e-3, list(caps.values()))
+    _, ref = run_monolithic(one, t_end, 1e-3, list(caps.values()))  # the path the FMU takes (compiled)
     out["circulation_rom2fmu_s"] = time.perf_counter() - start
-    _, ref = run_monolithic(one, t_end, 1e-3, list(caps.values()), backend="numpy")
     try:
         import svzerod
     except ImportError:
@@ -214,7 +214,7 @@ def circulation(work: Path, label: str, network_fmu: Path) -> dict:
 
 
 def circulation_rows(work: Path) -> list[dict]:
-    """``circulation`` on the built-in bifurcation, `rom2fmu demo` and three VMR networks."""
+    """``circulation`` on the built-in bifurcation, `rom2fmu demo` and four VMR networks."""
     build_fmu(demo_network(), work / "builtin.fmu")
     subprocess.run([str(Path(sys.executable).with_name("rom2fmu")), "demo", "-o", str(work / "demo.fmu"),
                     "--quiet"], check=True, capture_output=True)
@@ -232,7 +232,7 @@ def main() -> None:
     parser.add_argument("--json", help="write the figures here")
     parser.add_argument("--skip-accuracy", action="store_true")
     parser.add_argument("--circulation-only", action="store_true", help="only the closed-loop heart's rows, on "
-                        "the built-in bifurcation, `rom2fmu demo` and VMR 0075_1001, 0104_0001, 0140_2001")
+                        "the built-in bifurcation, `rom2fmu demo` and VMR 0075_1001, 0104_0001, 0140_2001, 0080_0001")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory(prefix="rom2fmu_bench_loop_") as tmp:
         work = Path(tmp)

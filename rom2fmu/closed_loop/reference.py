@@ -13,9 +13,10 @@ def run_monolithic(network: Network, t_end: float, dt: float, names: list[str],
     """Step ``network`` to ``t_end`` [s] with step ``dt`` [s] from its initial condition (no steady
     start unless the network asks for one): the times and the unknowns ``names`` (svZeroDSolver's
     names, ``pressure:<a>:<b>``...) at every step, t = 0 included, in the network's units.
-    ``backend``: the solver's (``Simulator``'s; default: its choice). An FMU runs "numpy"; the
-    closed-loop heart's ideal valves make a run depend on round-off at the steps where they
-    switch, so only the same backend gives an FMU's values to round-off."""
+    ``backend``: the solver's (``Simulator``'s; default: its choice, which is an FMU's too where
+    it carries the step built for this machine, ``rom2fmu info``); the closed-loop heart's ideal
+    valves make a run depend on round-off at the steps where they switch, so only the same
+    backend gives an FMU's values to round-off."""
     sim = Simulator(network, dt=dt, backend=backend)
     sim.initialize()
     idx = [sim.index(n) for n in names]

@@ -418,7 +418,7 @@ class CompiledNetwork:
 
     def step(self, y_n: np.ndarray, ydot_n: np.ndarray, ctx: Context, dt: float, coefficients: tuple,
              exact: bool, stale: bool, last_iterations: int, refactor_rule: tuple[float, int]):
-        """One Newton solve of a step in ``kernels.newton_step``: (status, iterations,
+        """One Newton solve of a step in ``kernels.newton_step`` (``newton_step_kept``): (status, iterations,
         factorisations, y, ydot, last residual, factorisation point (y_af, ydot_am)); the last
         two are this network's buffers, overwritten by the next step."""
         am, af, gamma, atol, max_iter = coefficients
