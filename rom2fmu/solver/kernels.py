@@ -715,11 +715,11 @@ def newton_step_kept(y_n, ydot_n, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_co
 @njit(cache=True, error_model="numpy")
 def workspace(n, lin_rows, lin_cols, meta, tapes, cols, eq_rows, outs, max_regs, max_local, order):
     """The factorisation's workspace (``_structure``) and a Newton solve's buffers
-    (``_scratch``) of a network of ``n`` unknowns, for ``newton_step``, ``newton_steps`` and
+    (``_scratch``) of a network of ``n`` unknowns, for ``newton_step_kept``, ``newton_steps`` and
     ``factorise``: made once for a network's packed tapes and constant part, and kept. A
-    single step (an FMU's) would otherwise make them at every call, and assembling the
-    workspace's n x n arrays at each factorisation costs more than the step on a large
-    network (1,162 unknowns: about 5 ms)."""
+    large network's single step (an FMU's) would otherwise make them at every call, and
+    assembling the workspace's n x n arrays costs more than the step (1,162 unknowns: about
+    5 ms)."""
     return (_structure(n, lin_rows, lin_cols, meta, tapes, cols, eq_rows, outs, order),
             _scratch(n, max_regs, max_local, meta))
 
@@ -738,7 +738,7 @@ def newton_steps(y_0, ydot_0, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, 
     The state after step m goes to ``ys[m]``/``ydots[m]``. Returns (steps done, status,
     iterations of the last step, the last step that factorised or -1); on DIVERGED the
     steps done are those before the failing one and ``r_out`` holds its last residual.
-    ``ws``, ``tw``: as ``newton_step``'s."""
+    ``ws``, ``tw``: as ``newton_step_kept``'s."""
     y_n, ydot_n = y_0, ydot_0
     last_factor = -1
     for m in range(t_evals.size):
@@ -767,7 +767,7 @@ def factorise(y_af, ydot_am, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, l
               meta, tapes, consts, params, cols, eq_rows, outs, zeros, max_regs, max_local, t, s_idx, s_f, s_data,
               c_rate, c_value, lu, piv, pat_ptr, pat_idx, order, ws, tw):
     """The LU of the Jacobian at (y_af, ydot_am) (to restore a saved factorisation); ``ws``,
-    ``tw``: as ``newton_step``'s."""
+    ``tw``: as ``newton_step_kept``'s."""
     c = _with_offsets(c, meta, tapes, consts, params, cols, eq_rows, outs, zeros, t, s_idx, s_f, s_data, tw)
     ws, _ = _jacobian_pass(ws, order, y_af, ydot_am, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols,
                            lin_dE, lin_dF, meta, tapes, consts, params, cols, eq_rows, outs, zeros, tw[10], c_rate, c_value,
