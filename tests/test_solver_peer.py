@@ -47,3 +47,24 @@ def test_calibrated_vmr_networks(shared_data, model):
     config = json.loads((shared_data / "vmr_calibrated_0d" / f"{model}_optimal_from_0d.json").read_text())
     config["simulation_parameters"]["number_of_cardiac_cycles"] = 2
     assert_same(rom2fmu.simulate(config), svzerod.simulate(config))
+
+
+def test_a_closed_loop_over_400_unknowns_on_the_compiled_path():
+    """The whole-circulation heart closing a 127-vessel stenosed tree (563 unknowns, valves:
+    exact Newton at every iteration), one beat, on the compiled step (since its factorisation's
+    workspace is kept between steps): svZeroDSolver's results on the same network.
+
+    The heart's ideal valves switch where round-off puts them: on the tree of seed 4 a switch
+    lands a step away from svZeroDSolver's and moves a flow by 2e-5 relative (on its 63-vessel
+    tree both our paths, numpy too, by 3.5e-5). This seed's switches land on svZeroDSolver's
+    steps (5e-9 to 8e-9 on both paths), so any other difference shows."""
+    from rom2fmu.closed_loop.circulation import circulation_network
+    from rom2fmu.network.svzerod_json import network_from_dict, network_to_dict
+    from rom2fmu.solver.simulator import Simulator
+
+    tree = binary_tree(7, outlets="RCR", stenosis=True, seed=5, pts_per_cycle=101, cycles=1)
+    loop = circulation_network(network_from_dict(tree))
+    assert Simulator(loop).backend == "numba" and Simulator(loop).assembly.size > 400
+    config = network_to_dict(loop)
+    config["simulation_parameters"]["number_of_cardiac_cycles"] = 1
+    assert_same(rom2fmu.simulate(config), svzerod.simulate(config))
