@@ -48,6 +48,9 @@ PIVOT_TOLERANCE = 0.1
 #: above this many unknowns ``_lu_factor`` packs its factors column by column (``_pack_by_columns``):
 #: 25 % faster on a 200-unknown matrix whose rows fill, 5-10 % slower on the heart's 23 to 44
 PACK_BY_COLUMNS_FROM = 96
+#: ``_newton``'s status when it must factorise and was given no workspace (never returned by
+#: the entry points: ``newton_step`` takes the step again with one)
+_NO_WORKSPACE = 2
 
 
 @njit(cache=True, error_model="numpy")
@@ -577,17 +580,14 @@ def _scratch(n, max_regs, max_local, meta):
 
 
 @njit(cache=True, error_model="numpy")
-def _jacobian_pass(ws, order, y_af, ydot_am, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF, meta,
+def _jacobian_pass(ws, y_af, ydot_am, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF, meta,
                    tapes, consts, params, cols, eq_rows, outs, zeros, zero_out, c_rate, c_value, tw):
-    """The residual at (y_af, ydot_am) (into ``tw[6]``) with its Jacobian c_rate dr/dydot +
-    c_value dr/dy assembled into ``ws[0]``, the factorisation's workspace (``_structure``,
-    built first when empty, in ``order``): (the workspace, the residual)."""
-    if ws[0].shape[0] == 0:
-        ws = _structure(y_af.size, lin_rows, lin_cols, meta, tapes, cols, eq_rows, outs, order)
+    """The residual at (y_af, ydot_am) (into ``tw[6]``, returned) with its Jacobian
+    c_rate dr/dydot + c_value dr/dy assembled into ``ws[0]``, the factorisation's workspace
+    (``_structure``, built)."""
     _start_jacobian(ws, lin_rows, lin_cols, lin_dE, lin_dF, c_rate, c_value)
-    r = _residual(y_af, ydot_am, c, lin_ptr, lin_idx, lin_val, meta, tapes, consts, params, cols, eq_rows, outs,
-                  zeros, zero_out, ws[0], ws[11], c_rate, c_value, True, tw)
-    return ws, r
+    return _residual(y_af, ydot_am, c, lin_ptr, lin_idx, lin_val, meta, tapes, consts, params, cols, eq_rows, outs,
+                     zeros, zero_out, ws[0], ws[11], c_rate, c_value, True, tw)
 
 
 @njit(cache=True, error_model="numpy")
@@ -595,9 +595,18 @@ def _newton(y_n, ydot_n, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_d
                 meta, tapes, consts, params, cols, eq_rows, outs, zeros, max_regs, max_local, t, s_idx, s_f, s_data,
                 am, af, gamma, dt, atol, max_iter, exact, stale, last_iterations, stall_ratio, slow_step,
                 general, lu, piv, pat_ptr, pat_idx, order, y_out, ydot_out, r_out, factor_y, factor_ydot, ws, tw):
-    """``newton_step`` with the factorisation's workspace ``ws`` (``_structure``; built at the
-    first factorisation when empty; returned too) and the buffers ``tw`` (``_scratch``)."""
+    """``newton_step`` with the factorisation's workspace ``ws`` (``_structure``) and the
+    buffers ``tw`` (``_scratch``): (status, iterations, factorisations).
+
+    ``ws`` may be empty (``_no_structure``) if this step is not bound to factorise (neither
+    ``exact`` nor ``stale``); if it then must (slow convergence), it returns ``_NO_WORKSPACE``
+    before changing ``lu``, and the caller runs the step again with a workspace: the same
+    bits. ``ws`` is never reassigned here: numba's copy of a loop-carried tuple at each
+    iteration increfs and decrefs each of its 12 arrays (atomic operations), which was a
+    third of an ensemble's kernel time when its rows' loop carried it."""
     n = y_n.size
+    if (exact or stale) and ws[0].shape[0] == 0:
+        return _NO_WORKSPACE, 0, 0
     c = _with_offsets(c, meta, tapes, consts, params, cols, eq_rows, outs, zeros, t, s_idx, s_f, s_data, tw)
     if exact:
         for k in range(n):
@@ -622,9 +631,8 @@ def _newton(y_n, ydot_n, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_d
         must_factor = exact or stale
         with_jac = must_factor and not (exact and i == last_iterations)
         if with_jac:
-            ws, r = _jacobian_pass(ws, order, y_af, ydot_am, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE,
-                                   lin_dF, meta, tapes, consts, params, cols, eq_rows, outs, zeros, zero_out, c_rate,
-                                   c_value, tw)
+            r = _jacobian_pass(ws, y_af, ydot_am, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF,
+                               meta, tapes, consts, params, cols, eq_rows, outs, zeros, zero_out, c_rate, c_value, tw)
         else:
             r = _residual(y_af, ydot_am, c, lin_ptr, lin_idx, lin_val, meta, tapes, consts, params, cols,
                           eq_rows, outs, zeros, zero_out, no_jac, order, c_rate, c_value, False, tw)
@@ -638,15 +646,16 @@ def _newton(y_n, ydot_n, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_d
                 norm = a
         r_out[:] = r
         if finite and norm < atol:
-            return CONVERGED, i, factorisations, ws
+            return CONVERGED, i, factorisations
         if not finite or i == max_iter - 1:
-            return DIVERGED, i + 1, factorisations, ws
+            return DIVERGED, i + 1, factorisations
         slow = general and (norm > stall_ratio * previous or (i == 0 and last_iterations > slow_step))
         if must_factor or slow:
             if not with_jac:
-                ws, _ = _jacobian_pass(ws, order, y_af, ydot_am, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols,
-                                       lin_dE, lin_dF, meta, tapes, consts, params, cols, eq_rows, outs, zeros, zero_out,
-                                       c_rate, c_value, tw)
+                if ws[0].shape[0] == 0:
+                    return _NO_WORKSPACE, i, factorisations
+                _jacobian_pass(ws, y_af, ydot_am, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF,
+                               meta, tapes, consts, params, cols, eq_rows, outs, zeros, zero_out, c_rate, c_value, tw)
             _lu_factor(ws, lu, piv, pat_ptr, pat_idx, piv[:0])
             factor_y[:] = y_af
             factor_ydot[:] = ydot_am
@@ -670,7 +679,7 @@ def _newton(y_n, ydot_n, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_d
         for k in range(n):
             ydot_out[k] += dydot[k]
             y_out[k] += dydot[k] * (gamma * dt)
-    return DIVERGED, max_iter, factorisations, ws
+    return DIVERGED, max_iter, factorisations
 
 
 @njit(cache=True, error_model="numpy")
@@ -688,12 +697,20 @@ def newton_step(y_n, ydot_n, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, l
     It makes its factorisation's workspace and buffers, which costs a small network less
     than taking them as arguments (numba unboxes each array of an argument at every call:
     the heart's step, 23 unknowns, took 5-15 % longer); a large network's single step keeps
-    them (``newton_step_kept``)."""
-    return newton_step_kept(
-        y_n, ydot_n, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF, meta, tapes, consts,
-        params, cols, eq_rows, outs, zeros, max_regs, max_local, t, s_idx, s_f, s_data, am, af, gamma, dt, atol,
-        max_iter, exact, stale, last_iterations, stall_ratio, slow_step, general, lu, piv, pat_ptr, pat_idx, order, y_out,
-        ydot_out, r_out, factor_y, factor_ydot, _no_structure(), _scratch(y_n.size, max_regs, max_local, meta))
+    them (``newton_step_kept``). The workspace is built when the step is bound to factorise,
+    or when it turns out to (``_newton``'s ``_NO_WORKSPACE``: the step is then taken again)."""
+    tw = _scratch(y_n.size, max_regs, max_local, meta)
+    ws = _structure(y_n.size, lin_rows, lin_cols, meta, tapes, cols, eq_rows, outs, order) if exact or stale \
+        else _no_structure()
+    while True:  # at most twice
+        status, iterations, factorisations = newton_step_kept(
+            y_n, ydot_n, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF, meta, tapes, consts,
+            params, cols, eq_rows, outs, zeros, max_regs, max_local, t, s_idx, s_f, s_data, am, af, gamma, dt, atol,
+            max_iter, exact, stale, last_iterations, stall_ratio, slow_step, general, lu, piv, pat_ptr, pat_idx, order,
+            y_out, ydot_out, r_out, factor_y, factor_ydot, ws, tw)
+        if status != _NO_WORKSPACE:
+            return status, iterations, factorisations
+        ws = _structure(y_n.size, lin_rows, lin_cols, meta, tapes, cols, eq_rows, outs, order)
 
 
 @njit(cache=True, error_model="numpy")
@@ -703,13 +720,13 @@ def newton_step_kept(y_n, ydot_n, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_co
                      general, lu, piv, pat_ptr, pat_idx, order, y_out, ydot_out, r_out, factor_y, factor_ydot, ws, tw):
     """``newton_step`` with the network's factorisation workspace and buffers ``ws``, ``tw``
     (``workspace``), kept from call to call: a large network's (over ``compiled.ORDERED_FROM``
-    unknowns, whose workspace takes milliseconds to assemble: 5 ms at 1,162)."""
-    status, iterations, factorisations, _ = _newton(
+    unknowns, whose workspace takes milliseconds to assemble: 5 ms at 1,162). ``ws`` empty:
+    see ``_newton``."""
+    return _newton(
         y_n, ydot_n, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF, meta, tapes, consts,
         params, cols, eq_rows, outs, zeros, max_regs, max_local, t, s_idx, s_f, s_data, am, af, gamma, dt, atol,
         max_iter, exact, stale, last_iterations, stall_ratio, slow_step, general, lu, piv, pat_ptr, pat_idx, order, y_out,
         ydot_out, r_out, factor_y, factor_ydot, ws, tw)
-    return status, iterations, factorisations
 
 
 @njit(cache=True, error_model="numpy")
@@ -745,7 +762,7 @@ def newton_steps(y_0, ydot_0, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, 
         for j in range(time_slots.size):
             params[time_slots[j]] = time_table[m, j]
         for attempt in (exact, True):
-            status, iterations, factorisations, ws = _newton(
+            status, iterations, factorisations = _newton(
                 y_n, ydot_n, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF, meta, tapes,
                 consts, params, cols, eq_rows, outs, zeros, max_regs, max_local, t_evals[m], s_idx, s_f, s_data, am,
                 af, gamma, dt, atol, max_iter, attempt, stale, last_iterations, stall_ratio, slow_step, general, lu,
@@ -769,7 +786,7 @@ def factorise(y_af, ydot_am, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, l
     """The LU of the Jacobian at (y_af, ydot_am) (to restore a saved factorisation); ``ws``,
     ``tw``: as ``newton_step_kept``'s."""
     c = _with_offsets(c, meta, tapes, consts, params, cols, eq_rows, outs, zeros, t, s_idx, s_f, s_data, tw)
-    ws, _ = _jacobian_pass(ws, order, y_af, ydot_am, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols,
+    _jacobian_pass(ws, y_af, ydot_am, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols,
                            lin_dE, lin_dF, meta, tapes, consts, params, cols, eq_rows, outs, zeros, tw[10], c_rate, c_value,
                            tw)
     _lu_factor(ws, lu, piv, pat_ptr, pat_idx, piv[:0])
@@ -987,8 +1004,31 @@ def _lu_solve_block(lu, x, piv, ptr, idx):
             if j > i:
                 for w in range(width):
                     x[i, w] -= lu[n + q, w] * x[j, w]
-        for w in range(width):
-            x[i, w] = x[i, w] / lu[i, w]
+        _divide(x[i], lu[i])
+
+
+@njit(cache=True, error_model="numpy")
+def _divide(x, d):
+    """x /= d, elementwise. Its own function for the vectoriser: inline in ``_lu_solve_block``'s
+    loop over decreasing rows, LLVM's overlap check for it, hoisted out of that loop, gave up
+    on the negative stride and ran the scalar loop (a quarter of VMR 0104's block solve)."""
+    for w in range(x.size):
+        x[w] = x[w] / d[w]
+
+
+@njit(cache=True, error_model="numpy")
+def _factors_to_column(lu_k, lu, w, ptr):
+    """Row w's packed factors ``lu_k`` (pattern ``ptr``) into column w of a block's ``lu``: the
+    values in use only (n + ptr[n] of n (n + 1); each goes to its own cache line)."""
+    for q in range(ptr.size - 1 + ptr[-1]):
+        lu[q, w] = lu_k[q]
+
+
+@njit(cache=True, error_model="numpy")
+def _factors_of_column(lu, w, lu_k, ptr):
+    """``_factors_to_column`` the other way."""
+    for q in range(ptr.size - 1 + ptr[-1]):
+        lu_k[q] = lu[q, w]
 
 
 @njit(cache=True, error_model="numpy")
@@ -1015,18 +1055,21 @@ def _same_pattern(piv, ptr, idx, ref_piv, ref_ptr, ref_idx):
 
 @njit(cache=True, error_model="numpy")
 def _max_norms(r, n, w0, w1, norm, finite):
-    """Columns w0 <= w < w1 of a block's residuals ``r`` (n, B): the largest |r[j, w]| into
-    ``norm[w]`` and whether all are finite into ``finite[w]`` (the rows' loop innermost, over
-    contiguous memory)."""
-    for w in range(w0, w1):
-        norm[w], finite[w] = 0.0, True
+    """Columns w0 <= w < w1 of a block's residuals ``r`` (n, B): the largest finite |r[j, w]|
+    into ``norm[w]`` and whether all are finite into ``finite[w]``. The rows' loop is innermost,
+    over contiguous memory, into arrays made here: LLVM then knows that they overlap no
+    argument and keeps the loop vectorised without masked stores (3x faster than into
+    ``norm`` at 77 x 128)."""
+    largest, bad = np.zeros(w1 - w0), np.zeros(w1 - w0)
     for j in range(n):
-        for w in range(w0, w1):
-            a = abs(r[j, w])
-            if not a < np.inf:
-                finite[w] = False
-            elif a > norm[w]:
-                norm[w] = a
+        rj = r[j, w0:w1]  # a row's view: 40 % faster than indexing r (7 us against 12)
+        for w in range(w1 - w0):
+            a = abs(rj[w])
+            fin = a < np.inf
+            largest[w] = max(largest[w], a if fin else 0.0)
+            bad[w] += 0.0 if fin else 1.0
+    for w in range(w1 - w0):
+        norm[w0 + w], finite[w0 + w] = largest[w], bad[w] == 0.0
 
 
 @njit(cache=True, error_model="numpy", nogil=True)  # a Dask worker's event loop runs on meanwhile
@@ -1063,7 +1106,9 @@ def rows_steps(active, y, ydot, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols
     buffers are made once for all the steps."""
     count, n = y.shape
     width, nval, nlin, npar = blocks.shape[2], blocks.shape[1], lin_val.shape[1], params.shape[1]
-    ws, tw = _no_structure(), _scratch(n, max_regs, max_local, meta)
+    no_order = np.zeros(0, dtype=np.int64)
+    ws = _structure(n, lin_rows, lin_cols, meta, tapes, cols, eq_rows, outs, no_order)
+    tw = _scratch(n, max_regs, max_local, meta)
     # every block's rows as columns for all the steps: the state, c, the constant part, the values
     nb = blocks.shape[0]
     ys, ydots, cb, lvb, pvb = np.zeros((nb, n, width)), np.zeros((nb, n, width)), np.zeros((nb, n, width)), \
@@ -1085,16 +1130,16 @@ def rows_steps(active, y, ydot, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols
     ya, yda, ck, zk, xk, lu_k = np.empty(n), np.empty(n), np.empty(n), np.zeros(n, dtype=np.bool_), np.empty(n), \
         np.empty(nval)
     r_last, fy, fyd, y_k, ydot_k = np.zeros((count, n)), np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    buffers = (ys, ydots, cb, lvb, pvb, yo, ydo, yaf, ydam, r, cs, dx, zero_out, ignored, zero, val, acc, previous, norm,
+               finite, live, moving, converged, iterations, ya, yda, ck, zk, xk, lu_k, r_last, fy, fyd, y_k, ydot_k,
+               no_order)
     for m in range(t_evals.size):
         t = t_evals[m]
         converged[:] = False
-        ws = _rows_step(active, y, ydot, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF,
-                        meta, tapes, consts, params, cols, eq_rows, outs, zeros, max_regs, max_local, t, s_idx, s_f,
-                        s_data, am, af, gamma, dt, atol, max_iter, exact, stale, last_iterations, stall_ratio, slow_step,
-                        general, blocks, piv, pat_ptr, pat_idx, prefer, shared, ref_piv, ref_ptr, ref_idx, failure,
-                        (ys, ydots, cb, lvb, pvb, yo, ydo, yaf, ydam, r, cs, dx, zero_out, ignored, zero, val, acc,
-                         previous, norm, finite, live, moving, converged, iterations, ya, yda, ck, zk, xk, lu_k, r_last,
-                         fy, fyd, y_k, ydot_k, np.zeros(0, dtype=np.int64)), ws, tw)
+        _rows_step(active, y, ydot, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF, meta, tapes,
+                   consts, params, cols, eq_rows, outs, zeros, max_regs, max_local, t, s_idx, s_f, s_data, am, af, gamma,
+                   dt, atol, max_iter, exact, stale, last_iterations, stall_ratio, slow_step, general, blocks, piv,
+                   pat_ptr, pat_idx, prefer, shared, ref_piv, ref_ptr, ref_idx, failure, buffers, ws, tw)
         for k in range(count):
             if not active[k] and failed_step[k] < 0:
                 failed_step[k] = m
@@ -1111,8 +1156,8 @@ def _rows_step(active, y, ydot, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols
                meta, tapes, consts, params, cols, eq_rows, outs, zeros, max_regs, max_local, t, s_idx, s_f, s_data,
                am, af, gamma, dt, atol, max_iter, exact, stale, last_iterations, stall_ratio, slow_step, general,
                blocks, piv, pat_ptr, pat_idx, prefer, shared, ref_piv, ref_ptr, ref_idx, failure, buffers, ws, tw):
-    """One step of ``rows_steps`` at ``t`` with its ``buffers``; returns the factorisation's
-    workspace (``_structure``, built at the first factorisation)."""
+    """One step of ``rows_steps`` at ``t`` with its ``buffers`` and the factorisation's
+    workspace ``ws`` (``_structure``, built)."""
     ys, ydots, cb, lvb, pvb, yo, ydo, yaf, ydam, r, cs, dx, zero_out, ignored, zero, val, acc, previous, norm, finite, \
         live, moving, converged, iterations, ya, yda, ck, zk, xk, lu_k, r_last, fy, fyd, y_k, ydot_k, no_order = buffers
     count, n = y.shape
@@ -1165,7 +1210,7 @@ def _rows_step(active, y, ydot, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols
                 with_jac = must_factor and not (exact and i == last_iterations[k])
                 if with_jac:  # this row's residual and Jacobian from one pass, alone
                     ya[:], yda[:], ck[:] = yaf[:, w], ydam[:, w], cs[:, w]
-                    ws, rk = _jacobian_pass(ws, no_order, ya, yda, ck, lin_ptr, lin_idx, lin_val[k], lin_rows, lin_cols,
+                    rk = _jacobian_pass(ws, ya, yda, ck, lin_ptr, lin_idx, lin_val[k], lin_rows, lin_cols,
                                             lin_dE[k], lin_dF[k], meta, tapes, consts, params[k], cols, eq_rows, outs,
                                             zeros, zk, c_rate, c_value, tw)
                     r[:, w], zero_out[:, w] = rk, zk
@@ -1182,11 +1227,11 @@ def _rows_step(active, y, ydot, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols
                 if must_factor or slow:
                     if not with_jac:  # the Jacobian at this iterate: a pass again, alone
                         ya[:], yda[:], ck[:] = yaf[:, w], ydam[:, w], cs[:, w]
-                        ws, _ = _jacobian_pass(ws, no_order, ya, yda, ck, lin_ptr, lin_idx, lin_val[k], lin_rows,
+                        _jacobian_pass(ws, ya, yda, ck, lin_ptr, lin_idx, lin_val[k], lin_rows,
                                                lin_cols, lin_dE[k], lin_dF[k], meta, tapes, consts, params[k], cols,
                                                eq_rows, outs, zeros, zk, c_rate, c_value, tw)
                     _lu_factor(ws, lu_k, piv[k], pat_ptr[k], pat_idx[k], prefer)
-                    lu[:, w] = lu_k
+                    _factors_to_column(lu_k, lu, w, pat_ptr[k])
                     shared[k] = _same_pattern(piv[k], pat_ptr[k], pat_idx[k], ref_piv, ref_ptr, ref_idx)
                     stale[k] = False
                 previous[w] = nrm
@@ -1200,30 +1245,32 @@ def _rows_step(active, y, ydot, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols
             for w in range(width):
                 k = first + w
                 if moving[w] and not shared[k]:  # factors of another pattern: alone
-                    xk[:], lu_k[:] = -r[:, w], lu[:, w]
+                    xk[:] = -r[:, w]
+                    _factors_of_column(lu, w, lu_k, pat_ptr[k])
                     _lu_solve(lu_k, piv[k], xk, pat_ptr[k], pat_idx[k])
                     dx[:, w] = xk
-            for j in range(n):
+            for j in range(n):  # selects, not branches, so that the loop vectorises (the same bits)
                 for w in range(width):
-                    if moving[w]:
-                        if zero_out[j, w]:
-                            yo[j, w] = 0.0
-                        ydo[j, w] += dx[j, w]
-                        yo[j, w] += dx[j, w] * gdt
+                    step = dx[j, w]
+                    new_yo = (0.0 if zero_out[j, w] else yo[j, w]) + step * gdt
+                    new_ydo = ydo[j, w] + step
+                    yo[j, w] = new_yo if moving[w] else yo[j, w]
+                    ydo[j, w] = new_ydo if moving[w] else ydo[j, w]
         for w in range(min(width, count - first)):
             k = first + w
             if not active[k]:
                 continue
             if not converged[k] and not exact:  # once more with exact Newton, as GeneralizedAlpha._step_on
-                lu_k[:], y_k[:], ydot_k[:] = lu[:, w], y0[:, w], yd0[:, w]
-                status, its, factorisations, ws = _newton(
+                y_k[:], ydot_k[:] = y0[:, w], yd0[:, w]
+                _factors_of_column(lu, w, lu_k, pat_ptr[k])
+                status, its, factorisations = _newton(
                     y_k, ydot_k, c[k], lin_ptr, lin_idx, lin_val[k], lin_rows, lin_cols, lin_dE[k],
                     lin_dF[k], meta, tapes, consts, params[k], cols, eq_rows, outs, zeros, max_regs, max_local, t, s_idx,
                     s_f[k], s_data[k], am, af, gamma, dt, atol, max_iter, True, stale[k], last_iterations[k], stall_ratio,
                     slow_step, general, lu_k, piv[k], pat_ptr[k], pat_idx[k], no_order, ya, yda, r_last[k], fy, fyd, ws,
                     tw)
                 if factorisations:
-                    lu[:, w] = lu_k
+                    _factors_to_column(lu_k, lu, w, pat_ptr[k])
                     stale[k] = False
                     shared[k] = _same_pattern(piv[k], pat_ptr[k], pat_idx[k], ref_piv, ref_ptr, ref_idx)
                 converged[k], iterations[k] = status == CONVERGED, its
@@ -1249,4 +1296,3 @@ def _rows_step(active, y, ydot, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols
             for w in range(rows):
                 if converged[first + w]:
                     y0[j, w], yd0[j, w] = yo[j, w], ydo[j, w]
-    return ws
