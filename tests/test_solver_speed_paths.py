@@ -67,3 +67,32 @@ def test_dense_and_sparse_numpy_solves_agree(monkeypatch):
     worst = max(float(np.max(np.abs(dense[k] - sparse[k]) / (1.0 + np.abs(sparse[k]))))
                 for k in sparse.names if k not in ("name", "time"))
     assert worst <= 1e-12
+
+
+def test_kept_parts_of_unchanged_blocks_give_a_fresh_networks_arguments():
+    """The compiled step keeps each constant block's part of the constant matrix and of the
+    static offsets, and the CSR pattern, until that block changes (an ensemble's rows change
+    a few blocks): after changing outlets' values, its arguments equal those of a network
+    made with them from the start, bit for bit, in both modes."""
+    pytest.importorskip("numba")
+    from rom2fmu.solver.block import Context
+
+    config = binary_tree(3, stenosis=True, seed=2, pts_per_cycle=101, cycles=1)
+    sim = Simulator(network_from_dict(config), backend="numba")
+    for steady in (True, False):  # everything made and kept before the change
+        sim.integrator.compiled.arguments(Context(0.0, steady, sim.period))
+    names = [bc["bc_name"] for bc in config["boundary_conditions"] if bc["bc_type"] == "RCR"]
+    changes = {(names[0], "Rd"): 1234.5, (names[1], "C"): 3.3e-4, (names[-1], "Pd"): 777.0}
+    for (name, key), value in changes.items():
+        sim.set_parameter(name, key, value)
+        next(bc for bc in config["boundary_conditions"] if bc["bc_name"] == name)["bc_values"][key] = value
+    fresh = Simulator(network_from_dict(config), backend="numba")
+    for steady in (True, False):
+        ctx = Context(0.0, steady, sim.period)
+        kept, made = sim.integrator.compiled.arguments(ctx), fresh.integrator.compiled.arguments(ctx)
+        assert len(kept) == len(made)
+        for a, b in zip(kept, made):
+            if isinstance(a, np.ndarray):
+                np.testing.assert_array_equal(a, b)
+            else:
+                assert a == b

@@ -123,7 +123,7 @@ def _stack(arguments: list[tuple]) -> list:
             except ValueError:
                 raise Unavailable("the rows' arrays differ in shape") from None
         else:
-            if j != _TIME and any(not np.array_equal(a[j], first) for a in arguments[1:]):
+            if j != _TIME and any(a[j] is not first and not np.array_equal(a[j], first) for a in arguments[1:]):
                 raise Unavailable("the rows' tapes or patterns differ")
             out.append(first)
     return out

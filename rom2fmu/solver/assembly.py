@@ -162,9 +162,13 @@ class Assembly:
         #: the groups whose blocks have switches, in the order ``switches`` returns theirs
         self.switched = [g for g in self.general if g.block.switch_names]
         self._linear: dict[bool, _Linear] = {}
-        #: each constant group's part of it: (id(group), steady) -> (its block's revision, derivatives)
-        self._group_linear: dict[tuple[int, bool], tuple[int, list]] = {}
+        #: each constant group's part of it: (id(group), steady) -> (its block's revision, its
+        #: (rows, cols, dE, dF) joined, or None if it has none)
+        self._group_linear: dict[tuple[int, bool], tuple[int, tuple | None]] = {}
         self._offset_cache: dict[bool, np.ndarray] = {}
+        #: each constant group's static offsets: (id(group), steady) -> (its block's revision, the
+        #: values of its rows, in the order of ``Group.rows`` flattened)
+        self._group_offset: dict[tuple[int, bool], tuple[int, np.ndarray]] = {}
         self._varying_offset: tuple[Any, np.ndarray | None] = (None, None)
         self._constant_split: tuple[list[Group], list[Group]] | None = None
         #: each group's last values (id(group) -> ((t, steady), values)), until a change
@@ -245,9 +249,11 @@ class Assembly:
                 if g.constant:
                     kept = self._group_linear.get((id(g), steady))
                     if kept is None or kept[0] != g.block.revision:  # an ensemble's rows change few blocks
-                        kept = self._group_linear[(id(g), steady)] = (g.block.revision,
-                                                                      list(self._derivatives(g, zeros, zeros, ctx)))
-                    for rows, cols, dE, dF in kept[1]:
+                        entries = list(self._derivatives(g, zeros, zeros, ctx))
+                        kept = self._group_linear[(id(g), steady)] = (
+                            g.block.revision, tuple(np.concatenate(x) for x in zip(*entries)) if entries else None)
+                    if kept[1] is not None:
+                        rows, cols, dE, dF = kept[1]
                         r_.append(rows), c_.append(cols), e_.append(dE), f_.append(dF)
             def cat(xs: list) -> np.ndarray:
                 return np.concatenate(xs) if xs else np.zeros(0)
@@ -267,7 +273,13 @@ class Assembly:
         fixed, varying = self._constant_split
         static = self._offset_cache.get(ctx.steady)
         if static is None:
-            static = self._zero_residual(fixed, ctx)
+            static = np.zeros(self.size)
+            for g in fixed:  # each group's kept until its block changes (an ensemble's rows change few)
+                kept = self._group_offset.get((id(g), ctx.steady))
+                if kept is None or kept[0] != g.block.revision:
+                    own = self._zero_residual([g], ctx)
+                    kept = self._group_offset[(id(g), ctx.steady)] = (g.block.revision, own[g._rows_flat])
+                static[g._rows_flat] += kept[1]  # a row is one group's: the bits of one pass over them all
             self._offset_cache[ctx.steady] = static
         return static, varying
 

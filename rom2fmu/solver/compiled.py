@@ -164,20 +164,19 @@ def _jit_kernels():
     return kernels
 
 
-def _csr(size: int, rows: np.ndarray, cols: np.ndarray, dE: np.ndarray, dF: np.ndarray):
-    """[E | F] (size, 2 size) as CSR arrays (indptr, indices, data) from the blocks' entries
-    (E at rows, cols; F at rows, cols + size; duplicates summed in order, as the numpy path's
-    [E | F] has them), over every entry whatever its value, so an ensemble's rows share the
-    pattern. The numpy path multiplies its dense [E | F] with BLAS for small networks; the
-    kernel runs over these entries instead, because numba's BLAS binding imports scipy.linalg
-    when the kernels load (0.3 s, most of what a small network's run costs in a fresh process).
-    The two products round differently; the paths agree to 1e-12."""
+def _csr_pattern(size: int, rows: np.ndarray, cols: np.ndarray) -> tuple[np.ndarray, int, np.ndarray, np.ndarray]:
+    """The CSR pattern of ``CompiledNetwork._csr``: each entry's place among the nonzeros,
+    their count, indptr and indices."""
     width = 2 * size
     keys = np.concatenate([rows * width + cols, rows * width + cols + size]).astype(np.int64)
     at, where = np.unique(keys, return_inverse=True)
-    data = np.bincount(where, weights=np.concatenate([dE, dF]), minlength=at.size)
     indptr = np.searchsorted(at, np.arange(size + 1, dtype=np.int64) * width).astype(np.int64)
-    return indptr, at % width, np.ascontiguousarray(data, dtype=float)
+    return where, at.size, indptr, at % width
+
+
+def _csr_values(where: np.ndarray, count: int, dE: np.ndarray, dF: np.ndarray) -> np.ndarray:
+    """The CSR values of ``CompiledNetwork._csr``: the entries summed into their places, in order."""
+    return np.ascontiguousarray(np.bincount(where, weights=np.concatenate([dE, dF]), minlength=count), dtype=float)
 
 
 def _time_rows(block, times: np.ndarray, steady: bool) -> dict[str, np.ndarray]:
@@ -269,6 +268,8 @@ class CompiledNetwork:
         self._packed: dict[tuple, _Packed] = {}
         self._values: _Values | None = None
         self._linear: dict[bool, tuple[int, tuple]] = {}
+        #: the constant part's CSR pattern per mode (``_csr``): (rows, cols, places, count, indptr, indices)
+        self._csr_pattern: dict[bool, tuple] = {}
         self._arguments: tuple | None = None   # ((version, steady), leading and trailing arguments, packed)
         self._workspace: tuple | None = None   # the kernels' workspace for ``_arguments`` (``buffers``)
         #: whether a single step takes the kept workspace (``kernels.newton_step_kept``): on large
@@ -376,11 +377,28 @@ class CompiledNetwork:
         if cached is None or cached[0] != asm.version:
             part = asm._linear_part(steady)
             rows, cols, dE, dF = part.triplets
-            indptr, indices, data = _csr(asm.size, rows, cols, dE, dF)
+            indptr, indices, data = self._csr(steady, rows, cols, dE, dF)
             cached = (asm.version, (indptr, indices, data, rows.astype(np.int64), cols.astype(np.int64),
                                     dE.astype(float), dF.astype(float)))
             self._linear[steady] = cached
         return cached[1]
+
+    def _csr(self, steady: bool, rows: np.ndarray, cols: np.ndarray, dE: np.ndarray, dF: np.ndarray) -> tuple:
+        """[E | F] (size, 2 size) as CSR arrays (indptr, indices, data) from the blocks' entries
+        (E at rows, cols; F at rows, cols + size; duplicates summed in order, as the numpy path's
+        [E | F] has them), over every entry whatever its value, so an ensemble's rows share the
+        pattern. The numpy path multiplies its dense [E | F] with BLAS for small networks; the
+        kernel runs over these entries instead, because numba's BLAS binding imports scipy.linalg
+        when the kernels load (0.3 s, most of what a small network's run costs in a fresh process).
+        The two products round differently; the paths agree to 1e-12.
+
+        The pattern (the sort of the entries, ``_csr_pattern``) is kept while the entries' places
+        stay (an ensemble's rows change values only): the same arrays, the same bits."""
+        kept = self._csr_pattern.get(steady)
+        if kept is None or not (np.array_equal(kept[0], rows) and np.array_equal(kept[1], cols)):
+            kept = self._csr_pattern[steady] = (rows, cols, *_csr_pattern(self.assembly.size, rows, cols))
+        _, _, where, size, indptr, indices = kept
+        return indptr, indices, _csr_values(where, size, dE, dF)
 
     def arguments(self, ctx: Context) -> tuple:
         """The network's arguments of ``newton_step``/``factorise``: offsets, constant part,
