@@ -86,10 +86,36 @@ def test_a_row_making_a_linear_vessel_nonlinear_goes_to_the_copies_path():
         assert_rule(result, i, cap_summaries(config, rom2fmu.simulate(with_row(config, frame.iloc[i].to_dict()))))
 
 
-def test_the_install_warm_up_compiles_the_compiled_rows(capsys):
+def test_the_install_warm_up_compiles_the_compiled_rows(monkeypatch):
     """``bootstrap.sh`` runs it so that a user's first ensemble does not compile the kernel:
-    it must take the compiled rows (1 when it cannot), not the copies."""
+    it must take the compiled rows (main() returns 1 when it cannot), not the copies."""
     from rom2fmu.ensemble import warm_up
 
-    assert warm_up.main() == 0
-    assert "the ensemble's kernel is in numba's cache" in capsys.readouterr().out
+    monkeypatch.setenv("ROM2FMU_AOT", "0")  # as main() runs it: the JIT, which gives the types to build
+    assert warm_up.run_jit() is None
+
+
+def test_the_kernel_built_ahead_of_time_gives_the_jits_bits_on_the_main_thread_only(monkeypatch):
+    """The install builds ``rows_steps`` ahead of time too (``ensemble/warm_up.py``): a
+    process's main thread runs it, with the JIT's bits; another thread (a Dask worker's task)
+    takes the JIT, which releases the GIL."""
+    import threading
+
+    from rom2fmu.solver import ahead_of_time, kernels
+
+    built = ahead_of_time.load_rows()
+    if built is None:
+        pytest.skip("the ensemble's kernel is not built here (python -m rom2fmu.ensemble.warm_up builds it)")
+    assert compiled_rows._rows_kernel() is built.rows_steps
+    other: list = []
+    thread = threading.Thread(target=lambda: other.append(compiled_rows._rows_kernel()))
+    thread.start()
+    thread.join()
+    assert other == [kernels.rows_steps]
+    config = tree(seed=6)  # mixed outlets, stenoses, a scaled inflow
+    net, rows = rows_of(config, random_rows(config, 5, seed=7))
+    ours = compiled_rows.solve_rows(net, rows, waveforms=True)
+    monkeypatch.setenv("ROM2FMU_AOT", "0")
+    jit = compiled_rows.solve_rows(net, rows, waveforms=True)
+    np.testing.assert_array_equal(ours[0], jit[0])
+    np.testing.assert_array_equal(ours[2], jit[2])

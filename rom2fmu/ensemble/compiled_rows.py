@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import logging
 import os
+import threading
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -51,6 +52,10 @@ _PER_ROW = frozenset((0, 3, 6, 7, 11, 20, 21))
 _TIME = 18
 #: at most this many bytes of the rows' factorisations (LU and its pattern, 16 n^2 a row) at once
 FACTOR_BYTES = 256 * 2**20
+#: rows the kernel's step iterates at once, as the columns of its arrays (the width of
+#: ``_Rows.blocks``): each operation of a tape or a solve is decoded once for them (VMR 0104,
+#: 512 rows: 113-120 rows/s in blocks of 32, 139-140 in blocks of 64, 141-150 in blocks of 128)
+ROWS_BLOCK = 128
 
 log = logging.getLogger("rom2fmu")
 
@@ -62,13 +67,14 @@ class Unavailable(Exception):
 def unavailable(assembly: Assembly) -> str | None:
     """Why the compiled path cannot run ``assembly``'s rows (None when it can, as far as the
     network tells: the tapes and rows are checked as they are read)."""
+    from ..solver import ahead_of_time  # noqa: PLC0415
     from ..solver.compiled import ORDERED_FROM, numba_available  # noqa: PLC0415 - imports numba's helpers
 
     if os.environ.get("ROM2FMU_SOLVER") == "numpy":
         return "ROM2FMU_SOLVER=numpy"
     if assembly.size > ORDERED_FROM:
         return f"{assembly.size} unknowns, more than the compiled ensemble path's {ORDERED_FROM}"
-    if not numba_available():
+    if ahead_of_time.load_rows() is None and not numba_available():
         return "numba is not installed"
     timed = sorted({g.block.names[0] for g in assembly.groups if g.block.time_names})
     if timed:
@@ -155,6 +161,22 @@ class _Rows:
         self.ref_ptr[-1] = -1
 
 
+def _rows_kernel():
+    """``kernels.rows_steps``: built ahead of time where it is (no numba import, no kernel load:
+    about 1.3 s of a process's first chunk) and this is the process's main thread, else numba's
+    JIT. The built one holds the GIL while it runs, which a Dask worker's task thread must not:
+    its event loop (heartbeats, the scheduler's messages) runs beside it."""
+    from ..solver import ahead_of_time  # noqa: PLC0415
+    from ..solver.compiled import numba_available  # noqa: PLC0415
+
+    built = ahead_of_time.load_rows()
+    if built is not None and (threading.current_thread() is threading.main_thread() or not numba_available()):
+        return built.rows_steps
+    from ..solver import kernels  # noqa: PLC0415 - imports numba
+
+    return kernels.rows_steps
+
+
 def _network_pivots(sim: Simulator, compiled: "CompiledNetwork", steady: bool) -> np.ndarray:
     """The pivots of the network's own Jacobian (its values, its initial state, the step size
     of mode ``steady``): those every row's factorisations prefer (``kernels._lu_factor``), so
@@ -170,10 +192,8 @@ class _Stepper:
     flags, its preferred pivots in each mode: made before any row's values are set)."""
 
     def __init__(self, sim: Simulator, compiled: "CompiledNetwork") -> None:
-        from ..solver import kernels  # noqa: PLC0415 - imports numba
-
         ga, asm = sim.integrator, sim.assembly
-        self.kernel, self.rows_block = kernels.rows_steps, kernels.ROWS_BLOCK
+        self.kernel, self.rows_block = _rows_kernel(), ROWS_BLOCK
         self.prefer = {steady: _network_pivots(sim, compiled, steady) for steady in (True, False)}
         self.coefficients = (ga.alpha_m, ga.alpha_f, ga.gamma)
         self.settings = (ga.atol, ga.max_iter, asm.exact_newton)

@@ -7,7 +7,8 @@ solves in 0.03 s that start-up is the whole command's time. So at installation
 (``python -m rom2fmu.solver.warm_up``) numba's ahead-of-time compiler (``numba.pycc``) also
 builds the five entry points the single run calls (``ENTRY_POINTS``), with the argument types
 the JIT compiled them for, into an extension module beside ``kernels.py``; importing it takes
-under a millisecond and needs only numpy.
+under a millisecond and needs only numpy. The ensemble's warm-up builds the ensemble's kernel
+the same way, into a module of its own (``ROWS_ENTRY_POINTS``).
 
 The module is named for a hash of ``kernels.py`` and one of the CPU's feature flags line
 (``_aot_<source>_<cpu>``): an edited ``kernels.py``, or the install copied to a CPU with other
@@ -34,9 +35,14 @@ import tempfile
 from pathlib import Path
 from types import ModuleType
 
-#: the kernels a single run calls (``compiled.CompiledNetwork``); the ensemble's ``rows_steps``
-#: stays on the JIT: an ensemble runs long enough to repay its start-up
+#: the kernels a single run calls (``compiled.CompiledNetwork``)
 ENTRY_POINTS = ("newton_step", "newton_step_kept", "newton_steps", "factorise", "workspace")
+#: the ensemble's kernel, in a module of its own (``_aot_rows_...``, built by the ensemble's
+#: warm-up, ``rom2fmu.ensemble.warm_up``) that FMUs do not carry; it saves an ensemble's process
+#: numba's import and the kernel's load, about 1.3 s. A pycc function holds the GIL while it
+#: runs (pycc has no ``nogil``), so ``compiled_rows`` calls it on a process's main thread only
+ROWS_ENTRY_POINTS = ("rows_steps",)
+ROWS_KIND = "rows_"
 KERNELS_SOURCE = Path(__file__).with_name("kernels.py")
 MODULE_PREFIX = "_aot_"
 #: a build's scratch folder beside the module (renamed from there when complete)
@@ -53,27 +59,28 @@ def cpu_key(cpuinfo: Path = Path("/proc/cpuinfo")) -> str:
     raise OSError(f"{cpuinfo} lists no CPU flags")
 
 
-def module_name(source: Path = KERNELS_SOURCE, cpuinfo: Path = Path("/proc/cpuinfo")) -> str:
+def module_name(source: Path = KERNELS_SOURCE, cpuinfo: Path = Path("/proc/cpuinfo"), kind: str = "") -> str:
     """The extension module's name for ``source``'s current text on this CPU: the module is
     compiled for the CPU it is built on, so a copy of the install on a CPU with other
     features (a container image moved to an older machine) looks for another name and runs
-    the JIT instead of faulting on an instruction its CPU lacks."""
-    return name_for(source.read_bytes(), cpuinfo)
+    the JIT instead of faulting on an instruction its CPU lacks. ``kind``: "" the single run's
+    module, ``ROWS_KIND`` the ensemble's."""
+    return name_for(source.read_bytes(), cpuinfo, kind)
 
 
-def name_for(source_text: bytes, cpuinfo: Path = Path("/proc/cpuinfo")) -> str:
+def name_for(source_text: bytes, cpuinfo: Path = Path("/proc/cpuinfo"), kind: str = "") -> str:
     """``module_name`` of a ``kernels.py`` whose bytes are ``source_text`` (an FMU's copy)."""
-    return f"{MODULE_PREFIX}{hashlib.sha256(source_text).hexdigest()[:16]}_{cpu_key(cpuinfo)}"
+    return f"{MODULE_PREFIX}{kind}{hashlib.sha256(source_text).hexdigest()[:16]}_{cpu_key(cpuinfo)}"
 
 
 @functools.cache
-def _name_at_import() -> str | None:
+def _name_at_import(kind: str = "") -> str | None:
     """``module_name()`` of ``kernels.py`` as this process first read it. Read once: an FMU's
     copy is imported from the folder its master unpacked, which a master may delete while the
     module stays imported (fmpy does, and a later FMU of the same content reuses the module);
     None when the source cannot be read."""
     try:
-        return module_name()
+        return module_name(kind=kind)
     except OSError:
         return None
 
@@ -86,7 +93,16 @@ def enabled() -> bool:
 def load() -> ModuleType | None:
     """The ahead-of-time kernels of the current ``kernels.py``, or None (not built for this
     source and Python, or ``ROM2FMU_AOT=0``)."""
-    name = _name_at_import()
+    return _load("")
+
+
+def load_rows() -> ModuleType | None:
+    """``load`` of the ensemble's kernel (``ROWS_ENTRY_POINTS``)."""
+    return _load(ROWS_KIND)
+
+
+def _load(kind: str) -> ModuleType | None:
+    name = _name_at_import(kind)
     if not enabled() or name is None:
         return None
     try:
@@ -101,12 +117,12 @@ def built_path() -> Path | None:
     return None if module is None else Path(module.__file__)
 
 
-def build(signatures: dict[str, object], folder: Path = KERNELS_SOURCE.parent) -> Path:
-    """Compile ``ENTRY_POINTS`` of ``kernels.py`` with their numba ``signatures`` (name ->
-    ``Dispatcher.nopython_signatures[0]`` after the JIT ran them) into ``folder``, for this
-    machine's CPU; returns the module's path and removes the modules of other names (other
-    sources, other CPUs: an install shared by machines of different CPUs keeps only the last
-    builder's, and the others run the JIT)."""
+def build(signatures: dict[str, object], folder: Path = KERNELS_SOURCE.parent, kind: str = "") -> Path:
+    """Compile ``ENTRY_POINTS`` (``ROWS_ENTRY_POINTS`` if ``kind`` is ``ROWS_KIND``) of
+    ``kernels.py`` with their numba ``signatures`` (name -> ``Dispatcher.nopython_signatures[0]``
+    after the JIT ran them) into ``folder``, for this machine's CPU; returns the module's path
+    and removes the modules of other names (other sources, other CPUs: an install shared by
+    machines of different CPUs keeps only the last builder's, and the others run the JIT)."""
     import warnings  # noqa: PLC0415 - the build runs once, at installation
 
     from numba.core.errors import NumbaPendingDeprecationWarning  # noqa: PLC0415
@@ -116,11 +132,11 @@ def build(signatures: dict[str, object], folder: Path = KERNELS_SOURCE.parent) -
 
     from . import kernels  # noqa: PLC0415
 
-    name = module_name()
+    name = module_name(kind=kind)
     cc = CC(name)
     cc.target_cpu = "host"  # as the JIT compiles: built where it runs (hence cpu_key in the name)
     cc.verbose = False
-    for entry in ENTRY_POINTS:
+    for entry in ROWS_ENTRY_POINTS if kind else ENTRY_POINTS:
         cc.export(entry, signatures[entry])(getattr(kernels, entry).py_func)
     with tempfile.TemporaryDirectory(dir=folder, prefix=SCRATCH_PREFIX) as scratch:
         cc.output_dir = scratch
@@ -138,7 +154,7 @@ def build(signatures: dict[str, object], folder: Path = KERNELS_SOURCE.parent) -
 def remove_stale(folder: Path = KERNELS_SOURCE.parent) -> list[Path]:
     """Remove the modules in ``folder`` of other names (other sources or CPUs) and the scratch
     folders of builds that were killed; returns what it removed."""
-    keep = module_name() + "."
+    keep = tuple(module_name(kind=kind) + "." for kind in ("", ROWS_KIND))
     stale = [p for p in folder.glob(f"{MODULE_PREFIX}*") if not p.name.startswith(keep)]
     for path in stale:
         path.unlink()

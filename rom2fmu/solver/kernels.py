@@ -38,10 +38,6 @@ from .newton_status import CONVERGED, DIVERGED
 CONST, Y, YDOT, ADD, SUB, MUL, DIV, POW, NEG, ABS, SQRT, TANH, EXP, LOG, COS, SIN, SIGN, \
     MAX, MIN, LT, LE, GT, GE, AND, OR, WHERE, DETACH, PARAM = range(28)
 
-#: rows an ensemble's step iterates at once, as the columns of its arrays: each operation of a
-#: tape or a solve is decoded once for them (VMR 0104, 128 rows: 4.5 us a row-step in blocks of
-#: 32, 4.4 in one of 128)
-ROWS_BLOCK = 128
 #: a preferred pivot is kept when its |a| is at least this fraction of the column's largest
 #: (``_lu_factor``; UMFPACK's default threshold for unsymmetric matrices)
 PIVOT_TOLERANCE = 0.1
