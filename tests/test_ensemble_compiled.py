@@ -106,12 +106,12 @@ def test_the_kernel_built_ahead_of_time_gives_the_jits_bits_on_the_main_thread_o
     built = ahead_of_time.load_rows()
     if built is None:
         pytest.skip("the ensemble's kernel is not built here (python -m rom2fmu.ensemble.warm_up builds it)")
-    assert compiled_rows._rows_kernel() is built.rows_steps
+    assert compiled_rows._rows_kernel() == (built.rows_steps, True)
     other: list = []
     thread = threading.Thread(target=lambda: other.append(compiled_rows._rows_kernel()))
     thread.start()
     thread.join()
-    assert other == [kernels.rows_steps]
+    assert other == [(kernels.rows_steps, False)]
     config = tree(seed=6)  # mixed outlets, stenoses, a scaled inflow
     net, rows = rows_of(config, random_rows(config, 5, seed=7))
     ours = compiled_rows.solve_rows(net, rows, waveforms=True)
@@ -119,3 +119,21 @@ def test_the_kernel_built_ahead_of_time_gives_the_jits_bits_on_the_main_thread_o
     jit = compiled_rows.solve_rows(net, rows, waveforms=True)
     np.testing.assert_array_equal(ours[0], jit[0])
     np.testing.assert_array_equal(ours[2], jit[2])
+
+
+def test_a_built_kernel_that_refuses_the_arguments_leaves_the_jit(monkeypatch):
+    """The kernel built ahead of time takes one set of argument types (the warm-up's); where a
+    chunk's differ it raises before its first step, and the JIT runs the chunk, not the copies."""
+    class Module:
+        @staticmethod
+        def rows_steps(*args):
+            raise TypeError("No matching definition for argument type(s)")
+
+    from rom2fmu.solver import ahead_of_time
+
+    monkeypatch.setattr(ahead_of_time, "load_rows", lambda: Module)
+    config = tree(seed=6)
+    net, rows = rows_of(config, random_rows(config, 3, seed=8))
+    ours = compiled_rows.solve_rows(net, rows, waveforms=False)
+    monkeypatch.setattr(ahead_of_time, "load_rows", lambda: None)
+    np.testing.assert_array_equal(ours[0], compiled_rows.solve_rows(net, rows, waveforms=False)[0])

@@ -161,20 +161,21 @@ class _Rows:
         self.ref_ptr[-1] = -1
 
 
-def _rows_kernel():
-    """``kernels.rows_steps``: built ahead of time where it is (no numba import, no kernel load:
-    about 1.3 s of a process's first chunk) and this is the process's main thread, else numba's
-    JIT. The built one holds the GIL while it runs, which a Dask worker's task thread must not:
-    its event loop (heartbeats, the scheduler's messages) runs beside it."""
+def _rows_kernel(jit: bool = False) -> tuple[object, bool]:
+    """(``kernels.rows_steps``, whether it is the one built ahead of time): that one where it is
+    built (no numba import, no kernel load: about 1.3 s of a process's first chunk) and this is
+    the process's main thread, else (or with ``jit``) numba's JIT. The built one holds the GIL
+    while it runs, which a Dask worker's task thread must not: its event loop (heartbeats, the
+    scheduler's messages) runs beside it."""
     from ..solver import ahead_of_time  # noqa: PLC0415
     from ..solver.compiled import numba_available  # noqa: PLC0415
 
-    built = ahead_of_time.load_rows()
+    built = None if jit else ahead_of_time.load_rows()
     if built is not None and (threading.current_thread() is threading.main_thread() or not numba_available()):
-        return built.rows_steps
+        return built.rows_steps, True
     from ..solver import kernels  # noqa: PLC0415 - imports numba
 
-    return kernels.rows_steps
+    return kernels.rows_steps, False
 
 
 def _network_pivots(sim: Simulator, compiled: "CompiledNetwork", steady: bool) -> np.ndarray:
@@ -193,7 +194,7 @@ class _Stepper:
 
     def __init__(self, sim: Simulator, compiled: "CompiledNetwork") -> None:
         ga, asm = sim.integrator, sim.assembly
-        self.kernel, self.rows_block = _rows_kernel(), ROWS_BLOCK
+        (self.kernel, self.built), self.rows_block = _rows_kernel(), ROWS_BLOCK
         self.prefer = {steady: _network_pivots(sim, compiled, steady) for steady in (True, False)}
         self.coefficients = (ga.alpha_m, ga.alpha_f, ga.gamma)
         self.settings = (ga.atol, ga.max_iter, asm.exact_newton)
@@ -209,14 +210,22 @@ class _Stepper:
         atol, max_iter, exact = self.settings
         m0, columns, out = keep if keep is not None else (starts.size, np.zeros(0, dtype=np.int64), np.zeros((0, 0, 0)))
         failed_step = np.full(rows.y.shape[0], -1, dtype=np.int64)
+        args = (rows.active, rows.y, rows.ydot, *arguments[:_TIME], starts + af * dt, *arguments[_TIME + 1:], am, af,
+                gamma, dt, atol, max_iter, exact, rows.stale, rows.last_iterations, _STALL_RATIO, _SLOW_STEP, self.general,
+                rows.blocks, rows.piv, rows.pat_ptr, rows.pat_idx, self.prefer[steady], rows.shared, rows.ref_piv,
+                rows.ref_ptr, rows.ref_idx, rows.failure, failed_step, m0, columns, out)
         try:
-            self.kernel(rows.active, rows.y, rows.ydot, *arguments[:_TIME], starts + af * dt, *arguments[_TIME + 1:], am,
-                        af, gamma, dt, atol, max_iter, exact, rows.stale, rows.last_iterations, _STALL_RATIO, _SLOW_STEP,
-                        self.general, rows.blocks, rows.piv, rows.pat_ptr, rows.pat_idx, self.prefer[steady], rows.shared,
-                        rows.ref_piv, rows.ref_ptr, rows.ref_idx, rows.failure, failed_step, m0, columns, out)
-        except Exception as err:  # a kernel that does not compile fails before its first step
-            log.warning("the compiled ensemble step failed (%s: %s); running the rows as copies", type(err).__name__, err)
-            raise Unavailable("the compiled ensemble step does not compile") from None
+            self.kernel(*args)
+        except Exception as err:  # fails before its first step: a JIT that does not compile, a built one of other types
+            if not self.built:
+                log.warning("the compiled ensemble step failed (%s: %s); running the rows as copies", type(err).__name__,
+                            err)
+                raise Unavailable("the compiled ensemble step does not compile") from None
+            log.info("the ensemble's kernel built ahead of time does not take these arguments (%s: %s); numba's JIT "
+                     "runs it", type(err).__name__, err)
+            self.kernel, self.built = _rows_kernel(jit=True)
+            self.run(rows, arguments, starts, dt, steady, keep)
+            return
         now = failed_step >= 0
         rows.failed_at[now] = starts[failed_step[now]]
 

@@ -782,9 +782,8 @@ def factorise(y_af, ydot_am, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, l
     """The LU of the Jacobian at (y_af, ydot_am) (to restore a saved factorisation); ``ws``,
     ``tw``: as ``newton_step_kept``'s."""
     c = _with_offsets(c, meta, tapes, consts, params, cols, eq_rows, outs, zeros, t, s_idx, s_f, s_data, tw)
-    _jacobian_pass(ws, y_af, ydot_am, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols,
-                           lin_dE, lin_dF, meta, tapes, consts, params, cols, eq_rows, outs, zeros, tw[10], c_rate, c_value,
-                           tw)
+    _jacobian_pass(ws, y_af, ydot_am, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols, lin_dE, lin_dF, meta, tapes,
+                   consts, params, cols, eq_rows, outs, zeros, tw[10], c_rate, c_value, tw)
     _lu_factor(ws, lu, piv, pat_ptr, pat_idx, piv[:0])
 
 
@@ -1206,9 +1205,9 @@ def _rows_step(active, y, ydot, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols
                 with_jac = must_factor and not (exact and i == last_iterations[k])
                 if with_jac:  # this row's residual and Jacobian from one pass, alone
                     ya[:], yda[:], ck[:] = yaf[:, w], ydam[:, w], cs[:, w]
-                    rk = _jacobian_pass(ws, ya, yda, ck, lin_ptr, lin_idx, lin_val[k], lin_rows, lin_cols,
-                                            lin_dE[k], lin_dF[k], meta, tapes, consts, params[k], cols, eq_rows, outs,
-                                            zeros, zk, c_rate, c_value, tw)
+                    rk = _jacobian_pass(ws, ya, yda, ck, lin_ptr, lin_idx, lin_val[k], lin_rows, lin_cols, lin_dE[k],
+                                        lin_dF[k], meta, tapes, consts, params[k], cols, eq_rows, outs, zeros, zk, c_rate,
+                                        c_value, tw)
                     r[:, w], zero_out[:, w] = rk, zk
                     _max_norms(r, n, w, w + 1, norm, finite)
                 nrm, fin = norm[w], finite[w]
@@ -1223,9 +1222,9 @@ def _rows_step(active, y, ydot, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols
                 if must_factor or slow:
                     if not with_jac:  # the Jacobian at this iterate: a pass again, alone
                         ya[:], yda[:], ck[:] = yaf[:, w], ydam[:, w], cs[:, w]
-                        _jacobian_pass(ws, ya, yda, ck, lin_ptr, lin_idx, lin_val[k], lin_rows,
-                                               lin_cols, lin_dE[k], lin_dF[k], meta, tapes, consts, params[k], cols,
-                                               eq_rows, outs, zeros, zk, c_rate, c_value, tw)
+                        _jacobian_pass(ws, ya, yda, ck, lin_ptr, lin_idx, lin_val[k], lin_rows, lin_cols, lin_dE[k],
+                                       lin_dF[k], meta, tapes, consts, params[k], cols, eq_rows, outs, zeros, zk, c_rate,
+                                       c_value, tw)
                     _lu_factor(ws, lu_k, piv[k], pat_ptr[k], pat_idx[k], prefer)
                     _factors_to_column(lu_k, lu, w, pat_ptr[k])
                     shared[k] = _same_pattern(piv[k], pat_ptr[k], pat_idx[k], ref_piv, ref_ptr, ref_idx)
