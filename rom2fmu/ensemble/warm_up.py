@@ -16,7 +16,7 @@ import time
 
 from ..network.svzerod_reader import network_from_dict
 from ..solver import ahead_of_time
-from ..solver.warm_up import STENOSED_VESSEL
+from ..solver.warm_up import STENOSED_VESSEL, build_ahead_of_time
 from .batch import fixed_cycles
 from .compiled_rows import Unavailable, solve_rows
 
@@ -42,17 +42,8 @@ def main() -> int:
         print(f"rom2fmu: the compiled ensemble rows cannot run here ({why}); ensembles run as copies", file=sys.stderr)
         return 1
     print(f"rom2fmu: the ensemble's kernel is in numba's cache ({time.perf_counter() - start:.0f} s)")
-    start = time.perf_counter()
-    try:
-        from ..solver import kernels  # noqa: PLC0415 - imports numba
-
-        signatures = {name: getattr(kernels, name).nopython_signatures[0] for name in ahead_of_time.ROWS_ENTRY_POINTS}
-        built = ahead_of_time.build(signatures, kind=ahead_of_time.ROWS_KIND)
-    except Exception as err:  # pycc missing (a later numba) or no C compiler: the JIT serves
-        print(f"rom2fmu: the ensemble's kernel was not built ahead of time ({type(err).__name__}: {err}); "
-              "ensembles import numba's JIT (about 1.3 s more per process)", file=sys.stderr)
-        return 0
-    print(f"rom2fmu: the ensemble's kernel is built ahead of time in {built.name} ({time.perf_counter() - start:.0f} s)")
+    build_ahead_of_time("the ensemble's kernel", ahead_of_time.ROWS_KIND,
+                        "ensembles import numba's JIT (about 1.3 s more per process)")
     return 0
 
 

@@ -49,6 +49,11 @@ MODULE_PREFIX = "_aot_"
 SCRATCH_PREFIX = ".aot-build-"
 
 
+def entry_points(kind: str = "") -> tuple[str, ...]:
+    """The kernels the module of ``kind`` ("" the single run's, ``ROWS_KIND`` the ensemble's) holds."""
+    return ROWS_ENTRY_POINTS if kind == ROWS_KIND else ENTRY_POINTS
+
+
 def cpu_key(cpuinfo: Path = Path("/proc/cpuinfo")) -> str:
     """A hash of this CPU's feature flags (the first ``flags``/``Features`` line of
     ``cpuinfo``); OSError where there is none (not Linux: no module is built or loaded)."""
@@ -118,11 +123,11 @@ def built_path() -> Path | None:
 
 
 def build(signatures: dict[str, object], folder: Path = KERNELS_SOURCE.parent, kind: str = "") -> Path:
-    """Compile ``ENTRY_POINTS`` (``ROWS_ENTRY_POINTS`` if ``kind`` is ``ROWS_KIND``) of
-    ``kernels.py`` with their numba ``signatures`` (name -> ``Dispatcher.nopython_signatures[0]``
-    after the JIT ran them) into ``folder``, for this machine's CPU; returns the module's path
-    and removes the modules of other names (other sources, other CPUs: an install shared by
-    machines of different CPUs keeps only the last builder's, and the others run the JIT)."""
+    """Compile ``entry_points(kind)`` of ``kernels.py`` with their numba ``signatures`` (name ->
+    ``Dispatcher.nopython_signatures[0]`` after the JIT ran them) into ``folder``, for this
+    machine's CPU; returns the module's path and removes the modules of other names (other
+    sources, other CPUs: an install shared by machines of different CPUs keeps only the last
+    builder's, and the others run the JIT)."""
     import warnings  # noqa: PLC0415 - the build runs once, at installation
 
     from numba.core.errors import NumbaPendingDeprecationWarning  # noqa: PLC0415
@@ -136,7 +141,7 @@ def build(signatures: dict[str, object], folder: Path = KERNELS_SOURCE.parent, k
     cc = CC(name)
     cc.target_cpu = "host"  # as the JIT compiles: built where it runs (hence cpu_key in the name)
     cc.verbose = False
-    for entry in ROWS_ENTRY_POINTS if kind else ENTRY_POINTS:
+    for entry in entry_points(kind):
         cc.export(entry, signatures[entry])(getattr(kernels, entry).py_func)
     with tempfile.TemporaryDirectory(dir=folder, prefix=SCRATCH_PREFIX) as scratch:
         cc.output_dir = scratch

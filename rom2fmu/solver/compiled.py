@@ -397,8 +397,8 @@ class CompiledNetwork:
         kept = self._csr_pattern.get(steady)
         if kept is None or not (np.array_equal(kept[0], rows) and np.array_equal(kept[1], cols)):
             kept = self._csr_pattern[steady] = (rows, cols, *_csr_pattern(self.assembly.size, rows, cols))
-        _, _, where, size, indptr, indices = kept
-        return indptr, indices, _csr_values(where, size, dE, dF)
+        _, _, where, count, indptr, indices = kept
+        return indptr, indices, _csr_values(where, count, dE, dF)
 
     def arguments(self, ctx: Context) -> tuple:
         """The network's arguments of ``newton_step``/``factorise``: offsets, constant part,

@@ -55,12 +55,25 @@ def run_jit() -> bool:
     return sim.backend == "numba"
 
 
-def jit_signatures() -> dict[str, object]:
-    """The argument types the JIT compiled each of ``ahead_of_time.ENTRY_POINTS`` for (after
-    ``run_jit``)."""
+def jit_signatures(kind: str = "") -> dict[str, object]:
+    """The argument types the JIT compiled each of ``ahead_of_time.entry_points(kind)`` for
+    (after ``run_jit``, or the ensemble's)."""
     from . import kernels  # noqa: PLC0415 - imports numba
 
-    return {name: getattr(kernels, name).nopython_signatures[0] for name in ahead_of_time.ENTRY_POINTS}
+    return {name: getattr(kernels, name).nopython_signatures[0] for name in ahead_of_time.entry_points(kind)}
+
+
+def build_ahead_of_time(what: str, kind: str, without: str) -> None:
+    """Build the module of ``kind`` (``ahead_of_time.build``) from the types the JIT compiled its
+    entry points for, and say so; where it cannot be built (pycc missing in a later numba, no C
+    compiler) say why and ``without``, what runs instead."""
+    start = time.perf_counter()
+    try:
+        built = ahead_of_time.build(jit_signatures(kind), kind=kind)
+    except Exception as err:  # the JIT serves
+        print(f"rom2fmu: {what} was not built ahead of time ({type(err).__name__}: {err}); {without}", file=sys.stderr)
+        return
+    print(f"rom2fmu: {what} is built ahead of time in {built.name} ({time.perf_counter() - start:.0f} s)")
 
 
 def main() -> int:
@@ -76,14 +89,7 @@ def main() -> int:
         print("rom2fmu: the compiled solver did not compile here; runs take the numpy path", file=sys.stderr)
         return 1
     print(f"rom2fmu: the compiled solver's kernels are in numba's cache ({time.perf_counter() - start:.0f} s)")
-    start = time.perf_counter()
-    try:
-        built = ahead_of_time.build(jit_signatures())
-    except Exception as err:  # pycc missing (a later numba) or no C compiler: the JIT serves
-        print(f"rom2fmu: the Newton step was not built ahead of time ({type(err).__name__}: {err}); "
-              "compiled runs import numba's JIT (about 0.6 s more per process)", file=sys.stderr)
-        return 0
-    print(f"rom2fmu: the Newton step is built ahead of time in {built.name} ({time.perf_counter() - start:.0f} s)")
+    build_ahead_of_time("the Newton step", "", "compiled runs import numba's JIT (about 0.6 s more per process)")
     return 0
 
 
