@@ -12,7 +12,10 @@ The results of (i), (ii), (iii) are checked equal to 1e-12 before any time is pr
 machine may be shared: the load is printed, and how much two CPU-bound processes do together
 against one (2 workers cannot beat 1 by more than that).
 
-    .venv/bin/python benchmarks/bench_ensemble_dask.py [--rows 512] [--chunk 32] [--depth 5] [--overhead-chunks 200]
+    .venv/bin/python benchmarks/bench_ensemble_dask.py [--rows 2048] [--chunk 64] [--depth 5] [--overhead-chunks 200]
+
+The default is 2,048 rows (about 4 s of one core): at 512 rows the whole run took 1 s, less
+than a study a cluster is for, and a cluster's start and last chunk weighed in the ratio.
 """
 from __future__ import annotations
 
@@ -75,8 +78,8 @@ def tiny() -> dict:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--rows", type=int, default=512)
-    parser.add_argument("--chunk", type=int, default=32)
+    parser.add_argument("--rows", type=int, default=2048)
+    parser.add_argument("--chunk", type=int, default=64)
     parser.add_argument("--depth", type=int, default=5, help="binary tree depth (2^depth - 1 vessels)")
     parser.add_argument("--pts", type=int, default=200)
     parser.add_argument("--overhead-chunks", type=int, default=200)

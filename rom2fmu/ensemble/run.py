@@ -96,15 +96,25 @@ def _chunk_results(net: Network, table: Samples, chunks: list[list[int]], wavefo
         for ids in chunks:
             yield ids, run_chunk(net, [table.row(i) for i in ids], waveforms)
         return
-    futures = {executor.submit(run_chunk, net, [table.row(i) for i in ids], waveforms): ids for ids in chunks}
+    # Dask's submit hashes a pure task's arguments to name it, and took 0.14 s of this
+    # process a chunk to hash the network (a 31-vessel tree; 2,048 rows on 2 workers: 2.2 s of
+    # the main process's 3.5 s wall). Chunks are never shared between runs: no names needed.
+    options = {"pure": False} if _is_dask(executor) else {}
+    futures = {executor.submit(run_chunk, net, [table.row(i) for i in ids], waveforms, **options): ids
+               for ids in chunks}
     for future in _as_completed(list(futures)):
         yield futures[future], future.result()
+
+
+def _is_dask(thing: Any) -> bool:
+    """Whether ``thing`` (an executor or a future) is Dask's."""
+    return type(thing).__module__.startswith("distributed")
 
 
 def _as_completed(futures: list[Any]):
     """The futures in the order they complete: Dask's ``as_completed`` for a Dask client's,
     ``concurrent.futures``' for the standard library's."""
-    if futures and type(futures[0]).__module__.startswith("distributed"):
+    if futures and _is_dask(futures[0]):
         from distributed import as_completed  # noqa: PLC0415 - only with a Dask executor
     else:
         from concurrent.futures import as_completed  # noqa: PLC0415
