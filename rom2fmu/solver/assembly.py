@@ -345,13 +345,16 @@ class Assembly:
         """Per equation and unknown: (rows, cols, dr/dydot, dr/dy) of one group."""
         values, n_local = self._dual_residuals(g, g.block.params(ctx.t, ctx.steady), y, ydot, ctx)
         n = g.block.n
+        zero = np.zeros(n)  # read only: the callers concatenate what this yields
         for k, v in enumerate(values):
             if not isinstance(v, Dual):
                 continue
             for key, coef in v.grad.items():
                 j, rate = (key - n_local, True) if key >= n_local else (key, False)
-                coef = np.broadcast_to(np.asarray(coef, dtype=float), (n,))
-                zero = np.zeros(n)
+                # a derivative is an array of the instances or one number for all; np.full,
+                # not np.broadcast_to, which took half of an ensemble row's derivatives
+                coef = coef if type(coef) is np.ndarray and coef.shape == (n,) and coef.dtype == float \
+                    else np.full(n, coef, dtype=float)
                 yield g.rows[k], g.cols[j], (coef if rate else zero), (zero if rate else coef)
 
     def jacobian(self, y: np.ndarray, ydot: np.ndarray, ctx: Context, c_rate: float, c_value: float,

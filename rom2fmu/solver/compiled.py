@@ -195,7 +195,7 @@ def _time_rows(block, times: np.ndarray, steady: bool) -> dict[str, np.ndarray]:
 class _Values:
     """The parameter vector as last packed (``CompiledNetwork._param_vector``), kept until the
     parameters, the mode or the packed tapes change."""
-    version: tuple                 # (assembly version, steady, steady and ramp version)
+    version: tuple                 # (the packed groups' revisions, steady, steady and ramp version)
     packed: "_Packed"
     vector: np.ndarray             # every packed group's values; the time-valued slots refilled per call
     slots: list                    # (block, name -> [(start, end, column)]) of the blocks with time values
@@ -308,8 +308,10 @@ class CompiledNetwork:
         with time values (activations) give theirs from Python, and the other blocks'
         series and input ramps are left to the kernel (``kernels.fill_series``)."""
         asm = self.assembly
+        # the values are the packed groups' blocks' own: kept while none of those changes (an
+        # ensemble's rows mostly change outlets, whose values the kernel does not read here);
         # steady mode takes the ramps' values into the vector: any change rebuilds it
-        version = (asm.version, ctx.steady, ctx.steady and asm.ramp_version)
+        version = (tuple(g.block.revision for g in packed.groups), ctx.steady, ctx.steady and asm.ramp_version)
         kept = self._values
         if kept is None or kept.version != version or kept.packed is not packed:
             whole, slots, series, at = [], [], _SeriesTables(), 0
@@ -378,8 +380,9 @@ class CompiledNetwork:
             part = asm._linear_part(steady)
             rows, cols, dE, dF = part.triplets
             indptr, indices, data = self._csr(steady, rows, cols, dE, dF)
-            cached = (asm.version, (indptr, indices, data, rows.astype(np.int64), cols.astype(np.int64),
-                                    dE.astype(float), dF.astype(float)))
+            cached = (asm.version, (indptr, indices, data, rows.astype(np.int64, copy=False),
+                                    cols.astype(np.int64, copy=False), dE.astype(float, copy=False),
+                                    dF.astype(float, copy=False)))
             self._linear[steady] = cached
         return cached[1]
 

@@ -483,29 +483,38 @@ def _lu_solve(lu, piv, x, ptr, idx):
 def fill_series(t, params, s_idx, s_f, s_data):
     """Write the series and input ramps at time ``t`` [s] into ``params`` (tables as
     ``compiled._SeriesTables``), evaluated as ``Series.at`` and ``Ramp.at`` do."""
+    fill_series_of_row(t, params.reshape((1, params.size)), 0, s_idx, s_f.reshape((1,) + s_f.shape),
+                       s_data.reshape((1, s_data.size)))
+
+
+@njit(cache=True, error_model="numpy")
+def fill_series_of_row(t, params, k, s_idx, s_f, s_data):
+    """``fill_series`` for row k of stacked (row-first) ``params``, ``s_f``, ``s_data``.
+    Indexed rather than given the row's views: an ensemble fills each row at every step, and
+    each view costs two atomic reference counts."""
     for m in range(s_idx.shape[0]):
         slot, periodic, start, size = s_idx[m, 0], s_idx[m, 1], s_idx[m, 2], s_idx[m, 3]
         if size == 0:
-            params[slot] = s_f[m, 0] + s_f[m, 1] * (t - s_f[m, 2])
+            params[k, slot] = s_f[k, m, 0] + s_f[k, m, 1] * (t - s_f[k, m, 2])
             continue
-        rt = np.fmod(t, s_f[m, 0]) if periodic else t  # exact, as math.fmod
-        times = s_data[start:start + size]
-        values = s_data[start + size:start + 2 * size]
-        lo, hi = 0, size  # the first k with times[k] >= rt (searchsorted, side="left")
+        rt = np.fmod(t, s_f[k, m, 0]) if periodic else t  # exact, as math.fmod
+        values = start + size  # times at s_data[k, start:start + size], values after them
+        lo, hi = 0, size  # the first i with times[i] >= rt (searchsorted, side="left")
         while lo < hi:
             mid = (lo + hi) // 2
-            if times[mid] < rt:
+            if s_data[k, start + mid] < rt:
                 lo = mid + 1
             else:
                 hi = mid
-        k = lo
-        if k < size and times[k] == rt:
-            params[slot] = values[k]
+        i = lo
+        if i < size and s_data[k, start + i] == rt:
+            params[k, slot] = s_data[k, values + i]
             continue
-        if k >= size:
-            k = size - 1
-        j = k - 1 if k else 1
-        params[slot] = values[j] + (values[k] - values[j]) / (times[k] - times[j]) * (rt - times[j])
+        if i >= size:
+            i = size - 1
+        j = i - 1 if i else 1
+        t_j, t_i, v_j, v_i = s_data[k, start + j], s_data[k, start + i], s_data[k, values + j], s_data[k, values + i]
+        params[k, slot] = v_j + (v_i - v_j) / (t_i - t_j) * (rt - t_j)
 
 
 @njit(cache=True, error_model="numpy")
@@ -1168,7 +1177,7 @@ def _rows_step(active, y, ydot, c, lin_ptr, lin_idx, lin_val, lin_rows, lin_cols
             if w >= rows or not active[k]:
                 continue  # its columns keep what they held (zeros, or the row's last state)
             live[w] = True
-            fill_series(t, params[k], s_idx, s_f[k], s_data[k])
+            fill_series_of_row(t, params, k, s_idx, s_f, s_data)
             for q in range(s_idx.shape[0]):
                 pv[s_idx[q, 0], w] = params[k, s_idx[q, 0]]
         cs[:] = cb[b]
