@@ -3,15 +3,16 @@
 Each row is the network with its own parameters. One kernel call runs all the steps of a phase
 (the steady start, then the cycles) for every row, each step the compiled Newton step of a
 single run (``kernels._newton``: the predictor, the stopping rule, its own Jacobian reused and
-refactorised when that run would), the rows iterating side by side in blocks held column-wise:
-at each iteration a block's residuals come from one pass over the blocks' tapes, and its rows
-whose factors share one pattern solve together.
-The factorisations prefer the pivots of the network's own Jacobian (``_network_pivots``), so
-the rows' factors share one pattern and a row's bits do not depend on the rows beside it; a
-row differs from its single run by rounding (threshold against partial pivoting), within
-svZeroDSolver's 1e-7 rule. A row that diverges is marked with its reason and frozen while the
-others go on. Steps as ``Simulator.initialize`` and ``batch.last_cycle`` do (the steady
-start, the clock, the initial state after it).
+refactorised by that run's rules but for what counts as a slow step, ``ROWS_SLOW_STEP``), the
+rows iterating side by side in blocks held column-wise: at each iteration a block's residuals
+come from one pass over the blocks' tapes, and its rows whose factors share one pattern solve
+together. The factorisations prefer the pivots of the network's own Jacobian
+(``_network_pivots``), so the rows' factors share one pattern and a row's bits do not depend
+on the rows beside it; a row differs from its single run by rounding (threshold against
+partial pivoting) and by where it refactorises (to about 1e-10), within svZeroDSolver's 1e-7
+rule. A row that diverges is marked with its reason and frozen while the others go on. Steps
+as ``Simulator.initialize`` and ``batch.last_cycle`` do (the steady start, the clock, the
+initial state after it).
 
 The rows' arrays come from one ``Assembly`` of the network and its tapes (``CompiledNetwork``,
 recorded once per chunk): per row its values are set into the blocks and the constant part,
@@ -36,7 +37,7 @@ import numpy as np
 from ..network.model import Network
 from ..solver.assembly import Assembly, Group
 from ..solver.block import Context
-from ..solver.generalized_alpha import _SLOW_STEP, _STALL_RATIO, NewtonDivergence
+from ..solver.generalized_alpha import _STALL_RATIO, NewtonDivergence
 from ..solver.parameters import Series
 from ..solver.simulator import STEADY_FRACTION, STEADY_STEPS, Simulator
 from .paths import SCALE_KEY, SCALED_VALUE, ParameterRef
@@ -56,6 +57,12 @@ FACTOR_BYTES = 256 * 2**20
 #: ``_Rows.blocks``): each operation of a tape or a solve is decoded once for them (VMR 0104,
 #: 512 rows: 113-120 rows/s in blocks of 32, 139-140 in blocks of 64, 141-150 in blocks of 128)
 ROWS_BLOCK = 128
+#: a row refactorises at the start of a step when its previous step needed more iterations
+#: than this; a single run's rule says 4 (``generalized_alpha._SLOW_STEP``). Here an iteration
+#: costs less (a block's rows iterate together) and a factorisation more (a row's alone), so
+#: the rows factorise less often: VMR 0104_0001 and the demo network's kernels 6-7 % faster than
+#: with 4 (3: 50 % slower on the demo; never: 6 % slower), the rows within 2e-11 of their 4's
+ROWS_SLOW_STEP = 5
 
 log = logging.getLogger("rom2fmu")
 
@@ -211,7 +218,7 @@ class _Stepper:
         m0, columns, out = keep if keep is not None else (starts.size, np.zeros(0, dtype=np.int64), np.zeros((0, 0, 0)))
         failed_step = np.full(rows.y.shape[0], -1, dtype=np.int64)
         args = (rows.active, rows.y, rows.ydot, *arguments[:_TIME], starts + af * dt, *arguments[_TIME + 1:], am, af,
-                gamma, dt, atol, max_iter, exact, rows.stale, rows.last_iterations, _STALL_RATIO, _SLOW_STEP, self.general,
+                gamma, dt, atol, max_iter, exact, rows.stale, rows.last_iterations, _STALL_RATIO, ROWS_SLOW_STEP, self.general,
                 rows.blocks, rows.piv, rows.pat_ptr, rows.pat_idx, self.prefer[steady], rows.shared, rows.ref_piv,
                 rows.ref_ptr, rows.ref_idx, rows.failure, failed_step, m0, columns, out)
         try:
