@@ -266,7 +266,8 @@ class CompiledNetwork:
         self.ahead_of_time = built is not None
         self.assembly = assembly
         self._packed: dict[tuple, _Packed] = {}
-        self._values: _Values | None = None
+        #: per mode (steady or not): an ensemble's rows ask for both in turn
+        self._values: dict[bool, _Values] = {}
         self._linear: dict[bool, tuple[int, tuple]] = {}
         #: the constant part's CSR pattern per mode (``_csr``): (rows, cols, places, count, indptr, indices)
         self._csr_pattern: dict[bool, tuple] = {}
@@ -312,7 +313,7 @@ class CompiledNetwork:
         # ensemble's rows mostly change outlets, whose values the kernel does not read here);
         # steady mode takes the ramps' values into the vector: any change rebuilds it
         version = (tuple(g.block.revision for g in packed.groups), ctx.steady, ctx.steady and asm.ramp_version)
-        kept = self._values
+        kept = self._values.get(ctx.steady)
         if kept is None or kept.version != version or kept.packed is not packed:
             whole, slots, series, at = [], [], _SeriesTables(), 0
             for g, layout in zip(packed.groups, packed.layouts):
@@ -330,8 +331,9 @@ class CompiledNetwork:
                                 series.add(at + slot * n + i, block.get_parameter(i, name), (block, i, name))
                 at += len(layout) * n
             vector = np.concatenate(whole) if whole else np.zeros(0)
-            self._values = _Values(version, packed, vector, slots, series.arrays(), series.ramps, asm.ramp_version)
-            return vector, self._values.series
+            kept = self._values[ctx.steady] = _Values(version, packed, vector, slots, series.arrays(), series.ramps,
+                                                      asm.ramp_version)
+            return vector, kept.series
         if kept.ramp_version != asm.ramp_version:  # inputs set again: rewrite the ramps' rows only
             scalars = kept.series[1]
             for row, (block, i, name) in kept.ramps:
@@ -459,7 +461,7 @@ class CompiledNetwork:
         their values at each time of ``t_evals`` [s] (one row each), as ``_param_vector``
         writes them at a single time (after ``arguments``, which packs the slots)."""
         index, columns = [], []
-        for block, where in self._values.slots:
+        for block, where in self._values[steady].slots:
             for name, rows in _time_rows(block, t_evals, steady).items():
                 for start, end, column in where[name]:
                     index.append(np.arange(start, end))
