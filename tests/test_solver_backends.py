@@ -172,3 +172,24 @@ def test_the_residual_over_instances_at_once_has_the_per_instance_passs_bits(sha
     assert np.count_nonzero(r_each) > y.size // 3
     np.testing.assert_array_equal(r_all, r_each)
     np.testing.assert_array_equal(z_all, z_each)
+
+
+def test_an_input_set_again_rewrites_its_ramp_only():
+    """An FMU sets its inputs at every step: the compiled path keeps its parameter vector and
+    series tables (only the ramp's row changes), and steps as a simulator that got each value
+    as a new input would (the numpy path, to 1e-12)."""
+    net = network_from_dict(binary_tree(2, outlets="RCR", stenosis=True))
+    sims = {backend: Simulator(net, backend=backend, open_ended=True) for backend in ("numba", "numpy")}
+    for sim in sims.values():
+        sim.set_input("INFLOW", 5.0)
+        sim.initialize()
+    kept = None
+    for k in range(20):
+        for sim in sims.values():
+            sim.set_input("INFLOW", 5.0 + 0.3 * k, slope=2.0)
+            sim.step()
+        values = sims["numba"].integrator.compiled._values[False]
+        kept = kept or values
+        assert values is kept and values.series is kept.series
+    ours, theirs = sims["numba"].y, sims["numpy"].y
+    assert np.max(np.abs(ours - theirs) / (1.0 + np.abs(theirs))) <= 1e-12

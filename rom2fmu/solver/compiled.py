@@ -202,6 +202,7 @@ class _Values:
     series: tuple                  # the kernel's series tables (``_SeriesTables.arrays``)
     ramps: list                    # (row of the tables' scalars, (block, instance, parameter)) per input ramp
     ramp_version: int              # ``Assembly.ramp_version`` the ramps' rows were written at
+    assembly_version: int          # ``Assembly.version`` the version was last checked at
 
 
 class _SeriesTables:
@@ -312,9 +313,15 @@ class CompiledNetwork:
         # the values are the packed groups' blocks' own: kept while none of those changes (an
         # ensemble's rows mostly change outlets, whose values the kernel does not read here);
         # steady mode takes the ramps' values into the vector: any change rebuilds it
-        version = (tuple(g.block.revision for g in packed.groups), ctx.steady, ctx.steady and asm.ramp_version)
         kept = self._values.get(ctx.steady)
-        if kept is None or kept.version != version or kept.packed is not packed:
+        valid = kept is not None and kept.packed is packed and kept.assembly_version == asm.version \
+            and kept.version[2] == (ctx.steady and asm.ramp_version)  # a single run's steps: no change
+        if not valid:
+            version = (tuple(g.block.revision for g in packed.groups), ctx.steady, ctx.steady and asm.ramp_version)
+            valid = kept is not None and kept.packed is packed and kept.version == version
+            if valid:
+                kept.assembly_version = asm.version
+        if not valid:
             whole, slots, series, at = [], [], _SeriesTables(), 0
             for g, layout in zip(packed.groups, packed.layouts):
                 block, n = g.block, g.block.n
@@ -332,7 +339,7 @@ class CompiledNetwork:
                 at += len(layout) * n
             vector = np.concatenate(whole) if whole else np.zeros(0)
             kept = self._values[ctx.steady] = _Values(version, packed, vector, slots, series.arrays(), series.ramps,
-                                                      asm.ramp_version)
+                                                      asm.ramp_version, asm.version)
             return vector, kept.series
         if kept.ramp_version != asm.ramp_version:  # inputs set again: rewrite the ramps' rows only
             scalars = kept.series[1]
