@@ -9,8 +9,8 @@ come from one pass over the blocks' tapes, and its rows whose factors share one 
 together. The factorisations prefer the pivots of the network's own Jacobian
 (``_network_pivots``), so the rows' factors share one pattern and a row's bits do not depend
 on the rows beside it; a row differs from its single run by rounding (threshold against
-partial pivoting) and by where it refactorises (to about 1e-10), within svZeroDSolver's 1e-7
-rule. A row that diverges is marked with its reason and frozen while the others go on. Steps
+partial pivoting) and by where it refactorises (about 2e-11 of its state), within
+svZeroDSolver's 1e-7 rule. A row that diverges is marked with its reason and frozen while the others go on. Steps
 as ``Simulator.initialize`` and ``batch.last_cycle`` do (the steady start, the clock, the
 initial state after it).
 
@@ -61,7 +61,7 @@ ROWS_BLOCK = 128
 #: than this; a single run's rule says 4 (``generalized_alpha._SLOW_STEP``). Here an iteration
 #: costs less (a block's rows iterate together) and a factorisation more (a row's alone), so
 #: the rows factorise less often: VMR 0104_0001 and the demo network's kernels 6-7 % faster than
-#: with 4 (3: 50 % slower on the demo; never: 6 % slower), the rows within 2e-11 of their 4's
+#: with 4 (3: 50 % slower on the demo; never: 6 % slower), the rows' states within 2e-11 of 4's
 ROWS_SLOW_STEP = 5
 
 log = logging.getLogger("rom2fmu")

@@ -315,7 +315,7 @@ class CompiledNetwork:
         # steady mode takes the ramps' values into the vector: any change rebuilds it
         kept = self._values.get(ctx.steady)
         valid = kept is not None and kept.packed is packed and kept.assembly_version == asm.version \
-            and kept.version[2] == (ctx.steady and asm.ramp_version)  # a single run's steps: no change
+            and kept.version[2] == (ctx.steady and asm.ramp_version)  # nothing changed since (a run's steps)
         if not valid:
             version = (tuple(g.block.revision for g in packed.groups), ctx.steady, ctx.steady and asm.ramp_version)
             valid = kept is not None and kept.packed is packed and kept.version == version

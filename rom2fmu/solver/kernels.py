@@ -498,7 +498,7 @@ def fill_series_of_row(t, params, k, s_idx, s_f, s_data):
             params[k, slot] = s_f[k, m, 0] + s_f[k, m, 1] * (t - s_f[k, m, 2])
             continue
         rt = np.fmod(t, s_f[k, m, 0]) if periodic else t  # exact, as math.fmod
-        values = start + size  # times at s_data[k, start:start + size], values after them
+        at_values = start + size  # the times at s_data[k, start:start + size], the values after them
         lo, hi = 0, size  # the first i with times[i] >= rt (searchsorted, side="left")
         while lo < hi:
             mid = (lo + hi) // 2
@@ -508,12 +508,13 @@ def fill_series_of_row(t, params, k, s_idx, s_f, s_data):
                 hi = mid
         i = lo
         if i < size and s_data[k, start + i] == rt:
-            params[k, slot] = s_data[k, values + i]
+            params[k, slot] = s_data[k, at_values + i]
             continue
         if i >= size:
             i = size - 1
         j = i - 1 if i else 1
-        t_j, t_i, v_j, v_i = s_data[k, start + j], s_data[k, start + i], s_data[k, values + j], s_data[k, values + i]
+        t_j, t_i = s_data[k, start + j], s_data[k, start + i]
+        v_j, v_i = s_data[k, at_values + j], s_data[k, at_values + i]
         params[k, slot] = v_j + (v_i - v_j) / (t_i - t_j) * (rt - t_j)
 
 
