@@ -18,7 +18,7 @@ checked against the same rows of (a) by svZeroDSolver's rule, |y - y_ref| <= 1e-
 on every cap summary. Rates are per wall second and per CPU second of this process (the machine
 may be shared: the load is printed).
 
-    .venv/bin/python benchmarks/bench_ensemble.py [--case vmr demo tree] [--rows 128] [--peer-rows 8]
+    .venv/bin/python benchmarks/bench_ensemble.py [--case vmr demo tree] [--rows 128] [--peer-rows 16]
         [--single-rows 2] [--cycles 2] [--chunk 128]
 """
 from __future__ import annotations
@@ -143,7 +143,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--case", nargs="+", choices=CASES, default=list(CASES))
     parser.add_argument("--rows", type=int, default=128, help="rows of the batched run (a)")
-    parser.add_argument("--peer-rows", type=int, default=8, help="rows svzerod runs one by one (b)")
+    parser.add_argument("--peer-rows", type=int, default=16, help="rows svzerod runs one by one (b)")
     parser.add_argument("--single-rows", type=int, default=2, help="rows rom2fmu simulates one by one (c)")
     parser.add_argument("--cycles", type=int, default=2)
     parser.add_argument("--chunk", type=int, default=128, help="rows per chunk of (a)")
