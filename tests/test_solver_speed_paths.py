@@ -71,9 +71,10 @@ def test_dense_and_sparse_numpy_solves_agree(monkeypatch):
 
 def test_kept_parts_of_unchanged_blocks_give_a_fresh_networks_arguments():
     """The compiled step keeps each constant block's part of the constant matrix and of the
-    static offsets, and the CSR pattern, until that block changes (an ensemble's rows change
-    a few blocks): after changing outlets' values, its arguments equal those of a network
-    made with them from the start, bit for bit, in both modes."""
+    static offsets, the CSR pattern and the parameter vector, until that block changes (an
+    ensemble's rows change a few blocks): after changing outlets' and a stenosis' values, its
+    arguments equal those of a network made with them from the start, bit for bit, in both
+    modes."""
     pytest.importorskip("numba")
     from rom2fmu.solver.block import Context
 
@@ -86,6 +87,10 @@ def test_kept_parts_of_unchanged_blocks_give_a_fresh_networks_arguments():
     for (name, key), value in changes.items():
         sim.set_parameter(name, key, value)
         next(bc for bc in config["boundary_conditions"] if bc["bc_name"] == name)["bc_values"][key] = value
+    vessel = config["vessels"][1]  # and a stenosed vessel's: a block whose values the parameter vector holds
+    values = vessel["zero_d_element_values"]
+    values["stenosis_coefficient"] *= 2.5
+    sim.set_parameter(vessel["vessel_name"], "stenosis_coefficient", values["stenosis_coefficient"])
     fresh = Simulator(network_from_dict(config), backend="numba")
     for steady in (True, False):
         ctx = Context(0.0, steady, sim.period)

@@ -10,9 +10,9 @@ together. The factorisations prefer the pivots of the network's own Jacobian
 (``_network_pivots``), so the rows' factors share one pattern and a row's bits do not depend
 on the rows beside it; a row differs from its single run by rounding (threshold against
 partial pivoting) and by where it refactorises (about 2e-11 of its state), within
-svZeroDSolver's 1e-7 rule. A row that diverges is marked with its reason and frozen while the others go on. Steps
-as ``Simulator.initialize`` and ``batch.last_cycle`` do (the steady start, the clock, the
-initial state after it).
+svZeroDSolver's 1e-7 rule. A row that diverges is marked with its reason and frozen while the
+others go on. Steps as ``Simulator.initialize`` and ``batch.last_cycle`` do (the steady start,
+the clock, the initial state after it).
 
 The rows' arrays come from one ``Assembly`` of the network and its tapes (``CompiledNetwork``,
 recorded once per chunk): per row its values are set into the blocks and the constant part,
